@@ -1,0 +1,39 @@
+# demfem: every target creates .venv and installs the project into it when missing.
+PY      := .venv/bin/python
+STAMP   := .venv/.installed
+JOBS    ?= 2
+
+.PHONY: help venv test lint report bench rod plate joule-rod notch torsion clean
+
+help:
+	@echo "make report   run every validation case at its default sweep, write reports/"
+	@echo "make test     run the test suite (small domains, a few minutes on 2 cores)"
+	@echo "make rod      uniform-field rod sweep (paper section 3.1, table III)"
+	@echo "make bench    stage timings, writes reports/bench/"
+	@echo "make lint     ruff"
+
+$(STAMP): pyproject.toml
+	@test -x $(PY) || python3 -m venv .venv
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	@touch $(STAMP)
+
+venv: $(STAMP)
+
+test: $(STAMP)
+	$(PY) -m pytest -n $(JOBS) -q
+
+lint: $(STAMP)
+	$(PY) -m ruff check dem fem_reference cases tests benchmarks
+
+rod: $(STAMP)
+	$(PY) -m cases run rod --jobs $(JOBS)
+
+report: $(STAMP)
+	$(PY) -m cases report --jobs $(JOBS)
+
+bench: $(STAMP)
+	$(PY) -m benchmarks.run
+
+clean:
+	rm -rf .venv .pytest_cache build *.egg-info

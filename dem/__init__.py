@@ -1,0 +1,18 @@
+"""demfem's DEM electro-thermal engine: numpy/scipy, no gmsh, no FEM.
+
+Packing (``pack``), contact graph (``Domain.with_contacts``), transmission-surface models (``surfaces``),
+the resistor network (``solve_network``), and the shared linear-solver layer (``solvers``).
+"""
+
+from .containers import Box, Cylinder, Difference
+from .contacts import DEFAULT_GAP, detect_contacts
+from .domain import Domain
+from .electrodes import on_face, where
+from .network import NetworkSolution, solve_network
+from .packing import mean_radius, pack
+from .quality import quality
+from .surfaces import MODELS, TransportGraph, build
+
+__all__ = ["Box", "Cylinder", "Difference", "DEFAULT_GAP", "detect_contacts", "Domain", "on_face", "where",
+           "NetworkSolution", "solve_network", "mean_radius", "pack", "quality", "MODELS", "TransportGraph",
+           "build"]

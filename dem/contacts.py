@@ -1,0 +1,40 @@
+"""Contact detection: which elements are bonded.
+
+Rule: elements i and j are in contact (and bonded) when their centre distance is at most the sum of their
+radii enlarged by a relative gap tolerance,
+
+    |x_i - x_j| <= (1 + gap) (r_i + r_j).
+
+A packing quenched at jamming has overlapping pairs (delta > 0) and near-touching pairs separated by small
+gaps; ``gap`` decides how many of the latter count.  Measured on rod packings of 1000-20000 elements (seeds 1, 2):
+gap 0 (touching or overlapping only) gives a mean coordination of 6.5-6.7 but leaves some elements with no
+contact; gap 0.01 gives 6.7-6.9 with few isolated elements; gap 0.02 gives 6.9-7.2.  The default 0.01 is
+the closest to the paper's fig. 2 (mean 6.7, range 2-11).  The packing report shows what a domain got, and
+``python -m dem pack --gap`` changes it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+DEFAULT_GAP = 0.01
+
+
+def detect_contacts(x, r, gap: float = DEFAULT_GAP) -> np.ndarray:
+    """Bonds ``(m, 2)`` int64, ``i < j``, sorted, for ``|x_i - x_j| <= (1 + gap)(r_i + r_j)``."""
+    x = np.asarray(x, dtype=float)
+    r = np.asarray(r, dtype=float)
+    if not (np.isfinite(gap) and 0 <= gap < 1):
+        raise ValueError(f"gap must be in [0, 1), got {gap!r}")
+    if len(x) < 2:
+        return np.zeros((0, 2), dtype=np.int64)
+    cutoff = 2.0 * (1.0 + gap) * r.max()
+    pairs = cKDTree(x).query_pairs(cutoff, output_type="ndarray").astype(np.int64)
+    if len(pairs) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    i, j = pairs[:, 0], pairs[:, 1]
+    keep = np.linalg.norm(x[i] - x[j], axis=1) <= (1.0 + gap) * (r[i] + r[j])
+    pairs = np.sort(pairs[keep], axis=1)
+    order = np.lexsort((pairs[:, 1], pairs[:, 0]))
+    return pairs[order]

@@ -1,0 +1,204 @@
+"""Containers: the solids a packing fills.
+
+A container is anything with
+
+- ``bounds`` -> ``(lo, hi)``, two ``(3,)`` arrays [m];
+- ``volume`` -> float [m^3];
+- ``sdf(x)`` -> signed distance of points ``x (k, 3)`` to the boundary [m], negative inside.  It must be
+  exact for points inside (the packing keeps a sphere of radius r inside by ``sdf(x) <= -r``); outside it
+  only needs the right sign;
+- ``face_names`` -> the named faces, and ``face_distance(name, x)`` -> unsigned distance [m] of points to
+  that face's surface, used to choose electrodes ("the elements touching face 'top'").
+
+The primitives here (``Box``, ``Cylinder``) and their constructive combination (``Difference``) are exact.
+``TriangleMesh`` wraps a closed triangulated surface (from gmsh, so from any CAD model or STEP file).
+No gmsh here: ``cases.geometry`` builds containers from gmsh models.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def _as_points(x) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 2 or x.shape[1] != 3:
+        raise ValueError(f"points must have shape (k, 3), got {x.shape}")
+    return x
+
+
+def _vec3(v, name: str) -> np.ndarray:
+    a = np.asarray(v, dtype=float).reshape(-1)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be 3 finite numbers, got {v!r}")
+    return a
+
+
+class _Faces:
+    """Mixin: face names with optional renaming (``faces={"zmin": "ground"}``)."""
+
+    _default_faces: tuple[str, ...] = ()
+    rename: dict
+
+    def _canonical(self, name: str) -> str:
+        inverse = {v: k for k, v in self.rename.items()}
+        canon = inverse.get(name, name)
+        if canon not in self._default_faces or (canon != name and name not in inverse):
+            raise KeyError(f"unknown face {name!r}; valid faces: {', '.join(self.face_names)}")
+        if canon == name and canon in self.rename:
+            raise KeyError(f"face {name!r} was renamed to {self.rename[canon]!r}")
+        return canon
+
+    @property
+    def face_names(self) -> tuple[str, ...]:
+        return tuple(self.rename.get(f, f) for f in self._default_faces)
+
+
+@dataclass
+class Box(_Faces):
+    """Axis-aligned box ``lo <= x <= hi`` [m]. Faces: xmin, xmax, ymin, ymax, zmin, zmax."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    rename: dict = field(default_factory=dict)
+    _default_faces = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
+
+    def __post_init__(self):
+        self.lo, self.hi = _vec3(self.lo, "lo"), _vec3(self.hi, "hi")
+        if np.any(self.hi <= self.lo):
+            raise ValueError(f"box must have hi > lo on every axis, got lo={self.lo}, hi={self.hi}")
+
+    @property
+    def bounds(self):
+        return self.lo.copy(), self.hi.copy()
+
+    @property
+    def volume(self) -> float:
+        return float(np.prod(self.hi - self.lo))
+
+    def sdf(self, x) -> np.ndarray:
+        x = _as_points(x)
+        c, h = 0.5 * (self.lo + self.hi), 0.5 * (self.hi - self.lo)
+        q = np.abs(x - c) - h
+        outside = np.linalg.norm(np.maximum(q, 0.0), axis=1)
+        inside = np.minimum(q.max(axis=1), 0.0)
+        return outside + inside
+
+    def face_distance(self, name: str, x) -> np.ndarray:
+        x = _as_points(x)
+        canon = self._canonical(name)
+        axis = "xyz".index(canon[0])
+        plane = self.lo[axis] if canon.endswith("min") else self.hi[axis]
+        return np.abs(x[:, axis] - plane)
+
+
+@dataclass
+class Cylinder(_Faces):
+    """Right circular cylinder [m]: ``base`` centre, unit ``axis``, ``radius``, ``length``.
+
+    Faces: bottom (at ``base``), top (at ``base + length * axis``), side.
+    """
+
+    base: np.ndarray
+    axis: np.ndarray
+    radius: float
+    length: float
+    rename: dict = field(default_factory=dict)
+    _default_faces = ("bottom", "top", "side")
+
+    def __post_init__(self):
+        self.base = _vec3(self.base, "base")
+        a = _vec3(self.axis, "axis")
+        if np.linalg.norm(a) == 0:
+            raise ValueError("axis must be a non-zero vector")
+        self.axis = a / np.linalg.norm(a)
+        for name in ("radius", "length"):
+            v = float(getattr(self, name))
+            if not np.isfinite(v) or v <= 0:
+                raise ValueError(f"{name} must be a finite positive length in m, got {v!r}")
+            setattr(self, name, v)
+
+    def _local(self, x):
+        d = x - self.base
+        z = d @ self.axis
+        rho = np.linalg.norm(d - np.outer(z, self.axis), axis=1)
+        return rho, z
+
+    @property
+    def bounds(self):
+        top = self.base + self.length * self.axis
+        # extent of a disc of radius R normal to the axis, per coordinate: R sqrt(1 - a_k^2)
+        ext = self.radius * np.sqrt(np.clip(1.0 - self.axis**2, 0.0, 1.0))
+        return np.minimum(self.base, top) - ext, np.maximum(self.base, top) + ext
+
+    @property
+    def volume(self) -> float:
+        return float(np.pi * self.radius**2 * self.length)
+
+    def sdf(self, x) -> np.ndarray:
+        rho, z = self._local(_as_points(x))
+        q = np.stack([rho - self.radius, np.abs(z - 0.5 * self.length) - 0.5 * self.length], axis=1)
+        return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+
+    def face_distance(self, name: str, x) -> np.ndarray:
+        rho, z = self._local(_as_points(x))
+        canon = self._canonical(name)
+        if canon == "bottom":
+            return np.abs(z)
+        if canon == "top":
+            return np.abs(z - self.length)
+        return np.abs(rho - self.radius)
+
+
+@dataclass
+class Difference:
+    """``base`` minus the ``cutters`` (constructive solid geometry); exact inside.
+
+    ``volume`` [m^3] must be given when the cutters are not known to lie inside the base
+    (``cases.geometry`` takes it from the CAD kernel); otherwise it is ``base.volume - sum(cutter.volume)``,
+    correct only for disjoint cutters fully inside the base.  Face names are looked up in the base first,
+    then in each cutter; a name found in several parts is ambiguous and refused.
+    """
+
+    base: object
+    cutters: tuple
+    volume_m3: float | None = None
+
+    def __post_init__(self):
+        self.cutters = tuple(self.cutters)
+        if self.volume_m3 is None:
+            self.volume_m3 = self.base.volume - sum(c.volume for c in self.cutters)
+        if not np.isfinite(self.volume_m3) or self.volume_m3 <= 0:
+            raise ValueError(f"volume must be positive, got {self.volume_m3!r} m^3")
+
+    @property
+    def bounds(self):
+        return self.base.bounds
+
+    @property
+    def volume(self) -> float:
+        return float(self.volume_m3)
+
+    def sdf(self, x) -> np.ndarray:
+        x = _as_points(x)
+        d = self.base.sdf(x)
+        for c in self.cutters:
+            d = np.maximum(d, -c.sdf(x))
+        return d
+
+    @property
+    def face_names(self) -> tuple[str, ...]:
+        names = list(self.base.face_names)
+        for c in self.cutters:
+            names += list(c.face_names)
+        return tuple(names)
+
+    def face_distance(self, name: str, x) -> np.ndarray:
+        owners = [p for p in (self.base, *self.cutters) if name in p.face_names]
+        if not owners:
+            raise KeyError(f"unknown face {name!r}; valid faces: {', '.join(self.face_names)}")
+        if len(owners) > 1:
+            raise KeyError(f"face name {name!r} is ambiguous: rename it in one of the parts")
+        return owners[0].face_distance(name, x)

@@ -1,0 +1,167 @@
+"""The resistor network (paper section 2.2, eqs. 6-10).
+
+Nodes are element centres, branches the pairs of a :class:`~dem.surfaces.TransportGraph` with conductances
+``c_ij = shape_ij / rho_e`` [S].  With the incidence matrix ``A (m x n)`` and ``C = diag(c)``, the network
+matrix is the weighted graph Laplacian ``K = A^T C A`` (eq. 9).  Electrodes are sets of elements with imposed
+potentials (Dirichlet); currents [A] may also be injected at any element (``f``).  Partitioning the nodes into
+free (f) and imposed (d) ones,
+
+    K_ff u_f = f_f - K_fd u_d,
+
+is solved by the shared solver layer; branch currents ``w = C A u`` follow (eq. 8) and the current each
+electrode delivers is the reaction ``(K u - f)`` summed over its elements.
+
+Checked before solving (clear errors, never a NaN): an electrode that selects no element, an element in two
+electrodes, non-finite or non-positive resistivity or conductances.  A cluster of elements that touches no
+electrode is *floating*: its potential is undefined, so it is excluded from the solve, reported
+(``n_floating``), its potentials set to NaN and its branch currents to 0.  With ``floating="refuse"`` it is an
+error instead.  If no cluster joins two electrodes at different potentials (a specimen cut in two), no current
+flows: the equivalent resistance is ``inf``, exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+
+from .solvers import LinearSolver, SolveResult
+
+
+def incidence(n: int, pairs: np.ndarray) -> sp.csr_matrix:
+    """Incidence matrix ``A (m, n)``: row k has -1 at ``pairs[k, 0]`` and +1 at ``pairs[k, 1]``."""
+    m = len(pairs)
+    rows = np.repeat(np.arange(m), 2)
+    cols = np.asarray(pairs, dtype=np.int64).reshape(-1)
+    vals = np.tile([-1.0, 1.0], m)
+    return sp.csr_matrix((vals, (rows, cols)), shape=(m, n))
+
+
+def laplacian(n: int, pairs: np.ndarray, c: np.ndarray) -> sp.csr_matrix:
+    """``K = A^T diag(c) A``, assembled directly (no incidence product)."""
+    i, j = np.asarray(pairs, dtype=np.int64).T
+    c = np.asarray(c, dtype=float)
+    diag = np.bincount(i, c, n) + np.bincount(j, c, n)
+    rows = np.concatenate([i, j, np.arange(n)])
+    cols = np.concatenate([j, i, np.arange(n)])
+    vals = np.concatenate([-c, -c, diag])
+    return sp.csr_matrix((vals, (rows, cols)), shape=(n, n))
+
+
+@dataclass(frozen=True)
+class NetworkSolution:
+    potential_V: np.ndarray  # (n,), NaN on floating elements
+    branch_current_A: np.ndarray  # (m,), from pairs[:, 0] to pairs[:, 1]
+    electrode_current_A: dict  # name -> current delivered by that electrode into the network [A]
+    resistance_ohm: float  # between the two electrodes of highest and lowest potential (inf if cut)
+    kcl_residual: float  # max |K u - f| at free nodes / max |branch current|
+    n_floating: int
+    floating: np.ndarray  # (n,) bool
+    solve: SolveResult | None
+
+
+def _check_electrodes(n, potentials):
+    if not potentials:
+        raise ValueError("potentials: at least one electrode {name: (element indices, volts)} is needed")
+    owner = np.full(n, -1)
+    names = list(potentials)
+    for k, name in enumerate(names):
+        idx, value = potentials[name]
+        idx = np.asarray(idx)
+        if idx.dtype == bool:
+            idx = np.nonzero(idx)[0]
+        if idx.size == 0:
+            raise ValueError(f"electrode {name!r} selects no element: check its face name, tolerance or predicate")
+        if not np.issubdtype(idx.dtype, np.integer) or idx.min() < 0 or idx.max() >= n:
+            raise ValueError(f"electrode {name!r}: indices must be integers in [0, {n})")
+        if not np.isfinite(value):
+            raise ValueError(f"electrode {name!r}: potential must be finite, got {value!r} V")
+        clash = owner[idx] >= 0
+        if np.any(clash):
+            other = names[owner[idx][clash][0]]
+            raise ValueError(f"electrodes {other!r} and {name!r} share {int(clash.sum())} elements: "
+                             "an element can belong to one electrode only")
+        owner[idx] = k
+    return owner, names
+
+
+def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, method: str = "amg-cg",
+                  rtol: float = 1e-10, floating: str = "exclude") -> NetworkSolution:
+    """Solve the resistor network of ``graph`` for resistivity ``rho_e`` [ohm m].
+
+    Parameters
+    ----------
+    graph : :class:`~dem.surfaces.TransportGraph`.
+    rho_e : electrical resistivity [ohm m], finite and > 0.
+    potentials : ``{name: (indices or boolean mask, potential [V])}``.
+    injected_A : optional ``(n,)`` currents injected at elements [A] (positive into the network).
+    method, rtol : linear solver (see :mod:`dem.solvers`).
+    floating : ``"exclude"`` (default) or ``"refuse"`` clusters that touch no electrode.
+    """
+    if not (isinstance(rho_e, (int, float, np.floating)) and np.isfinite(rho_e) and rho_e > 0):
+        raise ValueError(f"rho_e must be a finite positive resistivity in ohm m, got {rho_e!r}")
+    if floating not in ("exclude", "refuse"):
+        raise ValueError(f"floating must be 'exclude' or 'refuse', got {floating!r}")
+    n, pairs = graph.n, graph.pairs
+    shape = np.asarray(graph.shape_m, dtype=float)
+    if len(shape) and (not np.all(np.isfinite(shape)) or np.any(shape <= 0)):
+        raise ValueError("branch geometric factors S_ij / l_ij must be finite and positive")
+    owner, names = _check_electrodes(n, potentials)
+    f = np.zeros(n) if injected_A is None else np.asarray(injected_A, dtype=float).copy()
+    if f.shape != (n,) or not np.all(np.isfinite(f)):
+        raise ValueError(f"injected_A must be a finite array of shape ({n},)")
+    c = shape / rho_e
+
+    # clusters: which touch an electrode, which join two
+    adj = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)) if len(pairs) else \
+        sp.coo_matrix((n, n))
+    _, label = connected_components(adj, directed=False)
+    fixed = owner >= 0
+    touching = np.zeros(label.max() + 1, dtype=bool)
+    touching[label[fixed]] = True
+    is_floating = ~touching[label]
+    n_float = int(is_floating.sum())
+    if n_float and floating == "refuse":
+        raise ValueError(f"{n_float} elements form clusters that touch no electrode (floating); "
+                         "use floating='exclude' to leave them out")
+    if np.any(f[is_floating] != 0):
+        raise ValueError("current is injected into a floating cluster: it has nowhere to go")
+
+    u = np.zeros(n)
+    values = np.array([potentials[k][1] for k in names], dtype=float)
+    u[fixed] = values[owner[fixed]]
+    free = ~fixed & ~is_floating
+    K = laplacian(n, pairs, c)
+    result = None
+    if np.any(free):
+        fi = np.nonzero(free)[0]
+        Kff = K[fi][:, fi]
+        rhs = f[fi] - K[fi][:, np.nonzero(fixed)[0]] @ u[fixed]
+        result = LinearSolver(Kff, method=method, rtol=rtol).solve(rhs)
+        u[fi] = result.x
+    u[is_floating] = 0.0
+    reaction = K @ u - f
+    w = c * (u[pairs[:, 1]] - u[pairs[:, 0]]) if len(pairs) else np.zeros(0)
+    # current delivered by an electrode = reaction summed over its elements (K u - f > 0: current leaves node)
+    currents = {k: float(reaction[owner == idx].sum()) for idx, k in enumerate(names)}
+    wmax = float(np.max(np.abs(w))) if len(w) else 0.0
+    kcl = float(np.max(np.abs(reaction[free])) / wmax) if (np.any(free) and wmax > 0) else 0.0
+    u[is_floating] = np.nan
+    return NetworkSolution(u, -w, currents, _resistance(label, owner, names, values, currents), kcl, n_float,
+                           is_floating, result)
+
+
+def _resistance(label, owner, names, values, currents) -> float:
+    """R between the highest- and lowest-potential electrodes; inf when no cluster joins them."""
+    if len(names) < 2:
+        return float("inf")
+    hi, lo = int(np.argmax(values)), int(np.argmin(values))
+    dv = values[hi] - values[lo]
+    if dv == 0:
+        raise ValueError("all electrodes are at the same potential: no resistance can be measured")
+    if not set(label[owner == hi]) & set(label[owner == lo]):
+        return float("inf")
+    current = currents[names[hi]]
+    return float(dv / current) if current > 0 else float("inf")

@@ -1,0 +1,265 @@
+"""The packing generator (the paper's "Cooker", section 2.1).
+
+Fills a container with spherical elements at the random-close-packing density.
+
+Radii are uniform in ``rbar [1 - d/2, 1 + d/2]`` (the paper: dispersion ``d = 0.25``); when the element count
+``N`` is given, ``rbar = (0.63 V / (4/3 pi N))^(1/3)`` (eq. 1), otherwise ``N = round(0.63 V / (4/3 pi rbar^3))``.
+
+Algorithm (a quench of soft spheres, O'Hern et al. 2003):
+
+1. centres drawn uniformly where the whole sphere fits (``sdf(x) <= -r``), with ``np.random.default_rng(seed)``;
+2. the overlap energy ``E = 1/2 sum_pairs delta_ij^2 + 1/2 sum_i max(0, sdf(x_i) + r_i)^2`` (pair overlaps
+   ``delta_ij = r_i + r_j - |x_i - x_j|`` and wall penetrations) is minimised by FIRE (Bitzek et al. 2006) on a
+   Verlet neighbour list (cKDTree, rebuilt when an element has moved half the skin);
+3. it stops at mechanical equilibrium (largest residual force below ``ftol`` rbar), once the energy has
+   settled (it fell by less than ``etol`` over 50 iterations), or at ``max_iter``;
+4. every element is projected back inside the container, so that all spheres lie inside exactly.
+
+The target density (0.63 by eq. 1, 0.64 with the 25 % dispersion's <r^3>) sits at jamming, so the final state
+keeps small residual overlaps: they are returned in the statistics, never hidden.
+All lengths are worked in units of ``rbar`` internally, SI [m] outside.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+
+import numba
+import numpy as np
+from scipy.spatial import cKDTree
+
+RCP_FRACTION = 0.63  # eq. (1)
+
+
+@dataclass(frozen=True)
+class PackingStats:
+    n_elements: int
+    rbar_m: float
+    iterations: int
+    converged: bool  # reached force equilibrium, or the energy stopped falling, before max_iter
+    max_force: float  # largest residual force at the end, in units of rbar
+    energy_per_element: float  # residual overlap energy / n, in rbar^2
+    wall_s: float
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def mean_radius(volume_m3: float, n: int, fraction: float = RCP_FRACTION) -> float:
+    """Eq. (1): mean radius [m] that puts ``n`` elements in ``volume_m3`` at volume fraction ``fraction``."""
+    return float((fraction * volume_m3 / (4.0 / 3.0 * np.pi * n)) ** (1.0 / 3.0))
+
+
+def _check_inputs(container, n, rbar, dispersion):
+    volume = float(container.volume)
+    if not np.isfinite(volume) or volume <= 0:
+        raise ValueError(f"container volume must be positive and finite, got {volume!r} m^3")
+    if (n is None) == (rbar is None):
+        raise ValueError("give exactly one of n (element count) or rbar (mean radius in m)")
+    if not (isinstance(dispersion, (int, float)) and 0 <= dispersion < 1):
+        raise ValueError(f"dispersion must be in [0, 1), got {dispersion!r}")
+    if n is not None:
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n <= 0:
+            raise ValueError(f"n must be a positive integer, got {n!r}")
+        return int(n), mean_radius(volume, int(n))
+    if not (isinstance(rbar, (int, float)) and np.isfinite(rbar) and rbar > 0):
+        raise ValueError(f"rbar must be a positive length in m, got {rbar!r}")
+    n = int(round(RCP_FRACTION * volume / (4.0 / 3.0 * np.pi * rbar**3)))
+    if n < 1:
+        raise ValueError(f"rbar = {rbar:g} m is too large for a container of {volume:g} m^3 (no element fits)")
+    return n, float(rbar)
+
+
+def _initial_positions(sdf, lo, hi, r, rng, max_draws=200):
+    """Centres uniform over the region where each whole sphere fits."""
+    n = len(r)
+    x = np.empty((n, 3))
+    todo = np.arange(n)
+    for _ in range(max_draws):
+        cand = lo + (hi - lo) * rng.random((len(todo), 3))
+        ok = sdf(cand) <= -r[todo]
+        x[todo[ok]] = cand[ok]
+        todo = todo[~ok]
+        if len(todo) == 0:
+            return x
+    raise ValueError(
+        f"{len(todo)} of {n} elements found no place inside the container after {max_draws} draws: "
+        f"the radii (up to {r.max():.3g}) do not fit; choose a smaller rbar or a larger n")
+
+
+def _sdf_gradient(sdf, x, h=1e-4):
+    g = np.empty_like(x)
+    for k in range(3):
+        e = np.zeros(3)
+        e[k] = h
+        g[:, k] = (sdf(x + e) - sdf(x - e)) / (2 * h)
+    norm = np.linalg.norm(g, axis=1, keepdims=True)
+    return g / np.where(norm > 0, norm, 1.0)
+
+
+@numba.njit(cache=True, fastmath=False)
+def _pair_forces(x, r, pairs, f):  # pragma: no cover - compiled
+    """Add the pair-overlap forces to ``f`` (zeroed here); return the pair energy 1/2 sum delta^2."""
+    f[:] = 0.0
+    energy = 0.0
+    for k in range(pairs.shape[0]):
+        i, j = pairs[k, 0], pairs[k, 1]
+        dx, dy, dz = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1], x[j, 2] - x[i, 2]
+        dist = np.sqrt(dx * dx + dy * dy + dz * dz)
+        delta = r[i] + r[j] - dist
+        if delta > 0.0:
+            energy += 0.5 * delta * delta
+            w = delta / max(dist, 1e-12)
+            f[j, 0] += w * dx
+            f[j, 1] += w * dy
+            f[j, 2] += w * dz
+            f[i, 0] -= w * dx
+            f[i, 1] -= w * dy
+            f[i, 2] -= w * dz
+    return energy
+
+
+@numba.njit(cache=True)
+def _fire_sums(f, v, x, x_ref):  # pragma: no cover - compiled
+    """f.v, |f|^2, |v|^2, max_i |f_i|^2, max_i |x_i - x_ref_i|^2 in one pass (no BLAS threads)."""
+    fv = ff = vv = fmax2 = dmax2 = 0.0
+    for i in range(f.shape[0]):
+        fi2 = 0.0
+        di2 = 0.0
+        for k in range(3):
+            fv += f[i, k] * v[i, k]
+            fi2 += f[i, k] * f[i, k]
+            vv += v[i, k] * v[i, k]
+            d = x[i, k] - x_ref[i, k]
+            di2 += d * d
+        ff += fi2
+        fmax2 = max(fmax2, fi2)
+        dmax2 = max(dmax2, di2)
+    return fv, ff, vv, fmax2, dmax2
+
+
+def _forces(x, r, pairs, sdf, skin, f):
+    """Forces ``-dE/dx`` (into ``f``) and the energy ``E`` of pair overlaps and wall penetrations."""
+    energy = _pair_forces(x, r, pairs, f)
+    # walls: only elements within the skin of the boundary are looked at
+    s = sdf(x)
+    near = np.nonzero(s + r > -skin)[0]
+    if len(near):
+        pen = s[near] + r[near]
+        inside = pen > 0
+        near, pen = near[inside], pen[inside]
+        if len(near):
+            f[near] -= pen[:, None] * _sdf_gradient(sdf, x[near])
+            energy += 0.5 * float(pen @ pen)
+    return energy
+
+
+def pack(container, n: int | None = None, rbar: float | None = None, dispersion: float = 0.25,
+         seed: int = 0, *, ftol: float = 1e-4, etol: float = 2e-3, max_iter: int = 5000, skin: float = 0.4,
+         progress: bool = False):
+    """Pack a container with spheres; return a :class:`dem.domain.Domain` (no bonds yet).
+
+    Parameters
+    ----------
+    container : a container (see :mod:`dem.containers`), SI lengths.
+    n : target element count (eq. 1 gives rbar), or
+    rbar : mean radius [m] (the count follows).
+    dispersion : total relative width of the uniform radius distribution, in [0, 1) (paper: 0.25).
+    seed : seed of ``np.random.default_rng``; the same seed gives the same packing.
+    ftol : equilibrium tolerance on the largest residual force, in units of rbar (overlap units).
+    etol : the minimisation also stops when the overlap energy fell by less than this fraction over the
+        last 50 iterations (a jammed packing keeps a finite energy; it has then settled).
+    max_iter : iteration cap of the minimisation; reaching it is reported (``stats.converged``), not fatal.
+    skin : Verlet-list skin, in units of rbar.
+    """
+    from .domain import Domain
+
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"seed must be an integer, got {seed!r}")
+    if not (isinstance(max_iter, (int, np.integer)) and max_iter >= 0):
+        raise ValueError(f"max_iter must be a non-negative integer, got {max_iter!r}")
+    n, rbar = _check_inputs(container, n, rbar, dispersion)
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    lo, hi = (np.asarray(b, float) / rbar for b in container.bounds)
+
+    def sdf(p):  # container distance in rbar units
+        return container.sdf(p * rbar) / rbar
+
+    r = 1.0 + dispersion * (rng.random(n) - 0.5)
+    x = _initial_positions(sdf, lo, hi, r, rng)
+
+    # FIRE parameters (Bitzek et al. 2006), unit masses, time in units of the contact period
+    dt, dt_max, alpha, alpha0, n_pos = 0.1, 1.0, 0.1, 0.1, 0
+    v = np.zeros_like(x)
+    f = np.zeros_like(x)
+    cutoff = 2 * r.max() + skin
+    x_ref, pairs, dmax2 = None, None, 0.0
+    it, fmax, energy_ref, stalled, check_every = 0, np.inf, None, False, 50
+    bar = _progress(progress, max_iter, n)
+    for it in range(1, max_iter + 1):
+        if x_ref is None or dmax2 > (0.5 * skin) ** 2:
+            pairs = cKDTree(x).query_pairs(cutoff, output_type="ndarray")
+            if len(pairs):
+                d = x[pairs[:, 1]] - x[pairs[:, 0]]
+                keep = np.einsum("ij,ij->i", d, d) < (r[pairs[:, 0]] + r[pairs[:, 1]] + skin) ** 2
+                pairs = np.ascontiguousarray(pairs[keep])
+            x_ref = x.copy()
+        energy = _forces(x, r, pairs, sdf, skin, f)
+        power, ff, vv, fmax2, dmax2 = _fire_sums(f, v, x, x_ref)
+        fmax = float(np.sqrt(fmax2))
+        if fmax < ftol:
+            break
+        if it % check_every == 0:
+            if bar is not None:
+                bar.update(check_every)
+                bar.set_postfix(energy=f"{energy:.3e}")
+            if energy_ref is not None and energy > (1.0 - etol) * energy_ref:
+                stalled = True
+                break
+            energy_ref = energy
+        if power > 0:
+            v *= 1 - alpha
+            v += (alpha * np.sqrt(vv / ff)) * f
+            n_pos += 1
+            if n_pos > 5:
+                dt, alpha = min(dt * 1.1, dt_max), alpha * 0.99
+        else:
+            v[:] = 0.0
+            dt, alpha, n_pos = dt * 0.5, alpha0, 0
+        v += dt * f
+        x += dt * v
+    if bar is not None:
+        bar.close()
+    converged = bool(fmax < ftol or stalled)
+    x = _project_inside(sdf, x, r)
+    stats = PackingStats(n, rbar, it, converged, fmax, float(energy / max(n, 1)), time.perf_counter() - t0)
+    return Domain(x=x * rbar, r=r * rbar, meta={"packing": stats.as_dict(), "seed": int(seed),
+                                                  "dispersion": float(dispersion),
+                                                  "container_volume_m3": float(container.volume)})
+
+
+def _project_inside(sdf, x, r, rounds=20):
+    """Move every element whose sphere pokes out back inside: ``sdf(x_i) <= -r_i`` for all i."""
+    x = x.copy()
+    margin = 1e-9
+    for _ in range(rounds):
+        pen = sdf(x) + r
+        out = np.nonzero(pen > -margin)[0]
+        if len(out) == 0:
+            return x
+        x[out] -= (pen[out] + 2 * margin)[:, None] * _sdf_gradient(sdf, x[out])
+    pen = sdf(x) + r
+    if np.any(pen > 0):
+        raise RuntimeError(f"{int(np.sum(pen > 0))} elements could not be moved inside the container "
+                           f"(largest protrusion {pen.max():.3g} rbar): is its signed distance exact inside?")
+    return x
+
+
+def _progress(enabled, total, n):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=f"packing {n} elements", unit="it", leave=False)

@@ -1,0 +1,137 @@
+"""One linear-solver layer for every symmetric positive-definite system of the engine.
+
+The electrical network, implicit heat steps and the mechanics all solve ``K x = b`` with ``K`` sparse, symmetric
+and positive definite.  A :class:`LinearSolver` is built once for a matrix (factorisation or preconditioner set
+up there) and then solves any number of right-hand sides: that is how time steps and loading increments reuse
+their setup.  Every solve returns a :class:`SolveResult` with the solution, a convergence flag, the iteration
+count and the final relative residual ``|b - K x| / |b|``, measured, not trusted.
+
+Methods
+-------
+``amg-cg``     conjugate gradient preconditioned by smoothed-aggregation algebraic multigrid (pyamg); default.
+``jacobi-cg``  conjugate gradient with the diagonal (Jacobi) preconditioner.
+``cg``         plain conjugate gradient.
+``direct``     sparse LU (SuperLU through ``scipy.sparse.linalg.splu``), exact to round-off.
+
+Non-convergence raises :class:`SolverError` unless ``on_fail="warn"`` is asked for, which warns loudly.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+METHODS = ("amg-cg", "jacobi-cg", "cg", "direct")
+
+
+class SolverError(RuntimeError):
+    """A linear solve did not reach its tolerance."""
+
+
+@dataclass(frozen=True)
+class SolveResult:
+    x: np.ndarray
+    converged: bool
+    iterations: int
+    residual: float  # final relative residual |b - K x| / |b|
+    method: str
+    setup_s: float  # time spent building the factorisation / preconditioner [s] (0 when reused)
+    solve_s: float  # time of this solve [s]
+
+
+class LinearSolver:
+    """Solver for one sparse SPD matrix ``K``, set up once, reused for many right-hand sides.
+
+    Parameters
+    ----------
+    K : sparse matrix (n, n), symmetric positive definite.
+    method : one of :data:`METHODS`.
+    rtol : relative residual tolerance of the iterative methods (ignored by ``direct``, which is checked
+        against it all the same).
+    maxiter : iteration cap of the iterative methods (default ``max(1000, n)`` for plain CG, 500 with a
+        preconditioner).
+    on_fail : ``"raise"`` (default) or ``"warn"`` when the tolerance is not reached.
+    """
+
+    def __init__(self, K, method: str = "amg-cg", rtol: float = 1e-10, maxiter: int | None = None,
+                 on_fail: str = "raise"):
+        if method not in METHODS:
+            raise ValueError(f"unknown solver method {method!r}; valid: {', '.join(METHODS)}")
+        if not (0 < rtol < 1):
+            raise ValueError(f"rtol must be in (0, 1), got {rtol!r}")
+        if on_fail not in ("raise", "warn"):
+            raise ValueError(f"on_fail must be 'raise' or 'warn', got {on_fail!r}")
+        K = sp.csr_matrix(K, dtype=float)
+        if K.shape[0] != K.shape[1]:
+            raise ValueError(f"K must be square, got shape {K.shape}")
+        if K.nnz and not np.all(np.isfinite(K.data)):
+            raise ValueError("K contains NaN or inf entries: check the conductances / properties")
+        self.K, self.method, self.rtol, self.on_fail = K, method, float(rtol), on_fail
+        n = K.shape[0]
+        self.maxiter = maxiter or (max(1000, n) if method == "cg" else 500)
+        t0 = time.perf_counter()
+        self._M = None
+        self._lu = None
+        if n == 0:
+            pass
+        elif method == "direct":
+            self._lu = spla.splu(K.tocsc())
+        elif method == "jacobi-cg":
+            d = K.diagonal()
+            if np.any(d <= 0):
+                raise ValueError("K has a non-positive diagonal entry: it is not positive definite")
+            self._M = sp.diags(1.0 / d)
+        elif method == "amg-cg":
+            import pyamg
+
+            self._amg = pyamg.smoothed_aggregation_solver(K, symmetry="symmetric", max_coarse=500)
+            self._M = self._amg.aspreconditioner(cycle="V")
+        self.setup_s = time.perf_counter() - t0
+        self._fresh = True
+
+    def solve(self, b, x0=None) -> SolveResult:
+        b = np.asarray(b, dtype=float)
+        n = self.K.shape[0]
+        if b.shape != (n,):
+            raise ValueError(f"right-hand side must have shape ({n},), got {b.shape}")
+        if not np.all(np.isfinite(b)):
+            raise ValueError("right-hand side contains NaN or inf")
+        setup_s = self.setup_s if self._fresh else 0.0
+        self._fresh = False
+        t0 = time.perf_counter()
+        bnorm = float(np.linalg.norm(b))
+        if n == 0 or bnorm == 0.0:
+            return SolveResult(np.zeros(n), True, 0, 0.0, self.method, setup_s, time.perf_counter() - t0)
+        iterations = 0
+        if self.method == "direct":
+            x = self._lu.solve(b)
+        else:
+            count = [0]
+
+            def _cb(_xk):
+                count[0] += 1
+
+            x, _info = spla.cg(self.K, b, x0=x0, rtol=self.rtol, atol=0.0, maxiter=self.maxiter, M=self._M,
+                               callback=_cb)
+            iterations = count[0]
+        residual = float(np.linalg.norm(b - self.K @ x) / bnorm)
+        # CG's own stopping test uses the recursive residual; check the true one with a little slack
+        converged = bool(np.all(np.isfinite(x)) and residual <= max(10 * self.rtol, 1e-13))
+        result = SolveResult(x, converged, iterations, residual, self.method, setup_s, time.perf_counter() - t0)
+        if not converged:
+            msg = (f"{self.method} did not converge: relative residual {residual:.3e} > rtol {self.rtol:.1e} "
+                   f"after {iterations} iterations (n = {n})")
+            if self.on_fail == "raise":
+                raise SolverError(msg)
+            warnings.warn(msg, RuntimeWarning, stacklevel=2)
+        return result
+
+
+def solve(K, b, method: str = "amg-cg", rtol: float = 1e-10, **kw) -> SolveResult:
+    """Solve ``K x = b`` once (see :class:`LinearSolver`)."""
+    return LinearSolver(K, method=method, rtol=rtol, **kw).solve(b)
