@@ -156,9 +156,9 @@ class Cylinder(_Faces):
 class Difference:
     """``base`` minus the ``cutters`` (constructive solid geometry); exact inside.
 
-    ``volume`` [m^3] must be given when the cutters are not known to lie inside the base
-    (``cases.geometry`` takes it from the CAD kernel); otherwise it is ``base.volume - sum(cutter.volume)``,
-    correct only for disjoint cutters fully inside the base.  Face names are looked up in the base first,
+    ``volume_m3`` [m^3] must be given unless every cutter's bounding box lies inside the base's and the
+    cutters' boxes are pairwise disjoint, where it is exactly ``base.volume - sum(cutter.volume)``
+    (``cases.geometry`` takes it from the CAD kernel).  Face names are looked up in the base first,
     then in each cutter; a name found in several parts is ambiguous and refused.
     """
 
@@ -169,9 +169,20 @@ class Difference:
     def __post_init__(self):
         self.cutters = tuple(self.cutters)
         if self.volume_m3 is None:
+            if not self._cutters_inside_and_disjoint():
+                raise ValueError("volume_m3 is required: the cutters are not known to lie inside the base and "
+                                 "apart (pass the volume of the solid, e.g. from the CAD kernel)")
             self.volume_m3 = self.base.volume - sum(c.volume for c in self.cutters)
         if not np.isfinite(self.volume_m3) or self.volume_m3 <= 0:
             raise ValueError(f"volume must be positive, got {self.volume_m3!r} m^3")
+
+    def _cutters_inside_and_disjoint(self) -> bool:
+        blo, bhi = self.base.bounds
+        boxes = [c.bounds for c in self.cutters]
+        if not all(np.all(lo >= blo) and np.all(hi <= bhi) for lo, hi in boxes):
+            return False
+        return all(np.any(boxes[a][1] <= boxes[b][0]) or np.any(boxes[b][1] <= boxes[a][0])
+                   for a in range(len(boxes)) for b in range(a + 1, len(boxes)))
 
     @property
     def bounds(self):

@@ -47,11 +47,9 @@ def alpha(n) -> np.ndarray:
     n = np.clip(np.asarray(n, dtype=float), N_MIN, N_MAX)
     nodes = np.array(sorted(POLYHEDRA), dtype=float)
     values = np.array([POLYHEDRA[k] for k in sorted(POLYHEDRA)])
-    out = np.interp(n, nodes, values)
-    below = n < nodes[0]  # the 4-6 segment extended down to n = 3
     slope = (values[1] - values[0]) / (nodes[1] - nodes[0])
-    out[below] = values[0] + slope * (n[below] - nodes[0])
-    return out
+    # n in [3, 4): the 4-6 segment extended
+    return np.where(n < nodes[0], values[0] + slope * (n - nodes[0]), np.interp(n, nodes, values))
 
 
 def volume_fraction(n) -> np.ndarray:
@@ -61,8 +59,12 @@ def volume_fraction(n) -> np.ndarray:
 
 
 def eccentricity_factor(e) -> np.ndarray:
-    """``f = 1`` if ``e < 0.4`` else 2 (eq. 3)."""
-    return np.where(np.asarray(e) < ECCENTRICITY_LIMIT, 1.0, 2.0)
+    """``f = 1`` if ``e < 0.4`` else 2 (eq. 3).
+
+    The comparison allows a 1e-9 relative round-off, so that a face element of a cubic lattice
+    (``e = 0.4`` exactly in exact arithmetic) gets ``f = 2``, as the paper intends, whatever the coordinates.
+    """
+    return np.where(np.asarray(e) < ECCENTRICITY_LIMIT * (1 - 1e-9), 1.0, 2.0)
 
 
 @dataclass(frozen=True)

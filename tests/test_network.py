@@ -1,0 +1,164 @@
+"""Resistor network (paper eqs. 2-10): exact limits, conservation, invariances, backends, bad input."""
+
+import numpy as np
+import pytest
+
+from dem import Cylinder, Domain, build, on_face, pack, solve_network
+from dem.surfaces import TransportGraph, alpha, paper_surfaces, volume_fraction
+from dem.solvers import METHODS
+
+RHO = 0.73e-6  # 304L, paper table II [ohm m]
+ROD = Cylinder((0, 0, 0), (0, 0, 1), 1e-3, 5e-3)
+
+
+def chain(n_nodes, shape=1.0):
+    pairs = np.stack([np.arange(n_nodes - 1), np.arange(1, n_nodes)], axis=1)
+    return TransportGraph(pairs, np.full(n_nodes - 1, shape), np.ones(n_nodes), "hand")
+
+
+@pytest.fixture(scope="module")
+def rod():
+    d = pack(ROD, n=2000, seed=1).with_contacts()
+    return d, build(d), on_face(d, ROD, "bottom"), on_face(d, ROD, "top")
+
+
+def test_alpha_table_and_volume_fraction_identity():
+    np.testing.assert_allclose(alpha([4, 6, 8, 12, 20]), [10.392, 4.0, 2.598, 1.388, 0.758], atol=6e-4)
+    assert alpha(3)[()] == pytest.approx(13.588, abs=1e-3)  # the paper's "13.6 for a corner element"
+    assert alpha(5)[()] == pytest.approx((6 * np.sqrt(3) + 4) / 2)
+    n = np.arange(3, 21)
+    np.testing.assert_allclose(n * alpha(n) * volume_fraction(n), 4 * np.pi, rtol=1e-14)
+    assert volume_fraction(6)[()] == pytest.approx(np.pi / 6)  # sphere in its cube
+    # below 3 and above 20 neighbours: clamped (documented decision)
+    assert alpha(1)[()] == alpha(3)[()] and alpha(35)[()] == alpha(20)[()]
+
+
+def test_chain_of_equal_resistors_is_series_law():
+    g = chain(11, shape=2e-3)
+    sol = solve_network(g, RHO, {"a": ([10], 1.0), "b": ([0], 0.0)}, method="direct")
+    assert sol.resistance_ohm == pytest.approx(10 * RHO / 2e-3, rel=1e-12)
+    np.testing.assert_allclose(sol.potential_V, np.linspace(0, 1, 11), atol=1e-14)
+
+
+def test_two_resistors_in_parallel():
+    g = TransportGraph(np.array([[0, 1], [0, 1]]), np.array([1.0, 3.0]), np.ones(2), "hand")
+    sol = solve_network(g, 2.0, {"a": ([0], 1.0), "b": ([1], 0.0)}, method="direct")
+    assert sol.resistance_ohm == pytest.approx(1 / (1 / 2.0 + 3 / 2.0), rel=1e-14)
+
+
+def test_simple_cubic_lattice_surfaces():
+    """Equal spheres on a cubic lattice: interior S = 4 r^2 (paper fig. 1), faces n = 5, e = 0.4, f = 2."""
+    r = 1e-4
+    g = np.arange(5) * 2 * r
+    x = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
+    d = Domain(x, np.full(len(x), r)).with_contacts(0.01)
+    p = paper_surfaces(d)
+    interior = np.all((x > 0.5 * r) & (x < 7.5 * r), axis=1)
+    np.testing.assert_allclose(p["S_m2"][interior], 4 * r**2, rtol=1e-12)
+    face = (np.sum((x < 0.5 * r) | (x > 7.5 * r), axis=1) == 1)
+    np.testing.assert_allclose(p["e"][face], 0.4, rtol=1e-12)
+    np.testing.assert_allclose(p["S_m2"][face], alpha(5)[()] * r**2 / 2, rtol=1e-12)
+    corner = (np.sum((x < 0.5 * r) | (x > 7.5 * r), axis=1) == 3)
+    np.testing.assert_allclose(p["e"][corner], np.sqrt(3) * 2 / 3, rtol=1e-12)  # 1.15 (paper: "1.2")
+    # interior branch resistance rho l / S = rho 2r / 4r^2
+    b = build(d)
+    both = interior[b.pairs[:, 0]] & interior[b.pairs[:, 1]]
+    np.testing.assert_allclose(b.shape_m[both], 2 * r, rtol=1e-12)
+
+
+def test_charge_conservation_and_kcl(rod):
+    d, g, bot, top = rod
+    sol = solve_network(g, RHO, {"top": (top, 1.0), "bottom": (bot, 0.0)}, method="direct")
+    i_top, i_bot = sol.electrode_current_A["top"], sol.electrode_current_A["bottom"]
+    assert abs(i_top + i_bot) <= 1e-10 * abs(i_top)
+    assert sol.kcl_residual < 1e-10
+    # node balance from branch currents
+    net = np.bincount(g.pairs[:, 0], sol.branch_current_A, d.n) - np.bincount(g.pairs[:, 1], sol.branch_current_A,
+                                                                              d.n)
+    free = np.ones(d.n, bool)
+    free[top] = free[bot] = False
+    free &= ~sol.floating
+    assert np.max(np.abs(net[free])) <= 1e-10 * abs(i_top)
+
+
+def test_linearity_and_reciprocity(rod):
+    d, g, bot, top = rod
+    a = solve_network(g, RHO, {"top": (top, 1.0), "bottom": (bot, 0.0)}, method="direct")
+    b = solve_network(g, RHO, {"top": (top, 7.5), "bottom": (bot, 0.0)}, method="direct")
+    np.testing.assert_allclose(b.branch_current_A, 7.5 * a.branch_current_A, rtol=1e-9,
+                               atol=1e-12 * np.abs(a.branch_current_A).max())
+    assert b.resistance_ohm == pytest.approx(a.resistance_ohm, rel=1e-12)
+    swapped = solve_network(g, RHO, {"bottom": (bot, 1.0), "top": (top, 0.0)}, method="direct")
+    assert swapped.resistance_ohm == pytest.approx(a.resistance_ohm, rel=1e-10)
+
+
+def test_rotation_translation_and_scale(rod):
+    d, g, bot, top = rod
+    ref = solve_network(g, RHO, {"top": (top, 1.0), "bottom": (bot, 0.0)}, method="direct").resistance_ohm
+    rng = np.random.default_rng(3)
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    moved = Domain(d.x @ q.T + [0.3, -2.0, 5.0], d.r, d.bonds)
+    r_moved = solve_network(build(moved), RHO, {"top": (top, 1.0), "bottom": (bot, 0.0)},
+                            method="direct").resistance_ohm
+    assert r_moved == pytest.approx(ref, rel=1e-10)
+    for s in (1e-3, 1e3):
+        scaled = Domain(d.x * s, d.r * s, d.bonds)
+        r_s = solve_network(build(scaled), RHO, {"top": (top, 1.0), "bottom": (bot, 0.0)},
+                            method="direct").resistance_ohm
+        assert r_s == pytest.approx(ref / s, rel=1e-10)
+    # resistivity: exact proportionality over 1e-8 .. 1e2 ohm m
+    for rho in (1e-8, 1e2):
+        r_rho = solve_network(g, rho, {"top": (top, 1.0), "bottom": (bot, 0.0)}, method="direct").resistance_ohm
+        assert r_rho == pytest.approx(ref * rho / RHO, rel=1e-10)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_every_backend_same_resistance(rod, method):
+    d, g, bot, top = rod
+    ref = solve_network(g, RHO, {"top": (top, 1.0), "bottom": (bot, 0.0)}, method="direct").resistance_ohm
+    sol = solve_network(g, RHO, {"top": (top, 1.0), "bottom": (bot, 0.0)}, method=method, rtol=1e-12)
+    assert sol.resistance_ohm == pytest.approx(ref, rel=1e-8)
+    assert sol.solve.converged and sol.solve.residual < 1e-11
+
+
+def test_small_rod_near_theory(rod):
+    """CI convergence check: the paper's model at 2000 elements.  Measured +6.9 % (seed 1); the paper
+    reports 12-16 % at 2000 and 4-6 % at 5000 (table III).  Band: 0 to +15 %."""
+    d, g, bot, top = rod
+    sol = solve_network(g, RHO, {"top": (top, 1.0), "bottom": (bot, 0.0)})
+    r_th = RHO * (5e-3 - 2 * d.rbar) / (np.pi * 1e-3**2)
+    assert 0.0 < sol.resistance_ohm / r_th - 1 < 0.15
+
+
+def test_floating_cluster_excluded_or_refused():
+    g = TransportGraph(np.array([[0, 1], [1, 2], [3, 4]]), np.ones(3), np.ones(5), "hand")
+    sol = solve_network(g, 1.0, {"a": ([0], 1.0), "b": ([2], 0.0)}, method="direct")
+    assert sol.n_floating == 2 and np.all(np.isnan(sol.potential_V[3:])) and sol.resistance_ohm == 2.0
+    assert np.all(sol.branch_current_A[2:] == 0)
+    with pytest.raises(ValueError, match="touch no electrode"):
+        solve_network(g, 1.0, {"a": ([0], 1.0), "b": ([2], 0.0)}, floating="refuse")
+
+
+def test_broken_specimen_has_infinite_resistance():
+    g = chain(6).without(np.array([False, False, True, False, False]))
+    sol = solve_network(g, 1.0, {"a": ([0], 1.0), "b": ([5], 0.0)}, method="direct")
+    assert sol.resistance_ohm == float("inf")
+    assert np.all(np.isfinite(sol.potential_V)) and sol.electrode_current_A["a"] == pytest.approx(0, abs=1e-15)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"rho_e": 0.0}, "rho_e must be a finite positive"),
+    ({"rho_e": -1.0}, "rho_e must be a finite positive"),
+    ({"rho_e": float("nan")}, "rho_e must be a finite positive"),
+    ({"potentials": {"a": ([], 1.0), "b": ([2], 0.0)}}, "selects no element"),
+    ({"potentials": {"a": ([0, 1], 1.0), "b": ([1], 0.0)}}, "share 1 elements"),
+    ({"potentials": {"a": ([0], float("inf")), "b": ([2], 0.0)}}, "potential must be finite"),
+    ({"potentials": {"a": ([0], 1.0), "b": ([9], 0.0)}}, "indices must be integers"),
+    ({"potentials": {}}, "at least one electrode"),
+    ({"potentials": {"a": ([0], 1.0), "b": ([2], 1.0)}}, "same potential"),
+    ({"method": "magic"}, "unknown solver method"),
+])
+def test_bad_input_refused(kwargs, match):
+    args = {"rho_e": 1.0, "potentials": {"a": ([0], 1.0), "b": ([2], 0.0)}, **kwargs}
+    with pytest.raises(ValueError, match=match):
+        solve_network(chain(3), args.pop("rho_e"), args.pop("potentials"), **args)

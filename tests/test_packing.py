@@ -1,0 +1,134 @@
+"""Packing generator (paper section 2.1): inside, density, coordination, reproducibility, files, bad input."""
+
+import numpy as np
+import pytest
+
+from dem import Box, Cylinder, Difference, Domain, mean_radius, pack, quality
+from dem.contacts import detect_contacts
+
+ROD = Cylinder((0, 0, 0), (0, 0, 1), 1e-3, 5e-3)
+
+
+@pytest.fixture(scope="module")
+def rod2000():
+    d = pack(ROD, n=2000, seed=1).with_contacts()
+    return d, quality(d, ROD, samples=100_000)
+
+
+def test_inside_tests_match_analytic_shapes():
+    rng = np.random.default_rng(0)
+    p = rng.uniform(-2e-3, 6e-3, (5000, 3))
+    rho = np.hypot(p[:, 0], p[:, 1])
+    inside = (rho < 1e-3) & (p[:, 2] > 0) & (p[:, 2] < 5e-3)
+    assert np.array_equal(ROD.sdf(p) < 0, inside)
+    # exact distance inside: min of radial and axial distances
+    exact = np.minimum.reduce([1e-3 - rho, p[:, 2], 5e-3 - p[:, 2]])
+    np.testing.assert_allclose(ROD.sdf(p)[inside], -exact[inside], atol=1e-15)
+    box = Box((0, 0, 0), (1, 2, 3))
+    hole = Cylinder((0.5, 1, -1), (0, 0, 1), 0.25, 5)
+    with pytest.raises(ValueError, match="volume_m3 is required"):
+        Difference(box, [hole])  # the hole pokes out: its volume is not the volume removed
+    plate = Difference(box, [hole], volume_m3=6 - np.pi * 0.25**2 * 3)
+    inner = Difference(box, [Box((0.1, 0.1, 0.1), (0.2, 0.2, 0.2))])
+    assert inner.volume == pytest.approx(6 - 1e-3)
+    q = np.array([[0.5, 1.0, 1.0], [0.9, 1.0, 1.0], [0.5, 0.3, 1.5]])
+    np.testing.assert_allclose(plate.sdf(q), [0.25, -0.1, -0.3], atol=1e-15)
+
+
+def test_all_elements_inside_and_mean_radius_from_eq1(rod2000):
+    d, q = rod2000
+    assert np.all(ROD.sdf(d.x) + d.r <= 1e-15)
+    assert q["all_inside"]
+    assert d.meta["packing"]["rbar_m"] == pytest.approx(mean_radius(ROD.volume, 2000))
+    assert d.meta["packing"]["rbar_m"] == pytest.approx(106e-6, rel=0.01)  # paper table III: 106 um
+    rbar = d.meta["packing"]["rbar_m"]
+    assert d.r.min() >= 0.875 * rbar and d.r.max() <= 1.125 * rbar
+
+
+def test_density_and_coordination_bands(rod2000):
+    """Measured at 2000 elements: fraction ~0.635, core ~0.66, coordination ~6.9 (paper fig. 2: 6.7)."""
+    _, q = rod2000
+    assert 0.62 <= q["fraction"] <= 0.65
+    assert 0.63 <= q["fraction_core"] <= 0.68
+    assert 6.3 <= q["coordination_mean"] <= 7.3
+    assert q["coordination_min"] >= 1 and q["coordination_max"] <= 13
+    assert q["overlap_mean_rbar"] < 0.05 and q["overlap_max_rbar"] < 0.4
+    assert q["eccentricity_below_0.4"] > 0.5 and q["eccentricity_above_1.2"] < 0.02
+    assert q["components"] <= 3 and q["isolated_elements"] <= 2
+
+
+def test_seed_reproducible_and_seeds_differ():
+    a = pack(ROD, n=300, seed=7)
+    b = pack(ROD, n=300, seed=7)
+    c = pack(ROD, n=300, seed=8)
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.r, b.r)
+    assert not np.allclose(a.x, c.x)
+
+
+def test_count_from_mean_radius():
+    box = Box((0, 0, 0), (1e-3, 1e-3, 1e-3))
+    d = pack(box, rbar=0.1e-3, seed=1)
+    assert d.n == round(0.63 * 1e-9 / (4 / 3 * np.pi * 1e-12))
+
+
+def test_save_load_round_trip(tmp_path, rod2000):
+    d, _ = rod2000
+    d.save(tmp_path / "d.npz")
+    e = Domain.load(tmp_path / "d.npz")
+    assert np.array_equal(d.x, e.x) and np.array_equal(d.r, e.r) and np.array_equal(d.bonds, e.bonds)
+    assert e.meta["packing"] == d.meta["packing"]
+    d.export_vtp(tmp_path / "d.vtp", point_data={"z": d.x[:, 2]}, bonds_path=tmp_path / "b.vtp")
+    assert (tmp_path / "d.vtp").read_text().count("<DataArray") == 6
+    assert not list(tmp_path.glob(".*part"))
+
+
+def test_vtp_is_read_by_vtk(tmp_path):
+    pv = pytest.importorskip("pyvista")
+    d = pack(ROD, n=200, seed=1).with_contacts()
+    d.export_vtp(tmp_path / "d.vtp", bonds_path=tmp_path / "b.vtp", bond_data={"length": d.bond_length()})
+    m = pv.read(tmp_path / "d.vtp")
+    assert m.n_points == d.n
+    np.testing.assert_array_equal(m["radius"], d.r)
+    b = pv.read(tmp_path / "b.vtp")
+    assert b.n_cells == len(d.bonds)
+    np.testing.assert_allclose(b["length"], d.bond_length())
+
+
+def test_contact_rule():
+    x = np.array([[0, 0, 0], [2.0, 0, 0], [4.05, 0, 0], [6.2, 0, 0]])
+    r = np.ones(4)
+    assert detect_contacts(x, r, gap=0.0).tolist() == [[0, 1]]
+    assert detect_contacts(x, r, gap=0.03).tolist() == [[0, 1], [1, 2]]
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"n": 0}, "n must be a positive integer"),
+    ({"n": -5}, "n must be a positive integer"),
+    ({"n": 2.5}, "n must be a positive integer"),
+    ({"rbar": -1.0}, "rbar must be a positive length"),
+    ({"rbar": 1.0}, "too large"),
+    ({"n": 10, "rbar": 1e-4}, "exactly one of"),
+    ({"n": 10, "dispersion": 1.0}, r"dispersion must be in \[0, 1\)"),
+    ({"n": 10, "dispersion": -0.1}, r"dispersion must be in \[0, 1\)"),
+    ({"n": 10, "seed": "a"}, "seed must be an integer"),
+])
+def test_bad_input_refused(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        pack(ROD, **kwargs)
+
+
+def test_radius_that_does_not_fit_stops():
+    thin = Box((0, 0, 0), (1e-3, 1e-3, 1e-5))  # 10 um thick, the elements of n=2 are ~600 um
+    with pytest.raises(ValueError, match="do not fit"):
+        pack(thin, n=2, seed=0)
+
+
+def test_zero_volume_container_refused():
+    class Flat:
+        volume = 0.0
+        bounds = (np.zeros(3), np.ones(3))
+
+    with pytest.raises(ValueError, match="volume must be positive"):
+        pack(Flat(), n=10)
+    with pytest.raises(ValueError, match="hi > lo"):
+        Box((0, 0, 0), (1, 1, 0))
