@@ -6,11 +6,13 @@ radii enlarged by a relative gap tolerance,
     |x_i - x_j| <= (1 + gap) (r_i + r_j).
 
 A packing quenched at jamming has overlapping pairs (delta > 0) and near-touching pairs separated by small
-gaps; ``gap`` decides how many of the latter count.  Measured on rod packings of 1000-20000 elements (seeds 1, 2):
-gap 0 (touching or overlapping only) gives a mean coordination of 6.5-6.7 but leaves some elements with no
-contact; gap 0.01 gives 6.7-6.9 with few isolated elements; gap 0.02 gives 6.9-7.2.  The default 0.01 is
-the closest to the paper's fig. 2 (mean 6.7, range 2-11).  The packing report shows what a domain got, and
-``python -m dem pack --gap`` changes it.
+gaps; ``gap`` decides how many of the latter count.  The default is ``gap = 0``: bonded when touching or
+overlapping, the plain DEM definition.  Measured on rod packings of 1000-20000 elements (3 seeds): gap 0
+gives a mean coordination of 6.5-6.7 (the paper's fig. 2: 6.7), with a few rattlers (elements with no
+contact, left floating by the network); gap 0.01 gives 6.7-6.9, gap 0.02 6.9-7.2.  The paper's model is
+sensitive to it (more contacts, smaller alpha(n), higher resistance): on the rod at 20000 elements the
+error against theory is +3.5 % at gap 0, +5.4 % at 0.01, +6.3 % at 0.02 (``make rod``, report section
+"What the error is made of").  ``python -m dem pack --gap`` changes it.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-DEFAULT_GAP = 0.01
+DEFAULT_GAP = 0.0
 
 
 def detect_contacts(x, r, gap: float = DEFAULT_GAP) -> np.ndarray:

@@ -213,3 +213,185 @@ class Difference:
         if len(owners) > 1:
             raise KeyError(f"face name {name!r} is ambiguous: rename it in one of the parts")
         return owners[0].face_distance(name, x)
+
+
+def _closest_on_triangles(p, a, b, c):
+    """Closest points on triangles (a, b, c) to points p, all (k, 3); and the feature hit.
+
+    Returns ``(q, feature)`` with feature 0 = face interior, 1/2/3 = vertex a/b/c, 4/5/6 = edge ab/bc/ca.
+    Ericson, Real-Time Collision Detection, 5.1.5, vectorised.
+    """
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
+    bp = p - b
+    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
+    cp = p - c
+    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    denom = va + vb + vc
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = np.where(denom != 0, vb / denom, 0.0)
+        w = np.where(denom != 0, vc / denom, 0.0)
+        q = a + ab * v[:, None] + ac * w[:, None]
+        feature = np.zeros(len(p), dtype=np.int8)
+        # edges (checked before vertices, which override them)
+        m = (va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0)  # bc
+        t = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        q[m] = b[m] + (c - b)[m] * t[m, None]
+        feature[m] = 5
+        m = (vb <= 0) & (d2 >= 0) & (d6 <= 0)  # ca
+        t = d2 / (d2 - d6)
+        q[m] = a[m] + ac[m] * t[m, None]
+        feature[m] = 6
+        m = (vc <= 0) & (d1 >= 0) & (d3 <= 0)  # ab
+        t = d1 / (d1 - d3)
+        q[m] = a[m] + ab[m] * t[m, None]
+        feature[m] = 4
+    for m, vert, code in (((d1 <= 0) & (d2 <= 0), a, 1), ((d3 >= 0) & (d4 <= d3), b, 2),
+                          ((d6 >= 0) & (d5 <= d6), c, 3)):
+        q[m] = vert[m]
+        feature[m] = code
+    return q, feature
+
+
+class TriangleMesh:
+    """A solid bounded by a closed, outward-oriented triangulated surface (any CAD shape, a STEP file).
+
+    Parameters
+    ----------
+    vertices : (nv, 3) [m].
+    triangles : (nt, 3) int, counter-clockwise seen from outside.
+    labels : (nt,) int, the face each triangle belongs to; ``label_names`` maps labels to face names.
+
+    The signed distance is exact for the triangulated surface (closest point over all triangles, found
+    through a k-d tree with a bound that guarantees no closer triangle is missed); its sign comes from the
+    angle-weighted pseudo-normal of the closest feature (Baerentzen and Aanaes 2005), correct for closed
+    manifold surfaces.  A curved CAD face is represented by its facets: refine the triangulation to bring
+    that geometric error down (it is of order h^2 / R).
+    """
+
+    def __init__(self, vertices, triangles, labels=None, label_names=None, k: int = 16):
+        v = np.asarray(vertices, dtype=float)
+        t = np.asarray(triangles, dtype=np.int64)
+        if v.ndim != 2 or v.shape[1] != 3 or t.ndim != 2 or t.shape[1] != 3 or len(t) < 4:
+            raise ValueError("a closed surface needs vertices (nv, 3) and at least 4 triangles (nt, 3)")
+        if t.min() < 0 or t.max() >= len(v):
+            raise ValueError("triangle indices must lie in [0, number of vertices)")
+        self.v, self.t = v, t
+        self.labels = np.zeros(len(t), dtype=np.int64) if labels is None else np.asarray(labels, np.int64)
+        self.label_names = dict(label_names or {})
+        self._check_closed()
+        a, b, c = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
+        self._volume = float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+        if not self._volume > 0:
+            raise ValueError(f"the surface encloses volume {self._volume:.3g} m^3: it is inside out or degenerate")
+        cross = np.cross(b - a, c - a)
+        area2 = np.linalg.norm(cross, axis=1)
+        if np.any(area2 <= 0):
+            raise ValueError(f"{int(np.sum(area2 <= 0))} triangles have zero area")
+        self._fn = cross / area2[:, None]
+        self._pseudo_normals(a, b, c)
+        self._k = k
+        self._trees = {}
+
+    def _check_closed(self):
+        e = np.concatenate([self.t[:, [0, 1]], self.t[:, [1, 2]], self.t[:, [2, 0]]])
+        key = np.sort(e, axis=1)
+        _, inv, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+        if np.any(counts != 2):
+            raise ValueError(f"the surface is open or non-manifold: {int(np.sum(counts != 2))} edges are not "
+                             "shared by exactly two triangles")
+        self._edge_of = inv.reshape(3, -1).T  # per triangle: edge ids of ab, bc, ca
+
+    def _pseudo_normals(self, a, b, c):
+        nt = len(self.t)
+        # edges: sum of the two face normals
+        ne = np.zeros((self._edge_of.max() + 1, 3))
+        for k in range(3):
+            np.add.at(ne, self._edge_of[:, k], self._fn)
+        self._en = ne
+        # vertices: angle-weighted sum of face normals
+        nv = np.zeros_like(self.v)
+        corners = ((a, b, c), (b, c, a), (c, a, b))
+        for k, (p, q, r) in enumerate(corners):
+            u, w = q - p, r - p
+            ang = np.arccos(np.clip(np.einsum("ij,ij->i", u, w) / (np.linalg.norm(u, axis=1)
+                                                                   * np.linalg.norm(w, axis=1)), -1, 1))
+            np.add.at(nv, self.t[:, k], self._fn * ang[:, None])
+        self._vn = nv
+        del nt
+
+    def _tree(self, label):
+        if label not in self._trees:
+            idx = np.arange(len(self.t)) if label is None else np.nonzero(self.labels == label)[0]
+            a, b, c = (self.v[self.t[idx, k]] for k in range(3))
+            centroid = (a + b + c) / 3.0
+            reach = np.max(np.linalg.norm(np.stack([a, b, c]) - centroid, axis=2))
+            from scipy.spatial import cKDTree
+
+            self._trees[label] = (cKDTree(centroid), idx, float(reach))
+        return self._trees[label]
+
+    def _closest(self, x, label=None):
+        """Closest triangle, point and feature for each point (exact)."""
+        tree, idx, reach = self._tree(label)
+        k = min(self._k, len(idx))
+        dc, cand = tree.query(x, k=k)
+        dc, cand = dc.reshape(len(x), k), cand.reshape(len(x), k)
+        best_d = np.full(len(x), np.inf)
+        best = np.zeros(len(x), dtype=np.int64)
+        best_q = np.zeros_like(x)
+        best_f = np.zeros(len(x), dtype=np.int8)
+
+        def consider(points_idx, tri_local):
+            tri = idx[tri_local]
+            a, b, c = (self.v[self.t[tri, j]] for j in range(3))
+            q, feat = _closest_on_triangles(x[points_idx], a, b, c)
+            d = np.linalg.norm(x[points_idx] - q, axis=1)
+            better = d < best_d[points_idx]
+            pi = points_idx[better]
+            best_d[pi], best[pi], best_q[pi], best_f[pi] = d[better], tri[better], q[better], feat[better]
+
+        for j in range(k):
+            consider(np.arange(len(x)), cand[:, j])
+        # a triangle whose centroid is farther than best_d + reach cannot be closer; where the k-th centroid
+        # is nearer than that, look at more candidates (k doubled) until the bound holds or all are seen
+        unsure = np.nonzero(dc[:, -1] < best_d + reach)[0] if k < len(idx) else np.zeros(0, dtype=np.int64)
+        while len(unsure):
+            k_old, k = k, min(2 * k, len(idx))
+            dc, cand = tree.query(x[unsure], k=k)
+            for j in range(k_old, k):
+                consider(unsure, cand[:, j])
+            unsure = unsure[dc[:, -1] < best_d[unsure] + reach] if k < len(idx) else unsure[:0]
+        return best_d, best, best_q, best_f
+
+    @property
+    def bounds(self):
+        return self.v.min(axis=0), self.v.max(axis=0)
+
+    @property
+    def volume(self) -> float:
+        return self._volume
+
+    def sdf(self, x) -> np.ndarray:
+        x = _as_points(x)
+        d, tri, q, feat = self._closest(x)
+        n = self._fn[tri].copy()
+        for code, col in ((4, 0), (5, 1), (6, 2)):
+            m = feat == code
+            n[m] = self._en[self._edge_of[tri[m], col]]
+        for code, col in ((1, 0), (2, 1), (3, 2)):
+            m = feat == code
+            n[m] = self._vn[self.t[tri[m], col]]
+        side = np.einsum("ij,ij->i", x - q, n)
+        return np.where(side < 0, -d, d)
+
+    @property
+    def face_names(self) -> tuple[str, ...]:
+        return tuple(self.label_names[k] for k in sorted(self.label_names))
+
+    def face_distance(self, name: str, x) -> np.ndarray:
+        labels = [k for k, v in self.label_names.items() if v == name]
+        if not labels:
+            raise KeyError(f"unknown face {name!r}; valid faces: {', '.join(self.face_names)}")
+        return self._closest(_as_points(x), labels[0])[0]

@@ -4,14 +4,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from .contacts import DEFAULT_GAP
 
 
-def on_face(domain, container, face: str, tol: float = DEFAULT_GAP) -> np.ndarray:
+#: relative tolerance of "touching a face": the packing leaves wall elements at ``r_i (1 + 1e-9)`` or nearer
+FACE_TOL = 0.01
+
+
+def on_face(domain, container, face: str, tol: float = FACE_TOL) -> np.ndarray:
     """Indices of the elements touching ``face``: distance to the face <= ``(1 + tol) r_i``.
 
-    This is the paper's rule (potentials "applied to nodes", the elements at the ends), with the same
-    relative tolerance as the contact rule, so an element touches a face as it would touch a neighbour.
+    This is the paper's rule: potentials are "applied to nodes", the elements at the ends.  On our rod
+    packings the selected centres lie on average 1.00 rbar from their face (``make rod``), as the paper's
+    reference length ``l - 2 rbar`` assumes.
     """
     if not (np.isfinite(tol) and 0 <= tol < 1):
         raise ValueError(f"tol must be in [0, 1), got {tol!r}")

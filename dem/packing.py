@@ -139,16 +139,16 @@ def _fire_sums(f, v, x, x_ref):  # pragma: no cover - compiled
     return fv, ff, vv, fmax2, dmax2
 
 
-def _forces(x, r, pairs, sdf, skin, f):
-    """Forces ``-dE/dx`` (into ``f``) and the energy ``E`` of pair overlaps and wall penetrations."""
+def _forces(x, r, pairs, sdf, near, f):
+    """Forces ``-dE/dx`` (into ``f``) and the energy ``E`` of pair overlaps and wall penetrations.
+
+    Only the elements in ``near`` can touch a wall (see the Verlet update in :func:`pack`).
+    """
     energy = _pair_forces(x, r, pairs, f)
-    # walls: only elements within the skin of the boundary are looked at
-    s = sdf(x)
-    near = np.nonzero(s + r > -skin)[0]
     if len(near):
-        pen = s[near] + r[near]
-        inside = pen > 0
-        near, pen = near[inside], pen[inside]
+        pen = sdf(x[near]) + r[near]
+        hit = pen > 0
+        near, pen = near[hit], pen[hit]
         if len(near):
             f[near] -= pen[:, None] * _sdf_gradient(sdf, x[near])
             energy += 0.5 * float(pen @ pen)
@@ -206,7 +206,10 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
                 keep = np.einsum("ij,ij->i", d, d) < (r[pairs[:, 0]] + r[pairs[:, 1]] + skin) ** 2
                 pairs = np.ascontiguousarray(pairs[keep])
             x_ref = x.copy()
-        energy = _forces(x, r, pairs, sdf, skin, f)
+            # sdf is 1-Lipschitz and no element moves more than skin/2 before the next rebuild, so only
+            # these can reach the wall until then
+            near = np.nonzero(sdf(x) + r > -0.5 * skin)[0]
+        energy = _forces(x, r, pairs, sdf, near, f)
         power, ff, vv, fmax2, dmax2 = _fire_sums(f, v, x, x_ref)
         fmax = float(np.sqrt(fmax2))
         if fmax < ftol:

@@ -1,0 +1,80 @@
+"""What a validation case declares, and the rows it returns.
+
+A case is an object with
+
+- ``name``, ``title``, ``description`` (the physics and the reference, for the report);
+- ``physics``: the set of physics it needs, e.g. ``{"electrical"}`` or ``{"electrical", "thermal"}``;
+  the runner and the engines compute nothing else;
+- ``material``: a :class:`Material` (SI);
+- ``sizes``, ``seeds``, ``models``: the default sweep (element counts x packing seeds x conductance models);
+- ``run_point(model, n, seed, artifacts=None) -> list[dict]``: one sweep point, pure (no shared state), each
+  row a measured quantity ``{"quantity", "value", "reference", "n_elements", ...}``; when ``artifacts`` is a
+  folder, the point also writes its field files there (``.vtp``);
+- ``paper``: the paper's figures, ``{quantity: {n: [error per packing, as a fraction]}}`` (may be empty);
+- optionally ``report_sections(df, outdir) -> str``: case-specific Markdown (plots, diagnostics).
+
+Built-in cases subclass :class:`Case`; a user's own case is any ``.py`` file defining ``CASE`` with these
+attributes, run by ``python -m cases run path/to/file.py`` through the same runner and report.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+COLUMNS = ["case", "model", "n_target", "n_elements", "seed", "quantity", "value", "reference", "rel_error",
+           "wall_s"]
+
+
+@dataclass(frozen=True)
+class Material:
+    """Isotropic material, SI units."""
+
+    name: str
+    rho_e: float  # electrical resistivity [ohm m]
+    rho_c: float | None = None  # density [kg/m^3]
+    c: float | None = None  # specific heat capacity [J/(kg K)]
+    lam: float | None = None  # thermal conductivity [W/(m K)]
+    E: float | None = None  # Young's modulus [Pa]
+    nu: float | None = None  # Poisson's ratio [-]
+    G: float | None = None  # shear modulus [Pa]
+    tau_y: float | None = None  # shear yield stress [Pa]
+
+    def __post_init__(self):
+        for k, v in self.__dict__.items():
+            if k != "name" and v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"material {self.name!r}: {k} must be finite and positive, got {v!r}")
+
+
+#: AISI 304L stainless steel, paper table II
+STEEL_304L = Material("AISI 304L", rho_e=0.73e-6, rho_c=7900.0, c=500.0, lam=15.0, E=210e9, nu=0.3)
+#: ASTM 40 grey cast iron, paper table IV
+CAST_IRON_40 = Material("ASTM 40 grey cast iron", rho_e=0.11e-6, rho_c=7060.0, G=48.062e9, tau_y=400e6)
+
+
+def row(quantity: str, value: float, reference: float | None = None, **extra) -> dict:
+    """One tidy row; ``rel_error = (value - reference) / reference`` when a reference is given."""
+    ref = float("nan") if reference is None else float(reference)
+    rel = (value - ref) / ref if (reference is not None and ref != 0 and math.isfinite(value)) else float("nan")
+    return {"quantity": quantity, "value": float(value), "reference": ref, "rel_error": rel, **extra}
+
+
+class Case:
+    """Base class of the built-in cases (attributes documented in the module docstring)."""
+
+    name = ""
+    title = ""
+    description = ""
+    physics: frozenset = frozenset({"electrical"})
+    material: Material = STEEL_304L
+    sizes: tuple = ()
+    seeds: tuple = (1, 2, 3)
+    models: tuple = ("dem-paper",)
+    paper: dict = {}
+    field_point: tuple | None = None  # (model, n, seed) whose fields are written for ParaView
+
+    def run_point(self, model: str, n: int, seed: int, artifacts=None) -> list[dict]:
+        raise NotImplementedError
+
+    def report_sections(self, df, outdir) -> str:
+        return ""

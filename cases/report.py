@@ -1,0 +1,121 @@
+"""Reports: ``report.md`` with the error table laid out like the paper's, and the convergence plot.
+
+Reads the tidy results of a case (``results.csv``), writes ``report.md`` and PNG plots beside it.  Every
+report states the command, commit, date and machine that produced it.  matplotlib is imported here only.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import platform
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from dem.io import atomic_path, atomic_write_text
+
+
+def provenance(command: str | None = None) -> str:
+    root = Path(__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True,
+                                text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                               capture_output=True, text=True, check=True).stdout.strip()
+        commit += " (with uncommitted changes)" if dirty else ""
+    except (OSError, subprocess.CalledProcessError):
+        commit = "unknown"
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            cpu = next((ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name")), cpu)
+    except OSError:
+        pass
+    command = command or "python -m cases " + " ".join(sys.argv[1:])
+    date = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    return (f"- command: `{command}`\n- commit: {commit}\n- date: {date}\n"
+            f"- machine: {cpu}, {os.cpu_count()} cores, Python {platform.python_version()}\n")
+
+
+def error_table(df: pd.DataFrame, quantity: str, paper: dict | None = None) -> str:
+    """Markdown table: rows N (with rbar), columns seeds (signed error %), the paper's errors beside."""
+    d = df[df.quantity == quantity]
+    if d.empty:
+        return ""
+    seeds = sorted(d.seed.unique())
+    rbar = df[df.quantity == "rbar_m"].groupby("n_target").value.mean()
+    out = []
+    for model, dm in d.groupby("model"):
+        head = "| N | rbar (um) | " + " | ".join(f"error seed {s} (%)" for s in seeds) + " | mean abs (%) |"
+        sep = "|---" * (3 + len(seeds)) + "|"
+        if paper:
+            head += " paper (%) |"
+            sep += "---|"
+        out += [f"**{model}**, `{quantity}`", "", head, sep]
+        for n, g in dm.groupby("n_target"):
+            errs = [g[g.seed == s].rel_error.mean() for s in seeds]
+            line = f"| {n} | {1e6 * rbar.get(n, np.nan):.0f} | " + " | ".join(f"{100 * e:+.2f}" for e in errs)
+            line += f" | {100 * np.nanmean(np.abs(errs)):.2f} |"
+            if paper:
+                p = paper.get(n)
+                line += (" " + " / ".join(f"{100 * e:.2f}" for e in p) + " |") if p else " |"
+            out.append(line)
+        out.append("")
+    return "\n".join(out) + "\n"
+
+
+def convergence_plot(df: pd.DataFrame, quantity: str, path, paper: dict | None = None, title: str = "") -> None:
+    """|error| against N: each seed as a point, the seed mean as a line, the paper's points overlaid."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    d = df[df.quantity == quantity]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for k, (model, dm) in enumerate(d.groupby("model")):
+        color = f"C{k}"
+        ax.scatter(dm.n_elements, 100 * dm.rel_error.abs(), s=14, color=color, alpha=0.6)
+        mean = dm.groupby("n_target").agg(n=("n_elements", "mean"), e=("rel_error", lambda e: e.abs().mean()))
+        ax.plot(mean.n, 100 * mean.e, "-", color=color, label=f"{model} (mean of seeds)")
+    if paper:
+        ns = [n for n in paper for _ in paper[n]]
+        es = [100 * abs(e) for n in paper for e in paper[n]]
+        ax.scatter(ns, es, marker="x", color="k", label="paper")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("number of elements N")
+    ax.set_ylabel(f"|relative error| of {quantity} (%)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
+
+
+def write_case_report(case, df: pd.DataFrame, outdir, command: str | None = None) -> Path:
+    outdir = Path(outdir)
+    parts = [f"# {case.title or case.name}", "", provenance(command), "", (case.description or "").strip(), ""]
+    for quantity, paper in (case.paper or {None: None}).items():
+        if quantity is None:
+            continue
+        parts += [f"## Error of `{quantity}` against the reference", "", error_table(df, quantity, paper)]
+        if getattr(case, "paper_note", ""):
+            parts += [case.paper_note, ""]
+        png = f"convergence_{quantity}.png"
+        convergence_plot(df, quantity, outdir / png, paper, title=case.title)
+        parts += [f"![convergence]({png})", ""]
+    parts.append(case.report_sections(df, outdir))
+    fields = sorted((outdir / "fields").glob("*.vtp")) if (outdir / "fields").exists() else []
+    if fields:
+        parts += ["## Fields for ParaView", ""] + [f"- `fields/{f.name}` (not committed; regenerate with the "
+                                                    "command above)" for f in fields] + [""]
+    path = outdir / "report.md"
+    atomic_write_text(path, "\n".join(parts))
+    return path

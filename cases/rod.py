@@ -1,0 +1,104 @@
+"""Uniform field in a rod (paper section 3.1, table III, fig. 7).
+
+Cylinder r = 1 mm, l = 5 mm, AISI 304L (rho_e = 0.73e-6 ohm m), 1 V across the ends.  The potentials are
+imposed on the elements touching the end faces, so the reference is the resistance of the rod between the
+planes through those elements' centres, taken as the paper does: ``R_th = rho_e (l - 2 rbar) / (pi r^2)``.
+Electrical only: no thermal work is done.
+
+Besides the resistance, each point records what explains its error:
+
+- ``electrode_gap_m``: the mean distance of the electrode elements' centres from their end face; the paper's
+  reference assumes ``rbar``;  ``resistance_ohm@offset`` compares R with ``rho_e l_eff / (pi r^2)``, where
+  ``l_eff`` is measured between the mean electrode planes (what is left is the network's own error);
+- ``resistance_ohm@gap=0.01`` / ``@gap=0.02``: R on the same packing bonded with looser contact rules;
+- ``coordination_mean``, ``fraction``, ``fraction_core``: packing quality (walls are less dense).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from dem import build, on_face, pack, quality, solve_network
+from dem.contacts import DEFAULT_GAP
+
+from .case import STEEL_304L, Case, row
+from .geometry import rod
+
+
+class RodCase(Case):
+    name = "rod"
+    title = "Uniform field: equivalent resistance of a rod (paper 3.1, table III)"
+    description = __doc__
+    physics = frozenset({"electrical"})
+    material = STEEL_304L
+    sizes = (1000, 2000, 5000, 10000, 20000)
+    seeds = (1, 2, 3)
+    models = ("dem-paper",)
+    paper = {"resistance_ohm": {1000: [0.0608, 0.1051, 0.0919], 2000: [0.1228, 0.1257, 0.1556],
+                                5000: [0.0411, 0.0580, 0.0404], 10000: [0.0441, 0.0360, 0.0331],
+                                20000: [0.0260, 0.0292, 0.0304]}}
+    paper_note = "Paper table III: errors against rho_e (l - 2 rbar) / (pi r^2); their sign is not given."
+    field_point = ("dem-paper", 5000, 1)
+    radius_m, length_m, voltage_V = 1e-3, 5e-3, 1.0
+
+    def run_point(self, model, n, seed, artifacts=None):
+        t0 = time.perf_counter()
+        container = rod(self.radius_m, self.length_m).container()
+        domain = pack(container, n=n, seed=seed).with_contacts(DEFAULT_GAP)
+        rho = self.material.rho_e
+        area = np.pi * self.radius_m**2
+
+        def resistance(d):
+            g = build(d, model)
+            bot, top = on_face(d, container, "bottom"), on_face(d, container, "top")
+            return solve_network(g, rho, {"top": (top, self.voltage_V), "bottom": (bot, 0.0)}), bot, top, g
+
+        sol, bot, top, graph = resistance(domain)
+        wall = time.perf_counter() - t0
+        rbar = domain.rbar
+        r_th = rho * (self.length_m - 2 * rbar) / area
+        gap_bot = float(np.mean(domain.x[bot, 2]))
+        gap_top = float(np.mean(self.length_m - domain.x[top, 2]))
+        l_eff = self.length_m - gap_bot - gap_top
+        q = quality(domain, container, samples=100_000)
+        rows = [row("resistance_ohm", sol.resistance_ohm, r_th),
+                row("resistance_ohm@offset", sol.resistance_ohm, rho * l_eff / area),
+                row("electrode_gap_m", 0.5 * (gap_bot + gap_top), rbar),
+                row("electrode_elements", len(bot) + len(top)),
+                row("floating_elements", sol.n_floating),
+                row("kcl_residual", sol.kcl_residual),
+                row("rbar_m", rbar),
+                row("coordination_mean", q["coordination_mean"]),
+                row("fraction", q["fraction"]),
+                row("fraction_core", q["fraction_core"])]
+        for gap in (0.01, 0.02):
+            r_gap = resistance(domain.with_contacts(gap))[0].resistance_ohm
+            rows.append(row(f"resistance_ohm@gap={gap:g}", r_gap, r_th))
+        for r in rows:
+            r.update(n_elements=domain.n, wall_s=wall if r["quantity"] == "resistance_ohm" else float("nan"))
+        if artifacts is not None:
+            domain.export_vtp(artifacts / f"rod_{model}_n{n}_s{seed}.vtp",
+                              point_data={"potential_V": sol.potential_V})
+        return rows
+
+    def report_sections(self, df, outdir) -> str:
+        d = df[df.model.str.startswith("dem")]
+        out = ["## What the error is made of", "",
+               "Mean over seeds, signed errors in % (value / reference - 1):", "",
+               "| N | vs paper's R_th | vs R with measured electrode planes | mean electrode gap / rbar "
+               "| R, gap = 0.01 | R, gap = 0.02 | coordination | fraction (core) |",
+               "|---|---|---|---|---|---|---|---|"]
+        for n, g in d.groupby("n_target"):
+            def m(q, col="rel_error", g=g):
+                return g[g.quantity == q][col].mean()
+            out.append(f"| {n} | {100 * m('resistance_ohm'):+.2f} | {100 * m('resistance_ohm@offset'):+.2f} | "
+                       f"{m('electrode_gap_m', 'value') / m('rbar_m', 'value'):.3f} | "
+                       f"{100 * m('resistance_ohm@gap=0.01'):+.2f} | {100 * m('resistance_ohm@gap=0.02'):+.2f} | "
+                       f"{m('coordination_mean', 'value'):.2f} | {m('fraction', 'value'):.3f} "
+                       f"({m('fraction_core', 'value'):.3f}) |")
+        return "\n".join(out) + "\n"
+
+
+CASE = RodCase()
