@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 
@@ -215,43 +216,57 @@ class Difference:
         return owners[0].face_distance(name, x)
 
 
-def _closest_on_triangles(p, a, b, c):
-    """Closest points on triangles (a, b, c) to points p, all (k, 3); and the feature hit.
+@numba.njit(cache=True)
+def _closest_kernel(p, cand, v, t, best_d, best_t, best_q, best_f):  # pragma: no cover - compiled
+    """Update, for each point p[i], the closest triangle among ``cand[i, :]`` (indices into t; -1 = none).
 
-    Returns ``(q, feature)`` with feature 0 = face interior, 1/2/3 = vertex a/b/c, 4/5/6 = edge ab/bc/ca.
-    Ericson, Real-Time Collision Detection, 5.1.5, vectorised.
+    Closest point on a triangle after Ericson, Real-Time Collision Detection, 5.1.5; the feature hit is
+    0 = face interior, 1/2/3 = vertex a/b/c, 4/5/6 = edge ab/bc/ca.
     """
-    ab, ac, ap = b - a, c - a, p - a
-    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
-    bp = p - b
-    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
-    cp = p - c
-    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
-    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
-    denom = va + vb + vc
-    with np.errstate(divide="ignore", invalid="ignore"):
-        v = np.where(denom != 0, vb / denom, 0.0)
-        w = np.where(denom != 0, vc / denom, 0.0)
-        q = a + ab * v[:, None] + ac * w[:, None]
-        feature = np.zeros(len(p), dtype=np.int8)
-        # edges (checked before vertices, which override them)
-        m = (va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0)  # bc
-        t = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-        q[m] = b[m] + (c - b)[m] * t[m, None]
-        feature[m] = 5
-        m = (vb <= 0) & (d2 >= 0) & (d6 <= 0)  # ca
-        t = d2 / (d2 - d6)
-        q[m] = a[m] + ac[m] * t[m, None]
-        feature[m] = 6
-        m = (vc <= 0) & (d1 >= 0) & (d3 <= 0)  # ab
-        t = d1 / (d1 - d3)
-        q[m] = a[m] + ab[m] * t[m, None]
-        feature[m] = 4
-    for m, vert, code in (((d1 <= 0) & (d2 <= 0), a, 1), ((d3 >= 0) & (d4 <= d3), b, 2),
-                          ((d6 >= 0) & (d5 <= d6), c, 3)):
-        q[m] = vert[m]
-        feature[m] = code
-    return q, feature
+    q = np.empty(3)
+    for i in range(p.shape[0]):
+        for jj in range(cand.shape[1]):
+            tri = cand[i, jj]
+            if tri < 0:
+                continue
+            a, b, c = v[t[tri, 0]], v[t[tri, 1]], v[t[tri, 2]]
+            ab, ac, ap = b - a, c - a, p[i] - a
+            d1, d2 = ab @ ap, ac @ ap
+            bp = p[i] - b
+            d3, d4 = ab @ bp, ac @ bp
+            cp = p[i] - c
+            d5, d6 = ab @ cp, ac @ cp
+            vc = d1 * d4 - d3 * d2
+            vb = d5 * d2 - d1 * d6
+            va = d3 * d6 - d5 * d4
+            if d1 <= 0 and d2 <= 0:
+                q[:] = a
+                feat = 1
+            elif d3 >= 0 and d4 <= d3:
+                q[:] = b
+                feat = 2
+            elif d6 >= 0 and d5 <= d6:
+                q[:] = c
+                feat = 3
+            elif vc <= 0 and d1 >= 0 and d3 <= 0:
+                q[:] = a + ab * (d1 / (d1 - d3))
+                feat = 4
+            elif vb <= 0 and d2 >= 0 and d6 <= 0:
+                q[:] = a + ac * (d2 / (d2 - d6))
+                feat = 6
+            elif va <= 0 and (d4 - d3) >= 0 and (d5 - d6) >= 0:
+                q[:] = b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)))
+                feat = 5
+            else:
+                den = 1.0 / (va + vb + vc)
+                q[:] = a + ab * (vb * den) + ac * (vc * den)
+                feat = 0
+            dd = np.sqrt(np.sum((p[i] - q) ** 2))
+            if dd < best_d[i]:
+                best_d[i] = dd
+                best_t[i] = tri
+                best_q[i] = q
+                best_f[i] = feat
 
 
 class TriangleMesh:
@@ -342,26 +357,16 @@ class TriangleMesh:
         best = np.zeros(len(x), dtype=np.int64)
         best_q = np.zeros_like(x)
         best_f = np.zeros(len(x), dtype=np.int8)
-
-        def consider(points_idx, tri_local):
-            tri = idx[tri_local]
-            a, b, c = (self.v[self.t[tri, j]] for j in range(3))
-            q, feat = _closest_on_triangles(x[points_idx], a, b, c)
-            d = np.linalg.norm(x[points_idx] - q, axis=1)
-            better = d < best_d[points_idx]
-            pi = points_idx[better]
-            best_d[pi], best[pi], best_q[pi], best_f[pi] = d[better], tri[better], q[better], feat[better]
-
-        for j in range(k):
-            consider(np.arange(len(x)), cand[:, j])
+        _closest_kernel(x, idx[cand], self.v, self.t, best_d, best, best_q, best_f)
         # a triangle whose centroid is farther than best_d + reach cannot be closer; where the k-th centroid
         # is nearer than that, look at more candidates (k doubled) until the bound holds or all are seen
         unsure = np.nonzero(dc[:, -1] < best_d + reach)[0] if k < len(idx) else np.zeros(0, dtype=np.int64)
         while len(unsure):
             k_old, k = k, min(2 * k, len(idx))
             dc, cand = tree.query(x[unsure], k=k)
-            for j in range(k_old, k):
-                consider(unsure, cand[:, j])
+            sub = [best_d[unsure], best[unsure], best_q[unsure], best_f[unsure]]
+            _closest_kernel(x[unsure], np.ascontiguousarray(idx[cand[:, k_old:]]), self.v, self.t, *sub)
+            best_d[unsure], best[unsure], best_q[unsure], best_f[unsure] = sub
             unsure = unsure[dc[:, -1] < best_d[unsure] + reach] if k < len(idx) else unsure[:0]
         return best_d, best, best_q, best_f
 
@@ -385,6 +390,15 @@ class TriangleMesh:
             n[m] = self._vn[self.t[tri[m], col]]
         side = np.einsum("ij,ij->i", x - q, n)
         return np.where(side < 0, -d, d)
+
+    def sdf_gradient(self, x) -> np.ndarray:
+        """Unit gradient of the signed distance (direction away from the closest surface point)."""
+        x = _as_points(x)
+        s = self.sdf(x)
+        _, tri, q, _ = self._closest(x)
+        g = (x - q) * np.sign(s)[:, None]
+        norm = np.linalg.norm(g, axis=1, keepdims=True)
+        return np.where(norm > 0, g / np.where(norm > 0, norm, 1.0), self._fn[tri])
 
     @property
     def face_names(self) -> tuple[str, ...]:

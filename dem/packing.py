@@ -89,6 +89,9 @@ def _initial_positions(sdf, lo, hi, r, rng, max_draws=200):
 
 
 def _sdf_gradient(sdf, x, h=1e-4):
+    """Unit outward gradient of the signed distance: the container's own, or central differences."""
+    if hasattr(sdf, "gradient"):
+        return sdf.gradient(x)
     g = np.empty_like(x)
     for k in range(3):
         e = np.zeros(3)
@@ -186,6 +189,9 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
 
     def sdf(p):  # container distance in rbar units
         return container.sdf(p * rbar) / rbar
+
+    if hasattr(container, "sdf_gradient"):
+        sdf.gradient = lambda p: container.sdf_gradient(p * rbar)
 
     r = 1.0 + dispersion * (rng.random(n) - 0.5)
     x = _initial_positions(sdf, lo, hi, r, rng)

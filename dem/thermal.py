@@ -2,15 +2,15 @@
 
 Physics
 -------
-Branch power (eq. 11): ``P_ij = eta du_ij w_ij`` [W], ``du_ij = u_i - u_j`` and ``w_ij`` the current from ``i`` to
-``j``, so ``P_ij = eta du_ij^2 / R_ij >= 0``.  *Our sharing rule*: each branch's power is split half and half
-between its two elements, ``q_i = 1/2 sum_j P_ij``.  Every watt lands on exactly one element, so
+Branch power (eq. 11): ``P_ij = eta du_ij w_ij`` [W], ``du_ij = u_i - u_j``, ``w_ij`` the current from ``i``
+to ``j``, so ``P_ij = eta du_ij^2 / R_ij >= 0``.  *Our sharing rule*: each branch's power is split half
+and half between its two elements, ``q_i = 1/2 sum_j P_ij``.  Every watt lands on exactly one element, so
 ``sum_i q_i = sum_ij P_ij = eta u^T K u = eta sum_e V_e I_e`` (``eta V I`` for two electrodes) to round-off.
 Elements of floating clusters (NaN potential, zero current) get no power.
 
 Heat capacity (eq. 13) ``C_i = rho_c c V_i / f_vi`` [J/K] (``rho_c c graph.volume_m3``); conduction (eq. 16)
-through each pair ``g_ij = lambda S_ij / l_ij`` [W/K] (``lam graph.shape_m``), assembled as the graph Laplacian
-``G``.  Eq. 16 is forward Euler applied to the network ODE
+through each pair ``g_ij = lambda S_ij / l_ij`` [W/K] (``lam graph.shape_m``), assembled as the graph
+Laplacian ``G``.  Eq. 16 is forward Euler applied to the network ODE
 
     C dT/dt = -G T + q,
 
@@ -29,42 +29,73 @@ Energy balance: per step the free elements store ``dt sum_f r_f`` and the fixed 
 ``r = q - G T^theta``; since ``1^T G = 0`` the two add to ``dt sum q`` exactly, so
 ``joule_J = stored_J + boundary_J`` to round-off (to the solver tolerance for iterative solvers).
 
+Which temperature to hold against theory: the heat-capacity-weighted mean ``sum C T / sum C`` is exactly
+``T0 + eta V I t / sum C`` (conduction or not); the arithmetic mean over elements is not.  Joule rod, 5000
+elements seed 1, 1 V, eta = 1, 0.01 s: weighted rise 134.57 K, arithmetic 135.91 K with conduction and
+144.44 K without; eq. 13 with f_v = 1 and the DEM current gives 136.48 K (``sum V_i / f_vi`` is 1.014 of
+the rod's volume), ``t / (rho_e rho_c c) (V / l)^2`` gives 138.72 K (the DEM resistance is 1.6 % high).
+
 Explicit step bounds
 --------------------
-Forward Euler on the free elements is stable iff ``dt <= dt_eigen = 2 / lambda_max(C^-1 G_ff)``;
-``lambda_max`` comes from the symmetric form ``C^-1/2 G_ff C^-1/2`` (dense below 1500 free elements, Lanczos
-``eigsh`` above, taken as the Ritz value plus its residual norm, an upper bound, capped by Gershgorin), so
-the guard errs on the safe side.  Cheap bounds beside it:
+Forward Euler on the free elements is stable iff ``dt <= dt_eigen = 2 / lambda_max(C^-1 G_ff)``.
+``lambda_max`` comes from the symmetric form ``C^-1/2 G_ff C^-1/2`` (dense up to 100 free elements, else
+Lanczos ``eigsh`` taken as Ritz value + residual norm, an upper estimate, capped by Gershgorin), so the
+guard errs on the safe side.  Cheap bounds beside it:
 
-- ``dt_gershgorin = 2 / max_i (G_ii + sum_j |G_ij|) / C_i`` over free rows (Gershgorin discs of ``C^-1 G_ff``);
-  always ``<= dt_eigen``.  Without fixed elements it is ``min_i C_i / G_ii``.  (``min_i C_i / (2 G_ii)``, which is
-  sometimes quoted, is half of it: a valid but needlessly strict bound.)
+- ``dt_gershgorin = 2 / max_i sum_j |(C^-1 G_ff)_ij|`` (Gershgorin discs), always ``<= dt_eigen``; without
+  fixed elements it is ``min_i C_i / G_ii``.  (The ``min_i C_i / (2 G_ii)`` sometimes quoted is half of it:
+  valid, needlessly strict; it bounds ``1 / lambda_max``, the step below which no mode flips sign.)
 - ``dt_monotone = min_i C_i / G_ii``: up to it the explicit update matrix is entrywise non-negative, so with
-  sources ``q >= 0`` and a uniform start equal to the fixed temperatures every temperature rises
-  monotonically in time (discrete maximum principle).  Between it and ``dt_eigen`` the scheme is stable
-  but may wiggle.
-- ``dt_paper = l_min^2 / (2 alpha_th)`` (eq. 14), ``alpha_th = lambda / (rho_c c)``, ``l_min`` the shortest
-  centre distance.  It ignores the coordination, the transmission surfaces and the volume fractions, and is
-  neither a bound nor an estimate of the true one on a packing (see below): do not rely on it.
+  ``q >= 0`` and a uniform start equal to the fixed temperatures every temperature rises monotonically
+  (discrete maximum principle).  Above it the scheme may wiggle, though it stays stable to ``dt_eigen``.
+- ``dt_paper = l_min^2 / (2 alpha_th)`` (eq. 14), ``alpha_th = lam / (rho_c c)``, ``l_min`` the shortest
+  centre distance.  It ignores the coordination, the transmission surfaces and the volume fractions.
 
-Measured on the paper's rod (r = 1 mm, l = 5 mm, AISI 304L, seed 1, adiabatic; ``python -m dem.thermal``)::
+On a uniform 1-D chain the three coincide (``h^2 / (2 alpha)``; tested).  On the paper's rod (r = 1 mm,
+l = 5 mm, AISI 304L, adiabatic, ``python -m dem.thermal --n 2000 5000``; commit 0175359 + working tree
+of 2026-12-13)::
 
-    N     dt_gershgorin  dt_eigen    dt_paper    gersh/eigen  paper/eigen
-    2000  1.25e-04 s     2.17e-04 s  3.51e-04 s  0.576        1.62
-    5000  6.62e-05 s     1.14e-04 s  2.06e-04 s  0.581        1.81
+    N     seed  l_min/rbar  dt_gershgorin  dt_eigen   dt_paper   gersh/eigen  paper/eigen
+    2000  1     1.629       9.42e-04 s     1.75e-03 s 3.91e-03 s 0.539        2.23
+    2000  2     1.545       9.55e-04 s     1.74e-03 s 3.51e-03 s 0.549        2.02
+    2000  3     1.618       9.42e-04 s     1.71e-03 s 3.84e-03 s 0.552        2.25
+    5000  1     1.631       5.11e-04 s     9.29e-04 s 2.12e-03 s 0.550        2.28
+    5000  2     1.648       5.38e-04 s     9.74e-04 s 2.17e-03 s 0.552        2.23
+    5000  3     1.653       4.82e-04 s     8.98e-04 s 2.18e-03 s 0.536        2.43
 
-so on a packing the paper's eq. 14 is 1.6-1.8 times *above* the true stability limit: a step at the paper's
-bound diverges.  On a uniform 1-D chain all three coincide (``h^2 / (2 alpha)``).
+Gershgorin is a steady ~0.55 of the true limit; the paper's eq. 14 is 2.0-2.4 times *above* it, so an
+explicit run at the paper's step diverges on these packings (each element has ~6.7 neighbours, not 2).
+Lanczos costs 0.03-0.07 s at these sizes.
 
-Numerical-stability study (:func:`stability_study`, 2000-element rod, both ends at 293.15 K, Joule source
-of 1 V, t_end = 1e5 dt_eigen = 21.7 s, i.e. ~3.3 times the diffusion time L^2 / alpha; error = max |T - T_exact|
-/ max rise, against the modal exact-in-time solution of the same network ODE)::
+Numerical-stability study (:func:`stability_study`, 2000-element rod seed 1, both end faces held at
+293.15 K, Joule source of 1 V, t_end = 3e4 dt_eigen = 52 s ~ 8 diffusion times L^2 / alpha; error = the
+largest ``max_i |T_i - T_exact,i|`` over ~200 step times of the run / the final maximum rise, against the
+modal exact-in-time solution of the same ODE; ``python -m dem.thermal --n 2000 --study``, 109 s)::
 
-    scheme          dt/dt_eigen  steps   bounded  monotone  guard     error
-    explicit        0.5          200000  yes      no        accepted  1.1e-05
-    ...
+    scheme          dt/dt_eigen   steps  bounded  monotone     guard     error diverged@
+    explicit                0.5   60000      yes       yes  accepted  2.64e-04         -
+    explicit                0.9   33333      yes       yes  accepted  4.76e-04         -
+    explicit               0.99   30303      yes        no  accepted  5.24e-04         -
+    explicit               1.01   29703       NO        no   refused         -       721
+    explicit                1.1   27273       NO        no   refused         -        79
+    explicit                  2   15000       NO        no   refused         -        13
+    backward-euler            1   30000      yes       yes  accepted  5.28e-04         -
+    backward-euler           10    3000      yes       yes  accepted  5.21e-03         -
+    backward-euler          100     300      yes       yes  accepted  4.80e-02         -
+    backward-euler         1000      30      yes       yes  accepted  2.08e-01         -
+    backward-euler        10000       3      yes       yes  accepted  3.53e-02         -
+    crank-nicolson            1   30000      yes       yes  accepted  2.91e-07         -
+    crank-nicolson           10    3000      yes       yes  accepted  8.92e-05         -
+    crank-nicolson          100     300      yes        no  accepted  1.59e-02         -
+    crank-nicolson         1000      30      yes        no  accepted  2.16e-01         -
+    crank-nicolson        10000       3      yes        no  accepted  8.65e-01         -
 
-(see the table reported with this module's issue; ``python -m dem.thermal --study`` reproduces it).
+The bound is sharp: 0.99 dt_eigen is stable, 1.01 diverges (the top mode grows 1.02 per step; by step 721
+the rise is 1000 times the exact one); the guard refuses exactly the divergent steps.  Backward Euler is
+monotone at any step and first order; its error peaks at 1000x (1.7 s steps, as long as the transient); at
+1e4x (17 s steps, beyond the diffusion time) only the near-steady state is sampled.  Crank-Nicolson is
+second order at small steps but from 100x its stiff modes flip sign each step (amplification -> -1): it
+oscillates and is 87 % off at 1e4x; prefer backward Euler for large steps.
 """
 
 from __future__ import annotations
@@ -83,7 +114,7 @@ from .network import laplacian
 from .solvers import LinearSolver
 
 SCHEMES = {"explicit": 0.0, "backward-euler": 1.0, "crank-nicolson": 0.5}
-DENSE_EIGEN_MAX = 1500  # free elements up to which lambda_max is computed densely (exact)
+DENSE_EIGEN_MAX = 100  # free elements up to which lambda_max is computed densely (exact)
 
 
 class StabilityError(ValueError):
@@ -128,7 +159,7 @@ class Material:
 AISI_304L = Material(rho_c=7900.0, c=500.0, lam=15.0)
 
 
-# -- sources, capacities, conductances (pure functions) -------------------------------------------------------
+# -- sources, capacities, conductances (pure functions) ------------------------------------------------------
 def branch_power(graph, solution, eta: float = 1.0) -> np.ndarray:
     """Eq. 11: power released in each branch, ``P_ij = eta (u_i - u_j) w_ij`` [W], shape ``(m,)``, >= 0.
 
@@ -143,8 +174,8 @@ def branch_power(graph, solution, eta: float = 1.0) -> np.ndarray:
     w = np.asarray(solution.branch_current_A, dtype=float)
     pairs = np.asarray(graph.pairs)
     if u.shape != (graph.n,) or w.shape != (len(pairs),):
-        raise ValueError(f"the network solution ({u.shape[0]} elements, {w.shape[0]} branches) does not belong "
-                         f"to this graph ({graph.n} elements, {len(pairs)} pairs)")
+        raise ValueError(f"the network solution ({u.shape[0]} elements, {w.shape[0]} branches) does not "
+                         f"belong to this graph ({graph.n} elements, {len(pairs)} pairs)")
     du = u[pairs[:, 0]] - u[pairs[:, 1]] if len(pairs) else np.zeros(0)
     live = np.isfinite(du)
     return np.where(live, eta * np.where(live, du, 0.0) * w, 0.0)
@@ -186,7 +217,7 @@ def conductance_matrix(graph, lam: float) -> sp.csr_matrix:
     return laplacian(graph.n, graph.pairs, lam * s)
 
 
-# -- the assembled ODE ------------------------------------------------------------------------------------------
+# -- the assembled ODE ---------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class ThermalSystem:
     """``C dT/dt = -G T + q`` with Dirichlet elements: everything a time integrator needs.
@@ -259,7 +290,7 @@ def thermal_system(graph, material: Material, q_W, *, fixed=None, conduction: bo
     return ThermalSystem(C, G, q.copy(), idx, temps, bool(conduction))
 
 
-# -- explicit step bounds ------------------------------------------------------------------------------------------
+# -- explicit step bounds ------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class StepBounds:
     """Explicit (forward Euler) step bounds [s] of a :class:`ThermalSystem` (``inf`` without conduction).
@@ -326,17 +357,19 @@ def step_bounds(system: ThermalSystem, *, l_min: float | None = None, material: 
     return StepBounds(2.0 / lam, 2.0 / lam_g, dt_mono, dt_paper, lam, how)
 
 
-# -- time integration ---------------------------------------------------------------------------------------------
+# -- time integration ----------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class ThermalResult:
     """Temperatures [K] and energies [J] at the recorded times.
 
     times (r,) [s]; mean_T, min_T, max_T (r,) over all elements (arithmetic); mean_T_weighted (r,) the
-    heat-capacity-weighted mean ``sum C T / sum C``; probes (p,) indices and probe_T (r, p); snapshot_times (s,)
-    and snapshots (s, n) full fields; T_final (n,).  joule_J, stored_J, boundary_J (r,) cumulative: heat
-    released, heat stored in the free elements ``sum_f C_f (T_f - T0_f)``, heat passed on to the fixed
-    elements; energy_error = max_r |joule - stored - boundary| / max(|joule|, tiny).  dt: the step used
-    (``t_end / ceil(t_end / dt_requested)``), substeps per step, bounds: :class:`StepBounds`.
+    heat-capacity-weighted mean ``sum C T / sum C``; probes (p,) indices and probe_T (r, p);
+    snapshot_times (s,) and snapshots (s, n) full fields; T_final (n,).
+    joule_J, stored_J, boundary_J (r,), cumulative: heat released (``t sum q``), heat stored in the free
+    elements (``sum_f C_f (T_f - T0_f)``, from the state), heat passed on to the fixed elements;
+    energy_error = max_r |joule - stored - boundary| / max |joule|.  dt: the step used
+    (``t_end / ceil(t_end / dt)``, <= the requested one); substeps per step; bounds: :class:`StepBounds`;
+    solver: implicit solver statistics.
     """
 
     times: np.ndarray
@@ -377,14 +410,16 @@ def _initial(system: ThermalSystem, T0) -> np.ndarray:
 class _Stepper:
     """One theta-scheme step of the rise ``D = T - T0`` (``D = 0`` on fixed elements), setup done once."""
 
-    def __init__(self, system: ThermalSystem, T0: np.ndarray, dt: float, theta: float, method: str, rtol: float):
+    def __init__(self, system: ThermalSystem, T0: np.ndarray, dt: float, theta: float, method: str,
+                 rtol: float):
         self.s, self.dt, self.theta = system, dt, theta
         self.fi = np.nonzero(system.free)[0]
         self.b = system.q - system.G @ T0  # rate at D = 0, all elements [W]
         self.solver = None
         if theta > 0 and system.conduction:
             Gff = system.G[self.fi][:, self.fi]
-            self.solver = LinearSolver(sp.diags(system.C[self.fi] / dt) + theta * Gff, method=method, rtol=rtol)
+            K = sp.diags(system.C[self.fi] / dt) + theta * Gff
+            self.solver = LinearSolver(K, method=method, rtol=rtol)
         self.iterations, self.max_residual, self.setup_s = 0, 0.0, getattr(self.solver, "setup_s", 0.0)
 
     def step(self, D: np.ndarray) -> tuple[np.ndarray, float]:
@@ -410,13 +445,14 @@ def _check_time(t_end, dt, record_every):
     if dt is not None:
         _positive("dt (time step)", dt, "s")
     if isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer)) or record_every < 1:
-        raise ValueError(f"record_every must be an integer >= 1 (steps between records), got {record_every!r}")
+        raise ValueError(f"record_every must be an integer >= 1 (steps between records), "
+                         f"got {record_every!r}")
 
 
 def integrate(system: ThermalSystem, *, t_end: float, dt: float | None = None, scheme: str = "explicit",
-              T0=293.15, record_every: int = 1, probes=None, snapshot_times=(), bounds: StepBounds | None = None,
-              substep: bool = False, guard: bool = True, method: str = "direct",
-              rtol: float = 1e-12) -> ThermalResult:
+              T0=293.15, record_every: int = 1, probes=None, snapshot_times=(),
+              bounds: StepBounds | None = None, substep: bool = False, guard: bool = True,
+              method: str = "direct", rtol: float = 1e-12) -> ThermalResult:
     """March ``C dT/dt = -G T + q`` from ``T0`` to ``t_end``; see :func:`simulate` for the parameters."""
     wall0 = time.perf_counter()
     _check_time(t_end, dt, record_every)
@@ -456,21 +492,24 @@ def integrate(system: ThermalSystem, *, t_end: float, dt: float | None = None, s
         if substep:
             substeps = math.ceil(dt_used / bounds.dt_monotone)
             warnings.warn(f"explicit step dt = {dt_used:.4g} s exceeds the stability bound dt_eigen = "
-                          f"{bounds.dt_eigen:.4g} s: split into {substeps} substeps of {dt_used / substeps:.4g} s "
+                          f"{bounds.dt_eigen:.4g} s: split into {substeps} substeps of "
+                          f"{dt_used / substeps:.4g} s "
                           f"(<= dt_monotone = {bounds.dt_monotone:.4g} s)", RuntimeWarning, stacklevel=3)
         elif guard:
             raise StabilityError(f"explicit step dt = {dt_used:.4g} s exceeds the stability bound dt_eigen = "
                                  f"{bounds.dt_eigen:.4g} s (2 / lambda_max of C^-1 G; Gershgorin "
-                                 f"{bounds.dt_gershgorin:.4g} s): use dt <= {bounds.dt_eigen:.4g} s, an implicit "
-                                 "scheme, or substep=True")
+                                 f"{bounds.dt_gershgorin:.4g} s): use dt <= {bounds.dt_eigen:.4g} s, an "
+                                 "implicit scheme, or substep=True")
 
-    rec_steps = sorted(set(range(0, n_steps + 1, record_every)) | {n_steps})
-    snap_steps = [min(n_steps, round(t / dt_used)) if dt_used > 0 else 0 for t in snapshot_times]
+    rec_steps = set(range(0, n_steps + 1, record_every)) | {n_steps}
+    # snapshots: at the step nearest each requested time (exact times without conduction)
+    snap_steps = {j: min(n_steps, math.floor(t / dt_used + 0.5)) if dt_used > 0 else 0
+                  for j, t in enumerate(snapshot_times)}
     out = {k: [] for k in ("t", "mean", "wmean", "min", "max", "probe", "joule", "stored", "boundary")}
-    snaps = {}
+    snaps = [None] * len(snapshot_times)
     sumq, sumq_fixed = float(system.q.sum()), float(system.q[system.fixed].sum())
 
-    def record(k, D, boundary, t):
+    def record(D, boundary, t):
         T = T0 + D
         out["t"].append(t)
         out["mean"].append(float(T.mean()))
@@ -481,51 +520,43 @@ def integrate(system: ThermalSystem, *, t_end: float, dt: float | None = None, s
         out["joule"].append(sumq * t)
         out["stored"].append(float(system.C[fi] @ D[fi]))
         out["boundary"].append(boundary)
-        for j, ks in enumerate(snap_steps):
-            if ks == k:
-                snaps[j] = (t, T.copy())
 
-    D = np.zeros(system.n)
     info = {}
-    if not system.conduction:  # dT/dt = q / C: exact at every recorded time
+    if not system.conduction:  # dT/dt = q / C on free elements: exact at any time
         rate = np.zeros(system.n)
         rate[fi] = system.q[fi] / system.C[fi]
-        for k in rec_steps + [ks for ks in snap_steps if ks not in rec_steps]:
-            t = k * dt_used
-            Dk = rate * t
-            record(k, Dk, sumq_fixed * t, t)
-        order = np.argsort(out["t"], kind="stable")
-        for key in out:
-            out[key] = [out[key][i] for i in order]
+        for k in sorted(rec_steps):
+            record(rate * (k * dt_used), sumq_fixed * k * dt_used, k * dt_used)
+        snaps = [(float(t), T0 + rate * t) for t in snapshot_times]
         D = rate * t_end
     else:
-        theta = SCHEMES[scheme]
-        stepper = _Stepper(system, T0, dt_used / substeps, theta, method, rtol)
-        boundary = 0.0
-        rec = set(rec_steps) | set(snap_steps)
-        record(0, D, 0.0, 0.0)
-        for k in range(1, n_steps + 1):
-            for _ in range(substeps):
-                D, db = stepper.step(D)
-                boundary += db
-            if not np.all(np.isfinite(D)):
-                raise StabilityError(f"temperature became non-finite at step {k} (t = {k * dt_used:.4g} s, "
-                                     f"dt = {dt_used:.4g} s, dt_eigen = {bounds.dt_eigen:.4g} s)")
-            if k in rec:
-                record(k, D, boundary, k * dt_used)
+        stepper = _Stepper(system, T0, dt_used / substeps, SCHEMES[scheme], method, rtol)
+        D, boundary = np.zeros(system.n), 0.0
+        for k in range(n_steps + 1):
+            if k > 0:
+                for _ in range(substeps):
+                    D, db = stepper.step(D)
+                    boundary += db
+                if not np.all(np.isfinite(D)):
+                    raise StabilityError(f"temperature became non-finite at step {k} "
+                                         f"(t = {k * dt_used:.4g} s, dt = {dt_used:.4g} s, "
+                                         f"dt_eigen = {bounds.dt_eigen:.4g} s)")
+            if k in rec_steps:
+                record(D, boundary, k * dt_used)
+            for j, ks in snap_steps.items():
+                if ks == k:
+                    snaps[j] = (k * dt_used, T0 + D)
         if stepper.solver is not None:
-            info = {"method": method, "rtol": rtol, "setup_s": stepper.setup_s, "iterations": stepper.iterations,
-                    "max_residual": stepper.max_residual}
-    keep = [i for i, t in enumerate(out["t"]) if i == 0 or t != out["t"][i - 1]]
-    a = {key: np.array([out[key][i] for i in keep]) for key in out}
+            info = {"method": method, "rtol": rtol, "setup_s": stepper.setup_s,
+                    "iterations": stepper.iterations, "max_residual": stepper.max_residual}
+    a = {key: np.array(v) for key, v in out.items()}
     err = np.abs(a["joule"] - a["stored"] - a["boundary"])
     scale = max(float(np.max(np.abs(a["joule"]))), float(np.max(np.abs(a["stored"]))), 1e-300)
-    snap_keys = sorted(snaps)
     return ThermalResult(
         times=a["t"], mean_T=a["mean"], mean_T_weighted=a["wmean"], min_T=a["min"], max_T=a["max"],
         probes=probes, probe_T=a["probe"].reshape(len(a["t"]), probes.size),
-        snapshot_times=np.array([snaps[j][0] for j in snap_keys]),
-        snapshots=np.array([snaps[j][1] for j in snap_keys]).reshape(len(snap_keys), system.n),
+        snapshot_times=np.array([t for t, _ in snaps]),
+        snapshots=np.array([T for _, T in snaps]).reshape(len(snaps), system.n),
         T_final=T0 + D, joule_J=a["joule"], stored_J=a["stored"], boundary_J=a["boundary"],
         energy_error=float(err.max() / scale), scheme=scheme if system.conduction else "exact",
         conduction=system.conduction, dt=float(dt_used), n_steps=int(n_steps), substeps=int(substeps),
@@ -566,7 +597,8 @@ def simulate(graph, source, material: Material, *, t_end: float, dt: float | Non
     explicit step above the bound or a temperature that became non-finite.
     """
     if not isinstance(material, Material):
-        raise ValueError("material must be a dem.thermal.Material(rho_c [kg/m^3], c [J/(kg K)], lam [W/(m K)])")
+        raise ValueError("material must be a dem.thermal.Material(rho_c [kg/m^3], c [J/(kg K)], "
+                         "lam [W/(m K)])")
     eta = _eta(eta)
     _check_time(t_end, dt, record_every)
     if hasattr(source, "potential_V"):
@@ -575,38 +607,70 @@ def simulate(graph, source, material: Material, *, t_end: float, dt: float | Non
         q = eta * np.asarray(source, dtype=float)
     system = thermal_system(graph, material, q, fixed=fixed, conduction=conduction)
     bounds = step_bounds(system, l_min=l_min, material=material)
-    return integrate(system, t_end=t_end, dt=dt, scheme=scheme, T0=T0, record_every=record_every, probes=probes,
-                     snapshot_times=snapshot_times, bounds=bounds, substep=substep, guard=guard, method=method,
-                     rtol=rtol)
+    return integrate(system, t_end=t_end, dt=dt, scheme=scheme, T0=T0, record_every=record_every,
+                     probes=probes, snapshot_times=snapshot_times, bounds=bounds, substep=substep,
+                     guard=guard, method=method, rtol=rtol)
 
 
-# -- exact-in-time reference and the stability study ------------------------------------------------------------
-def exact_rise(system: ThermalSystem, T0, times, *, max_free: int = 6000) -> np.ndarray:
-    """Exact-in-time solution of the network ODE at ``times`` [s]: ``T(t) - T0``, shape ``(len(times), n)``.
-
-    Modal: with ``A = C^-1/2 G_ff C^-1/2 = V diag(lam) V^T`` and ``b = q - G T0``,
-    ``C^1/2 (T - T0)_f = V diag((1 - exp(-lam t)) / lam) V^T C^-1/2 b_f``.  Dense: up to ``max_free`` free
-    elements.
-    """
-    T0 = _initial(system, T0)
+# -- exact-in-time reference and the stability study ---------------------------------------------------------
+def _modal(system: ThermalSystem, T0: np.ndarray, max_free: int):
+    """``t -> T(t) - T0`` (n,), exact, from the eigenpairs of ``A = C^-1/2 G_ff C^-1/2`` (dense)."""
     fi, Gff, Cf = _reduced(system)
     if len(fi) > max_free:
-        raise ValueError(f"exact_rise is dense: {len(fi)} free elements > max_free = {max_free}")
+        raise ValueError(f"the modal solution is dense: {len(fi)} free elements > max_free = {max_free}")
     s = 1.0 / np.sqrt(Cf)
     lam, V = np.linalg.eigh((sp.diags(s) @ Gff @ sp.diags(s)).toarray())
     lam = np.clip(lam, 0.0, None)
     coef = V.T @ (s * (system.q - system.G @ T0)[fi])
-    out = np.zeros((len(np.atleast_1d(times)), system.n))
-    for k, t in enumerate(np.atleast_1d(times)):
-        small = lam * t < 1e-8
-        phi = np.where(small, t * (1 - 0.5 * lam * t), -np.expm1(-lam * t) / np.where(small, 1.0, lam))
-        out[k, fi] = s * (V @ (phi * coef))
+
+    def rise(t: float) -> np.ndarray:
+        lt = lam * t
+        phi = np.where(lt < 1e-8, t * (1 - 0.5 * lt), -np.expm1(-lt) / np.where(lam > 0, lam, 1.0))
+        out = np.zeros(system.n)
+        out[fi] = s * (V @ (phi * coef))
+        return out
+
+    return rise
+
+
+def exact_rise(system: ThermalSystem, T0, times, *, method: str = "expm", max_free: int = 6000) -> np.ndarray:
+    """Exact-in-time solution of the network ODE, ``T(t) - T0`` at ``times`` [s], shape ``(len(times), n)``.
+
+    ``method="expm"``: ``scipy.sparse.linalg.expm_multiply`` on the affine system augmented by one row
+    (``y' = [[-C^-1 G_ff, C^-1 b], [0, 0]] y``, ``b = q - G T0``); sparse, any size, cost ~ ``lambda_max t``
+    matrix-vector products.  ``method="modal"``: with ``A = C^-1/2 G_ff C^-1/2 = V diag(lam) V^T``,
+    ``C^1/2 (T - T0)_f = V diag((1 - exp(-lam t)) / lam) V^T C^-1/2 b_f``; dense, up to ``max_free`` free
+    elements, any horizon.
+    """
+    T0 = _initial(system, T0)
+    times = np.atleast_1d(np.asarray(times, dtype=float))
+    if not np.all(np.isfinite(times)) or np.any(times < 0):
+        raise ValueError("times must be finite and >= 0 [s]")
+    if method == "modal":
+        rise = _modal(system, T0, max_free)
+        return np.array([rise(t) for t in times]).reshape(len(times), system.n)
+    if method != "expm":
+        raise ValueError(f"method must be 'expm' or 'modal', got {method!r}")
+    fi, Gff, Cf = _reduced(system)
+    b = (system.q - system.G @ T0)[fi] / Cf
+    M = sp.bmat([[-(sp.diags(1.0 / Cf) @ Gff), sp.csr_matrix(b[:, None])],
+                 [None, sp.csr_matrix((1, 1))]]).tocsr()
+    out = np.zeros((len(times), system.n))
+    y, t_prev = np.zeros(len(fi) + 1), 0.0
+    y[-1] = 1.0
+    for k in np.argsort(times, kind="stable"):  # march from one requested time to the next
+        if times[k] > t_prev:
+            y = spla.expm_multiply((times[k] - t_prev) * M, y)
+            t_prev = times[k]
+        out[k, fi] = y[:-1]
     return out
 
 
 def stability_study(graph, source, material: Material, *, fixed=None, T0=293.15, eta: float = 1.0,
-                    explicit_factors=(0.5, 0.9, 0.99, 1.01, 1.1, 2.0), implicit_factors=(1, 10, 100, 1e3, 1e4),
-                    t_end: float | None = None, method: str = "direct", blowup: float = 1e3) -> list[dict]:
+                    explicit_factors=(0.5, 0.9, 0.99, 1.01, 1.1, 2.0),
+                    implicit_factors=(1, 10, 100, 1e3, 1e4),
+                    t_end: float | None = None, method: str = "direct", blowup: float = 1e3,
+                    samples: int = 200, max_free: int = 6000) -> list[dict]:
     """Explicit and implicit steps at multiples of ``dt_eigen``, against the exact-in-time solution.
 
     Every run goes to the same ``t_end`` (default ``3 max(implicit_factors) dt_eigen``) from ``T0``; the
@@ -614,16 +678,23 @@ def stability_study(graph, source, material: Material, *, fixed=None, T0=293.15,
     ``steps``, ``bounded`` (finite and ``max |T - T0|`` never above ``blowup`` times the exact final rise;
     a run is stopped there), ``monotone`` (no element's temperature ever fell by more than 1e-9 of the rise:
     the exact solution rises monotonically when ``q >= 0`` and ``T0`` equals the fixed temperatures),
-    ``guard`` ("accepted"/"refused": what :func:`simulate` does with that step), ``error`` (max |T - T_exact| /
-    max rise at ``t_end``, NaN if diverged), ``diverged_at_step``, ``wall_s``.
+    ``guard`` ("accepted"/"refused": what :func:`simulate` does with that step), ``error`` (the largest
+    ``max_i |T_i - T_exact,i| / max rise at t_end`` over ~``samples`` step times of the run, NaN if
+    diverged), ``diverged_at_step``, ``wall_s``.  The reference is the modal exact-in-time solution of the
+    same network ODE (dense: up to ``max_free`` free elements), so ``error`` is the time-discretisation
+    error alone.
     """
-    q = joule_sources(graph, source, eta) if hasattr(source, "potential_V") else eta * np.asarray(source, float)
+    eta = _eta(eta)
+    if hasattr(source, "potential_V"):
+        q = joule_sources(graph, source, eta)
+    else:
+        q = eta * np.asarray(source, dtype=float)
     system = thermal_system(graph, material, q, fixed=fixed, conduction=True)
     bounds = step_bounds(system)
     t_end = float(t_end if t_end is not None else 3 * max(implicit_factors) * bounds.dt_eigen)
     T0v = _initial(system, T0)
-    exact = exact_rise(system, T0v, [t_end])[0]
-    scale = float(np.max(np.abs(exact)))
+    rise = _modal(system, T0v, max_free)
+    scale = float(np.max(np.abs(rise(t_end))))
     rows = []
     runs = [("explicit", f) for f in explicit_factors] + \
            [(s, f) for s in ("backward-euler", "crank-nicolson") for f in implicit_factors]
@@ -633,7 +704,8 @@ def stability_study(graph, source, material: Material, *, fixed=None, T0=293.15,
         dt = t_end / n_steps
         stepper = _Stepper(system, T0v, dt, SCHEMES[scheme], method, 1e-12)
         D = np.zeros(system.n)
-        monotone, diverged = True, None
+        monotone, diverged, error = True, None, 0.0
+        stride = max(1, n_steps // samples)
         for k in range(1, n_steps + 1):
             D_new, _ = stepper.step(D)
             if not np.all(np.isfinite(D_new)) or np.max(np.abs(D_new)) > blowup * scale:
@@ -642,11 +714,13 @@ def stability_study(graph, source, material: Material, *, fixed=None, T0=293.15,
             if np.min(D_new - D) < -1e-9 * scale:
                 monotone = False
             D = D_new
+            if k % stride == 0 or k == n_steps:
+                error = max(error, float(np.max(np.abs(D - rise(k * dt)))) / scale)
         accepted = scheme != "explicit" or dt <= bounds.dt_eigen
         rows.append({"scheme": scheme, "factor": float(factor), "dt_s": dt, "steps": n_steps,
                      "bounded": diverged is None, "monotone": monotone and diverged is None,
                      "guard": "accepted" if accepted else "refused",
-                     "error": float(np.max(np.abs(D - exact)) / scale) if diverged is None else math.nan,
+                     "error": error if diverged is None else math.nan,
                      "diverged_at_step": diverged, "wall_s": time.perf_counter() - wall0})
     return rows
 
@@ -659,8 +733,9 @@ def format_table(rows: list[dict]) -> str:
     for r in rows:
         err = "-" if math.isnan(r["error"]) else f"{r['error']:.2e}"
         div = "-" if r["diverged_at_step"] is None else str(r["diverged_at_step"])
-        lines.append(f"{r['scheme']:<15} {r['factor']:>11g} {r['steps']:>7d} {'yes' if r['bounded'] else 'NO':>8} "
-                     f"{'yes' if r['monotone'] else 'no':>9} {r['guard']:>9} {err:>9} {div:>9}")
+        bounded, monotone = "yes" if r["bounded"] else "NO", "yes" if r["monotone"] else "no"
+        lines.append(f"{r['scheme']:<15} {r['factor']:>11g} {r['steps']:>7d} {bounded:>8} {monotone:>9} "
+                     f"{r['guard']:>9} {err:>9} {div:>9}")
     return "\n".join(lines)
 
 
@@ -691,8 +766,9 @@ def _main(argv=None) -> None:
         t0 = time.perf_counter()
         b = step_bounds(system, l_min=float(d.bond_length().min()), material=AISI_304L)
         te = time.perf_counter() - t0
-        print(f"{d.n:>6} {b.dt_gershgorin:>13.3e} {b.dt_monotone:>11.3e} {b.dt_eigen:>10.3e} {b.dt_paper:>10.3e} "
-              f"{b.dt_gershgorin / b.dt_eigen:>11.3f} {b.dt_paper / b.dt_eigen:>11.3f} {te:>8.2f}")
+        print(f"{d.n:>6} {b.dt_gershgorin:>13.3e} {b.dt_monotone:>11.3e} {b.dt_eigen:>10.3e} "
+              f"{b.dt_paper:>10.3e} {b.dt_gershgorin / b.dt_eigen:>11.3f} "
+              f"{b.dt_paper / b.dt_eigen:>11.3f} {te:>8.2f}")
         if args.study:
             fixed = {"top": (top, 293.15), "bottom": (bottom, 293.15)}
             rows = stability_study(g, sol, AISI_304L, fixed=fixed)

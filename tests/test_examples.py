@@ -1,0 +1,52 @@
+"""The README's scripts are tests: a user's own solid (an OCC model) packed, solved and exported."""
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "examples"))
+
+
+def test_bracket_script(tmp_path):
+    import bracket
+
+    r = bracket.main(n=600, out=str(tmp_path / "bracket.vtp"))
+    # an L of two 4 x 1 x 1 mm arms: the current path is 6-8 mm long through a 1 mm^2 section; the
+    # paper's model reads 5-10 % high on straight bars (reports/rod)
+    rho = 0.73e-6
+    assert rho * 6e-3 / 1e-6 < r < 1.2 * rho * 8e-3 / 1e-6
+    assert (tmp_path / "bracket.vtp").exists()
+
+
+def test_triangle_mesh_container_matches_exact_box():
+    import numpy as np
+
+    from cases.geometry import from_occ
+
+    def builder():
+        import gmsh
+
+        gmsh.model.occ.addBox(0, 0, 0, 1e-3, 2e-3, 3e-3)
+
+    c = from_occ("box", builder, faces={"x0": lambda p: abs(p[0]) < 1e-12}).container()
+    assert c.volume == pytest.approx(6e-9, rel=1e-12)
+    from dem import Box
+
+    exact = Box((0, 0, 0), (1e-3, 2e-3, 3e-3))
+    p = np.random.default_rng(1).uniform(-0.5e-3, 3.5e-3, (3000, 3))
+    np.testing.assert_allclose(c.sdf(p), exact.sdf(p), atol=1e-15)
+    np.testing.assert_allclose(c.face_distance("x0", p[exact.sdf(p) < 0]),
+                               exact.face_distance("xmin", p[exact.sdf(p) < 0]), atol=1e-15)
+
+
+def test_open_surface_refused():
+    import numpy as np
+
+    from dem.containers import TriangleMesh
+
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0]])
+    t = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    assert TriangleMesh(v, t).volume == pytest.approx(1 / 6)
+    with pytest.raises(ValueError, match="open or non-manifold"):
+        TriangleMesh(v, t[:3].tolist() + [[0, 2, 1]])

@@ -1,0 +1,119 @@
+"""Case runner: output contract, resume, parallel determinism, locking, atomic writes, user cases, CLI."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cases import runner
+from cases.__main__ import main as cli
+from cases.case import COLUMNS
+
+ROOT = Path(__file__).resolve().parent.parent
+USER_CASE = str(ROOT / "examples" / "my_case.py")
+
+
+def numbers(df):
+    return df.drop(columns=["wall_s"]).sort_values(["model", "n_target", "seed", "quantity"]).reset_index(drop=True)
+
+
+def test_contract_resume_and_jobs(tmp_path):
+    a = runner.run_sweep("rod", sizes=[300, 400], seeds=[1, 2], out=tmp_path / "a", jobs=1, progress=False)
+    assert list(a.columns[:len(COLUMNS)]) == COLUMNS
+    r = a[a.quantity == "resistance_ohm"]
+    assert len(r) == 4 and np.all(np.isfinite(r.rel_error)) and np.all(r.wall_s > 0)
+    np.testing.assert_allclose(r.rel_error, (r.value - r.reference) / r.reference)
+    on_disk = pd.read_csv(tmp_path / "a" / "results.csv")
+    assert len(on_disk) == len(a)
+    # parallel run: the same numbers
+    b = runner.run_sweep("rod", sizes=[300, 400], seeds=[1, 2], out=tmp_path / "b", jobs=2, progress=False)
+    pd.testing.assert_frame_equal(numbers(a), numbers(b))
+    # resume: only the missing point is computed again, the others are reused untouched
+    cache = tmp_path / "a" / "cache"
+    kept = cache / "dem-paper_n300_s1.csv"
+    stamp = kept.stat().st_mtime_ns
+    (cache / "dem-paper_n400_s2.csv").unlink()
+    c = runner.run_sweep("rod", sizes=[300, 400], seeds=[1, 2], out=tmp_path / "a", jobs=1, progress=False)
+    assert kept.stat().st_mtime_ns == stamp
+    pd.testing.assert_frame_equal(numbers(a), numbers(c))
+    assert not list((tmp_path / "a").rglob("*.part"))
+
+
+def test_second_run_into_same_folder_is_refused(tmp_path):
+    import fcntl
+
+    (tmp_path / "cache").mkdir()
+    with open(tmp_path / ".lock", "w") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with pytest.raises(RuntimeError, match="another run is writing"):
+            runner.run_sweep("rod", sizes=[300], seeds=[1], out=tmp_path, progress=False)
+
+
+def test_failing_point_leaves_no_results_file(tmp_path):
+    case = tmp_path / "bad_case.py"
+    case.write_text(
+        "from cases.case import Case, row\n"
+        "class Bad(Case):\n"
+        "    name = 'bad'; sizes = (10, 20); seeds = (1,)\n"
+        "    def run_point(self, model, n, seed, artifacts=None):\n"
+        "        if n == 20:\n"
+        "            raise RuntimeError('boom')\n"
+        "        return [row('x_m', 1.0, 1.0, n_elements=n)]\n"
+        "CASE = Bad()\n")
+    with pytest.raises(RuntimeError, match="boom"):
+        runner.run_sweep(str(case), out=tmp_path / "out", progress=False)
+    assert not (tmp_path / "out" / "results.csv").exists()
+    assert (tmp_path / "out" / "cache" / "dem-paper_n10_s1.csv").exists()  # finished point kept
+    assert not list((tmp_path / "out").rglob("*.part"))
+
+
+def test_user_case_through_runner_and_report(tmp_path):
+    assert cli(["run", USER_CASE, "--sizes", "300", "--seeds", "1", "--out", str(tmp_path), "--quiet"]) == 0
+    df = pd.read_csv(tmp_path / "results.csv")
+    r = df[df.quantity == "resistance_ohm"].iloc[0]
+    assert r.case == "square-bar" and 0 < r.rel_error < 0.2
+    text = (tmp_path / "report.md").read_text()
+    assert "Square bar" in text and "commit:" in text and (tmp_path / "convergence_resistance_ohm.png").exists()
+
+
+@pytest.mark.parametrize("args, match", [
+    (["run", "no-such-case"], "unknown case"),
+    (["run", "missing.py"], "does not exist"),
+    (["run", "rod", "--sizes", "0"], "sizes must be positive"),
+    (["run", "rod", "--models", "dem-magic"], "unknown model"),
+    (["run", "rod", "--jobs", "0"], "jobs must be a positive"),
+    (["run", "rod", "--out", "/proc/forbidden"], "cannot create the output folder"),
+])
+def test_cli_bad_input(args, match, capsys, tmp_path):
+    if "--out" not in args:
+        args = args + ["--out", str(tmp_path)]
+    assert cli(args) == 2
+    assert match in capsys.readouterr().err
+
+
+def test_cli_help_and_list():
+    env = dict(os.environ)
+    out = subprocess.run([sys.executable, "-m", "cases", "run", "--help"], capture_output=True, text=True, env=env)
+    assert out.returncode == 0 and "--sizes" in out.stdout and "--jobs" in out.stdout
+    out = subprocess.run([sys.executable, "-m", "cases", "list"], capture_output=True, text=True, env=env)
+    assert out.returncode == 0 and "rod" in out.stdout
+    out = subprocess.run([sys.executable, "-m", "dem", "pack", "--help"], capture_output=True, text=True, env=env)
+    assert out.returncode == 0 and "--gap" in out.stdout
+
+
+def test_dem_pack_cli(tmp_path):
+    from dem import Domain
+    from dem.__main__ import main as dem_cli
+
+    out = tmp_path / "rod.npz"
+    assert dem_cli(["pack", "--shape", "rod", "--n", "300", "--seed", "2", "-o", str(out), "--vtp",
+                    str(tmp_path / "rod.vtp"), "--quiet"]) == 0
+    d = Domain.load(out)
+    assert d.n == 300 and d.bonds is not None and d.meta["seed"] == 2
+    assert (tmp_path / "rod_quality.json").exists() and (tmp_path / "rod_quality.png").exists()
+    assert dem_cli(["pack", "--shape", "sphere", "--n", "10", "-o", str(out)]) == 2
+    assert dem_cli(["pack", "--shape", "rod", "--n", "10", "-o", str(tmp_path / "x.txt")]) == 2
