@@ -1,0 +1,425 @@
+"""One definition of each solid, two uses: a gmsh OpenCASCADE model (FEM mesh) and a DEM container.
+
+A :class:`Solid` is built either *constructively* from the exact primitives of :mod:`dem.containers`
+(``Box``, ``Cylinder``) as ``base minus cutters``, or from a user's own OCC model (:func:`from_occ`,
+:func:`from_step`).  The same primitives give
+
+- the DEM container: ``Difference(base, cutters, volume_m3=<OCC volume>)``, exact signed distance;
+- the gmsh model: ``occ.addBox``/``occ.addCylinder`` and ``occ.cut``; each gmsh surface gets the face
+  name whose surface contains it (tested with the container's own ``face_distance``), so the physical
+  surface "ground" of the mesh and the DEM face "ground" are the same set of points by construction.
+
+Units: everything is in metres, gmsh models included (built in metres, meshes written in metres;
+STEP files are converted to metres on import).  Meshes are gmsh MSH 4.1 files with the physical volume
+``"domain"`` and one physical surface per named face; unnamed faces are free (insulated) boundaries.
+
+The paper's solids (Hubert et al. 2016, sections 3.1-3.3; figures 8 and 10 give no dimensions, so
+the ones chosen here match the volumes quoted in the text) are :func:`rod`, :func:`plate`,
+:func:`notch`; :func:`coax` is a FEM check with an analytic resistance.  ``SOLIDS`` maps names to them.
+
+gmsh is imported in this module only.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import os
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import gmsh
+import numpy as np
+
+from dem.containers import Box, Cylinder, Difference
+
+MM = 1e-3  #: one millimetre [m]
+FacePredicate = Callable[[np.ndarray], bool]
+
+
+@contextlib.contextmanager
+def _session(name: str):
+    """A fresh gmsh model; initialises (and finalises) gmsh unless the caller already did."""
+    own = not gmsh.isInitialized()
+    if own:
+        gmsh.initialize(readConfigFiles=False, interruptible=False)
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.option.setNumber("General.NumThreads", 1)  # reproducible meshes
+    gmsh.model.add(name)
+    try:
+        yield
+    finally:
+        gmsh.model.remove()
+        if own:
+            gmsh.finalize()
+
+
+def _add_primitive(p) -> int:
+    """Add a ``dem.containers`` primitive to the OCC model; return its volume tag."""
+    occ = gmsh.model.occ
+    if isinstance(p, Box):
+        return occ.addBox(*p.lo, *(p.hi - p.lo))
+    if isinstance(p, Cylinder):
+        return occ.addCylinder(*p.base, *(p.axis * p.length), p.radius)
+    raise TypeError(f"no OCC counterpart for primitive {type(p).__name__}")
+
+
+@dataclass
+class Solid:
+    """A named solid: its OCC construction, named faces, probe points [m] and volume [m^3].
+
+    Parameters
+    ----------
+    name
+        Identifier (file names, reports).
+    base, cutters
+        Constructive solids: ``base`` minus ``cutters``, primitives of :mod:`dem.containers` [m].
+        ``None``/empty for user solids, which give ``builder`` instead.
+    faces
+        Named faces exposed as physical surfaces, each with a predicate ``f(x (3,) [m]) -> bool`` that is
+        true on that face.  A gmsh surface takes the name whose predicate holds at all its sample points.
+        Constructive solids give ``None``: their predicates are ``container().face_distance(name) ~ 0``.
+    probes
+        Named probe points, name -> ``(3,)`` array [m].
+    reentrant_edges
+        Segments ``(p0, p1)`` [m] along re-entrant edges, refined by ``mesh(grading=...)``.
+    builder
+        For user solids: a function adding OCC entities to the current gmsh model (no synchronize needed).
+    volume_m3
+        Volume [m^3] from the OCC kernel (``occ.getMass``); computed when not given.
+    """
+
+    name: str
+    base: object | None = None
+    cutters: tuple = ()
+    faces: dict[str, FacePredicate] = field(default_factory=dict)
+    probes: dict[str, np.ndarray] = field(default_factory=dict)
+    reentrant_edges: tuple = ()
+    builder: Callable[[], None] | None = None
+    volume_m3: float | None = None
+
+    def __post_init__(self):
+        if (self.base is None) == (self.builder is None):
+            raise ValueError("give exactly one of base (constructive solid) or builder (OCC function)")
+        self.cutters = tuple(self.cutters)
+        self.probes = {k: np.asarray(v, dtype=float).reshape(3) for k, v in self.probes.items()}
+        if self.volume_m3 is None:
+            with _session(self.name):
+                self._build()
+                self.volume_m3 = sum(gmsh.model.occ.getMass(3, t) for _, t in gmsh.model.getEntities(3))
+        if not np.isfinite(self.volume_m3) or self.volume_m3 <= 0:
+            raise ValueError(f"solid {self.name!r}: OCC volume is {self.volume_m3!r} m^3, not positive")
+
+    # ---- the two uses ---------------------------------------------------------------------------
+    def container(self, h: float | None = None):
+        """The DEM container: the exact primitive/``Difference``, or a ``TriangleMesh`` for user solids.
+
+        ``h`` [m] is the triangulation size of user solids (default: cube root of the volume / 20); curved
+        faces are then faceted with an error of order h^2 / R.
+        """
+        if self.base is not None:
+            if not self.cutters:
+                return self.base
+            return Difference(self.base, self.cutters, volume_m3=self.volume_m3)
+        try:
+            from dem.containers import TriangleMesh
+        except ImportError as err:
+            raise NotImplementedError(
+                f"solid {self.name!r} comes from an OCC model/STEP file: its container needs "
+                "dem.containers.TriangleMesh, which is not written yet"
+            ) from err
+        h = float(np.cbrt(self.volume_m3)) / 20.0 if h is None else h
+        return TriangleMesh(*surface_triangulation(self, h))
+
+    def mesh(self, h: float, order: int = 1, path: str | Path | None = None,
+             grading: dict | None = None) -> Path:
+        """Mesh the solid with tetrahedra and write a gmsh MSH 4.1 file (metres).
+
+        Parameters
+        ----------
+        h
+            Target element size [m] (gmsh ``Mesh.MeshSizeMax``).
+        order
+            1: linear tetrahedra; 2: curved 10-node tetrahedra whose edge nodes lie on the CAD surfaces.
+        path
+            Output file; default a file in the system temporary folder named after the arguments.
+        grading
+            Finer size near ``reentrant_edges``: ``{"h_min": [m], "dist_min": [m], "dist_max": [m]}``:
+            size ``h_min`` within ``dist_min`` of the edges, growing linearly to ``h`` at ``dist_max``
+            (defaults: ``dist_min = 0``, ``dist_max = 10 h_min``).
+
+        Returns
+        -------
+        Path
+            The written mesh: physical volume ``"domain"``, physical surfaces named as ``faces``.
+        """
+        h = _positive(h, "h", "m")
+        if order not in (1, 2):
+            raise ValueError(f"order must be 1 or 2, got {order!r}")
+        if path is None:
+            spec = (self.base, self.cutters, h, order, sorted((grading or {}).items()))
+            key = hashlib.sha1(repr(spec).encode()).hexdigest()[:10]
+            path = Path(tempfile.gettempdir()) / "demfem_meshes" / f"{self.name}-{key}.msh"
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with _session(self.name):
+            self._build()
+            self._physical_groups()
+            opt = gmsh.option.setNumber
+            opt("Mesh.MeshSizeMax", h)
+            opt("Mesh.MeshSizeMin", 0.0)
+            opt("Mesh.Algorithm3D", 1)
+            if grading:
+                self._grading_field(h, grading)
+            gmsh.model.mesh.generate(3)
+            if order == 2:
+                opt("Mesh.SecondOrderLinear", 0)  # new nodes on the CAD geometry
+                gmsh.model.mesh.setOrder(2)
+            opt("Mesh.MshFileVersion", 4.1)
+            opt("Mesh.Binary", 1)
+            tmp = path.with_name(f"{path.stem}.{os.getpid()}.part.msh")  # atomic write
+            gmsh.write(str(tmp))
+            tmp.replace(path)
+        return path
+
+    # ---- gmsh helpers ---------------------------------------------------------------------------
+    def _build(self) -> None:
+        occ = gmsh.model.occ
+        if self.builder is not None:
+            self.builder()
+        else:
+            base = [(3, _add_primitive(self.base))]
+            if self.cutters:
+                occ.cut(base, [(3, _add_primitive(c)) for c in self.cutters])
+        occ.synchronize()
+
+    def _surface_names(self) -> dict[int, str]:
+        """Map gmsh surface tags to face names, requiring each named face to own >= 1 surface."""
+        lo, hi = np.array(gmsh.model.getBoundingBox(-1, -1)).reshape(2, 3)
+        tol = 1e-6 * float(np.linalg.norm(hi - lo))
+        preds = dict(self.faces)
+        if self.base is not None:
+            c = self.container()
+            preds = {n: (lambda x, n=n: c.face_distance(n, x[None])[0] <= tol) for n in self.faces}
+        names = {}
+        for _, s in gmsh.model.getEntities(2):
+            pts = _surface_samples(s)
+            hits = [n for n, f in preds.items() if all(bool(f(x)) for x in pts)]
+            if len(hits) > 1:
+                raise ValueError(f"solid {self.name!r}: surface {s} matches several faces {hits}")
+            if hits:
+                names[s] = hits[0]
+        missing = set(preds) - set(names.values())
+        if missing:
+            raise ValueError(f"solid {self.name!r}: faces {sorted(missing)} select no surface of the model")
+        return names
+
+    def _physical_groups(self) -> dict[int, str]:
+        vols = [t for _, t in gmsh.model.getEntities(3)]
+        gmsh.model.addPhysicalGroup(3, vols, name="domain")
+        names = self._surface_names()
+        for n in self.faces:
+            gmsh.model.addPhysicalGroup(2, [s for s, m in names.items() if m == n], name=n)
+        return names
+
+    def _grading_field(self, h: float, grading: dict) -> None:
+        h_min = _positive(grading["h_min"], "grading['h_min']", "m")
+        d_min = float(grading.get("dist_min", 0.0))
+        d_max = _positive(grading.get("dist_max", 10 * h_min), "grading['dist_max']", "m")
+        curves = _curves_on_segments(self.reentrant_edges)
+        if not curves:
+            raise ValueError(f"solid {self.name!r} has no re-entrant edges to grade the mesh towards")
+        f = gmsh.model.mesh.field
+        dist = f.add("Distance")
+        f.setNumbers(dist, "CurvesList", curves)
+        length = max(np.linalg.norm(np.subtract(b, a)) for a, b in self.reentrant_edges)
+        f.setNumber(dist, "Sampling", int(max(20, 4 * length / h_min)))
+        thr = f.add("Threshold")
+        f.setNumber(thr, "InField", dist)
+        for k, v in (("SizeMin", h_min), ("SizeMax", h), ("DistMin", d_min), ("DistMax", d_max)):
+            f.setNumber(thr, k, v)
+        f.setAsBackgroundMesh(thr)
+        for k in ("MeshSizeExtendFromBoundary", "MeshSizeFromPoints", "MeshSizeFromCurvature"):
+            gmsh.option.setNumber(f"Mesh.{k}", 0)
+
+
+def _positive(v, name: str, unit: str) -> float:
+    v = float(v)
+    if not np.isfinite(v) or v <= 0:
+        raise ValueError(f"{name} must be a finite positive value in {unit}, got {v!r}")
+    return v
+
+
+def _surface_samples(tag: int, n: int = 7) -> np.ndarray:
+    """Points [m] on a gmsh surface: points along its boundary curves and its projected centre of mass."""
+    pts = [gmsh.model.getClosestPoint(2, tag, gmsh.model.occ.getCenterOfMass(2, tag))[0]]
+    for _, c in gmsh.model.getBoundary([(2, tag)], oriented=False):
+        (u0,), (u1,) = gmsh.model.getParametrizationBounds(1, abs(c))
+        pts.append(gmsh.model.getValue(1, abs(c), np.linspace(u0, u1, n)))
+    return np.concatenate([np.reshape(p, (-1, 3)) for p in pts])
+
+
+def _curves_on_segments(segments) -> list[int]:
+    """gmsh curve tags whose sample points all lie on one of the given segments [m]."""
+    lo, hi = np.array(gmsh.model.getBoundingBox(-1, -1)).reshape(2, 3)
+    tol = 1e-6 * float(np.linalg.norm(hi - lo))
+    out = []
+    for _, c in gmsh.model.getEntities(1):
+        (u0,), (u1,) = gmsh.model.getParametrizationBounds(1, c)
+        x = np.reshape(gmsh.model.getValue(1, c, np.linspace(u0, u1, 5)), (-1, 3))
+        for a, b in segments:
+            a, b = np.asarray(a, float), np.asarray(b, float)
+            s = np.clip((x - a) @ (b - a) / np.dot(b - a, b - a), 0.0, 1.0)
+            if np.all(np.linalg.norm(x - a - s[:, None] * (b - a), axis=1) <= tol):
+                out.append(c)
+                break
+    return out
+
+
+def surface_triangulation(solid: Solid, h: float):
+    """Closed, outward-oriented surface triangulation of a solid (for a ``TriangleMesh`` container).
+
+    Parameters
+    ----------
+    solid
+        Any :class:`Solid`.
+    h
+        Element size [m].
+
+    Returns
+    -------
+    vertices : (nv, 3) float array [m]
+    triangles : (nt, 3) int array, counter-clockwise seen from outside (normals point out of the solid)
+    labels : (nt,) int array, the face of each triangle
+    label_names : dict int -> str; the named faces, and ``"free"`` for all unnamed surfaces
+    """
+    h = _positive(h, "h", "m")
+    with _session(solid.name):
+        solid._build()
+        names = solid._surface_names()
+        gmsh.option.setNumber("Mesh.MeshSizeMax", h)
+        gmsh.model.mesh.generate(3)  # the tetrahedra orient the boundary triangles
+        tags, xyz, _ = gmsh.model.mesh.getNodes()
+        _, _, tet = gmsh.model.mesh.getElements(3)
+        tris, surf = [], []
+        for _, s in gmsh.model.getEntities(2):
+            _, _, nodes = gmsh.model.mesh.getElements(2, s)
+            t = np.reshape(nodes[0], (-1, 3))
+            tris.append(t)
+            surf.append(np.full(len(t), s))
+    index = np.zeros(int(tags.max()) + 1, dtype=np.int64)
+    index[tags.astype(np.int64)] = np.arange(len(tags))
+    x = np.reshape(xyz, (-1, 3))
+    tri = index[np.concatenate(tris).astype(np.int64)]
+    tet = index[np.concatenate(tet).astype(np.int64).reshape(-1, 4)]
+    # the fourth vertex of the tetrahedron owning each boundary triangle lies inside
+    faces = np.concatenate([tet[:, [1, 2, 3]], tet[:, [0, 2, 3]], tet[:, [0, 1, 3]], tet[:, [0, 1, 2]]])
+    apex = np.concatenate([tet[:, 0], tet[:, 1], tet[:, 2], tet[:, 3]])
+    base = np.array([1, len(x), len(x) ** 2], dtype=np.int64)
+    key = np.sort(faces, axis=1) @ base
+    order = np.argsort(key)
+    want = np.sort(tri, axis=1) @ base
+    pos = np.searchsorted(key[order], want)
+    inner = apex[order[np.clip(pos, 0, len(order) - 1)]]
+    a, b, c = x[tri[:, 0]], x[tri[:, 1]], x[tri[:, 2]]
+    flip = np.einsum("ij,ij->i", np.cross(b - a, c - a), x[inner] - a) > 0
+    tri[flip] = tri[flip][:, [0, 2, 1]]
+    used, tri = np.unique(tri, return_inverse=True)
+    tri = tri.reshape(-1, 3)
+    face_names = list(solid.faces) + ["free"]
+    surf = np.concatenate(surf)
+    labels = np.array([face_names.index(names.get(s, "free")) for s in surf], dtype=np.int64)
+    return x[used], tri, labels, dict(enumerate(face_names))
+
+
+def from_occ(name: str, builder: Callable[[], None], faces: dict[str, FacePredicate],
+             probes: dict[str, np.ndarray] | None = None) -> Solid:
+    """A user's solid from a function that adds OCC entities (in metres) to the current gmsh model.
+
+    ``faces`` maps each face name to a predicate ``f(x (3,) [m]) -> bool`` true on that face.
+    """
+    return Solid(name, builder=builder, faces=dict(faces), probes=dict(probes or {}))
+
+
+def from_step(path: str | Path, faces: dict[str, FacePredicate],
+              probes: dict[str, np.ndarray] | None = None) -> Solid:
+    """A user's solid from a STEP file, converted to metres on import (see :func:`from_occ`)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"STEP file {path} does not exist")
+
+    def builder():
+        gmsh.option.setString("Geometry.OCCTargetUnit", "M")
+        gmsh.model.occ.importShapes(str(path))
+
+    return from_occ(path.stem, builder, faces, probes)
+
+
+def _hole(base, axis, radius: float, length: float, name: str) -> Cylinder:
+    """A cylindrical cutter whose side is the face ``name`` and whose ends are outside the solid."""
+    return Cylinder(base, axis, radius, length, rename={"side": name, "bottom": f"{name}_cut_bottom",
+                                                         "top": f"{name}_cut_top"})
+
+
+def _box_cutter(lo, hi, prefix: str) -> Box:
+    names = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
+    return Box(lo, hi, rename={f: f"{prefix}_{f}" for f in names})
+
+
+def rod(radius: float = 1 * MM, length: float = 5 * MM) -> Solid:
+    """Paper section 3.1 rod: cylinder r = 1 mm, l = 5 mm along z from z = 0 (volume 15.708 mm^3).
+
+    Faces "bottom" (z = 0), "top" (z = l), "side".  Probe "centre" = (0, 0, l/2).
+    """
+    c = Cylinder([0, 0, 0], [0, 0, 1], radius, length)
+    return Solid("rod", base=c, faces=dict.fromkeys(("bottom", "top", "side")),
+                 probes={"centre": [0, 0, length / 2]})
+
+
+def plate() -> Solid:
+    """Paper section 3.2 plate: 22 mm (x) x 22 mm (y) x 5 mm (z) with a 6 mm hole at (11, 11) mm.
+
+    Volume 22*22*5 - pi 3^2 5 = 2278.6 mm^3 (paper: ~2260).  Faces "ground" (the edge face y = 0, 0 V)
+    and "source" (the hole's cylindrical surface, 1 V); the others are free.  Probes "P1" = (11, 4, 2.5) mm,
+    halfway between ground and source; "P2" = (0, 22, 2.5) mm, the top-left corner (on the boundary).
+    """
+    box = Box([0, 0, 0], [22 * MM, 22 * MM, 5 * MM], rename={"ymin": "ground"})
+    hole = _hole([11 * MM, 11 * MM, -1 * MM], [0, 0, 1], 3 * MM, 7 * MM, "source")
+    return Solid("plate", base=box, cutters=(hole,), faces=dict.fromkeys(("ground", "source")),
+                 probes={"P1": np.array([11, 4, 2.5]) * MM, "P2": np.array([0, 22, 2.5]) * MM})
+
+
+def notch() -> Solid:
+    """Paper section 3.3 notched bar: 7 x 1 x 1 mm (x, y, z) from the origin, two symmetric notches.
+
+    The notches are cut into the faces y = 0 and y = 1 mm at mid-length, 0.5 mm long in x
+    (3.25 <= x <= 3.75 mm) and 0.25 mm deep in y, through the thickness: the notch section is
+    0.5 mm (y) x 1 mm (z).  Volume 7 - 2 * 0.5 * 0.25 = 6.75 mm^3 (paper: ~7).  Faces "left" (x = 0, 0 V)
+    and "right" (x = 7 mm, 1 V).  Probe "notch" = (3.5, 0.5, 0.5) mm; profiles run along x through
+    (., 0.5, 0.5) mm.  Re-entrant edges (interior angle 270 deg, field singular as r^(-1/3)): the 4 notch
+    floor edges parallel to z at x = 3.25 / 3.75 mm, y = 0.25 / 0.75 mm.  The 4 mouth edges (y = 0, 1 mm)
+    are convex (90 deg) and carry no singularity.
+    """
+    bar = Box([0, 0, 0], [7 * MM, 1 * MM, 1 * MM], rename={"xmin": "left", "xmax": "right"})
+    lower = _box_cutter(np.array([3.25, -0.25, -0.5]) * MM, np.array([3.75, 0.25, 1.5]) * MM, "notch_lo")
+    upper = _box_cutter(np.array([3.25, 0.75, -0.5]) * MM, np.array([3.75, 1.25, 1.5]) * MM, "notch_hi")
+    edges = tuple((np.array([x, y, 0.0]) * MM, np.array([x, y, 1.0]) * MM)
+                  for x in (3.25, 3.75) for y in (0.25, 0.75))
+    return Solid("notch", base=bar, cutters=(lower, upper), faces=dict.fromkeys(("left", "right")),
+                 probes={"notch": np.array([3.5, 0.5, 0.5]) * MM}, reentrant_edges=edges)
+
+
+def coax(r1: float = 1 * MM, r2: float = 2 * MM, length: float = 1 * MM) -> Solid:
+    """Coaxial shell r1 = 1 mm < r < r2 = 2 mm, l = 1 mm along z (FEM check, R = rho ln(r2/r1)/(2 pi l)).
+
+    Faces "inner" (r = r1) and "outer" (r = r2); the ends are free.  Probe "mid" = ((r1+r2)/2, 0, l/2).
+    """
+    outer = Cylinder([0, 0, 0], [0, 0, 1], r2, length, rename={"side": "outer"})
+    inner = _hole([0, 0, -length], [0, 0, 1], r1, 3 * length, "inner")
+    return Solid("coax", base=outer, cutters=(inner,), faces=dict.fromkeys(("inner", "outer")),
+                 probes={"mid": [(r1 + r2) / 2, 0, length / 2]})
+
+
+SOLIDS: dict[str, Callable[[], Solid]] = {"rod": rod, "plate": plate, "notch": notch, "coax": coax}

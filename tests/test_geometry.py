@@ -1,0 +1,123 @@
+"""cases.geometry: one solid definition gives a consistent DEM container and gmsh mesh."""
+
+import meshio
+import numpy as np
+import pytest
+
+from cases.geometry import MM, SOLIDS, coax, from_occ, notch, plate, rod, surface_triangulation
+
+
+def _read(path):
+    return meshio.read(path, file_format="gmsh")
+
+
+ANALYTIC_VOLUME_M3 = {
+    "rod": np.pi * (1 * MM) ** 2 * 5 * MM,
+    "plate": (22 * 22 * 5 - np.pi * 3**2 * 5) * MM**3,
+    "notch": (7 - 2 * 0.5 * 0.25) * MM**3,
+    "coax": np.pi * (2**2 - 1**2) * MM**3,
+}
+
+
+@pytest.mark.parametrize("name", sorted(SOLIDS))
+def test_volume_container_occ_analytic(name):
+    s = SOLIDS[name]()
+    assert s.volume_m3 == pytest.approx(ANALYTIC_VOLUME_M3[name], rel=1e-9)
+    assert s.container().volume == pytest.approx(ANALYTIC_VOLUME_M3[name], rel=1e-9)
+
+
+@pytest.mark.parametrize("name", sorted(SOLIDS))
+def test_probes_inside_or_on_boundary(name):
+    s = SOLIDS[name]()
+    x = np.array(list(s.probes.values()))
+    assert np.all(s.container().sdf(x) <= 1e-12)
+
+
+def test_sdf_sign_and_value():
+    p = plate().container()
+    x = np.array([[11, 4, 2.5], [11, 11, 2.5], [11, 7.5, 2.5], [-1, 4, 2.5]]) * MM
+    d = p.sdf(x)
+    assert d[0] == pytest.approx(-2.5 * MM)  # nearest: the top/bottom faces, 2.5 mm away
+    assert d[1] > 0 and d[3] > 0  # in the hole, outside the plate
+    assert d[2] == pytest.approx(-0.5 * MM)  # 0.5 mm from the hole
+    n = notch().container()
+    assert n.sdf(np.array([[3.5, 0.1, 0.5]]) * MM)[0] > 0  # inside a notch: not material
+    assert n.sdf(np.array([[3.5, 0.5, 0.5]]) * MM)[0] == pytest.approx(-0.25 * MM)
+    c = coax().container()
+    assert c.sdf(np.array([[0.5 * MM, 0, 0.5 * MM]]))[0] > 0
+
+
+def test_face_distance():
+    p = plate().container()
+    x = np.array([[11, 4, 2.5]]) * MM
+    assert p.face_distance("ground", x)[0] == pytest.approx(4 * MM)
+    assert p.face_distance("source", x)[0] == pytest.approx(4 * MM)  # |11 - 4| - 3
+    r = rod().container()
+    assert r.face_distance("top", np.array([[0, 0, 1 * MM]]))[0] == pytest.approx(4 * MM)
+    n = notch().container()
+    assert n.face_distance("right", np.array([[6.5, 0.5, 0.5]]) * MM)[0] == pytest.approx(0.5 * MM)
+
+
+@pytest.mark.parametrize("name", sorted(SOLIDS))
+@pytest.mark.parametrize("order", [1, 2])
+def test_mesh_physical_groups(name, order, tmp_path):
+    s = SOLIDS[name]()
+    h = {"rod": 0.5, "plate": 2.0, "notch": 0.25, "coax": 0.5}[name] * MM
+    m = _read(s.mesh(h, order=order, path=tmp_path / f"{name}.msh"))
+    assert set(m.field_data) == {"domain", *s.faces}
+    vol, tri = ("tetra", "triangle") if order == 1 else ("tetra10", "triangle6")
+    assert vol in m.cells_dict and tri in m.cells_dict
+    # every named face's triangles lie on that face of the container
+    c = s.container()
+    tags = m.cell_data_dict["gmsh:physical"][tri]
+    for face in s.faces:
+        nodes = m.cells_dict[tri][tags == m.field_data[face][0]]
+        assert len(nodes) > 0
+        assert np.max(c.face_distance(face, m.points[nodes.ravel()])) < 1e-9
+    # mesh in metres, within the container's bounds
+    lo, hi = c.bounds
+    assert np.all(m.points >= lo - 1e-9) and np.all(m.points <= hi + 1e-9)
+
+
+def test_curved_second_order_nodes_on_cylinder(tmp_path):
+    m = _read(rod().mesh(0.5 * MM, order=2, path=tmp_path / "rod.msh"))
+    tags = m.cell_data_dict["gmsh:physical"]["triangle6"]
+    side = m.cells_dict["triangle6"][tags == m.field_data["side"][0]]
+    r = np.hypot(*m.points[side.ravel(), :2].T)
+    assert np.allclose(r, 1 * MM, rtol=1e-9)  # mid-edge nodes too: curved, not faceted
+
+
+def test_grading_refines_near_reentrant_edges(tmp_path):
+    s = notch()
+    assert len(s.reentrant_edges) == 4
+    n0 = len(_read(s.mesh(0.25 * MM, path=tmp_path / "a.msh")).cells_dict["tetra"])
+    n1 = len(_read(s.mesh(0.25 * MM, path=tmp_path / "b.msh",
+                                grading={"h_min": 0.03 * MM, "dist_max": 0.3 * MM})).cells_dict["tetra"])
+    assert n1 > 2 * n0
+
+
+def test_surface_triangulation_closed_and_outward():
+    v, t, labels, names = surface_triangulation(notch(), 0.25 * MM)
+    a, b, c = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
+    assert np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6 == pytest.approx(6.75 * MM**3, rel=1e-9)
+    edges = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
+    _, count = np.unique(edges, axis=0, return_counts=True)
+    assert np.all(count == 2)  # closed, manifold
+    assert set(names.values()) == {"left", "right", "free"} and set(np.unique(labels)) == set(names)
+
+
+def test_from_occ_and_errors():
+    import gmsh
+
+    s = from_occ("cube", lambda: gmsh.model.occ.addBox(0, 0, 0, 1e-3, 1e-3, 1e-3),
+                 faces={"bottom": lambda x: abs(x[2]) < 1e-9})
+    assert s.volume_m3 == pytest.approx(1e-9)
+    c = s.container(h=0.5e-3)  # a dem.containers.TriangleMesh from the surface triangulation
+    assert c.volume == pytest.approx(1e-9, rel=1e-12)
+    assert c.sdf(np.array([[0.5e-3, 0.5e-3, 0.25e-3]]))[0] == pytest.approx(-0.25e-3)
+    assert "bottom" in c.face_names
+    with pytest.raises(ValueError, match="select no surface"):
+        from_occ("cube", lambda: gmsh.model.occ.addBox(0, 0, 0, 1e-3, 1e-3, 1e-3),
+                 faces={"nowhere": lambda x: False}).mesh(1e-3)
+    with pytest.raises(ValueError, match="h must be a finite positive"):
+        rod().mesh(0.0)
