@@ -87,19 +87,27 @@ def _check_electrodes(n, potentials):
     return owner, names
 
 
-def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, method: str = "amg-cg",
-                  rtol: float = 1e-10, floating: str = "exclude") -> NetworkSolution:
-    """Solve the resistor network of ``graph`` for resistivity ``rho_e`` [ohm m].
+@dataclass(frozen=True)
+class ReducedSystem:
+    """The network with its boundary conditions applied: ``Kff u_f = rhs`` on the free elements."""
 
-    Parameters
-    ----------
-    graph : :class:`~dem.surfaces.TransportGraph`.
-    rho_e : electrical resistivity [ohm m], finite and > 0.
-    potentials : ``{name: (indices or boolean mask, potential [V])}``.
-    injected_A : optional ``(n,)`` currents injected at elements [A] (positive into the network).
-    method, rtol : linear solver (see :mod:`dem.solvers`).
-    floating : ``"exclude"`` (default) or ``"refuse"`` clusters that touch no electrode.
-    """
+    K: sp.csr_matrix  # full Laplacian (n, n) [S]
+    Kff: sp.csr_matrix  # free block
+    rhs: np.ndarray  # f_f - K_fd u_d [A]
+    free: np.ndarray  # indices of the free elements
+    u: np.ndarray  # (n,) potentials with the imposed values set [V]
+    f: np.ndarray  # (n,) injected currents [A]
+    c: np.ndarray  # (m,) branch conductances [S]
+    owner: np.ndarray  # (n,) electrode index or -1
+    names: list
+    values: np.ndarray  # potential of each electrode [V]
+    label: np.ndarray  # connected component of each element
+    floating: np.ndarray  # (n,) bool
+
+
+def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *,
+                   floating: str = "exclude") -> ReducedSystem:
+    """Check the inputs and apply the boundary conditions (see :func:`solve_network`)."""
     if not (isinstance(rho_e, (int, float, np.floating)) and np.isfinite(rho_e) and rho_e > 0):
         raise ValueError(f"rho_e must be a finite positive resistivity in ohm m, got {rho_e!r}")
     if floating not in ("exclude", "refuse"):
@@ -113,10 +121,7 @@ def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, met
     if f.shape != (n,) or not np.all(np.isfinite(f)):
         raise ValueError(f"injected_A must be a finite array of shape ({n},)")
     c = shape / rho_e
-
-    # clusters: which touch an electrode, which join two
-    adj = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)) if len(pairs) else \
-        sp.coo_matrix((n, n))
+    adj = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
     _, label = connected_components(adj, directed=False)
     fixed = owner >= 0
     touching = np.zeros(label.max() + 1, dtype=bool)
@@ -128,29 +133,50 @@ def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, met
                          "use floating='exclude' to leave them out")
     if np.any(f[is_floating] != 0):
         raise ValueError("current is injected into a floating cluster: it has nowhere to go")
-
     u = np.zeros(n)
     values = np.array([potentials[k][1] for k in names], dtype=float)
     u[fixed] = values[owner[fixed]]
-    free = ~fixed & ~is_floating
+    free = np.nonzero(~fixed & ~is_floating)[0]
     K = laplacian(n, pairs, c)
+    Kf = K[free]
+    rhs = f[free] - Kf[:, np.nonzero(fixed)[0]] @ u[fixed]
+    return ReducedSystem(K, Kf[:, free], rhs, free, u, f, c, owner, names, values, label, is_floating)
+
+
+def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, method: str = "amg-cg",
+                  rtol: float = 1e-10, floating: str = "exclude") -> NetworkSolution:
+    """Solve the resistor network of ``graph`` for resistivity ``rho_e`` [ohm m].
+
+    Parameters
+    ----------
+    graph : :class:`~dem.surfaces.TransportGraph`.
+    rho_e : electrical resistivity [ohm m], finite and > 0.
+    potentials : ``{name: (indices or boolean mask, potential [V])}``.
+    injected_A : optional ``(n,)`` currents injected at elements [A] (positive into the network).
+    method, rtol : linear solver (see :mod:`dem.solvers`).
+    floating : ``"exclude"`` (default) or ``"refuse"`` clusters that touch no electrode.
+    """
+    rs = reduce_network(graph, rho_e, potentials, injected_A, floating=floating)
+    u = rs.u.copy()
     result = None
-    if np.any(free):
-        fi = np.nonzero(free)[0]
-        Kff = K[fi][:, fi]
-        rhs = f[fi] - K[fi][:, np.nonzero(fixed)[0]] @ u[fixed]
-        result = LinearSolver(Kff, method=method, rtol=rtol).solve(rhs)
-        u[fi] = result.x
-    u[is_floating] = 0.0
-    reaction = K @ u - f
-    w = c * (u[pairs[:, 1]] - u[pairs[:, 0]]) if len(pairs) else np.zeros(0)
+    if len(rs.free):
+        result = LinearSolver(rs.Kff, method=method, rtol=rtol).solve(rs.rhs)
+        u[rs.free] = result.x
+    return _finish(graph, rs, u, result)
+
+
+def _finish(graph, rs: ReducedSystem, u, result) -> NetworkSolution:
+    pairs = graph.pairs
+    u[rs.floating] = 0.0
+    reaction = rs.K @ u - rs.f
+    w = rs.c * (u[pairs[:, 0]] - u[pairs[:, 1]])  # from pairs[:, 0] to pairs[:, 1]
     # current delivered by an electrode = reaction summed over its elements (K u - f > 0: current leaves node)
-    currents = {k: float(reaction[owner == idx].sum()) for idx, k in enumerate(names)}
+    currents = {k: float(reaction[rs.owner == idx].sum()) for idx, k in enumerate(rs.names)}
     wmax = float(np.max(np.abs(w))) if len(w) else 0.0
-    kcl = float(np.max(np.abs(reaction[free])) / wmax) if (np.any(free) and wmax > 0) else 0.0
-    u[is_floating] = np.nan
-    return NetworkSolution(u, -w, currents, _resistance(label, owner, names, values, currents), kcl, n_float,
-                           is_floating, result)
+    kcl = float(np.max(np.abs(reaction[rs.free])) / wmax) if (len(rs.free) and wmax > 0) else 0.0
+    u[rs.floating] = np.nan
+    return NetworkSolution(u, w, currents, _resistance(rs.label, rs.owner, rs.names, rs.values, currents), kcl,
+                           int(rs.floating.sum()), rs.floating, result)
 
 
 def _resistance(label, owner, names, values, currents) -> float:

@@ -1,0 +1,177 @@
+"""gmsh meshes into scikit-fem: tetrahedra, boundaries by physical name, point evaluation.
+
+:func:`load_mesh` reads a MSH file written by ``cases.geometry.Solid.mesh`` (through meshio, no gmsh
+here) and returns a :class:`FemMesh`: a ``MeshTet1`` (4-node tetrahedra) or ``MeshTet2`` (10-node,
+curved, isoparametric) with the facets of each physical surface.  Coordinates are in metres.
+
+:func:`point_values` evaluates a finite-element field at arbitrary points, boundary points included:
+the containing element is found among the nearest ones by barycentric coordinates (with a tolerance of
+1e-9 of the element size, so points on faces, edges and corners are found), then, for curved elements,
+the reference coordinates are refined by Newton iteration on the isoparametric map.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import meshio
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.spatial import cKDTree
+from skfem import MeshTet1, MeshTet2
+
+
+@dataclass
+class FemMesh:
+    """A tetrahedral mesh [m] with named boundaries.
+
+    Attributes
+    ----------
+    mesh
+        ``skfem.MeshTet1`` or ``skfem.MeshTet2`` (curved).
+    boundaries
+        Physical surface name -> facet indices of ``mesh``.
+    path
+        The file it came from.
+    """
+
+    mesh: MeshTet1
+    boundaries: dict[str, np.ndarray]
+    path: Path | None = None
+
+    @property
+    def curved(self) -> bool:
+        return isinstance(self.mesh, MeshTet2)
+
+    @property
+    def volume_m3(self) -> float:
+        """Volume of the (possibly curved) mesh [m^3]."""
+        from skfem import Basis, ElementTetP0, Functional
+
+        basis = Basis(self.mesh, ElementTetP0(), intorder=4 if self.curved else 1)
+        return float(Functional(lambda w: 1.0 + 0.0 * w.x[0]).assemble(basis))
+
+    def facets(self, name: str) -> np.ndarray:
+        """Facet indices of a physical surface; raises if it does not exist or is empty."""
+        if name not in self.boundaries:
+            raise KeyError(f"no physical surface {name!r} in mesh {self.path}; "
+                           f"valid names: {', '.join(sorted(self.boundaries)) or '(none)'}")
+        f = self.boundaries[name]
+        if len(f) == 0:
+            raise ValueError(f"physical surface {name!r} of mesh {self.path} has no facets")
+        return f
+
+
+def load_mesh(path: str | Path) -> FemMesh:
+    """Read a gmsh MSH file (first or second order tetrahedra) with physical surfaces.
+
+    Parameters
+    ----------
+    path
+        MSH file, coordinates in metres.
+
+    Returns
+    -------
+    FemMesh
+        ``MeshTet2`` when the file holds 10-node tetrahedra, else ``MeshTet1``.
+    """
+    path = Path(path)
+    m = meshio.read(path, file_format="gmsh")
+    cells = m.cells_dict
+    kind = "tetra10" if "tetra10" in cells else "tetra"
+    if kind not in cells:
+        raise ValueError(f"mesh {path} has no tetrahedra (cells: {sorted(cells)})")
+    tri = "triangle6" if kind == "tetra10" else "triangle"
+    t = cells[kind].T.astype(np.int64)  # meshio (VTK) order: vertices, then edges 01 12 02 03 13 23
+    used, inv = np.unique(t, return_inverse=True)
+    t = inv.reshape(t.shape)  # compact numbering: only the nodes of the tetrahedra
+    p = m.points[used].T
+    mesh = (MeshTet2 if kind == "tetra10" else MeshTet1)(np.ascontiguousarray(p),
+                                                            np.ascontiguousarray(t, dtype=np.int32))
+    # vertex numbering inside skfem: MeshTet2 renumbers the vertices to np.unique(t[:4])
+    vert = np.unique(t[:4])
+    old_to_new = np.full(len(used), -1, dtype=np.int64)
+    old_to_new[vert] = np.arange(len(vert))
+    file_to_used = np.full(m.points.shape[0], -1, dtype=np.int64)
+    file_to_used[used] = np.arange(len(used))
+
+    nv = mesh.p.shape[1]
+    bf = mesh.boundary_facets()
+    key = _facet_keys(mesh.facets[:, bf].T, nv)
+    order = np.argsort(key)
+    boundaries = {}
+    tags = m.cell_data_dict.get("gmsh:physical", {}).get(tri)
+    for name, (tag, dim) in m.field_data.items():
+        if dim != 2:
+            continue
+        if tags is None:
+            boundaries[name] = np.zeros(0, dtype=np.int64)
+            continue
+        verts = old_to_new[file_to_used[cells[tri][tags == tag][:, :3]]]
+        k = _facet_keys(verts, nv)
+        pos = np.clip(np.searchsorted(key[order], k), 0, len(key) - 1)
+        if np.any(key[order][pos] != k):
+            raise ValueError(f"physical surface {name!r} of {path} has triangles that are not "
+                             "boundary facets")
+        boundaries[name] = bf[order[pos]]
+    return FemMesh(mesh, boundaries, path)
+
+
+def _facet_keys(tri: np.ndarray, nv: int) -> np.ndarray:
+    s = np.sort(np.asarray(tri, dtype=np.int64), axis=1)
+    return (s[:, 0] * nv + s[:, 1]) * nv + s[:, 2]
+
+
+def line_points(p0, p1, n: int) -> np.ndarray:
+    """``n`` equally spaced points [m] from ``p0`` to ``p1`` (both included), shape ``(n, 3)``."""
+    p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
+    return p0 + np.linspace(0.0, 1.0, int(n))[:, None] * (p1 - p0)
+
+
+def probe_matrix(basis, points) -> coo_matrix:
+    """Sparse ``P`` such that ``P @ u`` is the field ``u`` of ``basis`` at ``points (k, 3)`` [m]."""
+    x = np.atleast_2d(np.asarray(points, dtype=float))
+    mesh = basis.mesh
+    cells, X = _locate(mesh, basis.mapping, x)
+    phis = np.array([np.asarray(basis.elem.gbasis(basis.mapping, X[:, :, None], k, tind=cells)[0]).ravel()
+                     for k in range(basis.Nbfun)])
+    rows = np.tile(np.arange(len(x)), basis.Nbfun)
+    cols = basis.element_dofs[:, cells].ravel()
+    return coo_matrix((phis.ravel(), (rows, cols)), shape=(len(x), basis.N))
+
+
+def point_values(basis, u: np.ndarray, points) -> np.ndarray:
+    """Values of the finite-element field ``u`` (of ``basis``) at ``points (k, 3)`` [m]."""
+    return probe_matrix(basis, points) @ u
+
+
+def _locate(mesh, mapping, x: np.ndarray, k: int = 24, tol: float = 1e-9):
+    """Containing element and reference coordinates ``(3, npts)`` of each point."""
+    p, t = mesh.p, mesh.t[:4]
+    if not hasattr(mesh, "_demfem_tree"):
+        mesh._demfem_tree = cKDTree(p[:, t].mean(axis=1).T)
+    _, cand = mesh._demfem_tree.query(x, min(k, t.shape[1]))
+    cand = np.atleast_2d(cand)
+    # affine barycentric coordinates in each candidate (vertex tetrahedron)
+    v0 = p[:, t[0, cand]]                                    # (3, npts, k)
+    J = np.stack([p[:, t[i, cand]] - v0 for i in (1, 2, 3)], axis=-1)  # (3, npts, k, 3)
+    lam = np.linalg.solve(np.moveaxis(J, 0, -2), np.moveaxis(x.T[:, :, None] - v0, 0, -1)[..., None])[..., 0]
+    bary = np.concatenate([1 - lam.sum(axis=-1, keepdims=True), lam], axis=-1)
+    best = np.argmax(bary.min(axis=-1), axis=1)
+    worst = bary.min(axis=-1)[np.arange(len(x)), best]
+    cells = cand[np.arange(len(x)), best]
+    X = lam[np.arange(len(x)), best].T.copy()                # (3, npts)
+    if mesh.affine:
+        bad = worst < -tol
+    else:  # Newton on the isoparametric map, from the affine guess
+        for _ in range(30):
+            F = mapping.F(X[:, :, None], tind=cells)[:, :, 0]
+            dX = np.einsum("ijk,jk->ik", mapping.invDF(X[:, :, None], tind=cells)[:, :, :, 0], x.T - F)
+            X += dX
+            if np.max(np.abs(dX)) < 1e-13:
+                break
+        bad = np.minimum(X.min(axis=0), 1 - X.sum(axis=0)) < -1e-6
+    if np.any(bad):
+        raise ValueError(f"points outside the mesh (coordinates in m): {x[bad][:5].tolist()}")
+    return cells, X

@@ -1,0 +1,106 @@
+"""FEM reference, steady conduction: exact resistances, observed orders, probes, bad input."""
+
+import numpy as np
+import pytest
+
+from cases.geometry import MM, coax, rod
+from fem_reference import load_mesh, solve_conduction
+from fem_reference.refinement import fit_order, refinement_study
+
+RHO_E = 0.73e-6  # 304L [ohm m]
+ROD_R = RHO_E * 5 * MM / (np.pi * (1 * MM) ** 2)  # rho l / (pi r^2)
+COAX_R = RHO_E * np.log(2.0) / (2 * np.pi * 1 * MM)  # rho ln(r2/r1) / (2 pi l)
+ROD_BC = {"top": 1.0, "bottom": 0.0}
+
+
+def _rod(h, order, tmp_path, **kw):
+    path = rod().mesh(h, order=order, path=tmp_path / f"rod-{h:g}-{order}.msh")
+    return solve_conduction(path, 1 / RHO_E, ROD_BC, order=order, **kw)
+
+
+def test_rod_p1_faceted_converges_at_second_order(tmp_path):
+    # the only error is the faceted cross-section (area deficit ~ h^2): R is too high
+    h = np.array([0.5, 0.35, 0.25, 0.18]) * MM
+    err = np.array([_rod(hi, 1, tmp_path).resistance_ohm / ROD_R - 1 for hi in h])
+    assert np.all(err > 0) and err[-1] < 5e-3
+    assert 1.7 < fit_order(h, err) < 2.3  # measured 2.0
+
+
+def test_rod_curved_p2_within_1e5(tmp_path):
+    res = _rod(0.25 * MM, 2, tmp_path)
+    assert res.resistance_ohm == pytest.approx(ROD_R, rel=1e-5)  # measured 4.2e-6
+    assert abs(sum(res.currents_A.values())) < 1e-10 * res.currents_A["top"]  # current conservation
+    assert res.power_W == pytest.approx(1.0 / res.resistance_ohm, rel=1e-12)
+    # uniform field: V = z / l along the axis and at the corner points of the electrodes
+    s, v = res.line([0, 0, 0], [0, 0, 5 * MM], 11)
+    assert np.allclose(v, s / (5 * MM), atol=1e-5)
+    assert res.probe([[1 * MM, 0, 5 * MM]])[0] == pytest.approx(1.0, abs=1e-12)
+
+
+def test_rod_curved_p2_order(tmp_path):
+    h = np.array([0.5, 0.35, 0.25]) * MM
+    err = [_rod(hi, 2, tmp_path).resistance_ohm / ROD_R - 1 for hi in h]
+    assert 3.3 < fit_order(h, err) < 4.7  # measured 4.0: geometric error of quadratic surfaces
+
+
+def test_coax_curved_p2(tmp_path):
+    path = coax().mesh(0.125 * MM, order=2, path=tmp_path / "coax.msh")
+    res = solve_conduction(path, 1 / RHO_E, {"inner": 1.0, "outer": 0.0}, order=2)
+    assert res.info.method == "amg" and res.info.converged and res.info.residual < 1e-9
+    assert res.resistance_ohm == pytest.approx(COAX_R, rel=5e-6)  # measured -2.5e-6
+    r = np.array([1.25, 1.5, 1.75]) * MM
+    v = res.probe(np.c_[r * np.cos(0.3), r * np.sin(0.3), np.full(3, 0.5 * MM)])
+    assert np.allclose(v, np.log(2 * MM / r) / np.log(2), atol=1e-5)  # V = ln(r2/r) / ln(r2/r1)
+
+
+def test_direct_and_amg_agree(tmp_path):
+    path = coax().mesh(0.3 * MM, order=2, path=tmp_path / "coax.msh")
+    fem = load_mesh(path)
+    a = solve_conduction(fem, 1 / RHO_E, {"inner": 1.0, "outer": 0.0}, order=2, method="direct")
+    b = solve_conduction(fem, 1 / RHO_E, {"inner": 1.0, "outer": 0.0}, order=2, method="amg")
+    assert b.info.iterations > 1
+    assert b.resistance_ohm == pytest.approx(a.resistance_ohm, rel=1e-9)
+    assert np.max(np.abs(a.V - b.V)) < 1e-8
+
+
+def test_refinement_study_recovers_order_and_limit():
+    h = np.array([0.4, 0.2, 0.1, 0.05])
+    study = refinement_study(h, 3.0 + 0.7 * h**2 - 0.1 * h**3)
+    assert study.order == pytest.approx(2.0, abs=0.15)
+    assert study.extrapolated == pytest.approx(3.0, abs=study.error_estimate + 1e-6)
+    assert abs(study.extrapolated - 3.0) < abs(study.values[-1] - 3.0) / 10
+    with pytest.raises(ValueError, match=">= 3 meshes"):
+        refinement_study(h[:2], [1.0, 2.0])
+
+
+@pytest.fixture(scope="module")
+def small_rod(tmp_path_factory):
+    return load_mesh(rod().mesh(1 * MM, path=tmp_path_factory.mktemp("m") / "rod.msh"))
+
+
+def test_unknown_group_names_valid_ones(small_rod):
+    with pytest.raises(KeyError, match=r"no physical surface 'tip'.*bottom, side, top"):
+        solve_conduction(small_rod, 1e6, {"tip": 1.0, "bottom": 0.0})
+
+
+def test_electrode_without_facets(small_rod):
+    small_rod.boundaries["empty"] = np.zeros(0, dtype=np.int64)
+    try:
+        with pytest.raises(ValueError, match="'empty'.*has no facets"):
+            solve_conduction(small_rod, 1e6, {"empty": 1.0, "bottom": 0.0})
+    finally:
+        del small_rod.boundaries["empty"]
+
+
+@pytest.mark.parametrize("sigma", [0.0, -1.0, np.nan, np.inf])
+def test_bad_conductivity(small_rod, sigma):
+    with pytest.raises(ValueError, match=r"sigma must be finite and > 0 \(in S/m\)"):
+        solve_conduction(small_rod, sigma, ROD_BC)
+
+
+def test_bad_order_and_probe_outside(small_rod):
+    with pytest.raises(ValueError, match="order must be 1 or 2"):
+        solve_conduction(small_rod, 1e6, ROD_BC, order=3)
+    res = solve_conduction(small_rod, 1e6, ROD_BC)
+    with pytest.raises(ValueError, match="points outside the mesh"):
+        res.probe([[0, 0, 6 * MM]])
