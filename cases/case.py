@@ -11,7 +11,14 @@ A case is an object with
   row a measured quantity ``{"quantity", "value", "reference", "n_elements", ...}``; when ``artifacts`` is a
   folder, the point also writes its field files there (``.vtp``);
 - ``paper``: the paper's figures, ``{quantity: {n: [error per packing, as a fraction]}}`` (may be empty);
-- optionally ``report_sections(df, outdir) -> str``: case-specific Markdown (plots, diagnostics).
+- optionally ``report_sections(df, outdir) -> str``: case-specific Markdown (plots, diagnostics);
+- optionally a numerical reference: ``references``, a tuple of ``(model, h [m])`` FEM points (e.g.
+  ``("fem-p2", 0.2e-3)``), computed by ``run_reference(model, h, artifacts=None) -> list[dict]`` (rows with
+  ``n_elements`` = degrees of freedom), and ``reference_values(ref_df) -> {quantity: value}``, the value each
+  DEM (and FEM) row of that quantity is compared with.  The default takes, per quantity, the Richardson
+  extrapolation of the finest three meshes of the last model listed (its estimated error is recorded as the
+  quantity ``<quantity>:reference_error``).  DEM points never wait for the FEM: the runner fills
+  ``reference`` and ``rel_error`` when it assembles ``results.csv``.
 
 Built-in cases subclass :class:`Case`; a user's own case is any ``.py`` file defining ``CASE`` with these
 attributes, run by ``python -m cases run path/to/file.py`` through the same runner and report.
@@ -75,6 +82,30 @@ class Case:
 
     def run_point(self, model: str, n: int, seed: int, artifacts=None) -> list[dict]:
         raise NotImplementedError
+
+    references: tuple = ()
+
+    def run_reference(self, model: str, h: float, artifacts=None) -> list[dict]:
+        raise NotImplementedError(f"case {self.name!r} declares no FEM reference")
+
+    def reference_values(self, ref_df) -> dict:
+        """Per quantity: Richardson extrapolation over the finest 3 meshes of the last reference model."""
+        from fem_reference.refinement import refinement_study
+
+        out = {}
+        if ref_df is None or ref_df.empty:
+            return out
+        model = self.references[-1][0]
+        d = ref_df[ref_df.model == model]
+        for quantity, g in d.groupby("quantity"):
+            g = g.sort_values("h_m", ascending=False)
+            if len(g) >= 3:
+                study = refinement_study(g.h_m.to_numpy()[-3:], g.value.to_numpy()[-3:])
+                out[quantity] = float(study.extrapolated)
+                out[f"{quantity}:reference_error"] = float(study.error_estimate)
+            else:
+                out[quantity] = float(g.value.to_numpy()[-1])
+        return out
 
     def report_sections(self, df, outdir) -> str:
         return ""

@@ -57,11 +57,14 @@ def load_case(spec: str):
 class Point:
     case: str  # the spec load_case understands
     model: str
-    n: int
+    n: int  # target element count (DEM); 0 for a reference point
     seed: int
+    h: float = 0.0  # mesh size of a reference (FEM) point [m]
 
     @property
     def key(self) -> str:
+        if self.h:
+            return f"{self.model}_h{1e9 * self.h:.0f}nm"
         return f"{self.model}_n{self.n}_s{self.seed}"
 
 
@@ -73,10 +76,15 @@ def _single_thread():
 def run_point(point: Point, artifacts: str | None = None) -> pd.DataFrame:
     """Compute one sweep point; return its rows as a DataFrame in the output-contract columns."""
     case = load_case(point.case)
-    rows = case.run_point(point.model, point.n, point.seed,
-                          artifacts=Path(artifacts) if artifacts else None)
+    art = Path(artifacts) if artifacts else None
+    if point.h:
+        rows = case.run_reference(point.model, point.h, artifacts=art)
+    else:
+        rows = case.run_point(point.model, point.n, point.seed, artifacts=art)
     df = pd.DataFrame(rows)
     df["case"], df["model"], df["n_target"], df["seed"] = case.name, point.model, point.n, point.seed
+    if point.h:
+        df["h_m"] = point.h
     for col in COLUMNS:
         if col not in df:
             df[col] = float("nan")
@@ -137,7 +145,8 @@ def run_sweep(spec: str, sizes=None, seeds=None, models=None, out=None, jobs: in
     if not os.access(out, os.W_OK):
         raise PermissionError(f"output folder {str(out)!r} is not writable")
     (out / "fields").mkdir(exist_ok=True)
-    points = [Point(spec, m, n, s) for m in models for n in sizes for s in seeds]
+    points = [Point(spec, m, 0, 0, float(h)) for m, h in getattr(case, "references", ())]
+    points += [Point(spec, m, n, s) for m in models for n in sizes for s in seeds]
     with _lock(out):
         todo = [p for p in points if force or not (out / "cache" / f"{p.key}.csv").exists()]
         field = case.field_point
@@ -168,6 +177,21 @@ def run_sweep(spec: str, sizes=None, seeds=None, models=None, out=None, jobs: in
         if bar:
             bar.close()
         frames = [pd.read_csv(out / "cache" / f"{p.key}.csv") for p in points]
-        df = pd.concat(frames, ignore_index=True)
+        df = _fill_references(case, pd.concat(frames, ignore_index=True))
         _write_csv(out / "results.csv", df)
     return df
+
+
+def _fill_references(case, df: pd.DataFrame) -> pd.DataFrame:
+    """Compare every row without a reference of its own with the case's numerical reference value."""
+    if not getattr(case, "references", ()):
+        return df
+    ref_rows = df[df.model.isin({m for m, _ in case.references})]
+    values = case.reference_values(ref_rows)
+    for quantity, value in values.items():
+        sel = (df.quantity == quantity) & df.reference.isna()
+        df.loc[sel, "reference"] = value
+        df.loc[sel, "rel_error"] = (df.loc[sel, "value"] - value) / value if value else float("nan")
+    extra = [{"case": case.name, "model": "reference", "n_target": 0, "n_elements": 0, "seed": 0,
+              "quantity": q, "value": v} for q, v in values.items()]
+    return pd.concat([df, pd.DataFrame(extra)], ignore_index=True) if extra else df
