@@ -68,7 +68,7 @@ def one_size(n: int, repeats: int, direct_max: int) -> list[dict]:
     d = Domain(d.x, d.r, bonds, d.meta)
     g = _stage(rows, "surfaces (dem-paper)", n, lambda: build(d), repeats)
     c = g.shape_m / 0.73e-6
-    K = _stage(rows, "assembly K", n, lambda: laplacian(d.n, g.pairs, c), repeats)
+    _stage(rows, "assembly K", n, lambda: laplacian(d.n, g.pairs, c), repeats)
     top, bot = on_face(d, rod, "top"), on_face(d, rod, "bottom")
     rs = _stage(rows, "boundary conditions", n,
                 lambda: reduce_network(g, 0.73e-6, {"top": (top, 1.0), "bottom": (bot, 0.0)}), repeats)

@@ -10,7 +10,8 @@ Algorithm (a quench of soft spheres, O'Hern et al. 2003):
 1. centres drawn uniformly where the whole sphere fits (``sdf(x) <= -r``), with ``np.random.default_rng(seed)``;
 2. the overlap energy ``E = 1/2 sum_pairs delta_ij^2 + 1/2 sum_i max(0, sdf(x_i) + r_i)^2`` (pair overlaps
    ``delta_ij = r_i + r_j - |x_i - x_j|`` and wall penetrations) is minimised by FIRE (Bitzek et al. 2006) on a
-   Verlet neighbour list (cKDTree, rebuilt when an element has moved half the skin);
+   Verlet neighbour list (a cell grid, rebuilt when an element has moved half the skin; elements are kept
+   sorted by cell so that neighbours are close in memory);
 3. it stops at mechanical equilibrium (largest residual force below ``ftol`` rbar), once the energy has
    settled (it fell by less than ``etol`` over 50 iterations), or at ``max_iter``;
 4. every element is projected back inside the container, so that all spheres lie inside exactly.
@@ -27,7 +28,6 @@ from dataclasses import asdict, dataclass
 
 import numba
 import numpy as np
-from scipy.spatial import cKDTree
 
 RCP_FRACTION = 0.63  # eq. (1)
 
@@ -124,6 +124,77 @@ def _pair_forces(x, r, pairs, f):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
+def _cell_order(x, cell):  # pragma: no cover - compiled
+    """Cell of each point on a grid of spacing ``cell``: (order sorting points by cell, sorted cell ids,
+    grid shape)."""
+    n = x.shape[0]
+    lo = np.empty(3)
+    nc = np.empty(3, dtype=np.int64)
+    for k in range(3):
+        lo[k] = x[:, k].min()
+        nc[k] = int((x[:, k].max() - lo[k]) / cell) + 1
+    cid = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        ix = int((x[i, 0] - lo[0]) / cell)
+        iy = int((x[i, 1] - lo[1]) / cell)
+        iz = int((x[i, 2] - lo[2]) / cell)
+        cid[i] = ix + nc[0] * (iy + nc[1] * iz)
+    order = np.argsort(cid, kind="mergesort")
+    return order, cid[order], nc
+
+
+@numba.njit(cache=True)
+def _cell_pairs(x, r, skin, cid, nc):  # pragma: no cover - compiled
+    """Pairs ``i < j`` with ``|x_i - x_j| < r_i + r_j + skin``; points sorted by cell id ``cid``."""
+    n = x.shape[0]
+    ncell = nc[0] * nc[1] * nc[2]
+    start = np.zeros(ncell + 1, dtype=np.int64)
+    for i in range(n):
+        start[cid[i] + 1] += 1
+    for c in range(ncell):
+        start[c + 1] += start[c]
+    counts = np.zeros(n, dtype=np.int64)
+    for sweep in range(2):
+        if sweep == 1:
+            offs = np.zeros(n + 1, dtype=np.int64)
+            for i in range(n):
+                offs[i + 1] = offs[i] + counts[i]
+            pairs = np.empty((offs[n], 2), dtype=np.int64)
+            fill = offs[:-1].copy()
+        for i in range(n):
+            c = cid[i]
+            iz = c // (nc[0] * nc[1])
+            iy = (c // nc[0]) % nc[1]
+            ix = c % nc[0]
+            for dz in range(-1, 2):
+                jz = iz + dz
+                if jz < 0 or jz >= nc[2]:
+                    continue
+                for dy in range(-1, 2):
+                    jy = iy + dy
+                    if jy < 0 or jy >= nc[1]:
+                        continue
+                    for dx in range(-1, 2):
+                        jx = ix + dx
+                        if jx < 0 or jx >= nc[0]:
+                            continue
+                        cj = jx + nc[0] * (jy + nc[1] * jz)
+                        for j in range(max(start[cj], i + 1), start[cj + 1]):
+                            d0 = x[j, 0] - x[i, 0]
+                            d1 = x[j, 1] - x[i, 1]
+                            d2 = x[j, 2] - x[i, 2]
+                            lim = r[i] + r[j] + skin
+                            if d0 * d0 + d1 * d1 + d2 * d2 < lim * lim:
+                                if sweep == 0:
+                                    counts[i] += 1
+                                else:
+                                    pairs[fill[i], 0] = i
+                                    pairs[fill[i], 1] = j
+                                    fill[i] += 1
+    return pairs
+
+
+@numba.njit(cache=True)
 def _fire_sums(f, v, x, x_ref):  # pragma: no cover - compiled
     """f.v, |f|^2, |v|^2, max_i |f_i|^2, max_i |x_i - x_ref_i|^2 in one pass (no BLAS threads)."""
     fv = ff = vv = fmax2 = dmax2 = 0.0
@@ -159,7 +230,7 @@ def _forces(x, r, pairs, sdf, near, f):
 
 
 def pack(container, n: int | None = None, rbar: float | None = None, dispersion: float = 0.25,
-         seed: int = 0, *, ftol: float = 1e-4, etol: float = 2e-3, max_iter: int = 5000, skin: float = 0.4,
+         seed: int = 0, *, ftol: float = 1e-4, etol: float = 5e-3, max_iter: int = 5000, skin: float = 0.4,
          progress: bool = False):
     """Pack a container with spheres; return a :class:`dem.domain.Domain` (no bonds yet).
 
@@ -200,17 +271,17 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
     dt, dt_max, alpha, alpha0, n_pos = 0.1, 1.0, 0.1, 0.1, 0
     v = np.zeros_like(x)
     f = np.zeros_like(x)
-    cutoff = 2 * r.max() + skin
+    cell = 2 * r.max() + skin
+    ids = np.arange(n)  # original index of the element in each slot (slots are kept sorted by cell)
     x_ref, pairs, dmax2 = None, None, 0.0
     it, fmax, energy_ref, stalled, check_every = 0, np.inf, None, False, 50
     bar = _progress(progress, max_iter, n)
     for it in range(1, max_iter + 1):
         if x_ref is None or dmax2 > (0.5 * skin) ** 2:
-            pairs = cKDTree(x).query_pairs(cutoff, output_type="ndarray")
-            if len(pairs):
-                d = x[pairs[:, 1]] - x[pairs[:, 0]]
-                keep = np.einsum("ij,ij->i", d, d) < (r[pairs[:, 0]] + r[pairs[:, 1]] + skin) ** 2
-                pairs = np.ascontiguousarray(pairs[keep])
+            # Verlet list from a cell grid; elements re-ordered by cell so that neighbours sit close in memory
+            order, cid, nc = _cell_order(x, cell)
+            x, r, v, f, ids = x[order], r[order], v[order], f[order], ids[order]
+            pairs = _cell_pairs(x, r, skin, cid, nc)
             x_ref = x.copy()
             # sdf is 1-Lipschitz and no element moves more than skin/2 before the next rebuild, so only
             # these can reach the wall until then
@@ -242,7 +313,9 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
     if bar is not None:
         bar.close()
     converged = bool(fmax < ftol or stalled)
-    x = _project_inside(sdf, x, r)
+    x_out, r_out = np.empty_like(x), np.empty_like(r)
+    x_out[ids], r_out[ids] = x, r
+    x, r = _project_inside(sdf, x_out, r_out)
     stats = PackingStats(n, rbar, it, converged, fmax, float(energy / max(n, 1)), time.perf_counter() - t0)
     return Domain(x=x * rbar, r=r * rbar, meta={"packing": stats.as_dict(), "seed": int(seed),
                                                   "dispersion": float(dispersion),
@@ -257,13 +330,13 @@ def _project_inside(sdf, x, r, rounds=20):
         pen = sdf(x) + r
         out = np.nonzero(pen > -margin)[0]
         if len(out) == 0:
-            return x
+            return x, r
         x[out] -= (pen[out] + 2 * margin)[:, None] * _sdf_gradient(sdf, x[out])
     pen = sdf(x) + r
     if np.any(pen > 0):
         raise RuntimeError(f"{int(np.sum(pen > 0))} elements could not be moved inside the container "
                            f"(largest protrusion {pen.max():.3g} rbar): is its signed distance exact inside?")
-    return x
+    return x, r
 
 
 def _progress(enabled, total, n):
