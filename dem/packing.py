@@ -24,6 +24,7 @@ All lengths are worked in units of ``rbar`` internally, SI [m] outside.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import asdict, dataclass
 
 import numba
@@ -313,6 +314,11 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
     if bar is not None:
         bar.close()
     converged = bool(fmax < ftol or stalled)
+    if not converged and max_iter > 0:
+        warnings.warn(f"packing of {n} elements stopped at max_iter = {max_iter} before settling (largest "
+                      f"residual force {fmax:.2e} rbar, energy {energy / max(n, 1):.2e} rbar^2 per element); "
+                      "raise max_iter or accept the overlaps reported in the quality report", RuntimeWarning,
+                      stacklevel=2)
     x_out, r_out = np.empty_like(x), np.empty_like(r)
     x_out[ids], r_out[ids] = x, r
     x, r = _project_inside(sdf, x_out, r_out)

@@ -50,3 +50,31 @@ def test_open_surface_refused():
     assert TriangleMesh(v, t).volume == pytest.approx(1 / 6)
     with pytest.raises(ValueError, match="open or non-manifold"):
         TriangleMesh(v, t[:3].tolist() + [[0, 2, 1]])
+
+
+def test_step_file_packed(tmp_path):
+    """A STEP file (written here by gmsh, in millimetres as CAD tools write them: a cylinder r = 0.5 mm,
+    l = 2 mm) imported in metres and packed."""
+    import gmsh
+    import numpy as np
+
+    import dem
+    from cases.geometry import from_step
+
+    gmsh.initialize(readConfigFiles=False)
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.model.add("step")
+    gmsh.model.occ.addCylinder(0, 0, 0, 0, 0, 2.0, 0.5)  # mm, the STEP default unit
+    gmsh.model.occ.synchronize()
+    gmsh.write(str(tmp_path / "pin.step"))
+    gmsh.finalize()
+    solid = from_step(tmp_path / "pin.step", faces={"top": lambda p: abs(p[2] - 2e-3) < 1e-9,
+                                                     "bottom": lambda p: abs(p[2]) < 1e-9})
+    assert solid.volume_m3 == pytest.approx(np.pi * 0.25e-6 * 2e-3, rel=1e-9)
+    c = solid.container()
+    d = dem.pack(c, n=300, seed=1).with_contacts()
+    exact = dem.Cylinder((0, 0, 0), (0, 0, 1), 0.5e-3, 2e-3)
+    assert np.all(exact.sdf(d.x) + d.r <= 1e-6 * 0.5e-3)  # inside, up to the faceting of the surface
+    sol = dem.solve_network(dem.build(d), 1.0, {"t": (dem.on_face(d, c, "top"), 1.0),
+                                                 "b": (dem.on_face(d, c, "bottom"), 0.0)})
+    assert np.isfinite(sol.resistance_ohm) and sol.resistance_ohm > 0

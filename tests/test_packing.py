@@ -134,3 +134,9 @@ def test_zero_volume_container_refused():
         pack(Flat(), n=10)
     with pytest.raises(ValueError, match="hi > lo"):
         Box((0, 0, 0), (1, 1, 0))
+
+
+def test_unsettled_packing_stops_and_says_so():
+    with pytest.warns(RuntimeWarning, match="stopped at max_iter = 5"):
+        d = pack(ROD, n=200, seed=1, max_iter=5)
+    assert not d.meta["packing"]["converged"] and np.all(ROD.sdf(d.x) + d.r <= 0)
