@@ -4,8 +4,8 @@ Packing (``pack``), contact graph (``Domain.with_contacts``), transmission-surfa
 the resistor network (``solve_network``), and the shared linear-solver layer (``solvers``).
 """
 
-from .containers import Box, Cylinder, Difference
 from .contacts import DEFAULT_GAP, detect_contacts
+from .containers import Box, Cylinder, Difference
 from .domain import Domain
 from .electrodes import on_face, where
 from .network import NetworkSolution, solve_network

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-
-
 #: relative tolerance of "touching a face": the packing leaves wall elements at ``r_i (1 + 1e-9)`` or nearer
 FACE_TOL = 0.01
 

@@ -9,8 +9,6 @@ Run: ``.venv/bin/python examples/bracket.py [N]``.  Used as a test (tests/test_e
 
 import sys
 
-import numpy as np
-
 import dem
 from cases.geometry import from_occ
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from dem import Cylinder, Domain, build, on_face, pack, solve_network
-from dem.surfaces import TransportGraph, alpha, paper_surfaces, volume_fraction
 from dem.solvers import METHODS
+from dem.surfaces import TransportGraph, alpha, paper_surfaces, volume_fraction
 
 RHO = 0.73e-6  # 304L, paper table II [ohm m]
 ROD = Cylinder((0, 0, 0), (0, 0, 1), 1e-3, 5e-3)
