@@ -9,6 +9,9 @@ help:
 	@echo "make report   run every validation case at its default sweep, write reports/"
 	@echo "make test     run the test suite (small domains, a few minutes on 2 cores)"
 	@echo "make rod      uniform-field rod sweep (paper section 3.1, table III)"
+	@echo "make plate    non-uniform field in a plate vs FEM (paper 3.2, fig. 9)"
+	@echo "make joule-rod  Joule heating of the rod vs theory (paper 3.3, fig. 11)"
+	@echo "make notch    constriction: resistance, notch temperature, profiles vs FEM (paper 3.3, figs. 12-14)"
 	@echo "make bench    stage timings, writes reports/bench/"
 	@echo "make lint     ruff"
 
@@ -26,8 +29,8 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(PY) -m ruff check dem fem_reference cases tests benchmarks
 
-rod: $(STAMP)
-	$(PY) -m cases run rod --jobs $(JOBS)
+rod plate joule-rod notch: $(STAMP)
+	$(PY) -m cases run $@ --jobs $(JOBS)
 
 report: $(STAMP)
 	$(PY) -m cases report --jobs $(JOBS)

@@ -43,7 +43,7 @@ def provenance(command: str | None = None) -> str:
 
 def error_table(df: pd.DataFrame, quantity: str, paper: dict | None = None) -> str:
     """Markdown table: rows N (with rbar), columns seeds (signed error %), the paper's errors beside."""
-    d = df[df.quantity == quantity]
+    d = df[(df.quantity == quantity) & df.model.str.startswith("dem") & (df.seed >= 1)]
     if d.empty:
         return ""
     seeds = sorted(d.seed.unique())
@@ -75,7 +75,7 @@ def convergence_plot(df: pd.DataFrame, quantity: str, path, paper: dict | None =
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    d = df[df.quantity == quantity]
+    d = df[(df.quantity == quantity) & df.model.str.startswith("dem")]
     fig, ax = plt.subplots(figsize=(6, 4))
     for k, (model, dm) in enumerate(d.groupby("model")):
         color = f"C{k}"
@@ -108,7 +108,7 @@ def write_case_report(case, df: pd.DataFrame, outdir, command: str | None = None
         parts += [f"## Error of `{quantity}` against the reference", "", error_table(df, quantity, paper)]
         if getattr(case, "paper_note", ""):
             parts += [case.paper_note, ""]
-        png = f"convergence_{quantity}.png"
+        png = "convergence_" + "".join(ch if ch.isalnum() or ch in "-_@." else "_" for ch in quantity) + ".png"
         convergence_plot(df, quantity, outdir / png, paper, title=case.title)
         parts += [f"![convergence]({png})", ""]
     parts.append(case.report_sections(df, outdir))

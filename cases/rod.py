@@ -11,7 +11,12 @@ Besides the resistance, each point records what explains its error:
   reference assumes ``rbar``;  ``resistance_ohm@offset`` compares R with ``rho_e l_eff / (pi r^2)``, where
   ``l_eff`` is measured between the mean electrode planes (what is left is the network's own error);
 - ``resistance_ohm@gap=0.01`` / ``@gap=0.02``: R on the same packing bonded with looser contact rules;
-- ``coordination_mean``, ``fraction``, ``fraction_core``: packing quality (walls are less dense).
+- ``coordination_mean``, ``fraction``, ``fraction_core``: packing quality (walls are less dense);
+- ``current_share@wall``: the share of the current crossing the mid-plane ``z = l/2`` through the outer ring
+  ``rho > r - 2 rbar``, against that ring's share of the area (the reference): below 1 means the wall layer
+  conducts less than its area, one reason the network reads too high;
+- ``current_density_A_m2@core``: the mean current density through the mid-plane inside that ring, against
+  the uniform theory ``V / (rho_e (l - 2 rbar))``: the core's own error.
 """
 
 from __future__ import annotations
@@ -63,6 +68,17 @@ class RodCase(Case):
         gap_top = float(np.mean(self.length_m - domain.x[top, 2]))
         l_eff = self.length_m - gap_bot - gap_top
         q = quality(domain, container, samples=100_000)
+        i, j = graph.pairs.T
+        zi, zj = domain.x[i, 2] - self.length_m / 2, domain.x[j, 2] - self.length_m / 2
+        cross = zi * zj < 0
+        t = zi[cross] / (zi[cross] - zj[cross])  # where the branch meets the mid-plane
+        pm = domain.x[i[cross]] + t[:, None] * (domain.x[j[cross]] - domain.x[i[cross]])
+        flux = sol.branch_current_A[cross] * np.sign(zi[cross])  # current towards -z (top is at 1 V)
+        ring = np.hypot(pm[:, 0], pm[:, 1]) > self.radius_m - 2 * rbar
+        share = float(flux[ring].sum() / flux.sum())
+        area_share = 1.0 - ((self.radius_m - 2 * rbar) / self.radius_m) ** 2
+        j_core = float(flux[~ring].sum()) / (np.pi * (self.radius_m - 2 * rbar) ** 2)
+        j_theory = self.voltage_V / (rho * (self.length_m - 2 * rbar))
         rows = [row("resistance_ohm", sol.resistance_ohm, r_th),
                 row("resistance_ohm@offset", sol.resistance_ohm, rho * l_eff / area),
                 row("electrode_gap_m", 0.5 * (gap_bot + gap_top), rbar),
@@ -72,7 +88,9 @@ class RodCase(Case):
                 row("rbar_m", rbar),
                 row("coordination_mean", q["coordination_mean"]),
                 row("fraction", q["fraction"]),
-                row("fraction_core", q["fraction_core"])]
+                row("fraction_core", q["fraction_core"]),
+                row("current_share@wall", share, area_share),
+                row("current_density_A_m2@core", j_core, j_theory)]
         for gap in (0.01, 0.02):
             r_gap = resistance(domain.with_contacts(gap))[0].resistance_ohm
             rows.append(row(f"resistance_ohm@gap={gap:g}", r_gap, r_th))
@@ -88,8 +106,9 @@ class RodCase(Case):
         out = ["## What the error is made of", "",
                "Mean over seeds, signed errors in % (value / reference - 1):", "",
                "| N | vs paper's R_th | vs R with measured electrode planes | mean electrode gap / rbar "
-               "| R, gap = 0.01 | R, gap = 0.02 | coordination | fraction (core) |",
-               "|---|---|---|---|---|---|---|---|"]
+               "| R, gap = 0.01 | R, gap = 0.02 | coordination | fraction (core) | wall ring: current / area share "
+               "| core current density vs theory |",
+               "|---|---|---|---|---|---|---|---|---|---|"]
         for n, g in d.groupby("n_target"):
             def m(q, col="rel_error", g=g):
                 return g[g.quantity == q][col].mean()
@@ -97,7 +116,9 @@ class RodCase(Case):
                        f"{m('electrode_gap_m', 'value') / m('rbar_m', 'value'):.3f} | "
                        f"{100 * m('resistance_ohm@gap=0.01'):+.2f} | {100 * m('resistance_ohm@gap=0.02'):+.2f} | "
                        f"{m('coordination_mean', 'value'):.2f} | {m('fraction', 'value'):.3f} "
-                       f"({m('fraction_core', 'value'):.3f}) |")
+                       f"({m('fraction_core', 'value'):.3f}) | "
+                       f"{m('current_share@wall', 'value'):.3f} / {m('current_share@wall', 'reference'):.3f} | "
+                       f"{100 * m('current_density_A_m2@core'):+.2f} |")
         return "\n".join(out) + "\n"
 
 

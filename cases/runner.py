@@ -30,7 +30,7 @@ from dem.io import atomic_write_text
 from .case import COLUMNS
 
 #: built-in cases: name -> module defining CASE
-BUILTIN = {"rod": "cases.rod"}
+BUILTIN = {"rod": "cases.rod", "plate": "cases.plate", "joule-rod": "cases.joule_rod", "notch": "cases.notch"}
 REPORTS = Path(__file__).resolve().parent.parent / "reports"
 
 

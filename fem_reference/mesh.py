@@ -146,22 +146,40 @@ def point_values(basis, u: np.ndarray, points) -> np.ndarray:
     return probe_matrix(basis, points) @ u
 
 
-def _locate(mesh, mapping, x: np.ndarray, k: int = 24, tol: float = 1e-9):
-    """Containing element and reference coordinates ``(3, npts)`` of each point."""
+def _affine_candidates(mesh, x: np.ndarray, k: int):
+    """Best of the ``k`` cells with the nearest centroids: (cell, barycentric lam (npts, 3), worst coord)."""
     p, t = mesh.p, mesh.t[:4]
-    if not hasattr(mesh, "_demfem_tree"):
-        mesh._demfem_tree = cKDTree(p[:, t].mean(axis=1).T)
     _, cand = mesh._demfem_tree.query(x, min(k, t.shape[1]))
-    cand = np.atleast_2d(cand)
-    # affine barycentric coordinates in each candidate (vertex tetrahedron)
+    cand = cand.reshape(len(x), -1)
     v0 = p[:, t[0, cand]]                                    # (3, npts, k)
     J = np.stack([p[:, t[i, cand]] - v0 for i in (1, 2, 3)], axis=-1)  # (3, npts, k, 3)
     lam = np.linalg.solve(np.moveaxis(J, 0, -2), np.moveaxis(x.T[:, :, None] - v0, 0, -1)[..., None])[..., 0]
     bary = np.concatenate([1 - lam.sum(axis=-1, keepdims=True), lam], axis=-1)
     best = np.argmax(bary.min(axis=-1), axis=1)
-    worst = bary.min(axis=-1)[np.arange(len(x)), best]
-    cells = cand[np.arange(len(x)), best]
-    X = lam[np.arange(len(x)), best].T.copy()                # (3, npts)
+    rows = np.arange(len(x))
+    return cand[rows, best], lam[rows, best], bary.min(axis=-1)[rows, best]
+
+
+def _locate(mesh, mapping, x: np.ndarray, k: int = 24, tol: float = 1e-9):
+    """Containing element and reference coordinates ``(3, npts)`` of each point.
+
+    Candidates are the cells with the nearest centroids; where none of them contains a point (graded meshes
+    have long thin cells whose centroids lie far from points they contain), the search widens (k x 8) until
+    the point is found or every cell has been tried.
+    """
+    if not hasattr(mesh, "_demfem_tree"):
+        mesh._demfem_tree = cKDTree(mesh.p[:, mesh.t[:4]].mean(axis=1).T)
+    ncell = mesh.t.shape[1]
+    cells, lam, worst = _affine_candidates(mesh, x, k)
+    todo = np.nonzero(worst < -tol)[0]
+    while len(todo) and k < ncell:
+        k = min(8 * k, ncell)
+        c2, l2, w2 = _affine_candidates(mesh, x[todo], k)
+        better = w2 > worst[todo]
+        idx = todo[better]
+        cells[idx], lam[idx], worst[idx] = c2[better], l2[better], w2[better]
+        todo = todo[worst[todo] < -tol]
+    X = lam.T.copy()                                         # (3, npts)
     if mesh.affine:
         bad = worst < -tol
     else:  # Newton on the isoparametric map, from the affine guess

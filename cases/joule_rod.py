@@ -1,0 +1,207 @@
+"""Joule heating in a uniform field: the rod heated at 1 V (paper section 3.3, fig. 11).
+
+The rod of section 3.1 (r = 1 mm, l = 5 mm, AISI 304L: rho_e 0.73e-6 ohm m, rho_c 7900 kg/m^3,
+c 500 J/(kg K)), 1 V across the end faces (imposed on the elements touching them), eta = 1, adiabatic,
+heated for t = 0.01 s from 293.15 K.
+
+Physics: electrical + thermal, *conduction off*.  The field is uniform, so conduction carries no net heat
+across any section and cannot change the heat content; the paper solves the electrical network once and
+heats each element by eq. 13 (``dT_i = q_i f_vi t / (rho_c c V_i)``), as done here: ``dem.thermal.simulate(
+conduction=False)`` integrates ``C dT/dt = q`` exactly in closed form, no stepping.  (Conduction would only
+even out the element-to-element scatter of the rise, see below.)
+
+Reference (the paper's theory, eq. 13 with ``f_v = 1`` for the whole rod):
+``dT_th(t) = (V^2 / R_th) t / (rho_c c Vol)``, ``R_th = rho_e l / (pi r^2)``, ``Vol = pi r^2 l``, i.e.
+``dT_th = t V^2 / (rho_e rho_c c l^2)`` = 138.72 K at 0.01 s.  (The full length l, not ``l - 2 rbar``:
+the heat theory is that of the whole bar; ``R_th Vol = rho_e l^2``.)
+
+Compared quantity (``temperature_rise_K@mean_weighted``, the headline): the heat-capacity-weighted mean
+rise of the elements, ``sum_i C_i dT_i / sum_i C_i`` with ``C_i = rho_c c V_i / f_vi`` (eq. 13).  Why this
+mean: it is the DEM's heat content divided by its heat capacity, the one DEM temperature the energy-balance
+theory speaks of; it is exactly ``V I t / sum_i C_i``, so its error factors into
+
+    (1 + err) = (R_th / R_DEM) x (rho_c c Vol / sum_i C_i)
+
+(the network's resistance error, and the volume-fraction error of ``sum V_i / f_vi`` against the rod's
+volume), both listed per point.  Also reported:
+
+- ``temperature_rise_K@mean_arithmetic``: the plain mean of the element rises; it is higher because the rise
+  ``q_i / C_i`` scatters by ~40 % between elements (``temperature_rise_spread`` = std / mean) and correlates
+  with small ``C_i`` (wall elements with ``f = 2`` have half the volume and heat faster);
+- ``temperature_rise_K@mean_weighted_vs_dem_power``: the weighted mean against eq. 13 with ``f_v = 1`` and
+  the DEM's own power ``V I`` (``V I t / (rho_c c Vol)``): only the volume-fraction factor is left;
+- ``temperature_K@mean_arithmetic_absolute``: the arithmetic mean in kelvin (T0 = 293.15 K) against
+  ``T0 + dT_th``: a relative error of an absolute temperature, which is how a "1.4 %" on fig. 11 could also
+  have been read;
+- ``heat_stored_J`` against ``V I t`` (energy conservation, to round-off), ``energy_error`` (the engine's
+  own balance), ``history:*`` rows (t = 0 ... 0.01 s every 1 ms, with the theory as reference) for the plot.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from cases.case import STEEL_304L, Case, row
+from cases.geometry import rod
+from dem import build, on_face, pack, solve_network
+from dem import thermal as th
+from dem.contacts import DEFAULT_GAP
+
+T0 = 293.15  # initial temperature [K]
+
+
+def thermal_material(material) -> th.Material:
+    """The thermal engine's material from a case material (rho_c, c, lam)."""
+    return th.Material(rho_c=material.rho_c, c=material.c, lam=material.lam)
+
+
+class JouleRodCase(Case):
+    name = "joule-rod"
+    title = "Joule heating in a uniform field: the rod at 1 V (paper 3.3, fig. 11)"
+    description = __doc__
+    physics = frozenset({"electrical", "thermal"})
+    conduction = False  # declared: the uniform field needs none (see the docstring)
+    material = STEEL_304L
+    sizes = (5000,)
+    seeds = (1, 2, 3)
+    models = ("dem-paper",)
+    paper = {"temperature_rise_K@mean_weighted": {5000: [0.014]}}
+    paper_note = ("Paper fig. 11: 'about 1.4 %' between DEM and theory, one 5000-element domain; which DEM "
+                  "temperature (and whether the error is of the rise or of the absolute temperature) is not "
+                  "said: see the table of candidate readings below.")
+    field_point = ("dem-paper", 5000, 1)
+    radius_m, length_m, voltage_V, t_end_s, eta, record_dt_s = 1e-3, 5e-3, 1.0, 0.01, 1.0, 1e-3
+
+    def theory_rise(self, t):
+        """``t V^2 / (rho_e rho_c c l^2)`` [K] (eq. 13, f_v = 1, whole rod)."""
+        m = self.material
+        return self.eta * np.asarray(t) * self.voltage_V**2 / (m.rho_e * m.rho_c * m.c * self.length_m**2)
+
+    def run_point(self, model, n, seed, artifacts=None):
+        t0 = time.perf_counter()
+        container = rod(self.radius_m, self.length_m).container()
+        domain = pack(container, n=n, seed=seed).with_contacts(DEFAULT_GAP)
+        t1 = time.perf_counter()
+        graph = build(domain, model)
+        top, bottom = on_face(domain, container, "top"), on_face(domain, container, "bottom")
+        sol = solve_network(graph, self.material.rho_e, {"top": (top, self.voltage_V), "bottom": (bottom, 0.0)},
+                            method="direct")
+        t2 = time.perf_counter()
+        mat = thermal_material(self.material)
+        res = th.simulate(graph, sol, mat, t_end=self.t_end_s, dt=self.record_dt_s, eta=self.eta,
+                          conduction=self.conduction, T0=T0)
+        t3 = time.perf_counter()
+        wall = t3 - t0
+
+        vol = np.pi * self.radius_m**2 * self.length_m
+        r_th = self.material.rho_e * self.length_m / (np.pi * self.radius_m**2)
+        power = self.eta * self.voltage_V * sol.electrode_current_A["top"]  # V I [W]
+        cap = float(np.sum(th.heat_capacity(graph, mat)))
+        rise = res.T_final - T0
+        wmean, amean = res.mean_T_weighted[-1] - T0, res.mean_T[-1] - T0
+        d_th = float(self.theory_rise(self.t_end_s))
+        d_dem_power = power * self.t_end_s / (mat.rho_c * mat.c * vol)
+        rows = [row("temperature_rise_K@mean_weighted", wmean, d_th, wall_s=wall),
+                row("temperature_rise_K@mean_arithmetic", amean, d_th),
+                row("temperature_rise_K@mean_weighted_vs_dem_power", wmean, d_dem_power),
+                row("temperature_K@mean_arithmetic_absolute", amean + T0, d_th + T0),
+                row("temperature_K@mean_weighted_absolute", wmean + T0, d_th + T0),
+                row("resistance_ohm", sol.resistance_ohm, r_th),
+                row("heat_capacity_J_per_K", cap, mat.rho_c * mat.c * vol),
+                row("heat_stored_J", res.stored_J[-1], power * self.t_end_s),
+                row("energy_error", res.energy_error),
+                row("temperature_rise_spread", float(rise.std() / rise.mean())),
+                row("temperature_rise_K@min", float(rise.min()), d_th),
+                row("temperature_rise_K@max", float(rise.max()), d_th),
+                row("floating_elements", sol.n_floating),
+                row("rbar_m", domain.rbar),
+                row("stage_s@pack", t1 - t0), row("stage_s@network", t2 - t1), row("stage_s@thermal", t3 - t2)]
+        for k, t in enumerate(res.times):
+            ref = float(self.theory_rise(t))
+            for q, v in (("mean_weighted", res.mean_T_weighted[k]), ("mean_arithmetic", res.mean_T[k])):
+                rows.append(row(f"history:temperature_rise_K@{q}", v - T0, ref if t > 0 else None, t_s=float(t)))
+        for r in rows:
+            r.setdefault("wall_s", float("nan"))
+            r["n_elements"] = domain.n
+        if artifacts is not None:
+            stem = f"joule-rod_{model}_n{n}_s{seed}"
+            pdata = {"potential_V": sol.potential_V, "temperature_K": res.T_final,
+                     "heat_source_W": th.joule_sources(graph, sol, self.eta)}
+            domain.export_vtp(artifacts / f"{stem}.vtp", point_data=pdata)
+            np.savez(artifacts / f"{stem}.npz", x=domain.x, r=domain.r, potential_V=sol.potential_V,
+                     temperature_K=res.T_final)
+        return rows
+
+    def report_sections(self, df, outdir) -> str:
+        from cases.fields import field_picture, history_plot
+
+        d = df[df.model.str.startswith("dem")]
+        if d.empty:
+            return ""
+
+        def val(q, col="value"):
+            return d[d.quantity == q].set_index(["n_target", "seed"])[col]
+
+        out = ["## What is compared, per packing", "",
+               f"Theory: eq. 13 with f_v = 1 for the whole rod, dT = t V^2 / (rho_e rho_c c l^2) = "
+               f"{float(self.theory_rise(self.t_end_s)):.2f} K at {self.t_end_s:g} s.  Signed errors in %.", "",
+               "| N | seed | weighted mean rise (K) | error (%) | arithmetic mean rise (K) | error (%) "
+               "| R_th / R_DEM - 1 (%) | Vol / sum(V_i/f_vi) - 1 (%) | weighted vs DEM power (%) "
+               "| arithmetic, absolute K (%) | element spread (std/mean) | min..max rise (K) |",
+               "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        w, a = val("temperature_rise_K@mean_weighted"), val("temperature_rise_K@mean_arithmetic")
+        we, ae = (val("temperature_rise_K@mean_weighted", "rel_error"),
+                  val("temperature_rise_K@mean_arithmetic", "rel_error"))
+        rr, cr = val("resistance_ohm", "rel_error"), val("heat_capacity_J_per_K", "rel_error")
+        wd = val("temperature_rise_K@mean_weighted_vs_dem_power", "rel_error")
+        aa = val("temperature_K@mean_arithmetic_absolute", "rel_error")
+        sp, mn, mx = val("temperature_rise_spread"), val("temperature_rise_K@min"), val("temperature_rise_K@max")
+        for key in w.index:
+            out.append(f"| {key[0]} | {key[1]} | {w[key]:.2f} | {100 * we[key]:+.2f} | {a[key]:.2f} | "
+                       f"{100 * ae[key]:+.2f} | {100 * (1 / (1 + rr[key]) - 1):+.2f} | "
+                       f"{100 * (1 / (1 + cr[key]) - 1):+.2f} | {100 * wd[key]:+.2f} | {100 * aa[key]:+.2f} | "
+                       f"{sp[key]:.3f} | {mn[key]:.1f}..{mx[key]:.1f} |")
+        es, eh = val("energy_error"), val("heat_stored_J", "rel_error")
+        out += ["", "The weighted-mean error is the product of the two factors beside it "
+                "(resistance and heat capacity): `(1 + err) = (R_th / R_DEM) (rho_c c Vol / sum C_i)`; against "
+                "eq. 13 with the DEM's own power `V I` only the heat-capacity factor is left (the two columns "
+                "are equal by construction).  Candidate readings of the paper's 1.4 %: that one "
+                f"({100 * np.min(np.abs(wd)):.2f} ... {100 * np.max(np.abs(wd)):.2f} % here), or the "
+                "arithmetic mean as an absolute temperature "
+                f"({100 * np.min(np.abs(aa)):.2f} ... {100 * np.max(np.abs(aa)):.2f} %); the rise itself, "
+                f"weighted, is {100 * np.min(np.abs(we)):.2f} ... {100 * np.max(np.abs(we)):.2f} % off.", "",
+                f"Energy conservation: max |stored - V I t| / (V I t) = {np.max(np.abs(eh.to_numpy())):.1e}; "
+                f"the engine's balance error {np.max(es.to_numpy()):.1e}.", ""]
+        h = d[d.quantity.str.startswith("history:")]
+        curves = []
+        for k, ((_, seed), g) in enumerate(h.groupby(["n_target", "seed"])):
+            for q, ls in (("mean_weighted", "-"), ("mean_arithmetic", "--")):
+                gq = g[g.quantity == f"history:temperature_rise_K@{q}"].sort_values("t_s")
+                curves.append((f"DEM {q.replace('mean_', '')} mean, seed {seed}", gq.t_s, gq.value + T0,
+                               {"color": f"C{k}", "ls": ls, "marker": "o", "ms": 3}))
+        t = np.linspace(0, self.t_end_s, 11)
+        curves.append(("theory (eq. 13, f_v = 1)", t, self.theory_rise(t) + T0, {"color": "k", "lw": 2}))
+        history_plot(outdir / "temperature_history.png", curves, "time (ms)", "temperature (K)",
+                     title=self.title)
+        out += ["## Temperature against time (fig. 11)", "", "![temperature history](temperature_history.png)", ""]
+        f = outdir / "fields" / "joule-rod_{}_n{}_s{}.npz".format(*self.field_point)
+        if f.exists():
+            z = np.load(f)
+            field_picture(outdir / "field_temperature.png", z["x"], z["r"], z["temperature_K"],
+                          "temperature (K)", cut=(1, 0.0), cmap="inferno", view=(10, 90),
+                          title=f"element temperatures at {self.t_end_s:g} s, no conduction "
+                                f"(half rod y <= 0), N {self.field_point[1]} seed {self.field_point[2]}")
+            field_picture(outdir / "field_potential.png", z["x"], z["r"], z["potential_V"], "potential (V)",
+                          cut=(1, 0.0), view=(10, 90), title="element potentials (half rod y <= 0)")
+            out += ["## Fields", "", "![temperature](field_temperature.png)", "",
+                    "![potential](field_potential.png)", ""]
+        c = d[d.quantity.str.startswith("stage_s@")].groupby("quantity").value.mean()
+        out += ["## Cost", "", "Mean wall time per point (s): " +
+                ", ".join(f"{q.split('@')[1]} {v:.2f}" for q, v in c.items()) +
+                f"; whole point {d[d.quantity == 'temperature_rise_K@mean_weighted'].wall_s.mean():.2f}.", ""]
+        return "\n".join(out) + "\n"
+
+
+CASE = JouleRodCase()

@@ -1,0 +1,192 @@
+"""Non-uniform field: potential in a thick plate (paper section 3.2, figs. 8-9).
+
+Plate 22 x 22 x 5 mm (x, y, z) with a 6 mm through-thickness hole at (11, 11) mm (``cases.geometry.plate``,
+2278.6 mm^3; the paper's ~2260), AISI 304L (rho_e 0.73e-6 ohm m).  1 V on the elements touching the hole
+("source"), 0 V on those touching the edge face y = 0 ("ground"); the other faces insulated.  Electrical
+only.
+
+Compared (each against the FEM reference, curved P2 on uniform meshes h = 1.6 / 1.13 / 0.8 / 0.57 mm,
+Richardson over the finest three, see ``fem_reference/README.md``):
+
+- ``potential_V@P1``, P1 = (11, 4, 2.5) mm, halfway between ground and source;
+- ``potential_V@P2``, P2 = (0, 22, 2.5) mm, the top-left corner: a point *on* the boundary (on the vertical
+  edge x = 0, y = 22 mm);
+- ``resistance_ohm`` between the electrodes.
+
+The DEM potential at a point (:func:`cases.fields.point_value`): the least-squares linear fit
+``u ~ a + g . (x - P)`` over the elements whose centres lie within ``2.5 rbar`` of P (at least the 10
+nearest), evaluated at P (``a``).  Inside (P1) it is a local average that is exact for a linear field; at the
+corner P2 every element lies on one side of the point (the nearest centre is ~1.4 rbar away) and the fit
+extrapolates the last ~rbar to the edge.  Also recorded: ``[nearest]`` (the nearest element's potential)
+and ``[idw]`` (inverse-distance mean of the same elements), each against the same FEM value.
+
+What the error is made of: the potentials are imposed on element *centres*, ~rbar inside the electrode
+faces (``electrode_gap_m@ground`` / ``@source``, in rbar), so the DEM solves a plate whose electrodes sit
+~rbar nearer each other than the FEM's (R lower, the potential pulled towards the nearer electrode).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from cases.case import STEEL_304L, Case, row
+from cases.geometry import MM, plate
+from dem import build, on_face, pack, solve_network
+from dem.contacts import DEFAULT_GAP
+
+FIT_RADIUS = 2.5  # rbar: elements used for the DEM value at a point
+PROFILE_EDGES = np.linspace(0.0, 8.0e-3, 33)  # y bins [m] of the ground -> source profile through P1
+PROFILE_BAND = 1.0e-3  # |x - 11 mm| <= this for the profile's elements [m]
+
+
+class PlateCase(Case):
+    name = "plate"
+    title = "Non-uniform field: potential at two control points of a plate (paper 3.2, fig. 9)"
+    description = __doc__
+    physics = frozenset({"electrical"})
+    material = STEEL_304L
+    sizes = (5000, 10000, 20000)
+    seeds = (1, 2, 3)
+    models = ("dem-paper",)
+    paper = {"potential_V@P1": {}, "potential_V@P2": {}, "resistance_ohm": {}}
+    paper_note = ("Paper fig. 9 gives its errors only graphically: all <= 4.2 %, mostly about 2 %, at both "
+                  "control points for N = 5000 / 10000 / 20000 (rbar 408 / 323 / 257 um); no resistance.")
+    field_point = ("dem-paper", 10000, 1)
+    references = tuple(("fem-p2", h * MM) for h in (1.6, 1.13, 0.8, 0.57))
+    voltage_V = 1.0
+    methods = ("nearest", "idw")
+
+    def run_point(self, model, n, seed, artifacts=None):
+        from cases.fields import binned, point_value
+
+        t0 = time.perf_counter()
+        solid = plate()
+        container = solid.container()
+        domain = pack(container, n=n, seed=seed).with_contacts(DEFAULT_GAP)
+        t1 = time.perf_counter()
+        graph = build(domain, model)
+        ground, source = on_face(domain, container, "ground"), on_face(domain, container, "source")
+        sol = solve_network(graph, self.material.rho_e, {"source": (source, self.voltage_V),
+                                                         "ground": (ground, 0.0)})
+        t2 = time.perf_counter()
+        rbar = domain.rbar
+        rows = []
+        for name in ("P1", "P2"):
+            pv = point_value(domain.x, sol.potential_V, solid.probes[name], FIT_RADIUS * rbar)
+            rows.append(row(f"potential_V@{name}", pv["fit"]))
+            rows += [row(f"potential_V@{name}[{m}]", pv[m]) for m in self.methods]
+            rows += [row(f"fit_elements@{name}", pv["elements"]),
+                     row(f"nearest_distance_rbar@{name}", pv["distance_m"] / rbar)]
+        wall = time.perf_counter() - t0
+        for r in rows:
+            if r["quantity"] in ("potential_V@P1", "potential_V@P2"):
+                r["wall_s"] = wall
+        rows.append(row("resistance_ohm", sol.resistance_ohm, wall_s=wall))
+        gap_g = float(np.mean(container.face_distance("ground", domain.x[ground])))
+        gap_s = float(np.mean(container.face_distance("source", domain.x[source])))
+        rows += [row("electrode_gap_rbar@ground", gap_g / rbar), row("electrode_gap_rbar@source", gap_s / rbar),
+                 row("electrode_elements", len(ground) + len(source)), row("floating_elements", sol.n_floating),
+                 row("kcl_residual", sol.kcl_residual), row("rbar_m", rbar),
+                 row("stage_s@pack", t1 - t0), row("stage_s@network", t2 - t1)]
+        band = np.abs(domain.x[:, 0] - solid.probes["P1"][0]) <= PROFILE_BAND
+        yc, vm, cnt = binned(domain.x[band, 1], sol.potential_V[band], PROFILE_EDGES, graph.volume_m3[band])
+        rows += [row("profile:potential_V", v, y_m=float(y)) for y, v, c in zip(yc, vm, cnt, strict=True) if c > 0]
+        for r in rows:
+            r.setdefault("wall_s", float("nan"))
+            r["n_elements"] = domain.n
+        if artifacts is not None:
+            stem = f"plate_{model}_n{n}_s{seed}"
+            domain.export_vtp(artifacts / f"{stem}.vtp", point_data={"potential_V": sol.potential_V})
+            np.savez(artifacts / f"{stem}.npz", x=domain.x, r=domain.r, potential_V=sol.potential_V)
+        return rows
+
+    def run_reference(self, model, h, artifacts=None):
+        from fem_reference import solve_conduction
+
+        if model != "fem-p2":
+            raise ValueError(f"plate: unknown reference model {model!r} (fem-p2)")
+        t0 = time.perf_counter()
+        solid = plate()
+        path = solid.mesh(h, order=2)
+        cond = solve_conduction(path, 1.0 / self.material.rho_e, {"source": self.voltage_V, "ground": 0.0},
+                                order=2)
+        v = cond.probe([solid.probes["P1"], solid.probes["P2"]])
+        wall = time.perf_counter() - t0
+        rows = [row("potential_V@P1", v[0]), row("potential_V@P2", v[1]), row("resistance_ohm", cond.resistance_ohm)]
+        if h == min(hh for _, hh in self.references):
+            x0 = solid.probes["P1"].copy()
+            ys, vs = cond.line(x0 * [1, 0, 1], x0 * [1, 0, 1] + [0, PROFILE_EDGES[-1], 0], 161)
+            rows += [row("profile:potential_V", float(vv), y_m=float(yy)) for yy, vv in zip(ys, vs, strict=True)]
+        for r in rows:
+            r.update(n_elements=cond.ndofs, wall_s=wall)
+        return rows
+
+    def reference_values(self, ref_df) -> dict:
+        scalar = ref_df[~ref_df.quantity.str.startswith("profile:")] if ref_df is not None else ref_df
+        values = super().reference_values(scalar)
+        for q in ("potential_V@P1", "potential_V@P2"):
+            if q in values:
+                values.update({f"{q}[{m}]": values[q] for m in self.methods})
+        return values
+
+    def report_sections(self, df, outdir) -> str:
+        from cases.fields import field_picture, profile_plot
+
+        d = df[df.model.str.startswith("dem")]
+        fem = df[df.model == "fem-p2"]
+        out = ["## The FEM reference", "", "| h (mm) | DOFs | V(P1) (V) | V(P2) (V) | R (ohm) | wall (s) |",
+               "|---|---|---|---|---|---|"]
+        for h, g in fem[~fem.quantity.str.startswith("profile:")].groupby("h_m", sort=False):
+            q = g.set_index("quantity").value
+            out.append(f"| {1e3 * h:.2f} | {int(g.n_elements.iloc[0])} | {q['potential_V@P1']:.6f} | "
+                       f"{q['potential_V@P2']:.6f} | {q['resistance_ohm']:.6e} | {g.wall_s.iloc[0]:.1f} |")
+        ref = df[df.model == "reference"].set_index("quantity").value
+        out += ["", "Reference values (Richardson over the finest three): " + ", ".join(
+            f"{q} = {ref[q]:.7g} (estimated error {ref.get(q + ':reference_error', np.nan):.1g})"
+            for q in ("potential_V@P1", "potential_V@P2", "resistance_ohm") if q in ref), ""]
+        out += ["## How the DEM value at a point is taken, and what else explains the error", "",
+                "Mean over seeds of the signed error (%); electrode gaps in rbar.", "",
+                "| N | P1 fit | P1 nearest | P1 idw | P2 fit | P2 nearest | P2 idw | elements in fit P1 / P2 "
+                "| nearest centre P2 (rbar) | R | gap ground | gap source |", "|---" * 12 + "|"]
+        for n, g in d.groupby("n_target"):
+            def m(q, col="rel_error", g=g):
+                return g[g.quantity == q][col].mean()
+            cells = [f"{100 * m(f'potential_V@{p}{s}'):+.2f}" for p in ("P1", "P2")
+                     for s in ("", "[nearest]", "[idw]")]
+            out.append(f"| {n} | " + " | ".join(cells) + f" | {m('fit_elements@P1', 'value'):.0f} / "
+                       f"{m('fit_elements@P2', 'value'):.0f} | {m('nearest_distance_rbar@P2', 'value'):.2f} | "
+                       f"{100 * m('resistance_ohm'):+.2f} | {m('electrode_gap_rbar@ground', 'value'):.2f} | "
+                       f"{m('electrode_gap_rbar@source', 'value'):.2f} |")
+        prof = d[d.quantity == "profile:potential_V"]
+        fp = fem[fem.quantity == "profile:potential_V"].sort_values("y_m")
+        if not prof.empty:
+            dem = []
+            for k, (n, g) in enumerate(prof.groupby("n_target")):
+                mean = g.groupby("y_m").value.mean()
+                dem.append((f"DEM N={n} (bins, mean of seeds)", mean.index, mean.values, {"color": f"C{k}"}))
+            fem_curves = [("FEM P2 (line x = 11, z = 2.5 mm)", fp.y_m, fp.value, {})] if not fp.empty else []
+            profile_plot(outdir / "profile_potential.png", dem, fem_curves, "y (mm)", "potential (V)",
+                         title="ground (y = 0) -> source (y = 8 mm) through P1 (grey); "
+                               f"DEM: |x - 11 mm| <= {1e3 * PROFILE_BAND:g} mm",
+                         shade=(3.9e-3, 4.1e-3))
+            out += ["", "## Potential from ground to source through P1", "",
+                    "![profile](profile_potential.png)", ""]
+        f = outdir / "fields" / "plate_{}_n{}_s{}.npz".format(*self.field_point)
+        if f.exists():
+            z = np.load(f)
+            field_picture(outdir / "field_potential.png", z["x"], z["r"], z["potential_V"], "potential (V)",
+                          title=f"element potentials, N {self.field_point[1]} seed {self.field_point[2]}")
+            out += ["## Field", "", "![potential](field_potential.png)", ""]
+        c = d[d.quantity.str.startswith("stage_s@")].groupby(["n_target", "quantity"]).value.mean().unstack()
+        out += ["## Cost", "", "Mean wall time per point (s):", "", "| N | pack | network | point |",
+                "|---|---|---|---|"]
+        for n, r in c.iterrows():
+            w = d[(d.n_target == n) & (d.quantity == "resistance_ohm")].wall_s.mean()
+            out.append(f"| {n} | {r.get('stage_s@pack', np.nan):.1f} | {r.get('stage_s@network', np.nan):.2f} | "
+                       f"{w:.1f} |")
+        return "\n".join(out) + "\n"
+
+
+CASE = PlateCase()

@@ -1,0 +1,283 @@
+"""Pin torsion test: brittle cracking raises the resistance (paper section 4, fig. 16).
+
+Rod r = 1 mm, l = 5 mm (the rod of section 3.1: see the "d = 1 mm vs r = 1 mm" note of the design; with
+r = 1 mm the theoretical yield twist ``theta_y = tau_y l / (G r) = 0.0416 rad`` matches the paper's
+~0.043 rad), ASTM 40 grey cast iron (G = 48.062 GPa, tau_y = 400 MPa, rho_e = 0.11e-6 ohm m).  The elements
+touching the bottom face are clamped; those touching the top face turn rigidly about the rod axis by theta.
+
+Mechanics (``dem.beams``, ``dem.mechanics``): cohesive Euler-Bernoulli beams (Andre et al. 2012) between
+bonded centres, beam radius ``0.5 (r_i + r_j) / 2``, micro Poisson ratio 0.3; ``E_mu`` calibrated on each
+packing so that ``T / theta = G J / l`` (J = pi r^4 / 2); the failure stress of the beams is the largest beam
+stress (max principal stress at the outer fibre) of the linear solution at ``theta_y``, so the first beam
+breaks at ``theta_y`` on the packing it was calibrated on.  Quasi-static loading by increments of
+0.001 rad to 0.08 rad; beams break one event at a time (the most stressed beam, with the other overstressed
+beams more than 4 rbar away from it), equilibrium re-found after each event at constant twist; loading stops
+when the specimen is cut.
+
+Electrical coupling: after each increment in which beams broke, the resistance between the end faces
+(1 V across, the electrodes are the gripped elements) over the surviving bonds, two ways:
+
+- ``kept``: transmission surfaces as built on the intact domain, broken pairs removed (``graph.without``);
+  the primary choice: a crack takes conducting area away and gives none to the bonds that survive;
+- ``rebuilt``: surfaces recomputed from the surviving neighbours (``build`` on the cracked domain); crack
+  faces then count as free surfaces, where eq. 3 gives fewer neighbours a *larger* surface each.
+
+References: theory ``G J / l`` and ``theta_y``; the paper: R up by more than 100 % at ~0.07 rad, infinite once
+the specimen is broken.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from dem import Domain, build, on_face, pack, solve_network
+from dem.contacts import DEFAULT_GAP
+from dem.mechanics import calibrate_torsion, load_to_failure, torque
+
+from .case import CAST_IRON_40, Case, row
+from .geometry import rod
+
+RATIOS = (0.3, 0.5, 0.8)  #: radius ratios of the calibration curve
+
+
+class TorsionCase(Case):
+    name = "torsion"
+    title = "Pin torsion: cracks raise the resistance (paper section 4, fig. 16)"
+    description = __doc__
+    physics = frozenset({"mechanics", "electrical"})
+    material = CAST_IRON_40
+    sizes = (5000,)
+    seeds = (1, 2, 3)
+    models = ("dem-paper",)
+    paper = {}
+    field_point = ("dem-paper", 5000, 1)
+    radius_m, length_m, voltage_V = 1e-3, 5e-3, 1.0
+    radius_ratio, nu_mu = 0.5, 0.3
+    theta_step, theta_max = 1e-3, 0.08
+    measure = "principal"
+    #: beams broken in one event: the most stressed, and others above the threshold farther than this many
+    #: rbar from those chosen (None: strictly one per event; 2000-element comparison in the report notes)
+    batch_radius_rbar: float | None = 4.0
+    rtol = 1e-7  #: relative residual of the equilibrium solves (1e-6..1e-9 gave the same break sequence)
+
+    @property
+    def theta_y(self) -> float:
+        return self.material.tau_y * self.length_m / (self.material.G * self.radius_m)
+
+    def run_point(self, model, n, seed, artifacts=None):
+        t_start = time.perf_counter()
+        mat = self.material
+        container = rod(self.radius_m, self.length_m).container()
+        domain = pack(container, n=n, seed=seed).with_contacts(DEFAULT_GAP)
+        bot, top = on_face(domain, container, "bottom"), on_face(domain, container, "top")
+        polar = np.pi * self.radius_m**4 / 2
+        target = mat.G * polar / self.length_m
+        curve = {}
+        for ratio in RATIOS:
+            if ratio != self.radius_ratio:
+                c, _ = calibrate_torsion(domain, bot, top, target, radius_ratio=ratio, nu_mu=self.nu_mu,
+                                         rtol=self.rtol)
+                curve[ratio] = c
+        cal, eq = calibrate_torsion(domain, bot, top, target, radius_ratio=self.radius_ratio, nu_mu=self.nu_mu,
+                                    theta_y=self.theta_y, measure=self.measure, rtol=self.rtol)
+        curve[self.radius_ratio] = cal
+
+        # electrical reference state
+        electrodes = {"top": (top, self.voltage_V), "bottom": (bot, 0.0)}
+        graph0 = build(domain, model)
+        sol0 = solve_network(graph0, mat.rho_e, electrodes)
+        r0 = sol0.resistance_ohm
+        history, fields = [], {"potential_before": sol0.potential_V}
+
+        def on_increment(inc, eq):
+            tau = 2.0 * inc.response / (np.pi * self.radius_m**3)
+            rec = {"theta": inc.load, "tau_ratio": tau / mat.tau_y, "stress_ratio": inc.max_stress_ratio,
+                   "broken": inc.n_broken, "mech_s": inc.solve_s, "solves": inc.n_solves,
+                   "R_kept": np.nan, "R_rebuilt": np.nan, "elec_s": np.nan}
+            if inc.new_breaks or (history and not np.isfinite(history[-1]["R_kept"])):
+                t0 = time.perf_counter()
+                sk = solve_network(graph0.without(~eq.alive), mat.rho_e, electrodes)
+                rec["elec_s"] = time.perf_counter() - t0
+                cracked = Domain(domain.x, domain.r, domain.bonds[eq.alive])
+                sr = solve_network(build(cracked, model), mat.rho_e, electrodes)
+                rec["R_kept"], rec["R_rebuilt"] = sk.resistance_ohm / r0, sr.resistance_ohm / r0
+                if np.isfinite(sk.resistance_ohm):
+                    fields["potential_after"], fields["theta_after"] = sk.potential_V, inc.load
+            elif history:
+                rec["R_kept"], rec["R_rebuilt"] = history[-1]["R_kept"], history[-1]["R_rebuilt"]
+            else:
+                rec["R_kept"] = rec["R_rebuilt"] = 1.0
+            history.append(rec)
+
+        thetas = self.theta_step * np.arange(1, int(round(self.theta_max / self.theta_step)) + 1)
+        batch = None if self.batch_radius_rbar is None else self.batch_radius_rbar * domain.rbar
+        hist = load_to_failure(eq, cal.threshold_Pa, thetas, lambda e: torque(e, top), measure=self.measure,
+                               batch_radius=batch, on_increment=on_increment)
+        wall = time.perf_counter() - t_start
+
+        def at(theta, key):
+            recs = [h for h in history if h["theta"] <= theta + 1e-12]
+            if hist.cut and hist.cut_at <= theta + 1e-12:
+                return float("inf")
+            return recs[-1][key] if recs else 1.0
+
+        broke = [h for h in history if h["solves"] > 1 or not np.isnan(h["elec_s"])]
+        rows = [row("E_mu_Pa", cal.params.E_mu),
+                row("torsional_stiffness_Nm_per_rad", cal.stiffness, target),
+                row("failure_stress_Pa", cal.threshold_Pa),
+                row("theta_first_break_rad", hist.first_break, self.theta_y),
+                row("R_over_R0@theta=0.07", at(0.07, "R_kept"), 2.0),
+                row("R_over_R0_rebuilt@theta=0.07", at(0.07, "R_rebuilt"), 2.0),
+                row("broken_bonds", len(hist.order)),
+                row("broken_fraction", len(hist.order) / len(domain.bonds)),
+                row("cut", float(hist.cut)),
+                row("theta_cut_rad", hist.cut_at if hist.cut else float("nan")),
+                row("resistance0_ohm", r0, mat.rho_e * (self.length_m - 2 * domain.rbar) / (np.pi * self.radius_m**2)),
+                row("bonds", len(domain.bonds)),
+                row("rbar_m", domain.rbar),
+                row("solves", len(eq.timings)),
+                row("mechanics_solve_s_per_solve", float(np.mean(eq.timings))),
+                row("mechanics_solve_s_per_increment", float(np.mean([h["mech_s"] for h in broke] or [0.0]))),
+                row("electrical_solve_s_per_increment", float(np.nanmean([h["elec_s"] for h in history]))),
+                row("run_s", wall)]
+        for ratio, c in sorted(curve.items()):
+            rows.append(row(f"stiffness_per_E_m3@ratio={ratio:g}", c.stiffness_per_E, ratio=ratio))
+            rows.append(row(f"E_mu_Pa@ratio={ratio:g}", c.params.E_mu, ratio=ratio))
+        for h in history:
+            for q, key in (("R_over_R0", "R_kept"), ("R_over_R0_rebuilt", "R_rebuilt"),
+                           ("tau_max_over_tau_y", "tau_ratio"), ("max_stress_over_threshold", "stress_ratio"),
+                           ("broken_bonds@theta", "broken")):
+                rows.append(row(q, h[key], theta_rad=h["theta"]))
+        for r in rows:
+            r.update(n_elements=domain.n, wall_s=wall if r["quantity"] == "run_s" else float("nan"))
+        if artifacts is not None:
+            self._write_fields(Path(artifacts), domain, eq, hist, fields, n, seed, model)
+        return rows
+
+    def _write_fields(self, folder, domain, eq, hist, fields, n, seed, model):
+        stem = f"torsion_{model}_n{n}_s{seed}"
+        after = fields.get("potential_after", fields["potential_before"])
+        broken = ~eq.alive
+        domain.export_vtp(folder / f"{stem}.vtp",
+                          point_data={"potential_before_V": fields["potential_before"], "potential_after_V": after},
+                          bonds_path=folder / f"{stem}_bonds.vtp",
+                          bond_data={"broken": broken, "theta_break_rad": np.nan_to_num(hist.broken_at, nan=-1.0)})
+        from dem.io import save_arrays
+
+        save_arrays(folder / f"{stem}_fields.npz", {"theta_after": fields.get("theta_after", float("nan"))},
+                    x=domain.x, bonds=domain.bonds, broken=broken, potential_before=fields["potential_before"],
+                    potential_after=after)
+
+    def report_sections(self, df, outdir) -> str:
+        outdir = Path(outdir)
+        out = ["## Calibration and first break", "",
+               "| seed | E_mu (GPa) | T/theta vs G J / l | failure stress (GPa) | theta first break (rad) | "
+               "theta_y (rad) | broken bonds | cut at (rad) | R/R0 at 0.07 rad (kept / rebuilt) |",
+               "|---|---|---|---|---|---|---|---|---|"]
+        for seed, g in df.groupby("seed"):
+            def v(q, col="value", g=g):
+                s = g[g.quantity == q][col]
+                return float(s.iloc[0]) if len(s) else float("nan")
+            stiff = 100 * v("torsional_stiffness_Nm_per_rad", "rel_error")
+            out.append(f"| {seed} | {v('E_mu_Pa') / 1e9:.1f} | {stiff:+.2e} % | "
+                       f"{v('failure_stress_Pa') / 1e9:.2f} | {v('theta_first_break_rad'):.4f} | {self.theta_y:.4f} | "
+                       f"{v('broken_bonds'):.0f} | {v('theta_cut_rad'):.4f} | "
+                       f"{v('R_over_R0@theta=0.07'):.3g} / {v('R_over_R0_rebuilt@theta=0.07'):.3g} |")
+        e = df[df.quantity == "E_mu_Pa"].value
+        out += ["", f"E_mu over seeds: mean {e.mean() / 1e9:.1f} GPa, spread (max/min - 1) "
+                f"{100 * (e.max() / e.min() - 1):.1f} %: calibrating on one packing and using another gives a "
+                "stiffness error of that order.", ""]
+        png = fig16(df, outdir / "fig16_torsion.png", self.theta_y)
+        out += ["## Resistance and stress against twist (fig. 16)", "", f"![fig16]({png})", ""]
+        for p in field_pictures(outdir / "fields", outdir):
+            out += [f"![fields]({p})", ""]
+        return "\n".join(out) + "\n"
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def fig16(df, path, theta_y: float) -> str:
+    """R/R0 (kept and rebuilt surfaces) and tau_max / tau_y against theta, one line per seed."""
+    from dem.io import atomic_path
+
+    plt = _plt()
+    fig, (ax, bx) = plt.subplots(2, 1, figsize=(6.5, 6.5), sharex=True)
+    for k, (seed, g) in enumerate(df.groupby("seed")):
+        for q, style, label in (("R_over_R0", "-", "kept"), ("R_over_R0_rebuilt", ":", "rebuilt")):
+            d = g[g.quantity == q].sort_values("theta_rad")
+            y = d.value.to_numpy(dtype=float)
+            ax.plot(d.theta_rad, np.where(np.isfinite(y), y, np.nan), style, color=f"C{k}",
+                    label=f"seed {seed}, surfaces {label}")
+            cut = d.theta_rad[~np.isfinite(y)]
+            if len(cut) and label == "kept":
+                ax.axvline(cut.iloc[0], color=f"C{k}", lw=0.6, alpha=0.5)
+        d = g[g.quantity == "tau_max_over_tau_y"].sort_values("theta_rad")
+        bx.plot(d.theta_rad, 100 * d.value, color=f"C{k}", label=f"seed {seed}: 2T / (pi r^3)")
+        d = g[g.quantity == "max_stress_over_threshold"].sort_values("theta_rad")
+        bx.plot(d.theta_rad, 100 * d.value, "--", color=f"C{k}", lw=0.8, label=f"seed {seed}: max beam / threshold")
+    for a in (ax, bx):
+        a.axvline(theta_y, color="k", lw=0.8, ls="--")
+        a.grid(True, alpha=0.3)
+    ax.axhline(2.0, color="grey", lw=0.8, ls="-.")
+    ax.set_yscale("log")
+    ax.set_ylabel("R / R0 (vertical line: cut, R = inf)")
+    ax.legend(fontsize=7)
+    bx.set_ylabel("stress / yield (%)")
+    bx.set_xlabel("twist theta (rad); dashed: theta_y = tau_y l / (G r)")
+    bx.legend(fontsize=7)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
+    return Path(path).name
+
+
+def field_pictures(folder, outdir) -> list[str]:
+    """Potential before / after cracking and the broken bonds, off-screen matplotlib 3D scatter."""
+    from dem.io import atomic_path, load_arrays
+
+    plt = _plt()
+    names = []
+    for f in sorted(Path(folder).glob("torsion_*_fields.npz")) if Path(folder).exists() else []:
+        meta, a = load_arrays(f)
+        x = 1e3 * a["x"]
+        fig = plt.figure(figsize=(12, 4.6))
+        for k, (key, title) in enumerate((("potential_before", "potential, intact (V)"),
+                                          ("potential_after", f"potential at theta = {meta['theta_after']:.4f} rad "
+                                                              "(last state before the cut)"))):
+            ax = fig.add_subplot(1, 3, k + 1, projection="3d")
+            p = ax.scatter(x[:, 0], x[:, 1], x[:, 2], c=a[key], s=3, cmap="viridis", vmin=0, vmax=1)
+            ax.set_title(title, fontsize=8)
+            fig.colorbar(p, ax=ax, shrink=0.6)
+        ax = fig.add_subplot(1, 3, 3, projection="3d")
+        b = a["bonds"][a["broken"].astype(bool)]
+        mid = 0.5 * (x[b[:, 0]] + x[b[:, 1]])
+        ax.scatter(x[:, 0], x[:, 1], x[:, 2], s=0.3, color="0.8", alpha=0.3)
+        ax.scatter(mid[:, 0], mid[:, 1], mid[:, 2], s=4, color="C3")
+        ax.set_title(f"broken bonds ({len(b)}), midpoints", fontsize=8)
+        for ax in fig.axes:
+            if hasattr(ax, "set_zlabel"):
+                ax.set_xlabel("x (mm)", fontsize=7)
+                ax.set_ylabel("y (mm)", fontsize=7)
+                ax.set_zlabel("z (mm)", fontsize=7)
+                ax.set_box_aspect((1, 1, 2.5))
+        fig.tight_layout()
+        name = f.name.replace("_fields.npz", "_fields.png")
+        with atomic_path(Path(outdir) / name) as tmp:
+            fig.savefig(tmp, format="png", dpi=100)
+        plt.close(fig)
+        names.append(name)
+    return names
+
+
+CASE = TorsionCase()
