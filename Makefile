@@ -12,6 +12,7 @@ help:
 	@echo "make plate    non-uniform field in a plate vs FEM (paper 3.2, fig. 9)"
 	@echo "make joule-rod  Joule heating of the rod vs theory (paper 3.3, fig. 11)"
 	@echo "make notch    constriction: resistance, notch temperature, profiles vs FEM (paper 3.3, figs. 12-14)"
+	@echo "make torsion  pin torsion: cracks raise the resistance (paper 4, fig. 16)"
 	@echo "make bench    stage timings, writes reports/bench/"
 	@echo "make lint     ruff"
 
@@ -29,7 +30,7 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(PY) -m ruff check dem fem_reference cases tests benchmarks
 
-rod plate joule-rod notch: $(STAMP)
+rod plate joule-rod notch torsion: $(STAMP)
 	$(PY) -m cases run $@ --jobs $(JOBS)
 
 report: $(STAMP)

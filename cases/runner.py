@@ -30,7 +30,8 @@ from dem.io import atomic_write_text
 from .case import COLUMNS
 
 #: built-in cases: name -> module defining CASE
-BUILTIN = {"rod": "cases.rod", "plate": "cases.plate", "joule-rod": "cases.joule_rod", "notch": "cases.notch"}
+BUILTIN = {"rod": "cases.rod", "plate": "cases.plate", "joule-rod": "cases.joule_rod", "notch": "cases.notch",
+           "torsion": "cases.torsion"}
 REPORTS = Path(__file__).resolve().parent.parent / "reports"
 
 

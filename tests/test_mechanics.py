@@ -5,8 +5,16 @@ import pytest
 
 from dem import Cylinder, Domain, build, on_face, pack, solve_network
 from dem.beams import BeamParameters, assemble, beams, stress
-from dem.mechanics import (Equilibrium, axial_force, calibrate, calibrate_torsion, load_to_failure, stretch, torque,
-                           twist)
+from dem.mechanics import (
+    Equilibrium,
+    axial_force,
+    calibrate,
+    calibrate_torsion,
+    load_to_failure,
+    stretch,
+    torque,
+    twist,
+)
 
 R, L = 1e-3, 5e-3
 G, TAU_Y, RHO_E = 48.062e9, 400e6, 0.11e-6
