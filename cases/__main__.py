@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from . import runner
-from .report import write_case_report
+from .report import write_case_report, write_index
 
 
 def _ints(text: str) -> list[int]:
@@ -56,10 +56,17 @@ def main(argv=None) -> int:
             out = args.out or runner.REPORTS / case.name
             print(f"wrote {write_case_report(case, df, out)} and {out / 'results.csv'} ({len(df)} rows)")
         elif args.command == "report":
+            import time
+
+            t0 = time.perf_counter()
+            done = []
             for name in runner.BUILTIN:
                 case = runner.load_case(name)
                 df = runner.run_sweep(name, jobs=args.jobs)
                 print(f"wrote {write_case_report(case, df, runner.REPORTS / name, 'make report')}")
+                done.append((case, df))
+            index = write_index(done, runner.REPORTS / "README.md", wall_s=time.perf_counter() - t0)
+            print(f"wrote {index}")
     except (ValueError, FileNotFoundError, PermissionError, RuntimeError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -119,3 +119,26 @@ def write_case_report(case, df: pd.DataFrame, outdir, command: str | None = None
     path = outdir / "report.md"
     atomic_write_text(path, "\n".join(parts))
     return path
+
+
+def write_index(cases_and_results, path, command: str = "make report", wall_s: float | None = None) -> Path:
+    """``reports/README.md``: every case's headline errors (seed means, DEM models) and a link to its report."""
+    lines = ["# Validation reports", "", provenance(command)]
+    if wall_s is not None:
+        lines += [f"- wall time of the whole run: {wall_s / 60:.1f} min", ""]
+    lines += ["Signed relative error of each DEM model against the case's reference, mean over packing seeds "
+              "(in %); the paper's figure beside it where it gives one.", ""]
+    for case, df in cases_and_results:
+        lines += [f"## [{case.title or case.name}]({case.name}/report.md)", ""]
+        for quantity, paper in (case.paper or {}).items():
+            d = df[(df.quantity == quantity) & df.model.str.startswith("dem") & (df.seed >= 1)]
+            if d.empty:
+                continue
+            lines += [f"`{quantity}`", "", "| model | N | error (%) | seeds | paper (%) |", "|---|---|---|---|---|"]
+            for (model, n), g in d.groupby(["model", "n_target"]):
+                p = (paper or {}).get(n)
+                ptxt = " / ".join(f"{100 * e:.1f}" for e in p) if p else ""
+                lines.append(f"| {model} | {n} | {100 * g.rel_error.mean():+.2f} | {len(g)} | {ptxt} |")
+            lines.append("")
+    atomic_write_text(path, "\n".join(lines))
+    return Path(path)
