@@ -3,7 +3,7 @@ PY      := .venv/bin/python
 STAMP   := .venv/.installed
 JOBS    ?= 2
 
-.PHONY: help venv test lint report bench rod plate joule-rod notch torsion clean
+.PHONY: help venv test lint report bench rod plate joule-rod notch torsion stability clean
 
 help:
 	@echo "make report   run every validation case at its default sweep, write reports/"
@@ -13,6 +13,7 @@ help:
 	@echo "make joule-rod  Joule heating of the rod vs theory (paper 3.3, fig. 11)"
 	@echo "make notch    constriction: resistance, notch temperature, profiles vs FEM (paper 3.3, figs. 12-14)"
 	@echo "make torsion  pin torsion: cracks raise the resistance (paper 4, fig. 16)"
+	@echo "make stability  explicit/implicit steps past the stability limit, tiny domains, extreme resistivity"
 	@echo "make bench    stage timings, writes reports/bench/"
 	@echo "make lint     ruff"
 
@@ -30,7 +31,7 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(PY) -m ruff check dem fem_reference cases tests benchmarks
 
-rod plate joule-rod notch torsion: $(STAMP)
+rod plate joule-rod notch torsion stability: $(STAMP)
 	$(PY) -m cases run $@ --jobs $(JOBS)
 
 report: $(STAMP)

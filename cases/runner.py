@@ -31,7 +31,7 @@ from .case import COLUMNS
 
 #: built-in cases: name -> module defining CASE
 BUILTIN = {"rod": "cases.rod", "plate": "cases.plate", "joule-rod": "cases.joule_rod", "notch": "cases.notch",
-           "torsion": "cases.torsion"}
+           "torsion": "cases.torsion", "stability": "cases.stability"}
 REPORTS = Path(__file__).resolve().parent.parent / "reports"
 
 
@@ -69,9 +69,23 @@ class Point:
         return f"{self.model}_n{self.n}_s{self.seed}"
 
 
-def _single_thread():
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-        os.environ[var] = "1"
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+
+
+@contextlib.contextmanager
+def _single_threaded_children():
+    """Workers start with one BLAS / OpenMP / numba thread each: the variables must be in the environment
+    when a worker starts, before it imports numpy (an initializer runs too late)."""
+    saved = {v: os.environ.get(v) for v in _THREAD_VARS}
+    os.environ.update(dict.fromkeys(_THREAD_VARS, "1"))
+    try:
+        yield
+    finally:
+        for v, old in saved.items():
+            if old is None:
+                os.environ.pop(v, None)
+            else:
+                os.environ[v] = old
 
 
 def run_point(point: Point, artifacts: str | None = None) -> pd.DataFrame:
@@ -168,8 +182,8 @@ def run_sweep(spec: str, sizes=None, seeds=None, models=None, out=None, jobs: in
         elif todo:
             import multiprocessing as mp
 
-            with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"),
-                                     initializer=_single_thread) as pool:
+            with _single_threaded_children(), ProcessPoolExecutor(max_workers=jobs,
+                                                                  mp_context=mp.get_context("spawn")) as pool:
                 futures = {pool.submit(run_point, p, artifacts_for(p)): p for p in todo}
                 for fut in as_completed(futures):
                     _write_csv(out / "cache" / f"{futures[fut].key}.csv", fut.result())
