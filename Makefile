@@ -2,6 +2,7 @@
 PY      := .venv/bin/python
 STAMP   := .venv/.installed
 JOBS    ?= 2
+TORSION_SIZES ?= 5000
 
 .PHONY: help venv test lint report bench rod plate joule-rod notch torsion stability clean
 
@@ -39,6 +40,7 @@ report: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) -m benchmarks.run
+	$(PY) -m benchmarks.torsion --sizes $(TORSION_SIZES)
 
 clean:
 	rm -rf .venv .pytest_cache build *.egg-info
