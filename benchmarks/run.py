@@ -89,7 +89,9 @@ def main(argv=None) -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", default="5000,20000,200000", help="element counts (default 5000,20000,200000)")
     ap.add_argument("--repeats", type=int, default=5, help="repeats per timed stage (default 5)")
-    ap.add_argument("--direct-max", type=int, default=200000, help="largest N for the sparse direct solver")
+    ap.add_argument("--direct-max", type=int, default=50000,
+                    help="largest N for the sparse direct solver (default 50000: beyond, SuperLU fill-in takes minutes "
+                         "and GBs)")
     ap.add_argument("--out", type=Path, default=ROOT / "reports" / "bench")
     ap.add_argument("--one", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
