@@ -105,6 +105,10 @@ def profile_plot(path, dem: list, fem: list, xlabel: str, ylabel: str, title: st
         ax.plot(xscale * np.asarray(xs), ys, label=label, **({"color": "k", "lw": 1.2} | style))
     for label, xs, ys, style in dem:
         ax.plot(xscale * np.asarray(xs), ys, label=label, **({"marker": ".", "ls": "none", "ms": 4} | style))
+    _finish(fig, ax, path, xlabel, ylabel, title)
+
+
+def _finish(fig, ax, path, xlabel: str, ylabel: str, title: str) -> None:
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
@@ -120,13 +124,7 @@ def history_plot(path, curves: list, xlabel: str, ylabel: str, title: str = "") 
     fig, ax = plt.subplots(figsize=(6, 4))
     for label, t, y, style in curves:
         ax.plot(1e3 * np.asarray(t), y, label=label, **style)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
-    ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    _save(fig, path)
+    _finish(fig, ax, path, xlabel, ylabel, title)
 
 
 def field_picture(path, x: np.ndarray, r: np.ndarray, values: np.ndarray, label: str, title: str = "",

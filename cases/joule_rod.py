@@ -48,6 +48,7 @@ from cases.geometry import rod
 from dem import build, on_face, pack, solve_network
 from dem import thermal as th
 from dem.contacts import DEFAULT_GAP
+from dem.io import save_arrays
 
 T0 = 293.15  # initial temperature [K]
 
@@ -130,8 +131,8 @@ class JouleRodCase(Case):
             pdata = {"potential_V": sol.potential_V, "temperature_K": res.T_final,
                      "heat_source_W": th.joule_sources(graph, sol, self.eta)}
             domain.export_vtp(artifacts / f"{stem}.vtp", point_data=pdata)
-            np.savez(artifacts / f"{stem}.npz", x=domain.x, r=domain.r, potential_V=sol.potential_V,
-                     temperature_K=res.T_final)
+            save_arrays(artifacts / f"{stem}.npz", {}, x=domain.x, r=domain.r, potential_V=sol.potential_V,
+                        temperature_K=res.T_final)
         return rows
 
     def report_sections(self, df, outdir) -> str:

@@ -56,6 +56,7 @@ from cases.geometry import MM, notch
 from dem import build, on_face, pack, solve_network
 from dem import thermal as th
 from dem.contacts import DEFAULT_GAP
+from dem.io import save_arrays
 
 T0 = 293.15  # initial temperature [K]
 NOTCH_X = 3.5 * MM
@@ -178,8 +179,8 @@ class NotchCase(Case):
             stem = f"notch_{model}_n{n}_s{seed}"
             domain.export_vtp(artifacts / f"{stem}.vtp", point_data={
                 "potential_V": sol.potential_V, "temperature_K": res.T_final, "heat_source_W": system.q})
-            np.savez(artifacts / f"{stem}.npz", x=x, r=domain.r, potential_V=sol.potential_V,
-                     temperature_K=res.T_final)
+            save_arrays(artifacts / f"{stem}.npz", {}, x=x, r=domain.r, potential_V=sol.potential_V,
+                        temperature_K=res.T_final)
         return rows
 
     # -- FEM ---------------------------------------------------------------------------------------------

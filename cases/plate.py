@@ -35,6 +35,7 @@ from cases.case import STEEL_304L, Case, row
 from cases.geometry import MM, plate
 from dem import build, on_face, pack, solve_network
 from dem.contacts import DEFAULT_GAP
+from dem.io import save_arrays
 
 FIT_RADIUS = 2.5  # rbar: elements used for the DEM value at a point
 PROFILE_EDGES = np.linspace(0.0, 8.0e-3, 33)  # y bins [m] of the ground -> source profile through P1
@@ -99,7 +100,7 @@ class PlateCase(Case):
         if artifacts is not None:
             stem = f"plate_{model}_n{n}_s{seed}"
             domain.export_vtp(artifacts / f"{stem}.vtp", point_data={"potential_V": sol.potential_V})
-            np.savez(artifacts / f"{stem}.npz", x=domain.x, r=domain.r, potential_V=sol.potential_V)
+            save_arrays(artifacts / f"{stem}.npz", {}, x=domain.x, r=domain.r, potential_V=sol.potential_V)
         return rows
 
     def run_reference(self, model, h, artifacts=None):
