@@ -122,8 +122,9 @@ def test_every_backend_same_resistance(rod, method):
 
 
 def test_small_rod_near_theory(rod):
-    """CI convergence check: the paper's model at 2000 elements.  Measured +6.9 % (seed 1); the paper
-    reports 12-16 % at 2000 and 4-6 % at 5000 (table III).  Band: 0 to +15 %."""
+    """CI convergence check: the paper's model at 2000 elements.  Measured +6.1 % (seed 1; seeds 1-3:
+    +6.1..+6.8 %, reports/rod); the paper reports 12-16 % at 2000 and 4-6 % at 5000 (table III).
+    Band: 0 to +15 %."""
     d, g, bot, top = rod
     sol = solve_network(g, RHO, {"top": (top, 1.0), "bottom": (bot, 0.0)})
     r_th = RHO * (5e-3 - 2 * d.rbar) / (np.pi * 1e-3**2)
