@@ -99,6 +99,54 @@ def convergence_plot(df: pd.DataFrame, quantity: str, path, paper: dict | None =
     plt.close(fig)
 
 
+def _cost_points(df: pd.DataFrame, quantity: str) -> pd.DataFrame:
+    """Per model and size: mean |error| over seeds and mean wall time (DEM), or per mesh (reference models)."""
+    d = df[(df.quantity == quantity) & df.wall_s.notna() & df.rel_error.notna()]
+    d = d.assign(abs_err=d.rel_error.abs())
+    key = ["model", "n_target"] + (["h_m"] if "h_m" in d else [])
+    return d.groupby(key, dropna=False).agg(err=("abs_err", "mean"), wall=("wall_s", "mean"),
+                                            n=("n_elements", "mean")).reset_index()
+
+
+def cost_plot(df: pd.DataFrame, quantity: str, path, title: str = "") -> str:
+    """|error| against wall time, every model side by side; returns a Markdown table of the cheapest point
+    reaching 5 %, 2 % and 1 % for each model."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pts = _cost_points(df, quantity)
+    if pts.empty:
+        return ""
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for k, (model, g) in enumerate(pts.groupby("model")):
+        g = g.sort_values("wall")
+        ax.plot(g.wall, 100 * g.err.clip(lower=1e-7), "o-", color=f"C{k}", label=model, ms=4)
+    for level in (5, 2, 1):
+        ax.axhline(level, color="0.6", lw=0.8, ls=":")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("wall time of a point, all stages (s)")
+    ax.set_ylabel(f"|relative error| of {quantity} (%)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
+    lines = ["| model | cheapest point <= 5 % | <= 2 % | <= 1 % |", "|---|---|---|---|"]
+    for model, g in pts.groupby("model"):
+        cells = []
+        for level in (0.05, 0.02, 0.01):
+            ok = g[g.err <= level].sort_values("wall")
+            unit = "DOFs" if model.startswith("fem") else "elements"
+            cells.append("not reached" if ok.empty else f"{ok.wall.iloc[0]:.3g} s ({ok.n.iloc[0]:.0f} {unit})")
+        lines.append(f"| {model} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def write_case_report(case, df: pd.DataFrame, outdir, command: str | None = None) -> Path:
     outdir = Path(outdir)
     parts = [f"# {case.title or case.name}", "", provenance(command), "", (case.description or "").strip(), ""]
@@ -111,6 +159,11 @@ def write_case_report(case, df: pd.DataFrame, outdir, command: str | None = None
         png = "convergence_" + "".join(ch if ch.isalnum() or ch in "-_@." else "_" for ch in quantity) + ".png"
         convergence_plot(df, quantity, outdir / png, paper, title=case.title)
         parts += [f"![convergence]({png})", ""]
+        table = cost_plot(df, quantity, outdir / png.replace("convergence_", "cost_"), title=case.title)
+        if table:
+            parts += [f"### Cost of `{quantity}`: error against wall time (DEM seed means; FEM per mesh, "
+                      "against its own extrapolated value)", "",
+                      f"![cost]({png.replace('convergence_', 'cost_')})", "", table]
     parts.append(case.report_sections(df, outdir))
     fields = sorted((outdir / "fields").glob("*.vtp")) if (outdir / "fields").exists() else []
     if fields:
