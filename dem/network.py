@@ -9,7 +9,11 @@ free (f) and imposed (d) ones,
     K_ff u_f = f_f - K_fd u_d,
 
 is solved by the shared solver layer; branch currents ``w = C A u`` follow (eq. 8) and the current each
-electrode delivers is the reaction ``(K u - f)`` summed over its elements.
+electrode delivers is the reaction ``(K u - f)`` summed over its elements.  For two electrodes and no injected
+current the equivalent resistance is ``dV^2 / P``, ``P = sum_ij c_ij du_ij^2`` the dissipated power: in exact
+arithmetic the same number as ``dV / I``, without the cancellation that costs the reaction digits where strong
+and weak branches meet (2e-10 relative at six decades of conductance contrast), and, being variational, only
+quadratically sensitive to the solver's error.
 
 Checked before solving (clear errors, never a NaN): an electrode that selects no element, an element in two
 electrodes, non-finite or non-positive resistivity or conductances.  A cluster of elements that touches no
@@ -174,9 +178,14 @@ def _finish(graph, rs: ReducedSystem, u, result) -> NetworkSolution:
     currents = {k: float(reaction[rs.owner == idx].sum()) for idx, k in enumerate(rs.names)}
     wmax = float(np.max(np.abs(w))) if len(w) else 0.0
     kcl = float(np.max(np.abs(reaction[rs.free])) / wmax) if (len(rs.free) and wmax > 0) else 0.0
+    resistance = _resistance(rs.label, rs.owner, rs.names, rs.values, currents)
+    if len(rs.names) == 2 and np.isfinite(resistance) and not np.any(rs.f):
+        # Thomson: R = dV^2 / P with P = sum c du^2, a sum of positive terms; the electrode current (a
+        # reaction, a difference of nearly equal terms next to strong branches) loses digits to cancellation
+        dv = float(rs.values.max() - rs.values.min())
+        resistance = dv * dv / float(np.sum(w * (u[pairs[:, 0]] - u[pairs[:, 1]])))
     u[rs.floating] = np.nan
-    return NetworkSolution(u, w, currents, _resistance(rs.label, rs.owner, rs.names, rs.values, currents), kcl,
-                           int(rs.floating.sum()), rs.floating, result)
+    return NetworkSolution(u, w, currents, resistance, kcl, int(rs.floating.sum()), rs.floating, result)
 
 
 def _resistance(label, owner, names, values, currents) -> float:
