@@ -68,13 +68,33 @@ def error_table(df: pd.DataFrame, quantity: str, paper: dict | None = None) -> s
     return "\n".join(out) + "\n"
 
 
-def convergence_plot(df: pd.DataFrame, quantity: str, path, paper: dict | None = None, title: str = "") -> None:
-    """|error| against N: each seed as a point, the seed mean as a line, the paper's points overlaid."""
+def _pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def _save_error_axes(fig, ax, path, xlabel: str, quantity: str, title: str) -> None:
+    """Log-log axes of |relative error| (%), written atomically to a PNG."""
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(f"|relative error| of {quantity} (%)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    _pyplot().close(fig)
+
+
+def convergence_plot(df: pd.DataFrame, quantity: str, path, paper: dict | None = None, title: str = "") -> None:
+    """|error| against N: each seed as a point, the seed mean as a line, the paper's points overlaid."""
+    plt = _pyplot()
     d = df[(df.quantity == quantity) & df.model.str.startswith("dem")]
     fig, ax = plt.subplots(figsize=(6, 4))
     for k, (model, dm) in enumerate(d.groupby("model")):
@@ -86,17 +106,7 @@ def convergence_plot(df: pd.DataFrame, quantity: str, path, paper: dict | None =
         ns = [n for n in paper for _ in paper[n]]
         es = [100 * abs(e) for n in paper for e in paper[n]]
         ax.scatter(ns, es, marker="x", color="k", label="paper")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("number of elements N")
-    ax.set_ylabel(f"|relative error| of {quantity} (%)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    plt.close(fig)
+    _save_error_axes(fig, ax, path, "number of elements N", quantity, title)
 
 
 def _cost_points(df: pd.DataFrame, quantity: str) -> pd.DataFrame:
@@ -111,11 +121,7 @@ def _cost_points(df: pd.DataFrame, quantity: str) -> pd.DataFrame:
 def cost_plot(df: pd.DataFrame, quantity: str, path, title: str = "") -> str:
     """|error| against wall time, every model side by side; returns a Markdown table of the cheapest point
     reaching 5 %, 2 % and 1 % for each model."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     pts = _cost_points(df, quantity)
     if pts.empty:
         return ""
@@ -125,17 +131,7 @@ def cost_plot(df: pd.DataFrame, quantity: str, path, title: str = "") -> str:
         ax.plot(g.wall, 100 * g.err.clip(lower=1e-7), "o-", color=f"C{k}", label=model, ms=4)
     for level in (5, 2, 1):
         ax.axhline(level, color="0.6", lw=0.8, ls=":")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("wall time of a point, all stages (s)")
-    ax.set_ylabel(f"|relative error| of {quantity} (%)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    plt.close(fig)
+    _save_error_axes(fig, ax, path, "wall time of a point, all stages (s)", quantity, title)
     lines = ["| model | cheapest point <= 5 % | <= 2 % | <= 1 % |", "|---|---|---|---|"]
     for model, g in pts.groupby("model"):
         cells = []
