@@ -99,7 +99,7 @@ class TorsionCase(Case):
                    "R_kept": np.nan, "R_rebuilt": np.nan, "elec_s": np.nan}
             if inc.new_breaks or (history and not np.isfinite(history[-1]["R_kept"])):
                 t0 = time.perf_counter()
-                sk = solve_network(graph0.without(~eq.alive), mat.rho_e, electrodes)
+                sk = solve_network(graph0.after_breakage(eq.alive), mat.rho_e, electrodes)
                 rec["elec_s"] = time.perf_counter() - t0
                 cracked = Domain(domain.x, domain.r, domain.bonds[eq.alive])
                 sr = solve_network(build(cracked, model), mat.rho_e, electrodes)

@@ -91,6 +91,17 @@ class TransportGraph:
         keep = ~np.asarray(broken, dtype=bool)
         return TransportGraph(self.pairs[keep], self.shape_m[keep], self.volume_m3, self.model)
 
+    def after_breakage(self, alive) -> TransportGraph:
+        """The graph once the domain's bonds flagged ``False`` in ``alive`` (one flag per bond) have broken.
+
+        In a contact model each pair is a bond, so a broken bond removes its pair.  Models whose pairs are not
+        the bonds override this with their own rule of what a crack cuts.
+        """
+        alive = np.asarray(alive, dtype=bool)
+        if alive.shape != (len(self.pairs),):
+            raise ValueError(f"alive must hold one flag per pair ({len(self.pairs)}), got shape {alive.shape}")
+        return self.without(~alive)
+
 
 def paper_surfaces(domain) -> dict:
     """Per-element quantities of the paper's model: n, e, f, alpha, S_i [m^2], f_v (with f applied)."""
@@ -102,7 +113,7 @@ def paper_surfaces(domain) -> dict:
             "f_v": volume_fraction(n_i) * f}
 
 
-def paper_model(domain) -> TransportGraph:
+def paper_model(domain, container=None) -> TransportGraph:
     """``dem-paper``: the contact graph with the paper's transmission surfaces (eqs. 2-5, 13)."""
     p = paper_surfaces(domain)
     b = domain.bonds
@@ -114,11 +125,13 @@ def paper_model(domain) -> TransportGraph:
     return TransportGraph(b.copy(), s_ij / length, volume, "dem-paper")
 
 
-#: registry of transmission-surface models, by name
+#: registry of transmission-surface models, by name: ``model(domain, container) -> TransportGraph``
 MODELS = {"dem-paper": paper_model}
 
 
-def build(domain, model: str = "dem-paper") -> TransportGraph:
+def build(domain, model: str = "dem-paper", container=None) -> TransportGraph:
+    """The transport graph of ``domain`` under ``model``; ``container`` (the packed solid) for models that
+    clip by the solid's surface."""
     if model not in MODELS:
         raise ValueError(f"unknown model {model!r}; valid: {', '.join(MODELS)}")
-    return MODELS[model](domain)
+    return MODELS[model](domain, container)
