@@ -1,16 +1,30 @@
 """Stage timings of the DEM engine: ``make bench`` -> ``reports/bench/bench.md`` and ``bench.csv``.
 
 For each element count N (a rod r = 1 mm, l = 5 mm, as the paper's table I), in a fresh process so that
-peak memory is per size: packing, contact detection, the surface model, assembly of K, and each linear
-solver (setup + solve) for the resistance problem.  Times are medians of ``--repeats`` runs (packing: one
-run, it is the slow stage); peak memory is the process's resident-set high-water mark (VmHWM), reset
-before each stage.  Compare variants by their ratios in the same run: the machine is shared and noisy.
+peak memory is per size, the stages a user waits for:
+
+- packing, contact detection, the surface model (dem-paper), assembly of K, boundary conditions;
+- each linear solver for the resistance problem, setup and solve (reused setup), at rtol 1e-10; AMG-CG also
+  at rtol 1e-6 (the resistance, from the dissipated power, is quadratic in the solver's error: the table
+  gives the measured difference in R);
+- the whole network solve as a user calls it (``solve_network``: boundary conditions, setup, solve, currents),
+  fresh, and re-solved after 0.05 % of the bonds break with the previous solution reused
+  (``solve_network(..., reuse=previous)``: the torsion increments' pattern);
+- one explicit heat step, and one implicit (backward Euler) heat step at 10x the explicit step bound: the
+  first (with setup) and the next ones (setup reused, previous increment as the initial guess).
+
+Times are medians of ``--repeats`` runs (packing: one run); peak memory is the process's resident-set
+high-water mark (VmHWM), reset before each stage.  Packings are cached in ``reports/bench/cache/`` with the
+time they took: a re-run reports the packing time measured when the cache was made (flagged).  The report
+fits ``t ~ N^k`` per stage and checks the targets of the issue tracker.  Compare variants by their ratios in
+the same run: the machine is shared and noisy.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import time
@@ -20,6 +34,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER_TABLE_I = {"cg": 0.024, "cholesky": 0.033, "lu": 0.114}  # 5000 elements, one i7-4980HQ core [s]
+RHO_E = 0.73e-6  # AISI 304L [ohm m]
 
 
 def _reset_peak():
@@ -39,6 +54,11 @@ def _peak_mb() -> float:
     return float("nan")
 
 
+def _row(n, stage, times, note=""):
+    return {"n": n, "stage": stage, "median_s": float(np.median(times)), "min_s": float(np.min(times)),
+            "repeats": len(times), "peak_rss_mb": _peak_mb(), "note": note}
+
+
 def _stage(rows, name, n, fn, repeats=1):
     times = []
     _reset_peak()
@@ -47,56 +67,197 @@ def _stage(rows, name, n, fn, repeats=1):
         t0 = time.perf_counter()
         out = fn()
         times.append(time.perf_counter() - t0)
-    rows.append({"n": n, "stage": name, "median_s": float(np.median(times)), "min_s": float(np.min(times)),
-                 "repeats": repeats, "peak_rss_mb": _peak_mb()})
-    print(f"  n={n:>8d} {name:28s} {np.median(times):9.4f} s  (peak {rows[-1]['peak_rss_mb']:.0f} MB)",
+    rows.append(_row(n, name, times))
+    print(f"  n={n:>8d} {name:52s} {np.median(times):9.4f} s  (peak {rows[-1]['peak_rss_mb']:.0f} MB)",
           file=sys.stderr, flush=True)
     return out
 
 
-def one_size(n: int, repeats: int, direct_max: int) -> list[dict]:
-    from dem import Cylinder, build, on_face, pack
+def _packed(rows, n, cache: Path):
+    """The rod packing of N elements, seed 1: from the cache, or packed (and cached) now."""
+    from dem import Cylinder, pack
+    from dem.domain import Domain
+
+    path, meta = cache / f"rod_n{n}_s1.npz", cache / f"rod_n{n}_s1.json"
+    if path.is_file() and meta.is_file():
+        d = Domain.load(path)
+        info = json.loads(meta.read_text())
+        rows.append({"n": n, "stage": "packing", "median_s": info["packing_s"], "min_s": info["packing_s"],
+                     "repeats": 1, "peak_rss_mb": info["peak_rss_mb"], "note": f"cached, measured {info['date']}"})
+        return d
+    rod = Cylinder((0, 0, 0), (0, 0, 1), 1e-3, 5e-3)
+    d = _stage(rows, "packing", n, lambda: pack(rod, n=n, seed=1))
+    cache.mkdir(parents=True, exist_ok=True)
+    d.save(path)
+    from dem.io import atomic_write_text
+
+    atomic_write_text(meta, json.dumps({"packing_s": rows[-1]["median_s"], "peak_rss_mb": rows[-1]["peak_rss_mb"],
+                                        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}))
+    return d
+
+
+def one_size(n: int, repeats: int, direct_max: int, cache: Path) -> list[dict]:
+    from dem import Cylinder, build, on_face
     from dem.contacts import detect_contacts
     from dem.domain import Domain
-    from dem.network import laplacian, reduce_network
+    from dem.network import laplacian, reduce_network, solve_network
     from dem.solvers import LinearSolver
+    from dem.thermal import SCHEMES, Material, _Stepper, joule_sources, thermal_system
 
     rows: list[dict] = []
     rod = Cylinder((0, 0, 0), (0, 0, 1), 1e-3, 5e-3)
-    d = _stage(rows, "packing", n, lambda: pack(rod, n=n, seed=1))
+    d = _packed(rows, n, cache)
     bonds = _stage(rows, "contacts", n, lambda: detect_contacts(d.x, d.r), repeats)
     d = Domain(d.x, d.r, bonds, d.meta)
     g = _stage(rows, "surfaces (dem-paper)", n, lambda: build(d), repeats)
-    c = g.shape_m / 0.73e-6
+    c = g.shape_m / RHO_E
     _stage(rows, "assembly K", n, lambda: laplacian(d.n, g.pairs, c), repeats)
-    top, bot = on_face(d, rod, "top"), on_face(d, rod, "bottom")
-    rs = _stage(rows, "boundary conditions", n,
-                lambda: reduce_network(g, 0.73e-6, {"top": (top, 1.0), "bottom": (bot, 0.0)}), repeats)
+    el = {"top": (on_face(d, rod, "top"), 1.0), "bottom": (on_face(d, rod, "bottom"), 0.0)}
+    rs = _stage(rows, "boundary conditions", n, lambda: reduce_network(g, RHO_E, el), repeats)
     Kff, b = rs.Kff, rs.rhs
     rows.append({"n": n, "stage": "bonds", "median_s": float(len(bonds)), "min_s": float("nan"), "repeats": 0,
-                 "peak_rss_mb": float("nan")})
-    for method in ("amg-cg", "jacobi-cg", "cg", "direct"):
+                 "peak_rss_mb": float("nan"), "note": "a count, not a time"})
+    for method, rtol in (("amg-cg", 1e-10), ("amg-cg", 1e-6), ("jacobi-cg", 1e-10), ("cg", 1e-10),
+                         ("direct", 1e-10)):
         if method == "direct" and n > direct_max:
             continue
-        solver = _stage(rows, f"{method}: setup", n, lambda m=method: LinearSolver(Kff, method=m, rtol=1e-8),
+        label = f"{method} (rtol {rtol:g})"
+        solver = _stage(rows, f"{label}: setup", n, lambda m=method, t=rtol: LinearSolver(Kff, method=m, rtol=t),
                         repeats)
-        _stage(rows, f"{method}: solve (reused setup)", n, lambda s=solver: s.solve(b), repeats)
+        _stage(rows, f"{label}: solve (reused setup)", n, lambda s=solver: s.solve(b), repeats)
+
+    # the whole network solve, as a user calls it
+    ref = solve_network(g, RHO_E, el, rtol=1e-12)
+    for rtol in (1e-10, 1e-6):
+        sol = _stage(rows, f"network solve, fresh (rtol {rtol:g})", n,
+                     lambda t=rtol: solve_network(g, RHO_E, el, rtol=t), repeats)
+        rows[-1]["note"] = f"R - R(rtol 1e-12): {(sol.resistance_ohm / ref.resistance_ohm - 1):.1e} relative"
+    # re-solves: 0.05 % of the bonds break between solves, the previous solution is reused
+    rng = np.random.default_rng(1)
+    alive = np.ones(len(g.pairs), dtype=bool)
+    prev = solve_network(g, RHO_E, el, rtol=1e-6)
+    times, errs = [], []
+    _reset_peak()
+    for _ in range(max(repeats, 3)):
+        alive[rng.choice(np.nonzero(alive)[0], max(1, len(alive) // 2000), replace=False)] = False
+        gi = g.after_breakage(alive)
+        t0 = time.perf_counter()
+        prev = solve_network(gi, RHO_E, el, rtol=1e-6, reuse=prev)
+        times.append(time.perf_counter() - t0)
+        tight = solve_network(gi, RHO_E, el, rtol=1e-12)
+        errs.append(abs(prev.resistance_ohm / tight.resistance_ohm - 1))
+    rows.append(_row(n, "network re-solve, 0.05 % bonds broken (reuse, rtol 1e-6)", times,
+                     f"max |R - R(rtol 1e-12)|: {max(errs):.1e} relative"))
+    print(f"  n={n:>8d} {'network re-solve (reuse)':52s} {np.median(times):9.4f} s", file=sys.stderr, flush=True)
+
+    # heat steps: Joule sources of the solved field, both end faces held at 293.15 K
+    mat = Material(rho_c=7900.0, c=500.0, lam=15.0)
+    q = joule_sources(g, ref)
+    fixed = {"top": (el["top"][0], 293.15), "bottom": (el["bottom"][0], 293.15)}
+    system = thermal_system(g, mat, q, fixed=fixed)
+    T0 = np.full(d.n, 293.15)
+    T0[system.fixed] = system.fixed_T
+    fi = system.free
+    gdiag = system.G.diagonal()
+    conducting = fi & (gdiag > 0)  # rattlers (no contact) have no conduction and no step bound
+    dt_monotone = float(np.min(system.C[conducting] / gdiag[conducting]))
+    explicit = _Stepper(system, T0, dt_monotone, SCHEMES["explicit"], "direct", 1e-12)
+    D = np.zeros(d.n)
+    _stage(rows, "heat step, explicit", n, lambda: explicit.step(D), repeats)
+    for method in ("amg-cg", "jacobi-cg", "direct"):
+        if method == "direct" and n > direct_max:
+            continue
+        dt = 10 * dt_monotone
+        st = _stage(rows, f"heat step, implicit ({method}, 10 dt_monotone): setup", n,
+                    lambda m=method, dt=dt: _Stepper(system, T0, dt, SCHEMES["backward-euler"], m, 1e-10), 1)
+        state = {"D": np.zeros(d.n)}
+
+        def step(st=st, state=state):
+            state["D"], _ = st.step(state["D"])
+
+        step()  # the first step (no initial guess yet)
+        _stage(rows, f"heat step, implicit ({method}, 10 dt_monotone): next steps", n, step, max(repeats, 3))
     return rows
+
+
+def _exponents(df):
+    """Least-squares slope of log t against log N per stage, over N >= 5000 (None with < 2 sizes)."""
+    out = {}
+    for stage, grp in df[df.n >= 5000].groupby("stage", sort=False):
+        grp = grp[np.isfinite(grp.median_s) & (grp.median_s > 0)]
+        if len(grp) >= 2 and stage != "bonds":
+            out[stage] = float(np.polyfit(np.log(grp.n), np.log(grp.median_s), 1)[0])
+    return out
+
+
+def _targets(df, openpnm_csv: Path) -> list[str]:
+    """The issue tracker's targets, checked against this run's numbers."""
+
+    def t(stage, n):
+        v = df[(df.stage == stage) & (df.n == n)].median_s
+        return float(v.iloc[0]) if len(v) else None
+
+    lines = ["| target | measured | verdict |", "|---|---|---|"]
+
+    def add(name, value, limit, unit="s"):
+        if value is None:
+            lines.append(f"| {name} | not run (add the size to --sizes) | - |")
+            return
+        ok = value <= limit
+        verdict = "met" if ok else f"missed by {value / limit:.1f}x"
+        lines.append(f"| {name} (<= {limit:g} {unit}) | {value:.3g} {unit} | {verdict} |")
+
+    warm = None
+    if openpnm_csv.is_file():
+        import pandas as pd
+
+        pnm = pd.read_csv(openpnm_csv)
+        col = next((c for c in pnm.columns if "openpnm" in c.lower() and "warm" in c.lower()), None)
+        if col is not None and (pnm.n == 200000).any():
+            warm = float(pnm[pnm.n == 200000][col].iloc[0])
+    limit5 = warm / 5 if warm else 0.55
+    limit20 = warm / 20 if warm else 0.135
+    src = f"OpenPNM warm {warm:.3g} s here" if warm else "OpenPNM warm 2.7 s (issue's figure)"
+    add(f"network solve at 200000, fresh, rtol 1e-6: 5x faster than {src}", t(
+        "network solve, fresh (rtol 1e-06)", 200000), limit5)
+    add(f"network re-solve at 200000 (reuse): 20x faster than {src}",
+        t("network re-solve, 0.05 % bonds broken (reuse, rtol 1e-6)", 200000), limit20)
+    add("implicit heat step at 200000 after the first (amg-cg)",
+        t("heat step, implicit (amg-cg, 10 dt_monotone): next steps", 200000), 0.1)
+    add("implicit heat step at 200000 after the first (jacobi-cg)",
+        t("heat step, implicit (jacobi-cg, 10 dt_monotone): next steps", 200000), 0.1)
+    add("1 000 000 elements packed", t("packing", 1000000), 300)
+    add("1 000 000 elements solved (network solve, fresh, rtol 1e-6)",
+        t("network solve, fresh (rtol 1e-06)", 1000000), 10)
+    peak = df[df.n == 1000000].peak_rss_mb.max() if (df.n == 1000000).any() else None
+    add("1 000 000 elements, peak memory", None if peak is None else float(peak) / 1024, 4, "GB")
+    return lines
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.run", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--sizes", default="5000,20000,200000", help="element counts (default 5000,20000,200000)")
+    ap.add_argument("--sizes", default="5000,20000,200000",
+                    help="element counts (default 5000,20000,200000; add 1000000 for the million-element "
+                         "targets: packing it takes ~20 min here, once, then it is cached)")
     ap.add_argument("--repeats", type=int, default=5, help="repeats per timed stage (default 5)")
     ap.add_argument("--direct-max", type=int, default=50000,
-                    help="largest N for the sparse direct solver (default 50000: beyond, SuperLU fill-in takes minutes "
-                         "and GBs)")
+                    help="largest N for the sparse direct solver (default 50000: beyond, SuperLU fill-in takes "
+                         "minutes and GBs)")
     ap.add_argument("--out", type=Path, default=ROOT / "reports" / "bench")
     ap.add_argument("--one", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.repeats < 1:
+        ap.error(f"--repeats must be >= 1, got {args.repeats}")
+    try:
+        sizes = [int(s) for s in args.sizes.split(",")]
+    except ValueError:
+        ap.error(f"--sizes must be comma-separated integers, got {args.sizes!r}")
+    if any(s < 10 for s in sizes):
+        ap.error(f"--sizes: every element count must be >= 10, got {args.sizes!r}")
+    cache = args.out / "cache"
     if args.one:
-        print(json.dumps(one_size(args.one, args.repeats, args.direct_max)))
+        print(json.dumps(one_size(args.one, args.repeats, args.direct_max, cache)))
         return 0
     import pandas as pd
 
@@ -104,27 +265,36 @@ def main(argv=None) -> int:
     from dem.io import atomic_write_text
 
     rows = []
-    for n in (int(s) for s in args.sizes.split(",")):
+    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    for n in sizes:
         print(f"benchmark n = {n}", file=sys.stderr, flush=True)
         out = subprocess.run([sys.executable, "-m", "benchmarks.run", "--one", str(n), "--repeats",
-                              str(args.repeats), "--direct-max", str(args.direct_max)], cwd=ROOT,
-                             stdout=subprocess.PIPE, check=True, text=True)
+                              str(args.repeats), "--direct-max", str(args.direct_max), "--out", str(args.out)],
+                             cwd=ROOT, stdout=subprocess.PIPE, check=True, text=True, env=env)
         rows += json.loads(out.stdout)
     df = pd.DataFrame(rows)
     args.out.mkdir(parents=True, exist_ok=True)
-    buf = df.to_csv(index=False, float_format="%.6g")
-    atomic_write_text(args.out / "bench.csv", buf)
+    atomic_write_text(args.out / "bench.csv", df.to_csv(index=False, float_format="%.6g"))
     table = df.pivot_table(index="stage", columns="n", values="median_s", sort=False)
     mem = df.pivot_table(index="stage", columns="n", values="peak_rss_mb", sort=False)
-    lines = ["# DEM engine stage timings", "", provenance(f"python -m benchmarks.run --sizes {args.sizes}"), "",
-             "Median wall time [s] of each stage (rod r = 1 mm, l = 5 mm; solvers at rtol 1e-8; the 'bonds' "
-             "row is the number of contacts, not a time):", "",
-             "| stage | " + " | ".join(f"N = {n}" for n in table.columns) + " |",
-             "|---" * (1 + len(table.columns)) + "|"]
+    expo = _exponents(df)
+    notes = df[df.note.astype(str) != ""].groupby("stage", sort=False).note.apply(lambda s: "; ".join(
+        f"N={n}: {v}" for n, v in zip(df.loc[s.index, "n"], s, strict=True)))
+    cmd = "python -m benchmarks.run" + ("" if args.sizes == "5000,20000,200000" else f" --sizes {args.sizes}")
+    lines = ["# DEM engine stage timings", "", provenance(cmd), "",
+             "Every stage runs with one thread (the CPU is shared); times are medians of "
+             f"{args.repeats} repeats [s], rod r = 1 mm, l = 5 mm, seed 1. 'k' is the fitted exponent of "
+             "t ~ N^k over the sizes run. The 'bonds' row is the number of contacts, not a time.", "",
+             "| stage | " + " | ".join(f"N = {n}" for n in table.columns) + " | k |",
+             "|---" * (2 + len(table.columns)) + "|"]
     for stage, r in table.iterrows():
         fmt = "{:.0f}" if stage == "bonds" else "{:.4g}"
-        lines.append(f"| {stage} | " + " | ".join(fmt.format(v) if np.isfinite(v) else "-" for v in r) + " |")
-    lines += ["", "Peak resident memory [MB] during each stage (process high-water mark):", "",
+        k = f"{expo[stage]:.2f}" if stage in expo else "-"
+        lines.append(f"| {stage} | " + " | ".join(fmt.format(v) if np.isfinite(v) else "-" for v in r)
+                     + f" | {k} |")
+    lines += ["", "Notes per stage:", ""] + [f"- {stage}: {note}" for stage, note in notes.items()]
+    lines += ["", "## Targets", ""] + _targets(df, args.out / "openpnm.csv")
+    lines += ["", "## Peak resident memory [MB] during each stage (process high-water mark)", "",
               "| stage | " + " | ".join(f"N = {n}" for n in mem.columns) + " |",
               "|---" * (1 + len(mem.columns)) + "|"]
     for stage, r in mem.iterrows():

@@ -25,7 +25,8 @@ flows: the equivalent resistance is ``inf``, exactly.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
@@ -64,6 +65,9 @@ class NetworkSolution:
     n_floating: int
     floating: np.ndarray  # (n,) bool
     solve: SolveResult | None
+    #: the linear solver used (its preconditioner is reused by ``solve_network(..., reuse=this)``)
+    solver: LinearSolver | None = field(default=None, repr=False, compare=False)
+    free: np.ndarray | None = field(default=None, repr=False, compare=False)  # indices of the solved elements
 
 
 def _check_electrodes(n, potentials):
@@ -95,28 +99,36 @@ def _check_electrodes(n, potentials):
 class ReducedSystem:
     """The network with its boundary conditions applied: ``Kff u_f = rhs`` on the free elements."""
 
-    K: sp.csr_matrix  # full Laplacian (n, n) [S]
-    Kff: sp.csr_matrix  # free block
+    Kff: sp.csr_matrix  # free block [S]
     rhs: np.ndarray  # f_f - K_fd u_d [A]
     free: np.ndarray  # indices of the free elements
     u: np.ndarray  # (n,) potentials with the imposed values set [V]
     f: np.ndarray  # (n,) injected currents [A]
     c: np.ndarray  # (m,) branch conductances [S]
+    pairs: np.ndarray  # (m, 2) the branches
     owner: np.ndarray  # (n,) electrode index or -1
     names: list
     values: np.ndarray  # potential of each electrode [V]
     label: np.ndarray  # connected component of each element
     floating: np.ndarray  # (n,) bool
 
+    @cached_property
+    def K(self) -> sp.csr_matrix:
+        """The full Laplacian (n, n) [S] (built on demand: the solve needs only ``Kff``)."""
+        return laplacian(len(self.u), self.pairs, self.c)
+
 
 def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *,
                    floating: str = "exclude") -> ReducedSystem:
-    """Check the inputs and apply the boundary conditions (see :func:`solve_network`)."""
+    """Check the inputs and apply the boundary conditions (see :func:`solve_network`).
+
+    ``Kff`` and the right-hand side are assembled directly from the branches (no full matrix, no slicing).
+    """
     if not (isinstance(rho_e, (int, float, np.floating)) and np.isfinite(rho_e) and rho_e > 0):
         raise ValueError(f"rho_e must be a finite positive resistivity in ohm m, got {rho_e!r}")
     if floating not in ("exclude", "refuse"):
         raise ValueError(f"floating must be 'exclude' or 'refuse', got {floating!r}")
-    n, pairs = graph.n, graph.pairs
+    n, pairs = graph.n, np.asarray(graph.pairs, dtype=np.int64).reshape(-1, 2)
     shape = np.asarray(graph.shape_m, dtype=float)
     if len(shape) and (not np.all(np.isfinite(shape)) or np.any(shape <= 0)):
         raise ValueError("branch geometric factors S_ij / l_ij must be finite and positive")
@@ -125,7 +137,8 @@ def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *,
     if f.shape != (n,) or not np.all(np.isfinite(f)):
         raise ValueError(f"injected_A must be a finite array of shape ({n},)")
     c = shape / rho_e
-    adj = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    i, j = pairs[:, 0], pairs[:, 1]
+    adj = sp.csr_matrix((np.ones(len(pairs), dtype=np.int8), (i, j)), shape=(n, n))
     _, label = connected_components(adj, directed=False)
     fixed = owner >= 0
     touching = np.zeros(label.max() + 1, dtype=bool)
@@ -141,14 +154,28 @@ def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *,
     values = np.array([potentials[k][1] for k in names], dtype=float)
     u[fixed] = values[owner[fixed]]
     free = np.nonzero(~fixed & ~is_floating)[0]
-    K = laplacian(n, pairs, c)
-    Kf = K[free]
-    rhs = f[free] - Kf[:, np.nonzero(fixed)[0]] @ u[fixed]
-    return ReducedSystem(K, Kf[:, free], rhs, free, u, f, c, owner, names, values, label, is_floating)
+    nf = len(free)
+    pos = np.full(n, -1, dtype=np.int64)
+    pos[free] = np.arange(nf)
+    pi, pj = pos[i], pos[j]
+    both = (pi >= 0) & (pj >= 0)
+    diag = (np.bincount(i, c, n) + np.bincount(j, c, n))[free]
+    cb = c[both]
+    rows = np.concatenate([pi[both], pj[both], np.arange(nf)])
+    cols = np.concatenate([pj[both], pi[both], np.arange(nf)])
+    Kff = sp.csr_matrix((np.concatenate([-cb, -cb, diag]), (rows, cols)), shape=(nf, nf))
+    # f_f - K_fd u_d: a branch from a free element to an imposed one adds c u_d to the free element
+    rhs = f[free].copy()
+    a = (pi >= 0) & fixed[j]
+    rhs += np.bincount(pi[a], c[a] * u[j[a]], nf)
+    a = (pj >= 0) & fixed[i]
+    rhs += np.bincount(pj[a], c[a] * u[i[a]], nf)
+    return ReducedSystem(Kff, rhs, free, u, f, c, pairs, owner, names, values, label, is_floating)
 
 
 def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, method: str = "amg-cg",
-                  rtol: float = 1e-10, floating: str = "exclude") -> NetworkSolution:
+                  rtol: float = 1e-10, floating: str = "exclude",
+                  reuse: NetworkSolution | None = None) -> NetworkSolution:
     """Solve the resistor network of ``graph`` for resistivity ``rho_e`` [ohm m].
 
     Parameters
@@ -157,25 +184,43 @@ def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, met
     rho_e : electrical resistivity [ohm m], finite and > 0.
     potentials : ``{name: (indices or boolean mask, potential [V])}``.
     injected_A : optional ``(n,)`` currents injected at elements [A] (positive into the network).
-    method, rtol : linear solver (see :mod:`dem.solvers`).
+    method, rtol : linear solver (see :mod:`dem.solvers`).  ``rtol`` bounds the residual; the resistance, from
+        the dissipated power, is accurate to about ``rtol^2`` (measured in ``reports/bench/``).
     floating : ``"exclude"`` (default) or ``"refuse"`` clusters that touch no electrode.
+    reuse : an earlier solution of a closely related network (the same elements and electrodes, some
+        conductances changed or branches removed: a loading increment, a time step).  Its preconditioner and
+        its potentials (as the initial guess) are reused when the set of free elements is the same and the
+        method matches; otherwise the network is solved afresh.  The answer is the same either way, to
+        ``rtol``.
     """
     rs = reduce_network(graph, rho_e, potentials, injected_A, floating=floating)
     u = rs.u.copy()
-    result = None
+    result = solver = None
     if len(rs.free):
-        result = LinearSolver(rs.Kff, method=method, rtol=rtol).solve(rs.rhs)
+        x0 = None
+        if (reuse is not None and reuse.solver is not None and reuse.solver.method == method
+                and reuse.free is not None and np.array_equal(reuse.free, rs.free)):
+            solver = reuse.solver.updated(rs.Kff)
+            x0 = reuse.potential_V[rs.free]
+            x0 = x0 if np.all(np.isfinite(x0)) else None
+        else:
+            solver = LinearSolver(rs.Kff, method=method, rtol=rtol)
+        result = solver.solve(rs.rhs, x0=x0)
         u[rs.free] = result.x
-    return _finish(graph, rs, u, result)
+    return _finish(rs, u, result, solver)
 
 
-def _finish(graph, rs: ReducedSystem, u, result) -> NetworkSolution:
-    pairs = graph.pairs
+def _finish(rs: ReducedSystem, u, result, solver=None) -> NetworkSolution:
+    pairs = rs.pairs
+    n = len(u)
     u[rs.floating] = 0.0
-    reaction = rs.K @ u - rs.f
-    w = rs.c * (u[pairs[:, 0]] - u[pairs[:, 1]])  # from pairs[:, 0] to pairs[:, 1]
-    # current delivered by an electrode = reaction summed over its elements (K u - f > 0: current leaves node)
-    currents = {k: float(reaction[rs.owner == idx].sum()) for idx, k in enumerate(rs.names)}
+    du = u[pairs[:, 0]] - u[pairs[:, 1]]
+    w = rs.c * du  # from pairs[:, 0] to pairs[:, 1]
+    # K u - f, from the branches: > 0 where current leaves a node into the network
+    reaction = np.bincount(pairs[:, 0], w, n) - np.bincount(pairs[:, 1], w, n) - rs.f
+    # current delivered by an electrode = reaction summed over its elements
+    per_owner = np.bincount(rs.owner + 1, reaction, len(rs.names) + 1)[1:]
+    currents = {k: float(per_owner[idx]) for idx, k in enumerate(rs.names)}
     wmax = float(np.max(np.abs(w))) if len(w) else 0.0
     kcl = float(np.max(np.abs(reaction[rs.free])) / wmax) if (len(rs.free) and wmax > 0) else 0.0
     resistance = _resistance(rs.label, rs.owner, rs.names, rs.values, currents)
@@ -183,9 +228,10 @@ def _finish(graph, rs: ReducedSystem, u, result) -> NetworkSolution:
         # Thomson: R = dV^2 / P with P = sum c du^2, a sum of positive terms; the electrode current (a
         # reaction, a difference of nearly equal terms next to strong branches) loses digits to cancellation
         dv = float(rs.values.max() - rs.values.min())
-        resistance = dv * dv / float(np.sum(w * (u[pairs[:, 0]] - u[pairs[:, 1]])))
+        resistance = dv * dv / float(np.sum(w * du))
     u[rs.floating] = np.nan
-    return NetworkSolution(u, w, currents, resistance, kcl, int(rs.floating.sum()), rs.floating, result)
+    return NetworkSolution(u, w, currents, resistance, kcl, int(rs.floating.sum()), rs.floating, result,
+                           solver, rs.free)
 
 
 def _resistance(label, owner, names, values, currents) -> float:

@@ -14,6 +14,19 @@ Methods
 ``direct``     sparse LU (SuperLU through ``scipy.sparse.linalg.splu``), exact to round-off.
 
 Non-convergence raises :class:`SolverError` unless ``on_fail="warn"`` is asked for, which warns loudly.
+
+Speed
+-----
+- The iterative methods run with one BLAS thread.  Their work is sparse products and vector updates, which
+  are bound by memory bandwidth; extra BLAS threads gain almost nothing on an idle machine.  On a loaded one,
+  they spin-wait: measured at 20000 elements with another job on the second core, the AMG setup took 1.06 s
+  with two OpenBLAS threads and 0.08 s with one.
+- Re-solves reuse their setup.  :meth:`LinearSolver.solve` takes many right-hand sides and an initial guess
+  ``x0``.  :meth:`LinearSolver.updated` gives the solver of a modified matrix (a few broken bonds, another
+  time step) that keeps the old preconditioner: the preconditioner stays symmetric positive definite, so CG
+  still converges; only its rate depends on how close the two matrices are.
+- The AMG setup is deterministic: pyamg estimates a spectral radius from a random start vector.  We seed
+  that start vector, so that repeated runs give the same numbers to the last digit.
 """
 
 from __future__ import annotations
@@ -27,6 +40,20 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 METHODS = ("amg-cg", "jacobi-cg", "cg", "direct")
+
+
+_CONTROLLER = None
+
+
+def _one_blas_thread():
+    """Context manager: one BLAS thread for the duration (see the module's *Speed* notes)."""
+    global _CONTROLLER
+    if _CONTROLLER is None:
+        import scipy.linalg  # noqa: F401  (load scipy's BLAS too, so that the controller sees it)
+        from threadpoolctl import ThreadpoolController
+
+        _CONTROLLER = ThreadpoolController()
+    return _CONTROLLER.limit(limits=1, user_api="blas")
 
 
 class SolverError(RuntimeError):
@@ -59,7 +86,7 @@ class LinearSolver:
     """
 
     def __init__(self, K, method: str = "amg-cg", rtol: float = 1e-10, maxiter: int | None = None,
-                 on_fail: str = "raise"):
+                 on_fail: str = "raise", _preconditioner=None):
         if method not in METHODS:
             raise ValueError(f"unknown solver method {method!r}; valid: {', '.join(METHODS)}")
         if not (0 < rtol < 1):
@@ -81,6 +108,8 @@ class LinearSolver:
             pass
         elif method == "direct":
             self._lu = spla.splu(K.tocsc())
+        elif _preconditioner is not None:
+            self._M = _preconditioner
         elif method == "jacobi-cg":
             d = K.diagonal()
             if np.any(d <= 0):
@@ -89,10 +118,27 @@ class LinearSolver:
         elif method == "amg-cg":
             import pyamg
 
-            self._amg = pyamg.smoothed_aggregation_solver(K, symmetry="symmetric", max_coarse=500)
-            self._M = self._amg.aspreconditioner(cycle="V")
+            state = np.random.get_state()  # noqa: NPY002 (pyamg draws from the legacy global RNG)
+            np.random.seed(20160101)  # noqa: NPY002 (pyamg: spectral-radius estimate from np.random.rand)
+            try:
+                with _one_blas_thread():
+                    amg = pyamg.smoothed_aggregation_solver(K, symmetry="symmetric", max_coarse=500)
+            finally:
+                np.random.set_state(state)  # noqa: NPY002
+            self._M = amg.aspreconditioner(cycle="V")
         self.setup_s = time.perf_counter() - t0
         self._fresh = True
+
+    def updated(self, K) -> LinearSolver:
+        """A solver for the modified matrix ``K`` (same size) that reuses this one's preconditioner.
+
+        ``direct`` factorises ``K`` afresh (a factorisation cannot be reused for another matrix).
+        """
+        K = sp.csr_matrix(K, dtype=float)
+        if K.shape != self.K.shape:
+            raise ValueError(f"updated: K must keep the shape {self.K.shape}, got {K.shape}")
+        keep = None if self.method == "direct" else self._M
+        return LinearSolver(K, self.method, self.rtol, self.maxiter, self.on_fail, _preconditioner=keep)
 
     def solve(self, b, x0=None) -> SolveResult:
         b = np.asarray(b, dtype=float)
@@ -116,8 +162,13 @@ class LinearSolver:
             def _cb(_xk):
                 count[0] += 1
 
-            x, _info = spla.cg(self.K, b, x0=x0, rtol=self.rtol, atol=0.0, maxiter=self.maxiter, M=self._M,
-                               callback=_cb)
+            if x0 is not None:
+                x0 = np.asarray(x0, dtype=float)
+                if x0.shape != (n,) or not np.all(np.isfinite(x0)):
+                    raise ValueError(f"x0 must be a finite array of shape ({n},)")
+            with _one_blas_thread():
+                x, _info = spla.cg(self.K, b, x0=x0, rtol=self.rtol, atol=0.0, maxiter=self.maxiter, M=self._M,
+                                   callback=_cb)
             iterations = count[0]
         residual = float(np.linalg.norm(b - self.K @ x) / bnorm)
         # CG's own stopping test uses the recursive residual; check the true one with a little slack

@@ -128,6 +128,19 @@ def _positive(name: str, value, unit: str) -> float:
     return float(value)
 
 
+def _float_array(value, name: str) -> np.ndarray:
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be numeric, got {type(value).__name__} {value!r:.60}") from None
+
+
+def _flag(value, name: str) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
 def _eta(eta) -> float:
     if isinstance(eta, bool) or not isinstance(eta, (int, float, np.integer, np.floating)) \
             or not (0.0 <= eta <= 1.0):
@@ -267,7 +280,8 @@ def _fixed_sets(n: int, fixed) -> tuple[np.ndarray, np.ndarray]:
             raise ValueError(f"fixed[{name!r}] selects no element")
         if not np.issubdtype(idx.dtype, np.integer) or idx.min() < 0 or idx.max() >= n:
             raise ValueError(f"fixed[{name!r}]: indices must be integers in [0, {n})")
-        if isinstance(value, bool) or not np.isfinite(value):
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+                or not np.isfinite(value):
             raise ValueError(f"fixed[{name!r}]: temperature must be finite [K], got {value!r}")
         if np.any(owner[idx] >= 0) or len(np.unique(idx)) != len(idx):
             raise ValueError(f"fixed[{name!r}] repeats an element or shares one with another set")
@@ -281,7 +295,8 @@ def thermal_system(graph, material: Material, q_W, *, fixed=None, conduction: bo
     """Assemble ``C``, ``G`` (eqs. 13, 16) and check the sources ``q_W`` (n,) [W] and the fixed sets."""
     if not isinstance(material, Material):
         raise ValueError("material must be a dem.thermal.Material(rho_c, c, lam)")
-    q = np.asarray(q_W, dtype=float)
+    conduction = _flag(conduction, "conduction")
+    q = _float_array(q_W, "heat sources q_W")
     if q.shape != (graph.n,) or not np.all(np.isfinite(q)):
         raise ValueError(f"heat sources must be a finite array of shape ({graph.n},) [W]")
     C = heat_capacity(graph, material)
@@ -397,7 +412,7 @@ class ThermalResult:
 
 
 def _initial(system: ThermalSystem, T0) -> np.ndarray:
-    T0 = np.asarray(T0, dtype=float)
+    T0 = _float_array(T0, "T0 (initial temperature [K])")
     if T0.ndim == 0:
         T0 = np.full(system.n, float(T0))
     if T0.shape != (system.n,) or not np.all(np.isfinite(T0)):
@@ -421,6 +436,7 @@ class _Stepper:
             K = sp.diags(system.C[self.fi] / dt) + theta * Gff
             self.solver = LinearSolver(K, method=method, rtol=rtol)
         self.iterations, self.max_residual, self.setup_s = 0, 0.0, getattr(self.solver, "setup_s", 0.0)
+        self._last = None  # the previous increment: the iterative solvers' initial guess (increments vary slowly)
 
     def step(self, D: np.ndarray) -> tuple[np.ndarray, float]:
         """``D^{k+1}`` and the heat passed on to the fixed elements in this step, ``dt sum_d r_d`` [J]."""
@@ -430,7 +446,8 @@ class _Stepper:
         if self.solver is None:
             dD[fi] = dt * r[fi] / s.C[fi]
         else:
-            res = self.solver.solve(r[fi])
+            res = self.solver.solve(r[fi], x0=None if self.solver.method == "direct" else self._last)
+            self._last = res.x
             self.iterations += res.iterations
             self.max_residual = max(self.max_residual, res.residual)
             dD[fi] = res.x
@@ -456,6 +473,7 @@ def integrate(system: ThermalSystem, *, t_end: float, dt: float | None = None, s
     """March ``C dT/dt = -G T + q`` from ``T0`` to ``t_end``; see :func:`simulate` for the parameters."""
     wall0 = time.perf_counter()
     _check_time(t_end, dt, record_every)
+    substep, guard = _flag(substep, "substep"), _flag(guard, "guard")
     if scheme not in SCHEMES:
         raise ValueError(f"scheme must be one of {', '.join(SCHEMES)}, got {scheme!r}")
     T0 = _initial(system, T0)
@@ -604,7 +622,7 @@ def simulate(graph, source, material: Material, *, t_end: float, dt: float | Non
     if hasattr(source, "potential_V"):
         q = joule_sources(graph, source, eta)
     else:
-        q = eta * np.asarray(source, dtype=float)
+        q = eta * _float_array(source, "source (element heat sources [W] or a NetworkSolution)")
     system = thermal_system(graph, material, q, fixed=fixed, conduction=conduction)
     bounds = step_bounds(system, l_min=l_min, material=material)
     return integrate(system, t_end=t_end, dt=dt, scheme=scheme, T0=T0, record_every=record_every,
@@ -688,7 +706,7 @@ def stability_study(graph, source, material: Material, *, fixed=None, T0=293.15,
     if hasattr(source, "potential_V"):
         q = joule_sources(graph, source, eta)
     else:
-        q = eta * np.asarray(source, dtype=float)
+        q = eta * _float_array(source, "source (element heat sources [W] or a NetworkSolution)")
     system = thermal_system(graph, material, q, fixed=fixed, conduction=True)
     bounds = step_bounds(system)
     t_end = float(t_end if t_end is not None else 3 * max(implicit_factors) * bounds.dt_eigen)
