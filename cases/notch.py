@@ -116,7 +116,9 @@ class NotchCase(Case):
                   "within +-2 rbar of the notch 14.5 % high (10000).  One domain per N; signs not given.")
     paper_slab = {5000: 100, 40000: 362}
     field_point = ("dem-paper", 10000, 1)
-    references = tuple(("fem-p2", h * MM) for h in (0.2, 0.14, 0.1))
+    # P1 and P2 mesh sweeps (the trade plot sets both beside the DEM); the reference value is P2's
+    references = (tuple(("fem-p1", h * MM) for h in (0.2, 0.14, 0.1, 0.07))
+                  + tuple(("fem-p2", h * MM) for h in (0.2, 0.14, 0.1)))
     voltage_V, t_end_s, eta, fem_dt_s = 1.0, 0.01, 1.0, 1e-3
 
     # -- DEM ---------------------------------------------------------------------------------------------
@@ -188,13 +190,14 @@ class NotchCase(Case):
         from cases.fields import binned, slope
         from fem_reference import solve_conduction, solve_heat
 
-        if model != "fem-p2":
-            raise ValueError(f"notch: unknown reference model {model!r} (fem-p2)")
+        if model not in ("fem-p1", "fem-p2"):
+            raise ValueError(f"notch: unknown reference model {model!r} (fem-p1, fem-p2)")
+        order = int(model[-1])
         t0 = time.perf_counter()
         solid = notch()
-        path = solid.mesh(h, order=2, grading={"h_min": h / 4, "dist_max": 0.25 * MM})
+        path = solid.mesh(h, order=order, grading={"h_min": h / 4, "dist_max": 0.25 * MM})
         m = self.material
-        cond = solve_conduction(path, 1.0 / m.rho_e, {"right": self.voltage_V, "left": 0.0}, order=2)
+        cond = solve_conduction(path, 1.0 / m.rho_e, {"right": self.voltage_V, "left": 0.0}, order=order)
         heat = solve_heat(cond, m.rho_c, m.c, m.lam, t_end=self.t_end_s, dt=self.fem_dt_s, eta=self.eta,
                           scheme="cn", probes=solid.probes)
         wall = time.perf_counter() - t0
@@ -218,7 +221,7 @@ class NotchCase(Case):
                 row("energy_imbalance", float(heat.energy_balance["imbalance"]))]
         rows += [row("fem:potential_gradient_V_per_m@notch(window)", slope(xq[:, 0], vq, NOTCH_X, hw, wq)[0],
                      window_m=float(hw)) for hw in FEM_WINDOWS]
-        if h == min(hh for _, hh in self.references):
+        if model == self.references[-1][0] and h == min(hh for _, hh in self.references):
             for q, vals in (("potential_V", vq), ("temperature_rise_K", tq)):
                 xc, vm, cnt = binned(xq[:, 0], vals, PROFILE_EDGES, wq)
                 rows += [row(f"profile:{q}", float(v), x_m=float(c))

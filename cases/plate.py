@@ -55,7 +55,9 @@ class PlateCase(Case):
     paper_note = ("Paper fig. 9 gives its errors only graphically: all <= 4.2 %, mostly about 2 %, at both "
                   "control points for N = 5000 / 10000 / 20000 (rbar 408 / 323 / 257 um); no resistance.")
     field_point = ("dem-paper", 10000, 1)
-    references = tuple(("fem-p2", h * MM) for h in (1.6, 1.13, 0.8, 0.57))
+    # P1 and P2 mesh sweeps (the trade plot sets both beside the DEM); the reference value is P2's
+    references = (tuple(("fem-p1", h * MM) for h in (1.6, 1.13, 0.8, 0.57, 0.4))
+                  + tuple(("fem-p2", h * MM) for h in (1.6, 1.13, 0.8, 0.57)))
     voltage_V = 1.0
     methods = ("nearest", "idw")
 
@@ -106,17 +108,18 @@ class PlateCase(Case):
     def run_reference(self, model, h, artifacts=None):
         from fem_reference import solve_conduction
 
-        if model != "fem-p2":
-            raise ValueError(f"plate: unknown reference model {model!r} (fem-p2)")
+        if model not in ("fem-p1", "fem-p2"):
+            raise ValueError(f"plate: unknown reference model {model!r} (fem-p1, fem-p2)")
+        order = int(model[-1])
         t0 = time.perf_counter()
         solid = plate()
-        path = solid.mesh(h, order=2)
+        path = solid.mesh(h, order=order)
         cond = solve_conduction(path, 1.0 / self.material.rho_e, {"source": self.voltage_V, "ground": 0.0},
-                                order=2)
+                                order=order)
         v = cond.probe([solid.probes["P1"], solid.probes["P2"]])
         wall = time.perf_counter() - t0
         rows = [row("potential_V@P1", v[0]), row("potential_V@P2", v[1]), row("resistance_ohm", cond.resistance_ohm)]
-        if h == min(hh for _, hh in self.references):
+        if model == self.references[-1][0] and h == min(hh for _, hh in self.references):
             x0 = solid.probes["P1"].copy()
             ys, vs = cond.line(x0 * [1, 0, 1], x0 * [1, 0, 1] + [0, PROFILE_EDGES[-1], 0], 161)
             rows += [row("profile:potential_V", float(vv), y_m=float(yy)) for yy, vv in zip(ys, vs, strict=True)]

@@ -110,36 +110,71 @@ def convergence_plot(df: pd.DataFrame, quantity: str, path, paper: dict | None =
 
 
 def _cost_points(df: pd.DataFrame, quantity: str) -> pd.DataFrame:
-    """Per model and size: mean |error| over seeds and mean wall time (DEM), or per mesh (reference models)."""
+    """Per model and size: mean, min and max |error| over seeds and mean wall time (DEM), or per mesh
+    (reference models: one row per mesh, ``n`` its DOFs)."""
     d = df[(df.quantity == quantity) & df.wall_s.notna() & df.rel_error.notna()]
     d = d.assign(abs_err=d.rel_error.abs())
     key = ["model", "n_target"] + (["h_m"] if "h_m" in d else [])
-    return d.groupby(key, dropna=False).agg(err=("abs_err", "mean"), wall=("wall_s", "mean"),
-                                            n=("n_elements", "mean")).reset_index()
+    return d.groupby(key, dropna=False).agg(err=("abs_err", "mean"), err_min=("abs_err", "min"),
+                                            err_max=("abs_err", "max"), wall=("wall_s", "mean"),
+                                            n=("n_elements", "mean"), seeds=("abs_err", "size")).reset_index()
 
 
-def cost_plot(df: pd.DataFrame, quantity: str, path, title: str = "") -> str:
-    """|error| against wall time, every model side by side; returns a Markdown table of the cheapest point
+def cost_plot(df: pd.DataFrame, quantity: str, path, title: str = "", paper: dict | None = None) -> str:
+    """|error| against wall time (left) and against elements / DOFs (right), every model side by side, the
+    seed spread as bars, the paper's points on the right; returns a Markdown table of the cheapest point
     reaching 5 %, 2 % and 1 % for each model."""
     plt = _pyplot()
     pts = _cost_points(df, quantity)
     if pts.empty:
         return ""
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     for k, (model, g) in enumerate(pts.groupby("model")):
-        g = g.sort_values("wall")
-        ax.plot(g.wall, 100 * g.err.clip(lower=1e-7), "o-", color=f"C{k}", label=model, ms=4)
-    for level in (5, 2, 1):
-        ax.axhline(level, color="0.6", lw=0.8, ls=":")
-    _save_error_axes(fig, ax, path, "wall time of a point, all stages (s)", quantity, title)
+        for ax, x in zip(axes, ("wall", "n"), strict=True):
+            g = g.sort_values(x)
+            y = 100 * g.err.clip(lower=1e-7)
+            spread = np.vstack([y - 100 * g.err_min.clip(lower=1e-7), 100 * g.err_max.clip(lower=1e-7) - y])
+            ax.errorbar(g[x], y, yerr=np.clip(spread, 0, None), fmt="o-", color=f"C{k}", label=model, ms=4,
+                        capsize=2, lw=1)
+    if paper:
+        ns = [n for n in paper for _ in paper[n]]
+        es = [100 * abs(e) for n in paper for e in paper[n]]
+        axes[1].scatter(ns, es, marker="x", color="k", label="paper", zorder=5)
+    for ax in axes:
+        for level in (5, 2, 1):
+            ax.axhline(level, color="0.6", lw=0.8, ls=":")
+    axes[0].set_xscale("log")
+    axes[0].set_yscale("log")
+    axes[0].set_xlabel("wall time of a point, all stages (s)")
+    axes[0].set_ylabel(f"|relative error| of {quantity} (%)")
+    axes[0].grid(True, which="both", alpha=0.3)
+    axes[0].set_title(title, fontsize=9)
+    _save_error_axes(fig, axes[1], path, "DEM elements / FEM degrees of freedom", quantity,
+                     "bars: spread over packing seeds")
     lines = ["| model | cheapest point <= 5 % | <= 2 % | <= 1 % |", "|---|---|---|---|"]
     for model, g in pts.groupby("model"):
-        cells = []
-        for level in (0.05, 0.02, 0.01):
-            ok = g[g.err <= level].sort_values("wall")
-            unit = "DOFs" if model.startswith("fem") else "elements"
-            cells.append("not reached" if ok.empty else f"{ok.wall.iloc[0]:.3g} s ({ok.n.iloc[0]:.0f} {unit})")
-        lines.append(f"| {model} | " + " | ".join(cells) + " |")
+        lines.append(f"| {model} | " + " | ".join(_cheapest(model, g, lv) for lv in (0.05, 0.02, 0.01)) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _cheapest(model: str, g: pd.DataFrame, level: float) -> str:
+    """The cheapest point (by wall time) of one model whose mean |error| is within ``level``."""
+    ok = g[g.err <= level].sort_values("wall")
+    unit = "DOFs" if model.startswith("fem") else "elements"
+    return "not reached" if ok.empty else f"{ok.wall.iloc[0]:.3g} s ({ok.n.iloc[0]:.0f} {unit})"
+
+
+def trade_table(df: pd.DataFrame, quantity: str) -> str:
+    """Markdown: every model and size (or mesh) with its cost and its error (mean and range over seeds)."""
+    pts = _cost_points(df, quantity)
+    if pts.empty:
+        return ""
+    lines = ["| model | elements / DOFs | h (mm) | wall time (s) | mean abs error (%) | range over seeds (%) |",
+             "|---|---|---|---|---|---|"]
+    for _, p in pts.sort_values(["model", "n"]).iterrows():
+        h = f"{1e3 * p.h_m:.3g}" if "h_m" in p and np.isfinite(p.h_m) else ""
+        rng = f"{100 * p.err_min:.2f} - {100 * p.err_max:.2f} ({p.seeds})" if p.seeds > 1 else ""
+        lines.append(f"| {p.model} | {p.n:.0f} | {h} | {p.wall:.3g} | {100 * p.err:.3g} | {rng} |")
     return "\n".join(lines) + "\n"
 
 
@@ -152,14 +187,16 @@ def write_case_report(case, df: pd.DataFrame, outdir, command: str | None = None
         parts += [f"## Error of `{quantity}` against the reference", "", error_table(df, quantity, paper)]
         if getattr(case, "paper_note", ""):
             parts += [case.paper_note, ""]
-        png = "convergence_" + "".join(ch if ch.isalnum() or ch in "-_@." else "_" for ch in quantity) + ".png"
+        png = _png_name(quantity, "convergence")
         convergence_plot(df, quantity, outdir / png, paper, title=case.title)
         parts += [f"![convergence]({png})", ""]
-        table = cost_plot(df, quantity, outdir / png.replace("convergence_", "cost_"), title=case.title)
+        table = cost_plot(df, quantity, outdir / png.replace("convergence_", "cost_"), title=case.title,
+                          paper=paper)
         if table:
-            parts += [f"### Cost of `{quantity}`: error against wall time (DEM seed means; FEM per mesh, "
-                      "against its own extrapolated value)", "",
-                      f"![cost]({png.replace('convergence_', 'cost_')})", "", table]
+            parts += [f"### Cost of `{quantity}`: error against wall time and size (DEM seed means; FEM per "
+                      "mesh, against the extrapolated reference)", "",
+                      f"![cost]({png.replace('convergence_', 'cost_')})", "", table, "",
+                      "<details><summary>every point</summary>", "", trade_table(df, quantity), "</details>", ""]
     parts.append(case.report_sections(df, outdir))
     fields = sorted((outdir / "fields").glob("*.vtp")) if (outdir / "fields").exists() else []
     if fields:
@@ -170,15 +207,42 @@ def write_case_report(case, df: pd.DataFrame, outdir, command: str | None = None
     return path
 
 
+def _png_name(quantity: str, kind: str) -> str:
+    return f"{kind}_" + "".join(ch if ch.isalnum() or ch in "-_@." else "_" for ch in quantity) + ".png"
+
+
 def write_index(cases_and_results, path, command: str = "make report", wall_s: float | None = None) -> Path:
-    """``reports/README.md``: every case's headline errors (seed means, DEM models) and a link to its report."""
+    """``reports/README.md``: a summary of every case against the paper, then each case's headline errors
+    (seed means, DEM models), its trade plot, and a link to its report."""
     lines = ["# Validation reports", "", provenance(command)]
     if wall_s is not None:
         lines += [f"- wall time of the whole run: {wall_s / 60:.1f} min", ""]
-    lines += ["Signed relative error of each DEM model against the case's reference, mean over packing seeds "
+    lines += ["## Summary", "",
+              "Signed relative error at each case's largest DEM size (mean over packing seeds), the paper's "
+              "figure at that size where it gives one, and the cheapest point of each model (DEM or FEM) whose "
+              "mean |error| is within 5 %, 2 % and 1 %: its wall time, all stages included, and its size.", "",
+              "| case | quantity | model | N | error (%) | paper (%) | <= 5 % | <= 2 % | <= 1 % |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    for case, df in cases_and_results:
+        for quantity, paper in (case.paper or {}).items():
+            pts = _cost_points(df, quantity)
+            for model, g in pts.groupby("model"):
+                d = df[(df.quantity == quantity) & (df.model == model) & (df.seed >= 1)]
+                if model.startswith("dem") and len(d):
+                    n = int(d.n_target.max())
+                    err = f"{100 * d[d.n_target == n].rel_error.mean():+.2f}"
+                    p = (paper or {}).get(n)
+                    ptxt = " / ".join(f"{100 * e:.1f}" for e in p) if p else ""
+                else:
+                    n, err, ptxt = "", "", ""
+                cheap = " | ".join(_cheapest(model, g, lv) for lv in (0.05, 0.02, 0.01))
+                lines.append(f"| [{case.name}]({case.name}/report.md) | `{quantity}` | {model} | {n} | {err} | "
+                             f"{ptxt} | {cheap} |")
+    lines += ["", "## Per case", "",
+              "Signed relative error of each DEM model against the case's reference, mean over packing seeds "
               "(in %); the paper's figure beside it where it gives one.", ""]
     for case, df in cases_and_results:
-        lines += [f"## [{case.title or case.name}]({case.name}/report.md)", ""]
+        lines += [f"### [{case.title or case.name}]({case.name}/report.md)", ""]
         for quantity, paper in (case.paper or {}).items():
             d = df[(df.quantity == quantity) & df.model.str.startswith("dem") & (df.seed >= 1)]
             if d.empty:
@@ -189,5 +253,8 @@ def write_index(cases_and_results, path, command: str = "make report", wall_s: f
                 ptxt = " / ".join(f"{100 * e:.1f}" for e in p) if p else ""
                 lines.append(f"| {model} | {n} | {100 * g.rel_error.mean():+.2f} | {len(g)} | {ptxt} |")
             lines.append("")
+            png = Path(path).parent / case.name / _png_name(quantity, "cost")
+            if png.is_file():
+                lines += [f"![trade of {quantity}]({case.name}/{png.name})", ""]
     atomic_write_text(path, "\n".join(lines))
     return Path(path)
