@@ -85,7 +85,7 @@ class JouleRodCase(Case):
         container = rod(self.radius_m, self.length_m).container()
         domain = pack(container, n=n, seed=seed).with_contacts(DEFAULT_GAP)
         t1 = time.perf_counter()
-        graph = build(domain, model)
+        graph = build(domain, model, container)
         top, bottom = on_face(domain, container, "top"), on_face(domain, container, "bottom")
         sol = solve_network(graph, self.material.rho_e, {"top": (top, self.voltage_V), "bottom": (bottom, 0.0)},
                             method="direct")

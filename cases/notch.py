@@ -130,7 +130,7 @@ class NotchCase(Case):
         container = solid.container()
         domain = pack(container, n=n, seed=seed).with_contacts(DEFAULT_GAP)
         t1 = time.perf_counter()
-        graph = build(domain, model)
+        graph = build(domain, model, container)
         left, right = on_face(domain, container, "left"), on_face(domain, container, "right")
         sol = solve_network(graph, self.material.rho_e, {"right": (right, self.voltage_V), "left": (left, 0.0)})
         t2 = time.perf_counter()

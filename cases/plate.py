@@ -69,7 +69,7 @@ class PlateCase(Case):
         container = solid.container()
         domain = pack(container, n=n, seed=seed).with_contacts(DEFAULT_GAP)
         t1 = time.perf_counter()
-        graph = build(domain, model)
+        graph = build(domain, model, container)
         ground, source = on_face(domain, container, "ground"), on_face(domain, container, "source")
         sol = solve_network(graph, self.material.rho_e, {"source": (source, self.voltage_V),
                                                          "ground": (ground, 0.0)})

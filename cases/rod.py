@@ -56,7 +56,7 @@ class RodCase(Case):
         area = np.pi * self.radius_m**2
 
         def resistance(d):
-            g = build(d, model)
+            g = build(d, model, container)
             bot, top = on_face(d, container, "bottom"), on_face(d, container, "top")
             return solve_network(g, rho, {"top": (top, self.voltage_V), "bottom": (bot, 0.0)}), bot, top, g
 

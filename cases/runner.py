@@ -8,24 +8,38 @@ stopped.  ``<out>/results.csv`` is assembled from the cache at the end, atomical
 Points run in local worker processes (``jobs``), each with one BLAS/numba thread so that ``jobs`` processes
 use ``jobs`` cores.  The result of a point depends only on (case, model, N, seed): the same numbers whatever
 ``jobs`` is.
+
+With ``scheduler`` (``python -m cases run ... --scheduler tcp://HOST:8786``) the same points go to a running
+Dask scheduler (``distributed.Client``) instead, and run on its workers.  The client keeps the lock, the
+progress bar and the cache: each finished point is written into ``<out>/cache`` on the client as its future
+completes, so a killed client resumes from the finished points.  Workers need the project installed (the
+same commit: each task checks a fingerprint of the ``dem``/``cases``/``fem_reference`` sources and of the
+numerical dependencies against the client's and refuses to run on a mismatch); a user's case file is sent
+as source text with each task, so its path need not exist on the workers.  Each task runs with one
+BLAS/OpenMP/numba thread (``threadpoolctl``), as the local workers do; field files (``artifacts``) are
+written on the worker into a temporary folder and sent back to ``<out>/fields`` on the client.
 """
 
 from __future__ import annotations
 
 import contextlib
 import fcntl
+import functools
+import hashlib
 import importlib
 import importlib.util
 import io
 import os
 import sys
+import tempfile
+import threading
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
 
-from dem.io import atomic_write_text
+from dem.io import atomic_path, atomic_write_text
 
 from .case import COLUMNS
 
@@ -88,9 +102,9 @@ def _single_threaded_children():
                 os.environ[v] = old
 
 
-def run_point(point: Point, artifacts: str | None = None) -> pd.DataFrame:
+def run_point(point: Point, artifacts: str | None = None, case=None) -> pd.DataFrame:
     """Compute one sweep point; return its rows as a DataFrame in the output-contract columns."""
-    case = load_case(point.case)
+    case = load_case(point.case) if case is None else case
     art = Path(artifacts) if artifacts else None
     if point.h:
         rows = case.run_reference(point.model, point.h, artifacts=art)
@@ -105,6 +119,151 @@ def run_point(point: Point, artifacts: str | None = None) -> pd.DataFrame:
             df[col] = float("nan")
     extra = [c for c in df.columns if c not in COLUMNS]
     return df[COLUMNS + extra]
+
+
+# --- Dask workers (run_sweep(..., scheduler=ADDRESS)) ---------------------------------------------------------
+
+#: seconds to wait for the scheduler at ``--scheduler ADDRESS`` before giving up
+SCHEDULER_TIMEOUT_S = 10.0
+#: what must be the same on the client and on every worker for the numbers to be the same
+_PACKAGES = ("dem", "cases", "fem_reference")
+_DEPENDENCIES = ("numpy", "scipy", "pandas", "numba", "pyamg", "scikit-fem", "gmsh")
+_WORKER_LOCK = threading.Lock()  # one point at a time per worker process (gmsh and BLAS limits are global)
+_SOURCE_CASES: dict = {}  # sha256 of a shipped case source -> its CASE, per worker process
+
+
+@functools.lru_cache(maxsize=1)
+def _environment_fingerprint() -> dict:
+    """A hash of the project's sources (``dem``, ``cases``, ``fem_reference``) and the versions of the numerical
+    dependencies: equal on the client and a worker when both run the same commit and the same stack."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    h = hashlib.sha256()
+    for pkg in _PACKAGES:
+        spec = importlib.util.find_spec(pkg)
+        for root in (spec.submodule_search_locations or ()) if spec else ():
+            for f in sorted(Path(root).rglob("*.py")):
+                h.update(f"{pkg}/{f.relative_to(root).as_posix()}\0".encode())
+                h.update(f.read_bytes())
+    fp = {"project sources": h.hexdigest()[:16]}
+    for dist in _DEPENDENCIES:
+        try:
+            fp[dist] = version(dist)
+        except PackageNotFoundError:
+            fp[dist] = "not installed"
+    return fp
+
+
+def _user_case_source(spec: str) -> str | None:
+    """The source text of a user's case file (sent with each task), None for a built-in case."""
+    return None if spec in BUILTIN else Path(spec).read_text()
+
+
+def _case_from_source(spec: str, source: str):
+    """A user's CASE from its source text, as :func:`load_case` makes it from the file (cached per process)."""
+    digest = hashlib.sha256(source.encode()).hexdigest()
+    if digest not in _SOURCE_CASES:
+        path = Path(spec)
+        mod_name = f"user_case_{path.stem}"
+        module = type(sys)(mod_name)
+        module.__file__ = str(path)  # the client's path: may not exist here
+        sys.modules[mod_name] = module
+        exec(compile(source, str(path), "exec"), module.__dict__)
+        if not hasattr(module, "CASE"):
+            raise ValueError(f"case file {spec!r} defines no CASE object")
+        _SOURCE_CASES[digest] = module.CASE
+    return _SOURCE_CASES[digest]
+
+
+@contextlib.contextmanager
+def _numba_threads(n: int):
+    import numba
+
+    old = numba.get_num_threads()
+    numba.set_num_threads(n)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(old)
+
+
+def _run_point_on_worker(point: Point, want_fields: bool, source: str | None, expected: dict):
+    """The task a Dask worker runs: one point, single-threaded, in this worker's copy of the project.
+
+    Returns ``(rows, files)``: the point's DataFrame and, when ``want_fields``, the field files it wrote
+    (``{relative path: bytes}``), for the client to store under ``<out>/fields``."""
+    from threadpoolctl import threadpool_limits
+
+    mine = _environment_fingerprint()
+    if mine != expected:
+        diff = ", ".join(f"{k}: client {expected.get(k)}, worker {mine.get(k)}"
+                         for k in sorted(set(mine) | set(expected)) if mine.get(k) != expected.get(k))
+        raise RuntimeError(f"this Dask worker runs another version of demfem or its dependencies than the client "
+                           f"({diff}); install the same commit (pip install -e .) and the same packages on every "
+                           "worker and restart it")
+    case = _case_from_source(point.case, source) if source is not None else load_case(point.case)
+    with _WORKER_LOCK, _single_threaded_children(), threadpool_limits(limits=1), _numba_threads(1):
+        if not want_fields:
+            return run_point(point, None, case=case), {}
+        with tempfile.TemporaryDirectory(prefix="demfem-fields-") as tmp:
+            df = run_point(point, tmp, case=case)
+            files = {f.relative_to(tmp).as_posix(): f.read_bytes() for f in sorted(Path(tmp).rglob("*")) if f.is_file()}
+    return df, files
+
+
+def _connect(address: str, timeout: float):
+    """A ``distributed.Client`` on the scheduler at ``address``; a clear error when there is none."""
+    import socket
+
+    from distributed import Client
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    hint = (f"--scheduler {address}: no Dask scheduler could be reached there within {timeout:g} s; start one "
+            f"('dask scheduler') and workers ('dask worker {address} --nthreads 1'), or leave out --scheduler to "
+            "run locally")
+    if not isinstance(address, str) or not address.strip():
+        raise ValueError(f"--scheduler expects an address like tcp://HOST:8786, got {address!r}")
+    try:
+        scheme, loc = parse_address(address)
+        if scheme in ("tcp", "tls"):  # fail fast (and quietly) when nothing listens there
+            host, port = parse_host_port(loc, default_port=8786)
+            socket.create_connection((host, port), timeout=timeout).close()
+    except ValueError as exc:
+        raise ValueError(f"--scheduler {address!r} is not a valid address (e.g. tcp://HOST:8786): {exc}") from exc
+    except OSError as exc:
+        raise RuntimeError(f"{hint} ({type(exc).__name__}: {exc})") from exc
+    try:
+        return Client(address, timeout=timeout, set_as_default=False)
+    except Exception as exc:  # OSError: timed out; anything else: not a scheduler there
+        raise RuntimeError(f"{hint} ({type(exc).__name__}: {exc})") from exc
+
+
+def _run_on_scheduler(address: str, timeout: float, spec: str, case_name: str, todo, want_fields, done) -> None:
+    """Run ``todo`` on the Dask scheduler at ``address``; ``done(point, rows, files)`` as each one finishes."""
+    import uuid
+    import warnings
+
+    from distributed import as_completed as completed
+
+    source = _user_case_source(spec)
+    expected = _environment_fingerprint()
+    with _connect(address, timeout) as client:
+        workers = client.scheduler_info().get("workers", {})
+        if not workers:
+            print(f"--scheduler {address}: no workers yet; the points wait until workers join", file=sys.stderr)
+        if any(w.get("nthreads", 1) > 1 for w in workers.values()):
+            warnings.warn(f"workers of {address} have several threads: each worker process runs one point at a "
+                          "time; start them with --nthreads 1 and --nworkers N instead", stacklevel=3)
+        run = uuid.uuid4().hex[:8]
+        futures = {client.submit(_run_point_on_worker, p, want_fields(p), source, expected, pure=False,
+                                 key=f"demfem-{case_name}-{p.key}-{run}"): p for p in todo}
+        try:
+            for fut in completed(list(futures), loop=client.loop):
+                rows, files = fut.result()
+                done(futures[fut], rows, files)
+                fut.release()
+        finally:
+            client.cancel([f for f in futures if not f.done()])
 
 
 def _write_csv(path: Path, df: pd.DataFrame) -> None:
@@ -143,8 +302,12 @@ def _check_sweep(sizes, seeds, models):
 
 
 def run_sweep(spec: str, sizes=None, seeds=None, models=None, out=None, jobs: int = 1, progress: bool = True,
-              force: bool = False) -> pd.DataFrame:
-    """Run (or resume) a case's sweep; write ``results.csv`` and return it as a DataFrame."""
+              force: bool = False, scheduler: str | None = None, scheduler_timeout: float | None = None
+              ) -> pd.DataFrame:
+    """Run (or resume) a case's sweep; write ``results.csv`` and return it as a DataFrame.
+
+    ``scheduler``: the address of a running Dask scheduler (``tcp://HOST:8786``); the points run on its
+    workers (``jobs`` is then ignored) and the client writes the cache and results as here.  Same numbers."""
     case = load_case(spec)
     sizes = tuple(sizes or case.sizes)
     seeds = tuple(case.seeds if seeds is None else seeds)
@@ -174,7 +337,19 @@ def run_sweep(spec: str, sizes=None, seeds=None, models=None, out=None, jobs: in
             from tqdm import tqdm
 
             bar = tqdm(total=len(todo), desc=f"{case.name}: {len(points) - len(todo)} cached", unit="point")
-        if jobs == 1 or len(todo) <= 1:
+        if scheduler is not None and todo:
+            def done(p, rows, files):
+                for rel, data in files.items():  # the fields first: a cached point has its fields
+                    (out / "fields" / rel).parent.mkdir(parents=True, exist_ok=True)
+                    with atomic_path(out / "fields" / rel) as tmp:
+                        tmp.write_bytes(data)
+                _write_csv(out / "cache" / f"{p.key}.csv", rows)
+                if bar:
+                    bar.update()
+
+            _run_on_scheduler(scheduler, SCHEDULER_TIMEOUT_S if scheduler_timeout is None else scheduler_timeout,
+                              spec, case.name, todo, lambda p: artifacts_for(p) is not None, done)
+        elif jobs == 1 or len(todo) <= 1:
             for p in todo:
                 _write_csv(out / "cache" / f"{p.key}.csv", run_point(p, artifacts_for(p)))
                 if bar:

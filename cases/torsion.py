@@ -87,10 +87,11 @@ class TorsionCase(Case):
 
         # electrical reference state
         electrodes = {"top": (top, self.voltage_V), "bottom": (bot, 0.0)}
-        graph0 = build(domain, model)
+        graph0 = build(domain, model, container)
         sol0 = solve_network(graph0, mat.rho_e, electrodes)
         r0 = sol0.resistance_ohm
         history, fields = [], {"potential_before": sol0.potential_V}
+        last = {"kept": sol0}  # the previous solution: its preconditioner and potentials are reused
 
         def on_increment(inc, eq):
             tau = 2.0 * inc.response / (np.pi * self.radius_m**3)
@@ -99,10 +100,11 @@ class TorsionCase(Case):
                    "R_kept": np.nan, "R_rebuilt": np.nan, "elec_s": np.nan}
             if inc.new_breaks or (history and not np.isfinite(history[-1]["R_kept"])):
                 t0 = time.perf_counter()
-                sk = solve_network(graph0.after_breakage(eq.alive), mat.rho_e, electrodes)
+                sk = solve_network(graph0.after_breakage(eq.alive), mat.rho_e, electrodes, reuse=last["kept"])
+                last["kept"] = sk
                 rec["elec_s"] = time.perf_counter() - t0
                 cracked = Domain(domain.x, domain.r, domain.bonds[eq.alive])
-                sr = solve_network(build(cracked, model), mat.rho_e, electrodes)
+                sr = solve_network(build(cracked, model, container), mat.rho_e, electrodes)
                 rec["R_kept"], rec["R_rebuilt"] = sk.resistance_ohm / r0, sr.resistance_ohm / r0
                 if np.isfinite(sk.resistance_ohm):
                     fields["potential_after"], fields["theta_after"] = sk.potential_V, inc.load
