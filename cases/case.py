@@ -27,6 +27,7 @@ attributes, run by ``python -m cases run path/to/file.py`` through the same runn
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 COLUMNS = ["case", "model", "n_target", "n_elements", "seed", "quantity", "value", "reference", "rel_error",
@@ -49,7 +50,8 @@ class Material:
 
     def __post_init__(self):
         for k, v in self.__dict__.items():
-            if k != "name" and v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            if k != "name" and v is not None and (isinstance(v, bool) or not (
+                    isinstance(v, numbers.Real) and math.isfinite(v) and v > 0)):
                 raise ValueError(f"material {self.name!r}: {k} must be finite and positive, got {v!r}")
 
 

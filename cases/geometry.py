@@ -352,7 +352,11 @@ def from_step(path: str | Path, faces: dict[str, FacePredicate],
 
     def builder():
         gmsh.option.setString("Geometry.OCCTargetUnit", "M")
-        gmsh.model.occ.importShapes(str(path))
+        try:
+            gmsh.model.occ.importShapes(str(path))
+        except Exception as exc:  # gmsh raises a bare Exception for an unreadable file
+            raise ValueError(f"STEP file {path} could not be read (is it an ISO 10303-21 STEP file?): "
+                             f"{exc}") from None
 
     return from_occ(path.stem, builder, faces, probes)
 

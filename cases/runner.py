@@ -192,6 +192,8 @@ def _run_point_on_worker(point: Point, want_fields: bool, source: str | None, ex
 
     Returns ``(rows, files)``: the point's DataFrame and, when ``want_fields``, the field files it wrote
     (``{relative path: bytes}``), for the client to store under ``<out>/fields``."""
+    import numba  # noqa: F401  (load numba's and scipy's thread pools now, so that the limits below reach them)
+    import scipy.linalg  # noqa: F401
     from threadpoolctl import threadpool_limits
 
     mine = _environment_fingerprint()
@@ -287,13 +289,24 @@ def _lock(out: Path):
         fh.close()
 
 
+def _integers(values, name: str, low: int) -> tuple:
+    """``values`` as a tuple of Python ints >= ``low`` (numpy integers accepted), or a clear error."""
+    import numbers
+
+    out = []
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < low:
+            kind = "positive" if low > 0 else "non-negative"
+            raise ValueError(f"{name} must be {kind} integers, got {v!r}")
+        out.append(int(v))
+    if not out:
+        raise ValueError(f"{name} must hold at least one value (leave it out for the case's default sweep)")
+    return tuple(out)
+
+
 def _check_sweep(sizes, seeds, models):
-    for n in sizes:
-        if isinstance(n, bool) or not isinstance(n, int) or n <= 0:
-            raise ValueError(f"sizes must be positive integers, got {n!r}")
-    for s in seeds:
-        if isinstance(s, bool) or not isinstance(s, int) or s < 0:
-            raise ValueError(f"seeds must be non-negative integers, got {s!r}")
+    if not models:
+        raise ValueError("models must hold at least one model (leave it out for the case's default sweep)")
     from dem.surfaces import MODELS
 
     for m in models:
@@ -309,9 +322,9 @@ def run_sweep(spec: str, sizes=None, seeds=None, models=None, out=None, jobs: in
     ``scheduler``: the address of a running Dask scheduler (``tcp://HOST:8786``); the points run on its
     workers (``jobs`` is then ignored) and the client writes the cache and results as here.  Same numbers."""
     case = load_case(spec)
-    sizes = tuple(sizes or case.sizes)
-    seeds = tuple(case.seeds if seeds is None else seeds)
-    models = tuple(models or case.models)
+    sizes = _integers(case.sizes if sizes is None else sizes, "sizes", 1)
+    seeds = _integers(case.seeds if seeds is None else seeds, "seeds", 0)
+    models = tuple(case.models if models is None else models)
     _check_sweep(sizes, seeds, models)
     if not (isinstance(jobs, int) and jobs >= 1):
         raise ValueError(f"jobs must be a positive integer, got {jobs!r}")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -50,6 +51,15 @@ def main(argv=None) -> int:
     try:
         if args.output.suffix != ".npz":
             raise ValueError(f"--output must end in .npz, got {str(args.output)!r}")
+        for flag, path in (("--output", args.output), ("--vtp", args.vtp)):
+            # before any work: a bad folder must not leave the other files written
+            if path is not None and not path.parent.is_dir():
+                raise FileNotFoundError(f"{flag}: output folder {str(path.parent)!r} does not exist or is not "
+                                        "a folder")
+            if path is not None and not os.access(path.parent, os.W_OK):
+                raise PermissionError(f"{flag}: output folder {str(path.parent)!r} is not writable")
+        if args.vtp is not None and args.vtp.suffix != ".vtp":
+            raise ValueError(f"--vtp must end in .vtp, got {str(args.vtp)!r}")
         container = _container(args.shape)
         domain = pack(container, n=args.n, rbar=args.rbar, dispersion=args.dispersion, seed=args.seed,
                       progress=not args.quiet).with_contacts(args.gap)
@@ -62,7 +72,7 @@ def main(argv=None) -> int:
         plot_quality(q, stem.with_name(stem.name + "_quality.png"), title=f"{args.shape}, seed {args.seed}")
         if args.vtp:
             domain.export_vtp(args.vtp)
-    except (ValueError, FileNotFoundError, KeyError, RuntimeError) as exc:
+    except (ValueError, TypeError, KeyError, RuntimeError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"{domain.n} elements, {len(domain.bonds)} bonds, rbar {1e6 * domain.rbar:.1f} um, packing fraction "

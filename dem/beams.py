@@ -47,6 +47,10 @@ class BeamParameters:
     nu_mu: float = 0.3
 
     def __post_init__(self):
+        for name in ("E_mu", "radius_ratio", "nu_mu"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+                raise ValueError(f"{name} must be a real number, got {v!r}")
         if not (np.isfinite(self.E_mu) and self.E_mu > 0):
             raise ValueError(f"E_mu (beam Young's modulus) must be finite and > 0 Pa, got {self.E_mu!r}")
         if not (np.isfinite(self.radius_ratio) and 0 < self.radius_ratio <= 2):

@@ -27,7 +27,8 @@ def detect_contacts(x, r, gap: float = DEFAULT_GAP) -> np.ndarray:
     """Bonds ``(m, 2)`` int64, ``i < j``, sorted, for ``|x_i - x_j| <= (1 + gap)(r_i + r_j)``."""
     x = np.asarray(x, dtype=float)
     r = np.asarray(r, dtype=float)
-    if not (np.isfinite(gap) and 0 <= gap < 1):
+    if isinstance(gap, bool) or not isinstance(gap, (int, float, np.integer, np.floating)) \
+            or not (np.isfinite(gap) and 0 <= gap < 1):
         raise ValueError(f"gap must be in [0, 1), got {gap!r}")
     if len(x) < 2:
         return np.zeros((0, 2), dtype=np.int64)

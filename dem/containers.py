@@ -116,9 +116,11 @@ class Cylinder(_Faces):
             raise ValueError("axis must be a non-zero vector")
         self.axis = a / np.linalg.norm(a)
         for name in ("radius", "length"):
-            v = float(getattr(self, name))
+            given = getattr(self, name)
+            ok = isinstance(given, (int, float, np.integer, np.floating)) and not isinstance(given, bool)
+            v = float(given) if ok else float("nan")
             if not np.isfinite(v) or v <= 0:
-                raise ValueError(f"{name} must be a finite positive length in m, got {v!r}")
+                raise ValueError(f"{name} must be a finite positive length in m, got {given!r}")
             setattr(self, name, v)
 
     def _local(self, x):

@@ -25,8 +25,12 @@ class Domain:
     meta: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        self.x = np.ascontiguousarray(self.x, dtype=float)
-        self.r = np.ascontiguousarray(self.r, dtype=float)
+        for name in ("x", "r"):
+            try:
+                setattr(self, name, np.ascontiguousarray(getattr(self, name), dtype=float))
+            except (TypeError, ValueError):
+                raise ValueError(f"{name} must be a numeric array ({'(n, 3) centres' if name == 'x' else '(n,) radii'}"
+                                 f" [m]), got {type(getattr(self, name)).__name__}") from None
         if self.x.ndim != 2 or self.x.shape[1] != 3:
             raise ValueError(f"x must have shape (n, 3), got {self.x.shape}")
         if self.r.shape != (len(self.x),):

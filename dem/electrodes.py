@@ -15,7 +15,8 @@ def on_face(domain, container, face: str, tol: float = FACE_TOL) -> np.ndarray:
     packings the selected centres lie on average 1.00 rbar from their face (``make rod``), as the paper's
     reference length ``l - 2 rbar`` assumes.
     """
-    if not (np.isfinite(tol) and 0 <= tol < 1):
+    if isinstance(tol, bool) or not isinstance(tol, (int, float, np.integer, np.floating)) \
+            or not (np.isfinite(tol) and 0 <= tol < 1):
         raise ValueError(f"tol must be in [0, 1), got {tol!r}")
     d = container.face_distance(face, domain.x)
     idx = np.nonzero(d <= (1.0 + tol) * domain.r)[0]
@@ -26,6 +27,8 @@ def on_face(domain, container, face: str, tol: float = FACE_TOL) -> np.ndarray:
 
 def where(domain, predicate) -> np.ndarray:
     """Indices of the elements whose centre satisfies ``predicate(x (n, 3)) -> (n,) bool``."""
+    if not callable(predicate):
+        raise TypeError(f"predicate must be a function x (n, 3) -> (n,) bool, got {type(predicate).__name__}")
     mask = np.asarray(predicate(domain.x))
     if mask.shape != (domain.n,) or mask.dtype != bool:
         raise ValueError(f"predicate must return a boolean array of shape ({domain.n},), got "

@@ -14,6 +14,7 @@ import contextlib
 import json
 import os
 import tempfile
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +26,12 @@ def atomic_path(path):
     path = Path(path)
     if not path.parent.exists():
         raise FileNotFoundError(f"output folder {str(path.parent)!r} does not exist")
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
+    if not path.parent.is_dir():
+        raise NotADirectoryError(f"output folder {str(path.parent)!r} is not a folder")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
+    except OSError as exc:
+        raise PermissionError(f"output folder {str(path.parent)!r} cannot be written: {exc.strerror}") from exc
     os.close(fd)
     try:
         yield Path(tmp)
@@ -51,15 +57,25 @@ def load_arrays(path) -> tuple[dict, dict]:
     """Load what :func:`save_arrays` wrote: ``(meta, arrays)``.  Refuses pickled content."""
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"domain file {str(path)!r} does not exist")
+        raise FileNotFoundError(f"domain file {str(path)!r} does not exist"
+                                + (" (it is a folder; give the .npz file)" if path.is_dir() else ""))
     try:
-        with np.load(path, allow_pickle=False) as z:
+        z = np.load(path, allow_pickle=False)
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            raise ValueError("a single .npy array, not an .npz archive")
+        with z:
             arrays = {k: z[k] for k in z.files}
-    except (ValueError, OSError) as exc:  # corrupt or not an npz
-        raise ValueError(f"{str(path)!r} is not a readable demfem .npz file: {exc}") from exc
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:  # corrupt, truncated, not an npz
+        raise ValueError(f"{str(path)!r} is not a readable demfem .npz file (an archive of plain arrays "
+                         f"and meta_json): {exc}") from exc
     if "meta_json" not in arrays:
         raise ValueError(f"{str(path)!r} has no 'meta_json' entry: not a demfem domain file")
-    meta = json.loads(str(arrays.pop("meta_json")))
+    try:
+        meta = json.loads(str(arrays.pop("meta_json")))
+    except ValueError as exc:
+        raise ValueError(f"{str(path)!r}: meta_json is not valid JSON ({exc})") from exc
+    if not isinstance(meta, dict):
+        raise ValueError(f"{str(path)!r}: meta_json must hold a JSON object, got {type(meta).__name__}")
     return meta, arrays
 
 

@@ -71,14 +71,24 @@ class NetworkSolution:
 
 
 def _check_electrodes(n, potentials):
+    if not isinstance(potentials, dict):
+        raise ValueError("potentials must be a dict {name: (element indices or boolean mask, volts)}, got "
+                         f"{type(potentials).__name__}")
     if not potentials:
         raise ValueError("potentials: at least one electrode {name: (element indices, volts)} is needed")
     owner = np.full(n, -1)
     names = list(potentials)
     for k, name in enumerate(names):
-        idx, value = potentials[name]
+        spec = potentials[name]
+        if not (isinstance(spec, (tuple, list)) and len(spec) == 2):
+            raise ValueError(f"electrode {name!r} must be an (indices, volts) pair, got {spec!r:.80}")
+        idx, value = spec
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise ValueError(f"electrode {name!r}: potential must be finite (a number of volts), got {value!r}")
         idx = np.asarray(idx)
         if idx.dtype == bool:
+            if idx.shape != (n,):
+                raise ValueError(f"electrode {name!r}: a boolean mask must have shape ({n},), got {idx.shape}")
             idx = np.nonzero(idx)[0]
         if idx.size == 0:
             raise ValueError(f"electrode {name!r} selects no element: check its face name, tolerance or predicate")

@@ -49,22 +49,34 @@ class PackingStats:
 
 def mean_radius(volume_m3: float, n: int, fraction: float = RCP_FRACTION) -> float:
     """Eq. (1): mean radius [m] that puts ``n`` elements in ``volume_m3`` at volume fraction ``fraction``."""
+    for name, v in (("volume_m3", volume_m3), ("n", n), ("fraction", fraction)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                or not np.isfinite(v) or v <= 0:
+            raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
     return float((fraction * volume_m3 / (4.0 / 3.0 * np.pi * n)) ** (1.0 / 3.0))
 
 
 def _check_inputs(container, n, rbar, dispersion):
+    if not all(hasattr(container, a) for a in ("volume", "bounds")):
+        raise TypeError(f"container must be a dem container (Box, Cylinder, Difference, TriangleMesh, or an "
+                        f"object with bounds, volume, sdf), got {type(container).__name__}")
     volume = float(container.volume)
     if not np.isfinite(volume) or volume <= 0:
         raise ValueError(f"container volume must be positive and finite, got {volume!r} m^3")
+    if not callable(getattr(container, "sdf", None)):
+        raise TypeError(f"container must have a signed distance sdf(x (k, 3)) [m], {type(container).__name__} "
+                        "has none")
     if (n is None) == (rbar is None):
         raise ValueError("give exactly one of n (element count) or rbar (mean radius in m)")
-    if not (isinstance(dispersion, (int, float)) and 0 <= dispersion < 1):
+    if isinstance(dispersion, bool) or not (isinstance(dispersion, (int, float, np.integer, np.floating))
+                                            and 0 <= dispersion < 1):
         raise ValueError(f"dispersion must be in [0, 1), got {dispersion!r}")
     if n is not None:
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n <= 0:
             raise ValueError(f"n must be a positive integer, got {n!r}")
         return int(n), mean_radius(volume, int(n))
-    if not (isinstance(rbar, (int, float)) and np.isfinite(rbar) and rbar > 0):
+    if isinstance(rbar, bool) or not (isinstance(rbar, (int, float, np.integer, np.floating))
+                                      and np.isfinite(rbar) and rbar > 0):
         raise ValueError(f"rbar must be a positive length in m, got {rbar!r}")
     n = int(round(RCP_FRACTION * volume / (4.0 / 3.0 * np.pi * rbar**3)))
     if n < 1:
@@ -84,9 +96,23 @@ def _initial_positions(sdf, lo, hi, r, rng, max_draws=200):
         todo = todo[~ok]
         if len(todo) == 0:
             return x
+    # a small or tight container: a sphere inside lies inside the bounding box shrunk by its radius, so draw
+    # there (only the elements the plain draws did not place; packings that did not need it are unchanged)
+    room = (hi - lo)[None, :] - 2 * r[todo, None]
+    if np.any(room < 0):
+        raise ValueError(
+            f"{int(np.sum(np.any(room < 0, axis=1)))} of {n} elements are larger than the container (radii up "
+            f"to {r.max():.3g} rbar): they do not fit; choose a smaller rbar or a larger n")
+    for _ in range(20 * max_draws):
+        cand = lo + r[todo, None] + room * rng.random((len(todo), 3))
+        ok = sdf(cand) <= -r[todo]
+        x[todo[ok]] = cand[ok]
+        room, todo = room[~ok], todo[~ok]
+        if len(todo) == 0:
+            return x
     raise ValueError(
-        f"{len(todo)} of {n} elements found no place inside the container after {max_draws} draws: "
-        f"the radii (up to {r.max():.3g}) do not fit; choose a smaller rbar or a larger n")
+        f"{len(todo)} of {n} elements found no place inside the container after {21 * max_draws} draws: "
+        f"the radii (up to {r.max():.3g} rbar) do not fit; choose a smaller rbar or a larger n")
 
 
 def _sdf_gradient(sdf, x, h=1e-4):
@@ -250,10 +276,15 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
     """
     from .domain import Domain
 
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise ValueError(f"seed must be an integer, got {seed!r}")
-    if not (isinstance(max_iter, (int, np.integer)) and max_iter >= 0):
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    if isinstance(max_iter, bool) or not (isinstance(max_iter, (int, np.integer)) and max_iter >= 0):
         raise ValueError(f"max_iter must be a non-negative integer, got {max_iter!r}")
+    for name, v, lo, hi in (("ftol", ftol, 0.0, np.inf), ("etol", etol, 0.0, 1.0), ("skin", skin, 0.0, np.inf)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                or not (np.isfinite(v) and lo <= v < hi) or (name == "ftol" and v == 0):
+            valid = "(0, inf)" if name == "ftol" else f"[{lo:g}, {hi:g})"
+            raise ValueError(f"{name} must be a finite number in {valid}, got {v!r}")
     n, rbar = _check_inputs(container, n, rbar, dispersion)
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)

@@ -39,6 +39,8 @@ def _laplace(u, v, _):
 
 def check_property(value, name: str, unit: str) -> float:
     """A material property as a float; raises unless finite and > 0."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a finite number > 0 (in {unit}), got {value!r}")
     v = float(value)
     if not np.isfinite(v) or v <= 0:
         raise ValueError(f"{name} must be finite and > 0 (in {unit}), got {value!r}")
@@ -110,8 +112,10 @@ def solve_conduction(mesh: str | Path | FemMesh, sigma: float, potentials: dict[
         raise ValueError(f"order must be 1 or 2, got {order!r}")
     if not potentials:
         raise ValueError("potentials must name at least one electrode (physical surface -> volts)")
+    if not isinstance(potentials, dict):
+        raise ValueError("potentials must be a dict {physical surface name: volts}")
     for e, v in potentials.items():
-        if not np.isfinite(v):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not np.isfinite(v):
             raise ValueError(f"potential of electrode {e!r} must be finite, got {v!r}")
     t1 = time.perf_counter()
     basis = Basis(fem.mesh, ElementTetP2() if order == 2 else ElementTetP1())

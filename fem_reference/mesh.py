@@ -77,7 +77,13 @@ def load_mesh(path: str | Path) -> FemMesh:
         ``MeshTet2`` when the file holds 10-node tetrahedra, else ``MeshTet1``.
     """
     path = Path(path)
-    m = meshio.read(path, file_format="gmsh")
+    if not path.is_file():
+        raise FileNotFoundError(f"mesh file {str(path)!r} does not exist (expected a gmsh MSH file)")
+    try:
+        m = meshio.read(path, file_format="gmsh")
+    except (Exception, SystemExit) as exc:  # meshio calls sys.exit on some unreadable files
+        raise ValueError(f"mesh file {str(path)!r} is not a readable gmsh MSH file (corrupt or truncated?): "
+                         f"{type(exc).__name__} {exc}") from None
     cells = m.cells_dict
     kind = "tetra10" if "tetra10" in cells else "tetra"
     if kind not in cells:

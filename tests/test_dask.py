@@ -60,7 +60,7 @@ class Probe(Case):
     name = "probe"
 
     def run_point(self, model, n, seed, artifacts=None):
-        blas = max((p["num_threads"] for p in threadpool_info()), default=1)
+        blas = max((p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"), default=1)
         return [row("blas_threads", blas), row("numba_threads", numba.get_num_threads()),
                 row("omp_env", float(os.environ["OMP_NUM_THREADS"]))]
 
@@ -138,14 +138,18 @@ def test_task_is_single_threaded_and_needs_no_case_file(cluster):
 
 def test_failing_point_on_cluster_keeps_finished_ones(cluster, tmp_path):
     case = tmp_path / "bad_case.py"
-    case.write_text(
+    done = tmp_path / "out" / "cache" / "dem-paper_n10_s1.csv"
+    case.write_text(  # the failing point waits (up to 60 s) until the good one is cached: no race under load
         "import time\n"
+        "from pathlib import Path\n"
         "from cases.case import Case, row\n"
         "class Bad(Case):\n"
         "    name = 'bad'; sizes = (10, 20); seeds = (1,)\n"
         "    def run_point(self, model, n, seed, artifacts=None):\n"
         "        if n == 20:\n"
-        "            time.sleep(0.5)\n"
+        "            t0 = time.time()\n"
+        f"            while not Path({str(done)!r}).exists() and time.time() - t0 < 60:\n"
+        "                time.sleep(0.05)\n"
         "            raise RuntimeError('boom')\n"
         "        return [row('x_m', 1.0, 1.0, n_elements=n)]\n"
         "CASE = Bad()\n")
