@@ -67,7 +67,7 @@ class JouleRodCase(Case):
     material = STEEL_304L
     sizes = (5000,)
     seeds = (1, 2, 3)
-    models = ("dem-paper",)
+    models = ("dem-paper", "dem-laguerre")
     paper = {"temperature_rise_K@mean_weighted": {5000: [0.014]}}
     paper_note = ("Paper fig. 11: 'about 1.4 %' between DEM and theory, one 5000-element domain; which DEM "
                   "temperature (and whether the error is of the rise or of the absolute temperature) is not "

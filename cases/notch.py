@@ -107,7 +107,7 @@ class NotchCase(Case):
     material = STEEL_304L
     sizes = (5000, 10000, 20000, 40000)
     seeds = (1, 2, 3)
-    models = ("dem-paper",)
+    models = ("dem-paper", "dem-laguerre")
     paper = {"resistance_ohm": {5000: [0.092], 40000: [0.067]},
              "temperature_rise_K@notch": {5000: [0.12], 10000: [0.058], 20000: [0.07], 40000: [0.07]},
              "potential_gradient_V_per_m@notch+-0.1mm": {10000: [0.145]}}

@@ -50,7 +50,7 @@ class PlateCase(Case):
     material = STEEL_304L
     sizes = (5000, 10000, 20000)
     seeds = (1, 2, 3)
-    models = ("dem-paper",)
+    models = ("dem-paper", "dem-laguerre")
     paper = {"potential_V@P1": {}, "potential_V@P2": {}, "resistance_ohm": {}}
     paper_note = ("Paper fig. 9 gives its errors only graphically: all <= 4.2 %, mostly about 2 %, at both "
                   "control points for N = 5000 / 10000 / 20000 (rbar 408 / 323 / 257 um); no resistance.")

@@ -17,10 +17,13 @@ when the specimen is cut.
 Electrical coupling: after each increment in which beams broke, the resistance between the end faces
 (1 V across, the electrodes are the gripped elements) over the surviving bonds, two ways:
 
-- ``kept``: transmission surfaces as built on the intact domain, broken pairs removed (``graph.without``);
-  the primary choice: a crack takes conducting area away and gives none to the bonds that survive;
-- ``rebuilt``: surfaces recomputed from the surviving neighbours (``build`` on the cracked domain); crack
-  faces then count as free surfaces, where eq. 3 gives fewer neighbours a *larger* surface each.
+- ``kept``: transmission surfaces as built on the intact domain, cut by the broken bonds
+  (``graph.after_breakage``: dem-paper removes the broken pairs; dem-laguerre cuts the facets a crack
+  crosses, by the rule in :mod:`dem.laguerre`); the primary choice: a crack takes conducting area away and
+  gives none to the bonds that survive;
+- ``rebuilt`` (dem-paper only): surfaces recomputed from the surviving neighbours (``build`` on the cracked
+  domain); crack faces then count as free surfaces, where eq. 3 gives fewer neighbours a *larger* surface
+  each.  A tessellation's geometry ignores bonds, so dem-laguerre has nothing to rebuild (NaN).
 
 References: theory ``G J / l`` and ``theta_y``; the paper: R up by more than 100 % at ~0.07 rad, infinite once
 the specimen is broken.
@@ -51,7 +54,7 @@ class TorsionCase(Case):
     material = CAST_IRON_40
     sizes = (5000,)
     seeds = (1, 2, 3)
-    models = ("dem-paper",)
+    models = ("dem-paper", "dem-laguerre")
     paper = {}
     field_point = ("dem-paper", 5000, 1)
     radius_m, length_m, voltage_V = 1e-3, 5e-3, 1.0
@@ -103,15 +106,18 @@ class TorsionCase(Case):
                 sk = solve_network(graph0.after_breakage(eq.alive), mat.rho_e, electrodes, reuse=last["kept"])
                 last["kept"] = sk
                 rec["elec_s"] = time.perf_counter() - t0
-                cracked = Domain(domain.x, domain.r, domain.bonds[eq.alive])
-                sr = solve_network(build(cracked, model, container), mat.rho_e, electrodes)
-                rec["R_kept"], rec["R_rebuilt"] = sk.resistance_ohm / r0, sr.resistance_ohm / r0
+                rec["R_kept"] = sk.resistance_ohm / r0
+                if model == "dem-paper":  # a tessellation model's geometry ignores bonds: nothing to rebuild
+                    cracked = Domain(domain.x, domain.r, domain.bonds[eq.alive])
+                    sr = solve_network(build(cracked, model, container), mat.rho_e, electrodes)
+                    rec["R_rebuilt"] = sr.resistance_ohm / r0
                 if np.isfinite(sk.resistance_ohm):
                     fields["potential_after"], fields["theta_after"] = sk.potential_V, inc.load
             elif history:
                 rec["R_kept"], rec["R_rebuilt"] = history[-1]["R_kept"], history[-1]["R_rebuilt"]
             else:
-                rec["R_kept"] = rec["R_rebuilt"] = 1.0
+                rec["R_kept"] = 1.0
+                rec["R_rebuilt"] = 1.0 if model == "dem-paper" else np.nan
             history.append(rec)
 
         thetas = self.theta_step * np.arange(1, int(round(self.theta_max / self.theta_step)) + 1)

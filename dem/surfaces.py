@@ -22,6 +22,12 @@ Outside the polyhedra's range (our decision; the paper is silent): ``n < 3`` use
 ``n > 20`` uses ``n = 20`` (0.7579), in ``alpha`` and in ``f_v`` alike.  Below 3 there is no polyhedron, and a
 linear extension would keep growing the surface of an element that barely touches the domain; above 20 the
 12-20 segment would reach zero surface at n ~ 30.  Both are rare (in our rod packings < 0.5 % of elements).
+
+``dem-laguerre`` (:mod:`dem.laguerre`)
+------------------------------------
+Two-point-flux finite volumes on the radical (Laguerre) tessellation of the packing, clipped exactly by the
+solid (needs ``container``): ``shape_m = A_ij / d_ij`` on every pair of cells sharing a facet, ``volume_m3``
+the clipped cell volumes.  It passes the patch test; broken bonds cut facets by the rule of its docstring.
 """
 
 from __future__ import annotations
@@ -125,8 +131,14 @@ def paper_model(domain, container=None) -> TransportGraph:
     return TransportGraph(b.copy(), s_ij / length, volume, "dem-paper")
 
 
+def _laguerre_model(domain, container=None) -> TransportGraph:
+    from .laguerre import laguerre_model  # lazy: dem.laguerre imports this module
+
+    return laguerre_model(domain, container)
+
+
 #: registry of transmission-surface models, by name: ``model(domain, container) -> TransportGraph``
-MODELS = {"dem-paper": paper_model}
+MODELS = {"dem-paper": paper_model, "dem-laguerre": _laguerre_model}
 
 
 def build(domain, model: str = "dem-paper", container=None) -> TransportGraph:

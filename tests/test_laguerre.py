@@ -1,0 +1,277 @@
+"""dem-laguerre: radical tessellation clipped exactly by the solid, two-point flux, the crack rule."""
+
+import numpy as np
+import pytest
+
+from dem import Box, Cylinder, Difference, Domain, build, on_face, pack, solve_network
+from dem.containers import TriangleMesh
+from dem.laguerre import LaguerreGraph, conducting, tessellate
+from dem.surfaces import TransportGraph
+
+RHO = 0.73e-6  # [ohm m]
+BOX = Box((0, 0, 0), (4e-3, 1e-3, 1e-3))
+ROD = Cylinder((0, 0, 0), (0, 0, 1), 1e-3, 5e-3)
+
+
+@pytest.fixture(scope="module")
+def box():
+    d = pack(BOX, n=1000, seed=1).with_contacts()
+    return d, build(d, "dem-laguerre", BOX)
+
+
+@pytest.fixture(scope="module")
+def rod():
+    d = pack(ROD, n=1000, seed=1).with_contacts()
+    return d, build(d, "dem-laguerre", ROD)
+
+
+def closure(d, g):
+    """Per element: sum_j A_ij n_ij over its facets (outward), [m^2]."""
+    vec = g.area_m2[:, None] * (d.x[g.pairs[:, 1]] - d.x[g.pairs[:, 0]]) / g.distance_m[:, None]
+    s = np.zeros((d.n, 3))
+    np.add.at(s, g.pairs[:, 0], vec)
+    np.add.at(s, g.pairs[:, 1], -vec)
+    return s
+
+
+def imbalance(d, g, grad):
+    """Net current out of each element for u = grad . x, and the mean |branch current|."""
+    u = d.x @ grad
+    w = g.shape_m / RHO * (u[g.pairs[:, 0]] - u[g.pairs[:, 1]])
+    net = np.bincount(g.pairs[:, 0], w, d.n) - np.bincount(g.pairs[:, 1], w, d.n)
+    return net, np.mean(np.abs(w))
+
+
+def face_electrode_resistance(d, g, axis, lo, hi):
+    """R with the end faces themselves as electrodes: each boundary piece of a cell on a face (its area from
+    the closure) joined to a face node by A_b / h (h: centre to face).  Exact for this scheme."""
+    s = closure(d, g)[:, axis]
+    tol = 1e-12 * g.area_m2.mean()
+    ia, ib = np.nonzero(s > tol)[0], np.nonzero(s < -tol)[0]
+    pairs = np.r_[g.pairs, np.c_[ia, np.full(len(ia), d.n)], np.c_[ib, np.full(len(ib), d.n + 1)]]
+    shape = np.r_[g.shape_m, s[ia] / (d.x[ia, axis] - lo), -s[ib] / (hi - d.x[ib, axis])]
+    ext = TransportGraph(pairs, shape, np.r_[g.volume_m3, 0.0, 0.0], "faces")
+    return solve_network(ext, RHO, {"a": ([d.n], 0.0), "b": ([d.n + 1], 1.0)}, rtol=1e-13).resistance_ohm
+
+
+def test_container_is_required():
+    d = pack(BOX, n=50, seed=1).with_contacts()
+    with pytest.raises(ValueError, match="container"):
+        build(d, "dem-laguerre")
+
+
+def test_patch_test_and_closure_on_a_box(box):
+    """u = g . x: zero net current at interior elements (dem-paper: not), closure sum A n = 0."""
+    d, g = box
+    assert isinstance(g, LaguerreGraph) and g.model == "dem-laguerre"
+    assert np.all(g.pairs[:, 0] < g.pairs[:, 1]) and np.all(g.shape_m > 0)
+    interior = BOX.sdf(d.x) < -3 * d.rbar
+    assert interior.sum() > 100
+    grad = np.array([0.6, -0.48, 0.64])
+    net, mean_w = imbalance(d, g, grad)
+    assert np.max(np.abs(net[interior])) < 1e-10 * mean_w
+    net_p, mean_wp = imbalance(d, build(d, "dem-paper"), grad)
+    assert np.median(np.abs(net_p[interior])) > 0.2 * mean_wp  # measured: 0.86-0.92 (N = 1000-2000, 3 seeds)
+    assert np.max(np.abs(closure(d, g)[interior])) < 1e-12 * g.area_m2.mean()
+
+
+def test_cell_volumes_on_a_box(box):
+    """Clipped volumes sum to the box; on interior cells the pyramid identity V = sum A h / 3 with h the
+    radical-plane distance (d^2 + r_i^2 - r_j^2) / 2d, computed here from the radii, not the vertices."""
+    d, g = box
+    assert g.volume_m3.sum() == pytest.approx(BOX.volume, rel=1e-10)
+    assert np.all(g.volume_m3 > 0)
+    i, j = g.pairs.T
+    dd = g.distance_m
+    hi = (dd**2 + d.r[i] ** 2 - d.r[j] ** 2) / (2 * dd)
+    pyr = (np.bincount(i, g.area_m2 * hi, d.n) + np.bincount(j, g.area_m2 * (dd - hi), d.n)) / 3
+    interior = BOX.sdf(d.x) < -3 * d.rbar
+    np.testing.assert_allclose(pyr[interior], g.volume_m3[interior], rtol=1e-10)
+    # a quarter of the facet area lies between spheres that do not touch (measured 25-26 % here, 31 % on
+    # the rod at 20000)
+    apart = 1 - g.area_m2[g.witness == 1].sum() / g.area_m2.sum()
+    assert 0.15 < apart < 0.40
+
+
+def test_box_resistance(box):
+    """Face electrodes: rho L / A to rounding.  The paper's rule (elements touching the end faces, reference
+    rho (L - 2 rbar) / A): measured +0.19..+0.53 % at N = 1000 (3 seeds), +0.35..+0.39 % at 2000."""
+    d, g = box
+    r_faces = face_electrode_resistance(d, g, 0, 0.0, 4e-3)
+    assert r_faces == pytest.approx(RHO * 4e-3 / 1e-6, rel=1e-9)
+    el = {"b": (on_face(d, BOX, "xmax"), 1.0), "a": (on_face(d, BOX, "xmin"), 0.0)}
+    ref = RHO * (4e-3 - 2 * d.rbar) / 1e-6
+    err = solve_network(g, RHO, el).resistance_ohm / ref - 1
+    assert -0.002 < err < 0.012
+
+
+def test_rod_exact_clipping_and_resistance(rod):
+    """Cells cut by the curved side: volumes sum to pi R^2 L, the axial closure is exact on cells away from
+    the end faces, face electrodes give rho L / A.  Touching-element electrodes against rho (L - 2 rbar) / A:
+    measured +0.14..+0.48 % at N = 1000 (6 seeds), +0.13..+0.30 % at 2000 (3 seeds); dem-paper +5.7..+10.5 %."""
+    d, g = rod
+    assert g.volume_m3.sum() == pytest.approx(ROD.volume, rel=1e-10)
+    z = d.x[:, 2]
+    away = (z > 3 * d.rbar) & (z < 5e-3 - 3 * d.rbar)
+    side = away & (ROD.sdf(d.x) > -2 * d.rbar)
+    assert side.sum() > 100
+    s = closure(d, g)
+    assert np.max(np.abs(s[away, 2])) < 1e-12 * g.area_m2.mean()
+    assert np.max(np.abs(s[side, :2])) > 0.1 * g.area_m2.mean()  # the side pieces are there
+    area = np.pi * 1e-6
+    assert face_electrode_resistance(d, g, 2, 0.0, 5e-3) == pytest.approx(RHO * 5e-3 / area, rel=1e-9)
+    el = {"top": (on_face(d, ROD, "top"), 1.0), "bottom": (on_face(d, ROD, "bottom"), 0.0)}
+    err = solve_network(g, RHO, el).resistance_ohm / (RHO * (5e-3 - 2 * d.rbar) / area) - 1
+    assert -0.002 < err < 0.01
+
+
+class Prism(TriangleMesh):
+    """Closed TriangleMesh of the regular prism inscribed in Cylinder((0,0,0), z, radius, length), with the
+    convex polyhedron's exact inside distance max_k (n_k . x - d_k) (the general mesh distance is slow on
+    long thin triangles)."""
+
+    def __init__(self, radius, length, sides):
+        t = 2 * np.pi * np.arange(sides) / sides
+        ring = np.c_[radius * np.cos(t), radius * np.sin(t)]
+        v = np.r_[np.c_[ring, np.zeros(sides)], np.c_[ring, np.full(sides, length)], [[0, 0, 0], [0, 0, length]]]
+        k, k1 = np.arange(sides), (np.arange(sides) + 1) % sides
+        bot, top = 2 * sides, 2 * sides + 1
+        tri = np.r_[np.c_[k, k1, k1 + sides], np.c_[k, k1 + sides, k + sides],
+                    np.c_[np.full(sides, bot), k1, k], np.c_[np.full(sides, top), k + sides, k1 + sides]]
+        super().__init__(v, tri)
+        tm = t + np.pi / sides
+        self._n = np.r_[np.c_[np.cos(tm), np.sin(tm), np.zeros(sides)], [[0, 0, -1], [0, 0, 1]]]
+        self._d = np.r_[np.full(sides, radius * np.cos(np.pi / sides)), 0.0, length]
+
+    def sdf(self, x):
+        return np.max(np.asarray(x) @ self._n.T - self._d, axis=1)
+
+
+def test_cylinder_clipping_matches_a_fine_prism(rod):
+    """Independent check of the ellipse clipping and of the curved-cell volumes: a 1024-sided inscribed prism
+    (plane clipping only) gives the same facet areas and cell volumes to its O(sides^-2) geometric error."""
+    d, g = rod
+    mesh = Prism(1e-3, 5e-3, 1024)
+    c = tessellate(d.x, d.r, mesh)
+    assert c.volume_m3.sum() == pytest.approx(mesh.volume, rel=1e-10)
+    vbar = g.volume_m3.mean()
+    dv = np.abs(c.volume_m3 - g.volume_m3)
+    assert dv.max() < 1e-4 * vbar and dv.max() > 0  # measured 2.5e-5 (3 seeds)
+    key = lambda p: p[:, 0] * d.n + p[:, 1]  # noqa: E731
+    a_cyl = dict(zip(key(g.pairs), g.area_m2, strict=True))
+    a_pri = dict(zip(key(c.pairs), c.area_m2, strict=True))
+    abar = g.area_m2.mean()
+    for k in set(a_cyl) | set(a_pri):
+        assert abs(a_cyl.get(k, 0.0) - a_pri.get(k, 0.0)) < 1e-4 * abar
+
+
+def test_difference_plate_with_a_hole():
+    """Box minus a through hole: volumes sum to the solid's; the axial closure is exact on the cells cut by
+    the hole wall (away from the z faces), so u = z balances there."""
+    mm = 1e-3
+    hole = Cylinder((2 * mm, 2 * mm, -0.5 * mm), (0, 0, 1), 1 * mm, 2 * mm)
+    plate = Difference(Box((0, 0, 0), (4 * mm, 4 * mm, 1 * mm)), (hole,), volume_m3=(16 - np.pi) * mm**3)
+    d = pack(plate, n=1000, seed=2).with_contacts()
+    g = build(d, "dem-laguerre", plate)
+    assert g.volume_m3.sum() == pytest.approx(plate.volume, rel=1e-10)
+    assert np.all(g.volume_m3 > 0)
+    s = closure(d, g)
+    z = d.x[:, 2]
+    away = (z > 3 * d.rbar) & (z < 1 * mm - 3 * d.rbar)
+    wall = away & (hole.sdf(d.x) < 2 * d.rbar)
+    assert wall.sum() > 5
+    assert np.max(np.abs(s[away, 2])) < 1e-12 * g.area_m2.mean()
+    # u = z through the thickness: the hole wall is parallel to the axis, so every cell away from the two
+    # z faces balances (patch test with a curved inner boundary)
+    net, mean_w = imbalance(d, g, np.array([0.0, 0.0, 1.0]))
+    assert np.max(np.abs(net[away])) < 1e-10 * mean_w
+
+
+def cube_mesh(lo, hi, dent=0.0):
+    """Closed TriangleMesh of a box, each face split into 4 triangles about its centre; ``dent`` pushes the
+    centre of the top face inwards (a non-convex solid)."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    corners = np.array([[x, y, z] for z in (0, 1) for y in (0, 1) for x in (0, 1)], float)
+    v = list(lo + corners * (hi - lo))
+    faces = [(0, 2, 3, 1), (4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2), (1, 3, 7, 5)]
+    tri = []
+    for q, f in enumerate(faces):
+        c = np.mean([v[k] for k in f], axis=0)
+        if q == 1:
+            c = c - np.array([0, 0, dent])
+        v.append(c)
+        ci = len(v) - 1
+        tri += [(f[k], f[(k + 1) % 4], ci) for k in range(4)]
+    return TriangleMesh(np.array(v), np.array(tri))
+
+
+def test_convex_mesh_equals_box_and_nonconvex_is_refused(box):
+    d, g = box
+    c = tessellate(d.x, d.r, cube_mesh(BOX.lo, BOX.hi))
+    np.testing.assert_array_equal(c.pairs, g.pairs)
+    np.testing.assert_allclose(c.area_m2, g.area_m2, rtol=1e-9)
+    np.testing.assert_allclose(c.volume_m3, g.volume_m3, rtol=1e-9)
+    with pytest.raises(NotImplementedError, match="not convex"):
+        tessellate(d.x, d.r, cube_mesh(BOX.lo, BOX.hi, dent=0.2e-3))
+
+
+def test_empty_power_cell(box):
+    """A small sphere deep inside a big one has an empty power cell: volume 0, no branch; the network leaves
+    it floating."""
+    d, _ = box
+    i = int(np.argmin(BOX.sdf(d.x)))
+    x = np.r_[d.x, [d.x[i] + 0.3 * d.r[i] * np.array([0.6, 0.0, 0.8])]]
+    e = Domain(x, np.r_[d.r, 0.2 * d.rbar]).with_contacts()
+    g = build(e, "dem-laguerre", BOX)
+    c = tessellate(e.x, e.r, BOX)
+    assert c.empty[-1] and c.empty.sum() == 1 and c.stats["n_empty_cells"] == 1
+    assert g.volume_m3[-1] == 0 and not np.any(g.pairs == d.n)
+    assert g.volume_m3.sum() == pytest.approx(BOX.volume, rel=1e-10)
+    sol = solve_network(g, RHO, {"b": (on_face(e, BOX, "xmax"), 1.0), "a": (on_face(e, BOX, "xmin"), 0.0)})
+    assert sol.floating[-1] and np.isfinite(sol.resistance_ohm)
+
+
+def test_crack_rule_by_hand():
+    """Witness orders on a chain 0-1-2-3 and a rattler 4 (bonds only break)."""
+    bonds = np.array([[0, 1], [1, 2], [2, 3], [3, 5]])
+    pairs = np.array([[0, 1], [0, 2], [0, 3], [1, 3], [3, 4], [0, 4], [4, 5]])
+    from dem.laguerre import witness_orders
+
+    w = witness_orders(6, bonds, pairs)
+    np.testing.assert_array_equal(w, [1, 2, 3, 2, 0, 0, 0])
+    alive = np.array([True, True, False, True])  # bond 2-3 broken
+    # 0-1, 0-2 keep their paths; 0-3 and 1-3 lose theirs; rattler facets touching 3 (or a neighbour of 3) cut
+    np.testing.assert_array_equal(conducting(6, bonds, alive, pairs, w), [1, 1, 0, 0, 0, 0, 0])
+    alive = np.array([False, True, True, True])  # bond 0-1 broken: 1-3 keeps its bridge 1-2-3
+    np.testing.assert_array_equal(conducting(6, bonds, alive, pairs, w), [0, 0, 0, 1, 0, 0, 0])
+
+
+def test_broken_bonds(box):
+    """Intact: the same graph.  Every bond across a plane broken: no facet crosses it, R = inf.  Half the
+    plane: R rises (measured R/R0 = 1.12-1.14 at N = 2000, 3 seeds), and only the facets of the crack go."""
+    d, g = box
+    with pytest.raises(ValueError, match="one flag per domain bond"):
+        g.after_breakage(np.ones(3, bool))
+    assert g.after_breakage(np.ones(len(d.bonds), bool)) is g
+    el = {"b": (on_face(d, BOX, "xmax"), 1.0), "a": (on_face(d, BOX, "xmin"), 0.0)}
+    r0 = solve_network(g, RHO, el).resistance_ohm
+    xc = 2e-3 + 0.3 * d.rbar
+    lo = np.minimum(d.x[d.bonds[:, 0], 0], d.x[d.bonds[:, 1], 0])
+    hi = np.maximum(d.x[d.bonds[:, 0], 0], d.x[d.bonds[:, 1], 0])
+    across = (lo < xc) & (hi >= xc)
+
+    def crossing(p):
+        a, b = d.x[p[:, 0], 0], d.x[p[:, 1], 0]
+        return (np.minimum(a, b) < xc) & (np.maximum(a, b) >= xc)
+
+    cut = g.after_breakage(~across)
+    assert not np.any(crossing(cut.pairs))
+    assert solve_network(cut, RHO, el).resistance_ohm == float("inf")
+    ymid = 0.5 * (d.x[d.bonds[:, 0], 1] + d.x[d.bonds[:, 1], 1])
+    half = g.after_breakage(~(across & (ymid < 0.5e-3)))
+    ratio = solve_network(half, RHO, el).resistance_ohm / r0
+    assert 1.03 < ratio < 1.4
+    removed = len(g.pairs) - len(half.pairs)
+    assert crossing(g.pairs).sum() // 3 < removed < 0.8 * crossing(g.pairs).sum()
+    # the graph of the graph: breaking the same bonds again changes nothing
+    assert len(half.after_breakage(~(across & (ymid < 0.5e-3))).pairs) == len(half.pairs)
