@@ -4,7 +4,7 @@ STAMP   := .venv/.installed
 JOBS    ?= 2
 TORSION_SIZES ?= 5000
 
-.PHONY: help venv test lint report bench rod plate joule-rod notch torsion stability clean
+.PHONY: help venv test lint report bench bench-openpnm rod plate joule-rod notch torsion stability clean
 
 help:
 	@echo "make report   run every validation case at its default sweep, write reports/"
@@ -15,7 +15,8 @@ help:
 	@echo "make notch    constriction: resistance, notch temperature, profiles vs FEM (paper 3.3, figs. 12-14)"
 	@echo "make torsion  pin torsion: cracks raise the resistance (paper 4, fig. 16)"
 	@echo "make stability  explicit/implicit steps past the stability limit, tiny domains, extreme resistivity"
-	@echo "make bench    stage timings, writes reports/bench/"
+	@echo "make bench    stage timings and the OpenPNM comparison, writes reports/bench/"
+	@echo "make bench-openpnm  our network solve beside OpenPNM's (own venv .venv-bench, from PyPI)"
 	@echo "make lint     ruff"
 
 $(STAMP): pyproject.toml
@@ -39,8 +40,12 @@ report: $(STAMP)
 	$(PY) -m cases report --jobs $(JOBS)
 
 bench: $(STAMP)
+	$(PY) -m benchmarks.openpnm_compare
 	$(PY) -m benchmarks.run
 	$(PY) -m benchmarks.torsion --sizes $(TORSION_SIZES)
+
+bench-openpnm: $(STAMP)
+	$(PY) -m benchmarks.openpnm_compare
 
 clean:
 	rm -rf .venv .pytest_cache build *.egg-info

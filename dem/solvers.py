@@ -122,7 +122,8 @@ class LinearSolver:
             np.random.seed(20160101)  # noqa: NPY002 (pyamg: spectral-radius estimate from np.random.rand)
             try:
                 with _one_blas_thread():
-                    amg = pyamg.smoothed_aggregation_solver(K, symmetry="symmetric", max_coarse=500)
+                    amg = pyamg.smoothed_aggregation_solver(K, symmetry="symmetric", max_coarse=500,
+                                                            coarse_solver="splu")
             finally:
                 np.random.set_state(state)  # noqa: NPY002
             self._M = amg.aspreconditioner(cycle="V")

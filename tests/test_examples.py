@@ -64,6 +64,9 @@ def test_step_file_packed(tmp_path):
     gmsh.initialize(readConfigFiles=False)
     gmsh.option.setNumber("General.Terminal", 0)
     gmsh.model.add("step")
+    # OCC keeps its STEP unit in process-wide state: an earlier from_step (target unit "M") would make this
+    # file be written in metres, so say millimetres explicitly
+    gmsh.option.setString("Geometry.OCCTargetUnit", "MM")
     gmsh.model.occ.addCylinder(0, 0, 0, 0, 0, 2.0, 0.5)  # mm, the STEP default unit
     gmsh.model.occ.synchronize()
     gmsh.write(str(tmp_path / "pin.step"))

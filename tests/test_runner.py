@@ -22,7 +22,8 @@ def numbers(df):
 
 
 def test_contract_resume_and_jobs(tmp_path):
-    a = runner.run_sweep("rod", sizes=[300, 400], seeds=[1, 2], out=tmp_path / "a", jobs=1, progress=False)
+    a = runner.run_sweep("rod", sizes=[300, 400], seeds=[1, 2], models=["dem-paper"], out=tmp_path / "a", jobs=1,
+                         progress=False)
     assert list(a.columns[:len(COLUMNS)]) == COLUMNS
     r = a[a.quantity == "resistance_ohm"]
     assert len(r) == 4 and np.all(np.isfinite(r.rel_error)) and np.all(r.wall_s > 0)
@@ -30,14 +31,16 @@ def test_contract_resume_and_jobs(tmp_path):
     on_disk = pd.read_csv(tmp_path / "a" / "results.csv")
     assert len(on_disk) == len(a)
     # parallel run: the same numbers
-    b = runner.run_sweep("rod", sizes=[300, 400], seeds=[1, 2], out=tmp_path / "b", jobs=2, progress=False)
+    b = runner.run_sweep("rod", sizes=[300, 400], seeds=[1, 2], models=["dem-paper"], out=tmp_path / "b", jobs=2,
+                         progress=False)
     pd.testing.assert_frame_equal(numbers(a), numbers(b))
     # resume: only the missing point is computed again, the others are reused untouched
     cache = tmp_path / "a" / "cache"
     kept = cache / "dem-paper_n300_s1.csv"
     stamp = kept.stat().st_mtime_ns
     (cache / "dem-paper_n400_s2.csv").unlink()
-    c = runner.run_sweep("rod", sizes=[300, 400], seeds=[1, 2], out=tmp_path / "a", jobs=1, progress=False)
+    c = runner.run_sweep("rod", sizes=[300, 400], seeds=[1, 2], models=["dem-paper"], out=tmp_path / "a", jobs=1,
+                         progress=False)
     assert kept.stat().st_mtime_ns == stamp
     pd.testing.assert_frame_equal(numbers(a), numbers(c))
     assert not list((tmp_path / "a").rglob("*.part"))
