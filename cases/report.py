@@ -64,6 +64,12 @@ def error_table(df: pd.DataFrame, quantity: str, paper: dict | None = None) -> s
                 p = paper.get(n)
                 line += (" " + " / ".join(f"{100 * e:.2f}" for e in p) + " |") if p else " |"
             out.append(line)
+        means = dm.groupby("n_target").rel_error.apply(lambda e: np.nanmean(np.abs(e)))
+        means = means[np.isfinite(means) & (means > 0)]
+        if len(means) >= 2:
+            k = np.polyfit(np.log(means.index.to_numpy(float)), np.log(means.to_numpy()), 1)[0]
+            out += ["", f"Observed rate: mean |error| ~ N^{k:.2f} (least squares over N = "
+                    f"{', '.join(str(n) for n in means.index)})."]
         out.append("")
     return "\n".join(out) + "\n"
 
@@ -197,7 +203,13 @@ def write_case_report(case, df: pd.DataFrame, outdir, command: str | None = None
                       "mesh, against the extrapolated reference)", "",
                       f"![cost]({png.replace('convergence_', 'cost_')})", "", table, "",
                       "<details><summary>every point</summary>", "", trade_table(df, quantity), "</details>", ""]
-    parts.append(case.report_sections(df, outdir))
+    dem_models = [m for m in dict.fromkeys(df.model) if str(m).startswith("dem")]
+    first = next((m for m in getattr(case, "models", ()) if m in dem_models), dem_models[0] if dem_models else None)
+    if len(dem_models) > 1:
+        parts += [f"## Details of `{first}`", "", f"The sections below are computed for `{first}`; "
+                  f"{', '.join(f'`{m}`' for m in dem_models if m != first)} appear in the tables and plots above.",
+                  ""]
+    parts.append(case.report_sections(df[~df.model.str.startswith("dem") | (df.model == first)], outdir))
     fields = sorted((outdir / "fields").glob("*.vtp")) if (outdir / "fields").exists() else []
     if fields:
         parts += ["## Fields for ParaView", ""] + [f"- `fields/{f.name}` (not committed; regenerate with the "
