@@ -3,6 +3,7 @@ PY      := .venv/bin/python
 STAMP   := .venv/.installed
 JOBS    ?= 2
 TORSION_SIZES ?= 5000
+BENCH_SIZES ?= 5000,20000,200000,1000000  # the million is packed once (~12-20 min here), then cached
 
 .PHONY: help venv test lint report bench bench-openpnm rod plate joule-rod notch torsion stability clean
 
@@ -41,7 +42,7 @@ report: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) -m benchmarks.openpnm_compare
-	$(PY) -m benchmarks.run
+	$(PY) -m benchmarks.run --sizes $(BENCH_SIZES)
 	$(PY) -m benchmarks.torsion --sizes $(TORSION_SIZES)
 
 bench-openpnm: $(STAMP)

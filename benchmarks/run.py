@@ -96,7 +96,7 @@ def _packed(rows, n, cache: Path):
     return d
 
 
-def one_size(n: int, repeats: int, direct_max: int, cache: Path) -> list[dict]:
+def one_size(n: int, repeats: int, direct_max: int, cache: Path, krylov_max: int = 200000) -> list[dict]:
     from dem import Cylinder, build, on_face
     from dem.contacts import detect_contacts
     from dem.domain import Domain
@@ -119,11 +119,11 @@ def one_size(n: int, repeats: int, direct_max: int, cache: Path) -> list[dict]:
                  "peak_rss_mb": float("nan"), "note": "a count, not a time"})
     for method, rtol in (("amg-cg", 1e-10), ("amg-cg", 1e-6), ("jacobi-cg", 1e-10), ("cg", 1e-10),
                          ("direct", 1e-10)):
-        if method == "direct" and n > direct_max:
+        if (method == "direct" and n > direct_max) or (method in ("cg", "jacobi-cg") and n > krylov_max):
             continue
         label = f"{method} (rtol {rtol:g})"
-        solver = _stage(rows, f"{label}: setup", n, lambda m=method, t=rtol: LinearSolver(Kff, method=m, rtol=t),
-                        repeats)
+        solver = _stage(rows, f"{label}: setup", n, lambda m=method, t=rtol: LinearSolver(
+            Kff, method=m, rtol=t, maxiter=None if m.startswith("amg") else 20 * int(np.sqrt(n)) + 1000), repeats)
         _stage(rows, f"{label}: solve (reused setup)", n, lambda s=solver: s.solve(b), repeats)
 
     # the whole network solve, as a user calls it
@@ -165,7 +165,7 @@ def one_size(n: int, repeats: int, direct_max: int, cache: Path) -> list[dict]:
     D = np.zeros(d.n)
     _stage(rows, "heat step, explicit", n, lambda: explicit.step(D), repeats)
     for method in ("amg-cg", "jacobi-cg", "direct"):
-        if method == "direct" and n > direct_max:
+        if (method == "direct" and n > direct_max) or (method == "jacobi-cg" and n > krylov_max):
             continue
         dt = 10 * dt_monotone
         st = _stage(rows, f"heat step, implicit ({method}, 10 dt_monotone): setup", n,
@@ -205,7 +205,7 @@ def _targets(df, openpnm_csv: Path) -> list[str]:
             return
         ok = value <= limit
         verdict = "met" if ok else f"missed by {value / limit:.1f}x"
-        lines.append(f"| {name} (<= {limit:g} {unit}) | {value:.3g} {unit} | {verdict} |")
+        lines.append(f"| {name} (<= {limit:.3g} {unit}) | {value:.3g} {unit} | {verdict} |")
 
     warm = None
     if openpnm_csv.is_file():
@@ -218,10 +218,13 @@ def _targets(df, openpnm_csv: Path) -> list[str]:
     limit5 = warm / 5 if warm else 0.55
     limit20 = warm / 20 if warm else 0.135
     src = f"OpenPNM warm {warm:.3g} s here" if warm else "OpenPNM warm 2.7 s (issue's figure)"
-    add(f"network solve at 200000, fresh, rtol 1e-6: 5x faster than {src}", t(
-        "network solve, fresh (rtol 1e-06)", 200000), limit5)
-    add(f"network re-solve at 200000 (reuse): 20x faster than {src}",
-        t("network re-solve, 0.05 % bonds broken (reuse, rtol 1e-6)", 200000), limit20)
+    fresh = t("network solve, fresh (rtol 1e-06)", 200000)
+    again = t("network re-solve, 0.05 % bonds broken (reuse, rtol 1e-6)", 200000)
+    add(f"network solve at 200000, fresh, rtol 1e-6: 5x faster than {src}", fresh, limit5)
+    add(f"network re-solve at 200000 (reuse): 20x faster than {src}", again, limit20)
+    if warm:  # the absolute figures (OpenPNM warm 2.7 s on its machine) as well
+        add("network solve at 200000, fresh: the issue's absolute figure", fresh, 0.55)
+        add("network re-solve at 200000 (reuse): the issue's absolute figure (2.7 s / 20)", again, 0.135)
     add("implicit heat step at 200000 after the first (amg-cg)",
         t("heat step, implicit (amg-cg, 10 dt_monotone): next steps", 200000), 0.1)
     add("implicit heat step at 200000 after the first (jacobi-cg)",
@@ -244,6 +247,9 @@ def main(argv=None) -> int:
     ap.add_argument("--direct-max", type=int, default=50000,
                     help="largest N for the sparse direct solver (default 50000: beyond, SuperLU fill-in takes "
                          "minutes and GBs)")
+    ap.add_argument("--krylov-max", type=int, default=200000,
+                    help="largest N for the unpreconditioned and Jacobi CG (default 200000: at 1e6 they need "
+                         "thousands of iterations, minutes per solve)")
     ap.add_argument("--out", type=Path, default=ROOT / "reports" / "bench")
     ap.add_argument("--one", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -257,7 +263,7 @@ def main(argv=None) -> int:
         ap.error(f"--sizes: every element count must be >= 10, got {args.sizes!r}")
     cache = args.out / "cache"
     if args.one:
-        print(json.dumps(one_size(args.one, args.repeats, args.direct_max, cache)))
+        print(json.dumps(one_size(args.one, args.repeats, args.direct_max, cache, args.krylov_max)))
         return 0
     import pandas as pd
 
@@ -269,7 +275,8 @@ def main(argv=None) -> int:
     for n in sizes:
         print(f"benchmark n = {n}", file=sys.stderr, flush=True)
         out = subprocess.run([sys.executable, "-m", "benchmarks.run", "--one", str(n), "--repeats",
-                              str(args.repeats), "--direct-max", str(args.direct_max), "--out", str(args.out)],
+                              str(args.repeats), "--direct-max", str(args.direct_max), "--krylov-max",
+                              str(args.krylov_max), "--out", str(args.out)],
                              cwd=ROOT, stdout=subprocess.PIPE, check=True, text=True, env=env)
         rows += json.loads(out.stdout)
     df = pd.DataFrame(rows)
