@@ -199,18 +199,26 @@ def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, met
     floating : ``"exclude"`` (default) or ``"refuse"`` clusters that touch no electrode.
     reuse : an earlier solution of a closely related network (the same elements and electrodes, some
         conductances changed or branches removed: a loading increment, a time step).  Its preconditioner and
-        its potentials (as the initial guess) are reused when the set of free elements is the same and the
-        method matches; otherwise the network is solved afresh.  The answer is the same either way, to
-        ``rtol``.
+        its potentials (as the initial guess) are reused when the method matches and the free elements are
+        the same or a subset of its own (elements that came loose); otherwise the network is solved afresh.
+        The answer is the same either way, to ``rtol``.
     """
     rs = reduce_network(graph, rho_e, potentials, injected_A, floating=floating)
     u = rs.u.copy()
     result = solver = None
     if len(rs.free):
         x0 = None
-        if (reuse is not None and reuse.solver is not None and reuse.solver.method == method
-                and reuse.free is not None and np.array_equal(reuse.free, rs.free)):
-            solver = reuse.solver.updated(rs.Kff)
+        same = reuse is not None and reuse.solver is not None and reuse.solver.method == method \
+            and reuse.free is not None
+        keep = None
+        if same and not np.array_equal(reuse.free, rs.free):
+            # elements that came loose since: restrict the old preconditioner to the ones still solved
+            same = len(reuse.free) > 0
+            if same:
+                keep = np.minimum(np.searchsorted(reuse.free, rs.free), len(reuse.free) - 1)
+                same = np.array_equal(reuse.free[keep], rs.free)
+        if same:
+            solver = reuse.solver.updated(rs.Kff, keep=keep)
             x0 = reuse.potential_V[rs.free]
             x0 = x0 if np.all(np.isfinite(x0)) else None
         else:

@@ -130,16 +130,33 @@ class LinearSolver:
         self.setup_s = time.perf_counter() - t0
         self._fresh = True
 
-    def updated(self, K) -> LinearSolver:
-        """A solver for the modified matrix ``K`` (same size) that reuses this one's preconditioner.
+    def updated(self, K, keep=None) -> LinearSolver:
+        """A solver for the modified matrix ``K`` that reuses this one's preconditioner.
 
-        ``direct`` factorises ``K`` afresh (a factorisation cannot be reused for another matrix).
+        ``keep``: the indices (into this solver's unknowns, increasing) that ``K``'s unknowns are, when some
+        unknowns have dropped out (elements that came loose); the preconditioner is then restricted to
+        them, ``P^T M P`` with ``P`` the injection, which stays symmetric positive definite.  ``direct``
+        factorises ``K`` afresh (a factorisation cannot be reused for another matrix).
         """
         K = sp.csr_matrix(K, dtype=float)
-        if K.shape != self.K.shape:
+        n_old = self.K.shape[0]
+        if keep is not None:
+            keep = np.asarray(keep, dtype=np.int64)
+            if keep.ndim != 1 or len(keep) != K.shape[0] or (len(keep) and (keep.min() < 0 or keep.max() >= n_old)):
+                raise ValueError(f"updated: keep must hold K's {K.shape[0]} unknowns as indices in [0, {n_old})")
+        elif K.shape != self.K.shape:
             raise ValueError(f"updated: K must keep the shape {self.K.shape}, got {K.shape}")
-        keep = None if self.method == "direct" else self._M
-        return LinearSolver(K, self.method, self.rtol, self.maxiter, self.on_fail, _preconditioner=keep)
+        M = None if self.method == "direct" else self._M
+        if M is not None and keep is not None:
+            old = M
+
+            def restricted(v, old=old, keep=keep):
+                w = np.zeros(n_old)
+                w[keep] = np.ravel(v)
+                return np.ravel(old @ w)[keep]
+
+            M = spla.LinearOperator((len(keep), len(keep)), matvec=restricted, dtype=float)
+        return LinearSolver(K, self.method, self.rtol, self.maxiter, self.on_fail, _preconditioner=M)
 
     def solve(self, b, x0=None) -> SolveResult:
         b = np.asarray(b, dtype=float)

@@ -163,3 +163,26 @@ def test_bad_input_refused(kwargs, match):
     args = {"rho_e": 1.0, "potentials": {"a": ([0], 1.0), "b": ([2], 0.0)}, **kwargs}
     with pytest.raises(ValueError, match=match):
         solve_network(chain(3), args.pop("rho_e"), args.pop("potentials"), **args)
+
+
+@pytest.mark.parametrize("loose", [False, True])
+def test_reuse_gives_the_fresh_answer(rod, loose):
+    """Re-solving after bonds break with ``reuse=`` (preconditioner and potentials of the previous solution)
+    gives the fresh solve's resistance, also when an element has come loose since (restricted
+    preconditioner)."""
+    d, g, bot, top = rod
+    el = {"top": (top, 1.0), "bottom": (bot, 0.0)}
+    first = solve_network(g, 1e-6, el, rtol=1e-10)
+    alive = np.ones(len(g.pairs), dtype=bool)
+    alive[np.random.default_rng(3).choice(len(alive), len(alive) // 200, replace=False)] = False
+    if loose:  # cut every bond of one free element
+        k = int(first.free[len(first.free) // 2])
+        alive &= ~np.any(g.pairs == k, axis=1)
+    gi = g.after_breakage(alive)
+    fresh = solve_network(gi, 1e-6, el, rtol=1e-10)
+    again = solve_network(gi, 1e-6, el, rtol=1e-10, reuse=first)
+    assert again.solver is not first.solver and again.solver._M is not None
+    assert again.solve.setup_s < 0.2 * first.solve.setup_s  # the preconditioner was not built again
+    assert (again.n_floating > first.n_floating) == loose
+    assert again.resistance_ohm == pytest.approx(fresh.resistance_ohm, rel=1e-12)
+    np.testing.assert_allclose(again.potential_V[again.free], fresh.potential_V[fresh.free], rtol=0, atol=1e-8)
