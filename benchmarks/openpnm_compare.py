@@ -3,7 +3,7 @@
     .venv/bin/python -m benchmarks.openpnm_compare [--sizes 5000,200000] [--repeats 5] [--profile]
 
 For each N: a rod r = 1 mm, l = 5 mm packed with ``dem.pack(Cylinder(...), n=N, seed=1)`` (cached in
-``reports/bench/cache/rod<N>_seed1.npz``; the 200000 packing takes minutes), contacts
+``reports/bench/cache/rod_n<N>_s1.npz``, shared with ``benchmarks.run``; the 200000 packing takes minutes), contacts
 ``dem.contacts.detect_contacts``, the dem-paper graph ``dem.surfaces.build``, rho_e = 0.73e-6 ohm m, the
 elements touching the top face at 1 V and the bottom face at 0 V.  The network is exported
 (``reports/bench/cache/openpnm_rod<N>.npz``: pairs, conductances shape_m / rho_e [S], coordinates, electrode
@@ -39,7 +39,6 @@ import os
 import platform
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -60,16 +59,12 @@ def log(msg: str) -> None:
 
 
 def _atomic_write(path: Path, write) -> None:
+    """``write(tmp)`` then rename onto ``path`` (dem.io.atomic_path), creating the folder first."""
+    from dem.io import atomic_path
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 # -- the side environment -------------------------------------------------------------------------------------
@@ -99,23 +94,10 @@ def rod():
 
 
 def cached_domain(n: int):
-    """The packed rod of N elements, seed 1 (x, r; bonds as stored), packed once and cached."""
-    from dem import pack
-    from dem.domain import Domain
+    """The packed rod of N elements, seed 1: the same cache as ``benchmarks.run`` (packed once, with its time)."""
+    from benchmarks.run import packed_rod
 
-    path = CACHE / f"rod{n}_seed1.npz"
-    if path.exists():
-        d = Domain.load(path)
-        if d.n != n or d.meta.get("seed") != 1:
-            raise ValueError(f"{path} holds n = {d.n}, seed {d.meta.get('seed')}: not the rod of n = {n}, seed 1")
-        return d
-    log(f"  packing n = {n} (cached afterwards in {path.relative_to(ROOT)})")
-    t = time.perf_counter()
-    d = pack(rod(), n=n, seed=1)
-    log(f"  packed in {time.perf_counter() - t:.1f} s")
-    CACHE.mkdir(parents=True, exist_ok=True)
-    d.save(path)  # atomic (dem.io.save_arrays)
-    return d
+    return packed_rod([], n, CACHE)
 
 
 def network(n: int):

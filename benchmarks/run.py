@@ -73,7 +73,7 @@ def _stage(rows, name, n, fn, repeats=1):
     return out
 
 
-def _packed(rows, n, cache: Path):
+def packed_rod(rows, n, cache: Path):
     """The rod packing of N elements, seed 1: from the cache, or packed (and cached) now."""
     from dem import Cylinder, pack
     from dem.domain import Domain
@@ -106,7 +106,7 @@ def one_size(n: int, repeats: int, direct_max: int, cache: Path, krylov_max: int
 
     rows: list[dict] = []
     rod = Cylinder((0, 0, 0), (0, 0, 1), 1e-3, 5e-3)
-    d = _packed(rows, n, cache)
+    d = packed_rod(rows, n, cache)
     bonds = _stage(rows, "contacts", n, lambda: detect_contacts(d.x, d.r), repeats)
     d = Domain(d.x, d.r, bonds, d.meta)
     g = _stage(rows, "surfaces (dem-paper)", n, lambda: build(d), repeats)
@@ -212,9 +212,8 @@ def _targets(df, openpnm_csv: Path) -> list[str]:
         import pandas as pd
 
         pnm = pd.read_csv(openpnm_csv)
-        col = next((c for c in pnm.columns if "openpnm" in c.lower() and "warm" in c.lower()), None)
-        if col is not None and (pnm.n == 200000).any():
-            warm = float(pnm[pnm.n == 200000][col].iloc[0])
+        if (pnm.n == 200000).any():  # written by benchmarks.openpnm_compare
+            warm = float(pnm[pnm.n == 200000].openpnm_warm_s.iloc[0])
     limit5 = warm / 5 if warm else 0.55
     limit20 = warm / 20 if warm else 0.135
     src = f"OpenPNM warm {warm:.3g} s here" if warm else "OpenPNM warm 2.7 s (issue's figure)"
@@ -243,7 +242,7 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", default="5000,20000,200000",
                     help="element counts (default 5000,20000,200000; add 1000000 for the million-element "
                          "targets: packing it takes ~20 min here, once, then it is cached)")
-    ap.add_argument("--repeats", type=int, default=5, help="repeats per timed stage (default 5)")
+    ap.add_argument("--repeats", type=int, default=3, help="repeats per timed stage (default 3)")
     ap.add_argument("--direct-max", type=int, default=50000,
                     help="largest N for the sparse direct solver (default 50000: beyond, SuperLU fill-in takes "
                          "minutes and GBs)")
@@ -287,7 +286,8 @@ def main(argv=None) -> int:
     expo = _exponents(df)
     notes = df[df.note.astype(str) != ""].groupby("stage", sort=False).note.apply(lambda s: "; ".join(
         f"N={n}: {v}" for n, v in zip(df.loc[s.index, "n"], s, strict=True)))
-    cmd = "python -m benchmarks.run" + ("" if args.sizes == "5000,20000,200000" else f" --sizes {args.sizes}")
+    cmd = "python -m benchmarks.run" + ("" if args.sizes == "5000,20000,200000" else f" --sizes {args.sizes}") \
+        + ("" if args.repeats == 3 else f" --repeats {args.repeats}")
     lines = ["# DEM engine stage timings", "", provenance(cmd), "",
              "Every stage runs with one thread (the CPU is shared); times are medians of "
              f"{args.repeats} repeats [s], rod r = 1 mm, l = 5 mm, seed 1. 'k' is the fitted exponent of "

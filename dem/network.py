@@ -195,7 +195,8 @@ def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, met
     potentials : ``{name: (indices or boolean mask, potential [V])}``.
     injected_A : optional ``(n,)`` currents injected at elements [A] (positive into the network).
     method, rtol : linear solver (see :mod:`dem.solvers`).  ``rtol`` bounds the residual; the resistance, from
-        the dissipated power, is accurate to about ``rtol^2`` (measured in ``reports/bench/``).
+        the dissipated power, is quadratic in the solver's error (at rtol 1e-6 it is within 1e-10 of a tight
+        solve: ``reports/bench/bench.md``).
     floating : ``"exclude"`` (default) or ``"refuse"`` clusters that touch no electrode.
     reuse : an earlier solution of a closely related network (the same elements and electrodes, some
         conductances changed or branches removed: a loading increment, a time step).  Its preconditioner and
@@ -208,20 +209,15 @@ def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, met
     result = solver = None
     if len(rs.free):
         x0 = None
-        same = reuse is not None and reuse.solver is not None and reuse.solver.method == method \
-            and reuse.free is not None
-        keep = None
-        if same and not np.array_equal(reuse.free, rs.free):
-            # elements that came loose since: restrict the old preconditioner to the ones still solved
-            same = len(reuse.free) > 0
-            if same:
-                keep = np.minimum(np.searchsorted(reuse.free, rs.free), len(reuse.free) - 1)
-                same = np.array_equal(reuse.free[keep], rs.free)
-        if same:
-            solver = reuse.solver.updated(rs.Kff, keep=keep)
-            x0 = reuse.potential_V[rs.free]
-            x0 = x0 if np.all(np.isfinite(x0)) else None
-        else:
+        old = None if reuse is None or reuse.solver is None or reuse.solver.method != method else reuse.free
+        if old is not None and len(old):
+            # where this network's free elements sit among the old ones (fewer if some came loose since)
+            keep = np.minimum(np.searchsorted(old, rs.free), len(old) - 1)
+            if np.array_equal(old[keep], rs.free):
+                solver = reuse.solver.updated(rs.Kff, keep=None if len(keep) == len(old) else keep, rtol=rtol)
+                x0 = reuse.potential_V[rs.free]
+                x0 = x0 if np.all(np.isfinite(x0)) else None
+        if solver is None:
             solver = LinearSolver(rs.Kff, method=method, rtol=rtol)
         result = solver.solve(rs.rhs, x0=x0)
         u[rs.free] = result.x

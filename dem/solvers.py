@@ -130,8 +130,9 @@ class LinearSolver:
         self.setup_s = time.perf_counter() - t0
         self._fresh = True
 
-    def updated(self, K, keep=None) -> LinearSolver:
-        """A solver for the modified matrix ``K`` that reuses this one's preconditioner.
+    def updated(self, K, keep=None, rtol: float | None = None) -> LinearSolver:
+        """A solver for the modified matrix ``K`` that reuses this one's preconditioner (``rtol``: this
+        one's unless given).
 
         ``keep``: the indices (into this solver's unknowns, increasing) that ``K``'s unknowns are, when some
         unknowns have dropped out (elements that came loose); the preconditioner is then restricted to
@@ -156,7 +157,8 @@ class LinearSolver:
                 return np.ravel(old @ w)[keep]
 
             M = spla.LinearOperator((len(keep), len(keep)), matvec=restricted, dtype=float)
-        return LinearSolver(K, self.method, self.rtol, self.maxiter, self.on_fail, _preconditioner=M)
+        return LinearSolver(K, self.method, self.rtol if rtol is None else rtol, self.maxiter, self.on_fail,
+                            _preconditioner=M)
 
     def solve(self, b, x0=None) -> SolveResult:
         b = np.asarray(b, dtype=float)
