@@ -97,7 +97,7 @@ def packed_rod(rows, n, cache: Path):
 
 
 def one_size(n: int, repeats: int, direct_max: int, cache: Path, krylov_max: int = 200000) -> list[dict]:
-    from dem import Cylinder, build, on_face
+    from dem import Cylinder, build, electrodes, on_face
     from dem.contacts import detect_contacts
     from dem.domain import Domain
     from dem.network import laplacian, reduce_network, solve_network
@@ -110,6 +110,14 @@ def one_size(n: int, repeats: int, direct_max: int, cache: Path, krylov_max: int
     bonds = _stage(rows, "contacts", n, lambda: detect_contacts(d.x, d.r), repeats)
     d = Domain(d.x, d.r, bonds, d.meta)
     g = _stage(rows, "surfaces (dem-paper)", n, lambda: build(d), repeats)
+    if n <= krylov_max:  # the tessellation model: Qhull's 4-D hull, exact clipping, volumes, face areas
+        gl = _stage(rows, "surfaces (dem-laguerre, tessellation)", n, lambda: build(d, "dem-laguerre", rod), 1)
+        ends = electrodes(gl, d, rod, {"top": ("top", 1.0), "bottom": ("bottom", 0.0)})
+        sol_l = _stage(rows, "network solve, dem-laguerre face electrodes, fresh (rtol 1e-6)", n,
+                       lambda: solve_network(gl, RHO_E, ends, rtol=1e-6), repeats)
+        r_exact = RHO_E * 5e-3 / (np.pi * 1e-6)
+        rows[-1]["note"] = (f"{len(gl.pairs)} facets; R / (rho l / A) - 1: "
+                            f"{sol_l.resistance_ohm / r_exact - 1:.1e}")
     c = g.shape_m / RHO_E
     _stage(rows, "assembly K", n, lambda: laplacian(d.n, g.pairs, c), repeats)
     el = {"top": (on_face(d, rod, "top"), 1.0), "bottom": (on_face(d, rod, "bottom"), 0.0)}
@@ -224,6 +232,9 @@ def _targets(df, openpnm_csv: Path) -> list[str]:
     if warm:  # the absolute figures (OpenPNM warm 2.7 s on its machine) as well
         add("network solve at 200000, fresh: the issue's absolute figure", fresh, 0.55)
         add("network re-solve at 200000 (reuse): the issue's absolute figure (2.7 s / 20)", again, 0.135)
+    add("dem-laguerre built at 200000 within one electrical solve (its own, fresh, rtol 1e-6)",
+        t("surfaces (dem-laguerre, tessellation)", 200000),
+        t("network solve, dem-laguerre face electrodes, fresh (rtol 1e-6)", 200000) or 0.0)
     add("implicit heat step at 200000 after the first (amg-cg)",
         t("heat step, implicit (amg-cg, 10 dt_monotone): next steps", 200000), 0.1)
     add("implicit heat step at 200000 after the first (jacobi-cg)",

@@ -1,8 +1,11 @@
 """Joule heating in a uniform field: the rod heated at 1 V (paper section 3.3, fig. 11).
 
 The rod of section 3.1 (r = 1 mm, l = 5 mm, AISI 304L: rho_e 0.73e-6 ohm m, rho_c 7900 kg/m^3,
-c 500 J/(kg K)), 1 V across the end faces (imposed on the elements touching them), eta = 1, adiabatic,
-heated for t = 0.01 s from 293.15 K.
+c 500 J/(kg K)), 1 V across the end faces, eta = 1, adiabatic, heated for t = 0.01 s from 293.15 K.  The
+electrodes are each model's own (``dem.electrodes``, rule "auto"): ``dem-paper`` imposes the potentials on
+the elements touching the end faces (the paper's rule: the heated length is then ``l - 2 rbar`` short of
+the theory's ``l``); ``dem-laguerre`` on the end faces themselves (the Joule power of a face branch heats
+its cell).
 
 Physics: electrical + thermal, *conduction off*.  The field is uniform, so conduction carries no net heat
 across any section and cannot change the heat content; the paper solves the electrical network once and
@@ -45,7 +48,7 @@ import numpy as np
 
 from cases.case import STEEL_304L, Case, row
 from cases.geometry import rod
-from dem import build, on_face, pack, solve_network
+from dem import build, electrodes, pack, solve_network
 from dem import thermal as th
 from dem.contacts import DEFAULT_GAP
 from dem.io import save_arrays
@@ -86,9 +89,9 @@ class JouleRodCase(Case):
         domain = pack(container, n=n, seed=seed).with_contacts(DEFAULT_GAP)
         t1 = time.perf_counter()
         graph = build(domain, model, container)
-        top, bottom = on_face(domain, container, "top"), on_face(domain, container, "bottom")
-        sol = solve_network(graph, self.material.rho_e, {"top": (top, self.voltage_V), "bottom": (bottom, 0.0)},
-                            method="direct")
+        # the model's own electrodes: the end faces for dem-laguerre, the elements touching them for dem-paper
+        ends = electrodes(graph, domain, container, {"top": ("top", self.voltage_V), "bottom": ("bottom", 0.0)})
+        sol = solve_network(graph, self.material.rho_e, ends, method="direct")
         t2 = time.perf_counter()
         mat = thermal_material(self.material)
         res = th.simulate(graph, sol, mat, t_end=self.t_end_s, dt=self.record_dt_s, eta=self.eta,

@@ -3,8 +3,9 @@
 Bar 7 x 1 x 1 mm (x, y, z) with two symmetric notches 0.5 mm long (3.25 <= x <= 3.75 mm) and 0.25 mm deep
 cut into y = 0 and y = 1 mm: the notch section is 0.5 x 1 mm (``cases.geometry.notch``, 6.75 mm^3; the
 paper's ~7).  AISI 304L (rho_e 0.73e-6 ohm m, rho_c 7900 kg/m^3, c 500 J/(kg K), lambda 15 W/(m K)).
-0 V on the elements touching x = 0 ("left"), 1 V on those touching x = 7 mm ("right"); eta = 1; every
-boundary adiabatic; 0.01 s of heating from 293.15 K.
+0 V on x = 0 ("left"), 1 V on x = 7 mm ("right"), each model's own way (``dem.electrodes``): ``dem-paper``
+on the elements touching the faces (the paper's rule), ``dem-laguerre`` on the faces themselves (face
+electrodes); eta = 1; every boundary adiabatic; 0.01 s of heating from 293.15 K.
 
 Physics: electrical (solved once: the field does not change) + thermal *with conduction*: at the notch the
 Joule source is concentrated and conduction carries heat out of it within 0.01 s (diffusion length
@@ -53,7 +54,7 @@ import numpy as np
 
 from cases.case import STEEL_304L, Case, row
 from cases.geometry import MM, notch
-from dem import build, on_face, pack, solve_network
+from dem import build, electrodes, pack, solve_network
 from dem import thermal as th
 from dem.contacts import DEFAULT_GAP
 from dem.io import save_arrays
@@ -131,8 +132,9 @@ class NotchCase(Case):
         domain = pack(container, n=n, seed=seed).with_contacts(DEFAULT_GAP)
         t1 = time.perf_counter()
         graph = build(domain, model, container)
-        left, right = on_face(domain, container, "left"), on_face(domain, container, "right")
-        sol = solve_network(graph, self.material.rho_e, {"right": (right, self.voltage_V), "left": (left, 0.0)})
+        # the model's own electrodes: the end faces for dem-laguerre, the elements touching them for dem-paper
+        sol = solve_network(graph, self.material.rho_e, electrodes(
+            graph, domain, container, {"right": ("right", self.voltage_V), "left": ("left", 0.0)}))
         t2 = time.perf_counter()
         mat = thermal_material(self.material)
         system = th.thermal_system(graph, mat, th.joule_sources(graph, sol, self.eta), conduction=self.conduction)

@@ -20,9 +20,12 @@ corner P2 every element lies on one side of the point (the nearest centre is ~1.
 extrapolates the last ~rbar to the edge.  Also recorded: ``[nearest]`` (the nearest element's potential)
 and ``[idw]`` (inverse-distance mean of the same elements), each against the same FEM value.
 
-What the error is made of: the potentials are imposed on element *centres*, ~rbar inside the electrode
-faces (``electrode_gap_m@ground`` / ``@source``, in rbar), so the DEM solves a plate whose electrodes sit
-~rbar nearer each other than the FEM's (R lower, the potential pulled towards the nearer electrode).
+Electrodes: each model's own (``dem.electrodes``, rule "auto").  ``dem-paper``: the paper's rule, the
+potentials imposed on the elements touching the faces, i.e. on element *centres* ~rbar inside the electrode
+faces (``electrode_gap_rbar@ground`` / ``@source``), so that model solves a plate whose electrodes sit ~rbar
+nearer each other than the FEM's (R lower, the potential pulled towards the nearer electrode).
+``dem-laguerre``: the faces themselves (face electrodes, exact face areas per cell, the hole's cylinder
+included), the FEM's boundary condition.
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ import numpy as np
 
 from cases.case import STEEL_304L, Case, row
 from cases.geometry import MM, plate
-from dem import build, on_face, pack, solve_network
+from dem import build, electrodes, on_face, pack, solve_network
 from dem.contacts import DEFAULT_GAP
 from dem.io import save_arrays
 
@@ -71,8 +74,9 @@ class PlateCase(Case):
         t1 = time.perf_counter()
         graph = build(domain, model, container)
         ground, source = on_face(domain, container, "ground"), on_face(domain, container, "source")
-        sol = solve_network(graph, self.material.rho_e, {"source": (source, self.voltage_V),
-                                                         "ground": (ground, 0.0)})
+        # the model's own electrodes: the faces themselves for dem-laguerre, the touching elements for dem-paper
+        sol = solve_network(graph, self.material.rho_e, electrodes(
+            graph, domain, container, {"source": ("source", self.voltage_V), "ground": ("ground", 0.0)}))
         t2 = time.perf_counter()
         rbar = domain.rbar
         rows = []

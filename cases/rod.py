@@ -1,16 +1,24 @@
 """Uniform field in a rod (paper section 3.1, table III, fig. 7).
 
-Cylinder r = 1 mm, l = 5 mm, AISI 304L (rho_e = 0.73e-6 ohm m), 1 V across the ends.  The potentials are
-imposed on the elements touching the end faces, so the reference is the resistance of the rod between the
-planes through those elements' centres, taken as the paper does: ``R_th = rho_e (l - 2 rbar) / (pi r^2)``.
-Electrical only: no thermal work is done.
+Cylinder r = 1 mm, l = 5 mm, AISI 304L (rho_e = 0.73e-6 ohm m), 1 V across the ends.  Electrical only: no
+thermal work is done.  The electrodes are each model's own (``dem.electrodes(..., rule="auto")``):
+
+- ``dem-paper``: the paper's rule, potentials imposed on the elements touching the end faces; the reference
+  is the resistance of the rod between the planes through those elements' centres, taken as the paper
+  does: ``R_th = rho_e (l - 2 rbar) / (pi r^2)``;
+- ``dem-laguerre``: the end faces themselves (face electrodes: each cell joined to its face's potential by
+  ``A_face / (rho_e h_i)``); the reference is the whole rod's ``rho_e l / (pi r^2)``.  The model is then
+  exact for this field (a linear potential solves the two-point-flux scheme), so what is left is round-off.
+  ``resistance_ohm[touching]`` is the same model with the paper's rule, against ``R_th``.
 
 Besides the resistance, each point records what explains its error:
 
 - ``electrode_gap_m``: the mean distance of the electrode elements' centres from their end face; the paper's
   reference assumes ``rbar``;  ``resistance_ohm@offset`` compares R with ``rho_e l_eff / (pi r^2)``, where
-  ``l_eff`` is measured between the mean electrode planes (what is left is the network's own error);
-- ``resistance_ohm@gap=0.01`` / ``@gap=0.02``: R on the same packing bonded with looser contact rules;
+  ``l_eff`` is measured between the mean electrode planes (what is left is the network's own error), both with
+  the paper's rule;
+- ``resistance_ohm@gap=0.01`` / ``@gap=0.02``: R (paper's rule) on the same packing bonded with looser contact
+  rules;
 - ``coordination_mean``, ``fraction``, ``fraction_core``: packing quality (walls are less dense);
 - ``current_share@wall``: the share of the current crossing the mid-plane ``z = l/2`` through the outer ring
   ``rho > r - 2 rbar``, against that ring's share of the area (the reference): below 1 means the wall layer
@@ -25,7 +33,7 @@ import time
 
 import numpy as np
 
-from dem import build, on_face, pack, quality, solve_network
+from dem import build, electrodes, on_face, pack, quality, solve_network
 from dem.contacts import DEFAULT_GAP
 
 from .case import STEEL_304L, Case, row
@@ -54,16 +62,22 @@ class RodCase(Case):
         domain = pack(container, n=n, seed=seed).with_contacts(DEFAULT_GAP)
         rho = self.material.rho_e
         area = np.pi * self.radius_m**2
+        ends = {"top": ("top", self.voltage_V), "bottom": ("bottom", 0.0)}
 
-        def resistance(d):
+        def resistance(d, rule="auto"):
             g = build(d, model, container)
-            bot, top = on_face(d, container, "bottom"), on_face(d, container, "top")
-            return solve_network(g, rho, {"top": (top, self.voltage_V), "bottom": (bot, 0.0)}), bot, top, g
+            return solve_network(g, rho, electrodes(g, d, container, ends, rule)), g
 
-        sol, bot, top, graph = resistance(domain)
+        sol, graph = resistance(domain)
         wall = time.perf_counter() - t0
         rbar = domain.rbar
         r_th = rho * (self.length_m - 2 * rbar) / area
+        # the model's own electrodes: the end faces themselves where it knows their areas (reference: the
+        # whole rod), the touching elements otherwise (reference: the paper's, between their mean planes)
+        faces = bool(getattr(graph, "faces", None))
+        r_ref = rho * self.length_m / area if faces else r_th
+        bot, top = on_face(domain, container, "bottom"), on_face(domain, container, "top")
+        touching = solve_network(graph, rho, electrodes(graph, domain, container, ends, "touching")) if faces else sol
         gap_bot = float(np.mean(domain.x[bot, 2]))
         gap_top = float(np.mean(self.length_m - domain.x[top, 2]))
         l_eff = self.length_m - gap_bot - gap_top
@@ -79,8 +93,9 @@ class RodCase(Case):
         area_share = 1.0 - ((self.radius_m - 2 * rbar) / self.radius_m) ** 2
         j_core = float(flux[~ring].sum()) / (np.pi * (self.radius_m - 2 * rbar) ** 2)
         j_theory = self.voltage_V / (rho * (self.length_m - 2 * rbar))
-        rows = [row("resistance_ohm", sol.resistance_ohm, r_th),
-                row("resistance_ohm@offset", sol.resistance_ohm, rho * l_eff / area),
+        rows = [row("resistance_ohm", sol.resistance_ohm, r_ref),
+                row("resistance_ohm[touching]", touching.resistance_ohm, r_th),
+                row("resistance_ohm@offset", touching.resistance_ohm, rho * l_eff / area),
                 row("electrode_gap_m", 0.5 * (gap_bot + gap_top), rbar),
                 row("electrode_elements", len(bot) + len(top)),
                 row("floating_elements", sol.n_floating),
@@ -91,8 +106,8 @@ class RodCase(Case):
                 row("fraction_core", q["fraction_core"]),
                 row("current_share@wall", share, area_share),
                 row("current_density_A_m2@core", j_core, j_theory)]
-        for gap in (0.01, 0.02):
-            r_gap = resistance(domain.with_contacts(gap))[0].resistance_ohm
+        for gap in (0.01, 0.02) if not faces else ():  # (dem-laguerre's cells do not depend on the bonds)
+            r_gap = resistance(domain.with_contacts(gap), "touching")[0].resistance_ohm
             rows.append(row(f"resistance_ohm@gap={gap:g}", r_gap, r_th))
         for r in rows:
             r.update(n_elements=domain.n, wall_s=wall if r["quantity"] == "resistance_ohm" else float("nan"))
@@ -112,7 +127,7 @@ class RodCase(Case):
         for n, g in d.groupby("n_target"):
             def m(q, col="rel_error", g=g):
                 return g[g.quantity == q][col].mean()
-            out.append(f"| {n} | {100 * m('resistance_ohm'):+.2f} | {100 * m('resistance_ohm@offset'):+.2f} | "
+            out.append(f"| {n} | {100 * m('resistance_ohm[touching]'):+.2f} | {100 * m('resistance_ohm@offset'):+.2f} | "
                        f"{m('electrode_gap_m', 'value') / m('rbar_m', 'value'):.3f} | "
                        f"{100 * m('resistance_ohm@gap=0.01'):+.2f} | {100 * m('resistance_ohm@gap=0.02'):+.2f} | "
                        f"{m('coordination_mean', 'value'):.2f} | {m('fraction', 'value'):.3f} "

@@ -55,6 +55,28 @@ Computation (all of it in units of rbar about the centroid of the packing; SI ou
 * Cost: Qhull's 4D hull dominates.  Rod, 2 shared cores: 0.2-0.3 s at 5000 elements, 1 s at 20000, 10-12 s
   at 200000 (Qhull 8-9 s of it), about 4x one AMG-CG solve of the same network.
 
+Face electrodes (:func:`dem.face_electrode`)
+--------------------------------------------
+The tessellation also gives, for every named face of the solid, the area ``a_i`` of the face inside each
+clipped cell, exactly: a plane face is the section of the cell by the plane (edge crossings, ordered about
+the normal) clipped by the other planes and the cylinder of each part it bounds; a cylinder face is
+``R ∫ L(φ) dφ``, the cell's chord along the axis integrated in closed form between breakpoints
+(:mod:`dem.cylarea`).  A face of the base is its surface in the signed sum of all parts (a cutter removes its
+piece); a face of cutter k is its surface in part k alone.  The face's potential reaches cell i through a
+boundary branch ``a_i / (rho_e h_i)``, the two-point flux between the centre and the face:
+
+* plane face: ``h_i`` the centre's distance to the plane.  A linear potential with the face as an
+  equipotential solves the scheme exactly (the rod and the box: R = rho L / A to 1e-15);
+* cylinder face of radius R: ``h_i = R |ln(rho_i / R)|``, the exact length of the radial (log) field.  At any
+  curved equipotential, Laplace's equation fixes the second normal derivative (``u_ss = -kappa u_s``), so
+  this length is consistent to second order for every field; the straight ``|rho_i - R|`` is first order
+  (coaxial shell, N = 1000 / 4000 / 16000: +0.05 / +0.02 / +0.01 % against +0.73 / +0.29 / +0.12 %).  For a
+  centre nearer the axis than R / 2 (a cylinder a few elements across) the straight distance is used.
+
+Distances are floored at ``DISTANCE_FLOOR r_i`` (a centre on the face: a nearly imposed potential, never an
+infinite conductance).  The face branch's Joule power heats its own cell (``dem.thermal.joule_sources``).
+Faces of a convex ``TriangleMesh`` are supported when each of its planar facets carries one face label.
+
 Broken bonds (:meth:`LaguerreGraph.after_breakage`)
 ----------------------------------------------------
 A branch here is a facet, not a bond, so the rule of what a crack cuts is ours.  Keeping only the bonded
@@ -79,6 +101,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import ConvexHull
 
+from .cylarea import cylinder_area
 from .surfaces import TransportGraph
 
 #: facets of clipped area below this many rbar^2 carry no branch (round-off slivers)
@@ -87,6 +110,9 @@ AREA_FLOOR = 1e-12
 FRAME_MARGIN, FRAME_SPACING = 4.0, 4.0
 #: a facet is parallel to the cylinder axis (strip, not ellipse) below this |cos theta|
 PARALLEL_COS = 1e-12
+#: centre-to-face distances are floored at this fraction of the element radius (a centre on the face would
+#: give an infinite conductance; the floor makes it a nearly imposed potential instead)
+DISTANCE_FLOOR = 1e-3
 #: longest bond path that witnesses a facet (see the module docstring)
 MAX_WITNESS = 3
 _TOL = 1e-9  # geometric slack of the inside/outside tests, in rbar
@@ -99,23 +125,26 @@ _TOL = 1e-9  # geometric slack of the inside/outside tests, in rbar
 class _Part:
     planes: list  # [(n (3,), d)]
     cyl: tuple | None  # (b (3,), a (3,), R)
+    tags: list = None  # per plane, the face it bounds: (primitive, face name) or (primitive, frozenset of names)
+    cyl_tag: tuple | None = None
 
 
-def _box_part(c) -> _Part:
+def _box_part(c, prim=0) -> _Part:
     planes = []
     for k in range(3):
         e = np.zeros(3)
         e[k] = 1.0
         planes += [(-e, -float(c.lo[k])), (e, float(c.hi[k]))]
-    return _Part(planes, None)
+    return _Part(planes, None, [(prim, f) for f in c._default_faces])
 
 
-def _cylinder_part(c) -> _Part:
+def _cylinder_part(c, prim=0) -> _Part:
     a, b = np.asarray(c.axis, float), np.asarray(c.base, float)
-    return _Part([(-a, -float(a @ b)), (a, float(a @ b) + c.length)], (b, a, float(c.radius)))
+    return _Part([(-a, -float(a @ b)), (a, float(a @ b) + c.length)], (b, a, float(c.radius)),
+                 [(prim, "bottom"), (prim, "top")], (prim, "side"))
 
 
-def _mesh_part(c) -> _Part:
+def _mesh_part(c, prim=0) -> _Part:
     v, t = c.v, c.t
     p0, p1, p2 = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
     nrm = np.cross(p1 - p0, p2 - p0)
@@ -125,6 +154,10 @@ def _mesh_part(c) -> _Part:
     # convex iff every vertex lies on the inner side of every face plane
     key = np.round(np.c_[nrm, d / scale] * 1e9).astype(np.int64)
     _, first = np.unique(key, axis=0, return_index=True)
+    _, plane_of = np.unique(key, axis=0, return_inverse=True)
+    names = [set() for _ in first]
+    for tri, pl in enumerate(plane_of.ravel()):
+        names[pl].add(c.label_names.get(int(c.labels[tri]), str(int(c.labels[tri]))))
     nrm, d = nrm[first], d[first]
     worst = max(float(np.max(v[k:k + 2048] @ nrm.T - d[None, :])) for k in range(0, len(v), 2048))
     if worst > 1e-9 * scale:
@@ -132,32 +165,33 @@ def _mesh_part(c) -> _Part:
             "dem-laguerre clips cells exactly by convex parts; this TriangleMesh is not convex (a vertex lies "
             f"{worst:.3g} m outside a face plane). Non-convex meshes are not supported: write the solid as a "
             "Difference of primitives, or split it")
-    return _Part([(nrm[k], float(d[k])) for k in range(len(d))], None)
+    return _Part([(nrm[k], float(d[k])) for k in range(len(d))], None,
+                 [(prim, frozenset(names[k])) for k in range(len(d))])
 
 
-def _convex_part(c) -> _Part:
+def _convex_part(c, prim=0) -> _Part:
     from .containers import Box, Cylinder, TriangleMesh
 
     if isinstance(c, Box):
-        return _box_part(c)
+        return _box_part(c, prim)
     if isinstance(c, Cylinder):
-        return _cylinder_part(c)
+        return _cylinder_part(c, prim)
     if isinstance(c, TriangleMesh):
-        return _mesh_part(c)
+        return _mesh_part(c, prim)
     raise NotImplementedError(f"dem-laguerre cannot clip by a {type(c).__name__} as a convex part "
                               "(Box, Cylinder or a convex TriangleMesh)")
 
 
 def _intersect(p: _Part, q: _Part) -> _Part:
-    cyl = p.cyl or q.cyl
+    cyl, cyl_tag = (p.cyl, p.cyl_tag) if p.cyl is not None else (q.cyl, q.cyl_tag)
     if p.cyl is not None and q.cyl is not None:
         (b1, a1, r1), (b2, a2, r2) = p.cyl, q.cyl
         off = (b2 - b1) - ((b2 - b1) @ a1) * a1
         if abs(abs(a1 @ a2) - 1.0) > 1e-12 or np.linalg.norm(off) > 1e-12 * max(r1, r2):
             raise NotImplementedError("dem-laguerre: a part bounded by two non-coaxial cylinders is not "
                                       "supported")
-        cyl = p.cyl if r1 <= r2 else q.cyl
-    return _Part(p.planes + q.planes, cyl)
+        cyl, cyl_tag = (p.cyl, p.cyl_tag) if r1 <= r2 else (q.cyl, q.cyl_tag)
+    return _Part(p.planes + q.planes, cyl, p.tags + q.tags, cyl_tag)
 
 
 def _parts(container) -> list:
@@ -174,7 +208,8 @@ def _parts(container) -> list:
                 if not (np.any(boxes[i][1] <= boxes[j][0]) or np.any(boxes[j][1] <= boxes[i][0])):
                     raise NotImplementedError("dem-laguerre needs the cutters of a Difference to be disjoint "
                                               "(their bounding boxes overlap)")
-        return [(1.0, base)] + [(-1.0, _intersect(base, _convex_part(c))) for c in container.cutters]
+        return [(1.0, base)] + [(-1.0, _intersect(base, _convex_part(c, k + 1)))
+                                for k, c in enumerate(container.cutters)]
     return [(1.0, _convex_part(container))]
 
 
@@ -668,6 +703,27 @@ def _clipped_areas(fidx, pairs, start, ring, pv, y, tsign, planes, npl, cyl, has
 
 
 @numba.njit(cache=True)
+def _sort_about(pts, k, n, out, off):  # pragma: no cover - compiled
+    """The convex polygon of the points pts[:k] (in a plane of unit normal n), counter-clockwise about n,
+    into out[off:off + k]."""
+    t = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = t - (t @ n) * n
+    u /= np.sqrt(u @ u)
+    v = np.array([n[1] * u[2] - n[2] * u[1], n[2] * u[0] - n[0] * u[2], n[0] * u[1] - n[1] * u[0]])
+    ctr = np.zeros(3)
+    for i in range(k):
+        ctr += pts[i]
+    ctr /= k
+    ang = np.empty(k)
+    for i in range(k):
+        dd = pts[i] - ctr
+        ang[i] = np.arctan2(dd @ v, dd @ u)
+    order = np.argsort(ang)
+    for i in range(k):
+        out[off + i] = pts[order[i]]
+
+
+@numba.njit(cache=True)
 def _cut_polyhedron(fv, fs, fn, nf, nx, ny, nz, d, gv, gs, gn, cut, capbuf):  # pragma: no cover - compiled
     """Polyhedron (faces fv[fs[f]:fs[f+1]], outward unit normals fn) ∩ {n . x <= d} into g*; returns the new
     face count (0: empty).  The cap face's vertices are the cut points, ordered by angle about n."""
@@ -699,22 +755,7 @@ def _cut_polyhedron(fv, fs, fn, nf, nx, ny, nz, d, gv, gs, gn, cut, capbuf):  # 
                 nu += 1
         if nu >= 3:
             nvec = np.array([nx, ny, nz])
-            t = np.array([1.0, 0.0, 0.0]) if abs(nx) < 0.9 else np.array([0.0, 1.0, 0.0])
-            u = t - (t @ nvec) * nvec
-            u /= np.sqrt(u @ u)
-            v = np.array([nvec[1] * u[2] - nvec[2] * u[1], nvec[2] * u[0] - nvec[0] * u[2],
-                          nvec[0] * u[1] - nvec[1] * u[0]])
-            ctr = np.zeros(3)
-            for i in range(nu):
-                ctr += capbuf[i]
-            ctr /= nu
-            ang = np.empty(nu)
-            for i in range(nu):
-                dd = capbuf[i] - ctr
-                ang[i] = np.arctan2(dd @ v, dd @ u)
-            order = np.argsort(ang)
-            for i in range(nu):
-                gv[m + i] = capbuf[order[i]]
+            _sort_about(capbuf, nu, nvec, gv, m)
             m += nu
             gn[ng] = nvec
             ng += 1
@@ -835,6 +876,204 @@ def _cell_volumes(cells, cstart, cfacet, csign, pairs, start, ring, pv, y, tsign
 
 
 # ---------------------------------------------------------------------------------------------------------
+# face areas: the part of a named face of the solid that each clipped cell covers
+# ---------------------------------------------------------------------------------------------------------
+@numba.njit(cache=True)
+def _load_halfspaces(i, cstart, cfacet, csign, pairs, start, ring, pv, y, nrm, d):  # pragma: no cover
+    """The half-spaces nrm . z <= d of power cell i (outward facet normals); returns their count."""
+    f0 = cstart[i]
+    nf = cstart[i + 1] - f0
+    for g in range(nf):
+        f = cfacet[f0 + g]
+        a0, a1 = pairs[f, 0], pairs[f, 1]
+        nx, ny, nz = y[a1, 0] - y[a0, 0], y[a1, 1] - y[a0, 1], y[a1, 2] - y[a0, 2]
+        nn = csign[f0 + g] / np.sqrt(nx * nx + ny * ny + nz * nz)
+        nrm[g, 0], nrm[g, 1], nrm[g, 2] = nx * nn, ny * nn, nz * nn
+        v = pv[ring[start[f]]]
+        d[g] = nrm[g, 0] * v[0] + nrm[g, 1] * v[1] + nrm[g, 2] * v[2]
+    return nf
+
+
+@numba.njit(cache=True)
+def _section(i, cstart, cfacet, pairs, start, ring, pv, n, dd, cut, poly):  # pragma: no cover - compiled
+    """Polygon of power cell i ∩ the plane n . z = dd, counter-clockwise about n, into poly; its vertex count.
+
+    The crossing of an edge is computed from its end below the plane to the end above, so that the two
+    facets sharing the edge give bitwise the same point (duplicates are then dropped exactly)."""
+    nc = 0
+    for g in range(cstart[i], cstart[i + 1]):
+        f = cfacet[g]
+        s, e = start[f], start[f + 1]
+        k = e - s
+        for v in range(k):
+            p, q = ring[s + v], ring[s + (v + 1) % k]
+            sp = n[0] * pv[p, 0] + n[1] * pv[p, 1] + n[2] * pv[p, 2] - dd
+            sq = n[0] * pv[q, 0] + n[1] * pv[q, 1] + n[2] * pv[q, 2] - dd
+            if (sp <= 0.0) == (sq <= 0.0):
+                continue
+            if sq <= 0.0:
+                p, q, sp, sq = q, p, sq, sp
+            t = sp / (sp - sq)
+            x0 = pv[p, 0] + t * (pv[q, 0] - pv[p, 0])
+            x1 = pv[p, 1] + t * (pv[q, 1] - pv[p, 1])
+            x2 = pv[p, 2] + t * (pv[q, 2] - pv[p, 2])
+            dup = False
+            for c in range(nc):
+                if cut[c, 0] == x0 and cut[c, 1] == x1 and cut[c, 2] == x2:
+                    dup = True
+                    break
+            if not dup:
+                if nc >= cut.shape[0]:
+                    return -1
+                cut[nc, 0], cut[nc, 1], cut[nc, 2] = x0, x1, x2
+                nc += 1
+    if nc < 3:
+        return 0
+    _sort_about(cut, nc, n, poly, 0)
+    return nc
+
+
+@numba.njit(cache=True)
+def _face_areas(cells, cstart, cfacet, csign, pairs, start, ring, pv, y, is_plane, surf, psign, pplanes, pnpl,
+                pcyl, phas):  # pragma: no cover - compiled
+    """Area of the face surface inside each listed cell ∩ the solid.
+
+    The surface is the plane ``surf[:3] . z = surf[3]`` (is_plane) or the cylinder ``surf`` = (b, a, R).
+    Parts t (sign psign[t], planes pplanes[t, :pnpl[t]], cylinder pcyl[t] if phas[t]) bound the face: the
+    face's own plane or cylinder is not among them."""
+    out = np.zeros(len(cells))
+    mx = 8
+    for q in range(len(cells)):
+        mx = max(mx, cstart[cells[q] + 1] - cstart[cells[q]])
+    nrm = np.empty((mx + pplanes.shape[1] + 1, 3))
+    dv = np.empty(mx + pplanes.shape[1] + 1)
+    cut = np.empty((4 * mx + 64, 3))
+    poly = np.empty((4 * mx + 64, 3))
+    cap = 3 * (4 * mx + 64 + pplanes.shape[1]) + 16
+    bufa = np.empty((cap, 3))
+    bufb = np.empty((cap, 3))
+    bufc = np.empty((cap, 3))
+    cutb = np.empty((cap, 3))
+    mapped = np.empty((cap, 3))
+    flags = np.empty(cap, dtype=np.int64)
+    n = surf[0:3].copy()
+    for q in range(len(cells)):
+        i = cells[q]
+        tot = 0.0
+        if is_plane:
+            k = _section(i, cstart, cfacet, pairs, start, ring, pv, n, surf[3], cut, poly)
+            if k < 0:
+                raise RuntimeError("dem-laguerre: a cell section has more vertices than expected")
+            if k < 3:
+                continue
+            for t in range(len(psign)):
+                tot += psign[t] * _clip_part(poly, k, n, pplanes[t], pnpl[t], pcyl[t], phas[t], bufa, bufb, bufc,
+                                             cutb, mapped, flags)
+        else:
+            nf = _load_halfspaces(i, cstart, cfacet, csign, pairs, start, ring, pv, y, nrm, dv)
+            for t in range(len(psign)):
+                for p in range(pnpl[t]):
+                    nrm[nf + p, 0] = pplanes[t, p, 0]
+                    nrm[nf + p, 1] = pplanes[t, p, 1]
+                    nrm[nf + p, 2] = pplanes[t, p, 2]
+                    dv[nf + p] = pplanes[t, p, 3]
+                tot += psign[t] * cylinder_area(nrm, dv, nf + pnpl[t], surf[0:3], surf[3:6], surf[6])
+        out[q] = max(tot, 0.0)
+    return out
+
+
+def _face_owner(container, name):
+    """(primitive index, the face's name within that primitive) of a face name of ``container``."""
+    from .containers import Difference, TriangleMesh
+
+    prims = [container] if not isinstance(container, Difference) else [container.base, *container.cutters]
+    owners = [k for k, p in enumerate(prims) if name in p.face_names]
+    if len(owners) != 1:
+        container.face_distance(name, np.zeros((1, 3)))  # the container's own error: unknown or ambiguous
+        raise KeyError(f"unknown face {name!r}")
+    p = prims[owners[0]]
+    return owners[0], (name if isinstance(p, TriangleMesh) else p._canonical(name))
+
+
+def _face_plans(container, parts, names) -> dict:
+    """How to integrate a named face over the cells: ``[(is_plane, surface, [(sign, part index, drop)])]``.
+
+    A face of the base (or of a single convex solid) is its surface inside the signed sum of all parts; a face
+    of cutter k is its surface inside part k (base ∩ cutter k) alone.  ``drop`` is the index of the face's
+    own plane in that part (not a constraint on it), or -1 for a cylindrical face."""
+    def plans(name):
+        prim, canon = _face_owner(container, name)
+        own = parts[0][1] if prim == 0 else parts[prim][1]
+        uses = list(range(len(parts))) if prim == 0 else [prim]
+        out = []
+        for k, tag in enumerate(own.tags):
+            if tag[0] != prim or not (tag[1] == canon or (isinstance(tag[1], frozenset) and canon in tag[1])):
+                continue
+            if isinstance(tag[1], frozenset) and len(tag[1]) > 1:
+                raise NotImplementedError(f"dem-laguerre: face {name!r} shares a plane with face(s) "
+                                          f"{', '.join(sorted(tag[1] - {canon}))}: its area per cell is not "
+                                          "supported (give each planar facet of the mesh one face label)")
+            n, d = own.planes[k]
+            use = []
+            for t in uses:
+                sign, part = parts[t]
+                drop = part.tags.index(tag)
+                use.append((sign if prim == 0 else 1.0, t, drop))
+            out.append((True, (n, d), use))
+        if own.cyl is not None and own.cyl_tag == (prim, canon):
+            b, a, R = own.cyl
+            use = []
+            for t in uses:
+                sign, part = parts[t]
+                if part.cyl_tag != own.cyl_tag and part.cyl is not None and part.cyl[2] < R:
+                    continue  # a coaxial cylinder of smaller radius in this part: the surface lies outside it
+                use.append((sign if prim == 0 else 1.0, t, -1))
+            out.append((False, own.cyl, use))
+        if not out:
+            raise NotImplementedError(f"dem-laguerre: no plane or cylinder of the solid carries face {name!r}")
+        return out
+
+    return {name: plans(name) for name in names}
+
+
+def _run_face(plan, cells, cell_lists, tess, parts, centre, scale, y, rad) -> tuple:
+    """Area (len(cells),) [scale^2] of one named face in each listed cell, and the cell-to-face geometric
+    factor ``sum_s a_s / h_s`` [scale] over the face's surfaces s (module docstring, "Face electrodes")."""
+    cstart, cfacet, csign = cell_lists
+    pairs, start, ring, pv, pts = tess
+    area = np.zeros(len(cells))
+    shape = np.zeros(len(cells))
+    for is_plane, surface, use in plan:
+        # a plane face is clipped by its parts' other planes and cylinder; a cylinder face by their planes only
+        # (the part's cylinder is the face's own, or a coaxial larger one that contains it)
+        sub = [(sign, _Part([q for k, q in enumerate(parts[t][1].planes) if k != drop],
+                            parts[t][1].cyl if is_plane else None)) for sign, t, drop in use]
+        if not sub:
+            continue
+        psign, pplanes, pnpl, pcyl, phas = _pack_parts(sub, centre, scale)
+        yc = y[cells]
+        if is_plane:
+            n, d = surface
+            surf = np.r_[n, (d - n @ centre) / scale]
+            h = np.abs(yc @ n - surf[3])
+        else:
+            b, a, R = surface
+            surf = np.r_[(b - centre) / scale, a, R / scale]
+            rel = yc - surf[:3]
+            rho = np.linalg.norm(rel - np.outer(rel @ a, a), axis=1)
+            R = surf[6]
+            # R |ln(rho / R)|: the exact length of the radial (log) field, to second order that of any field
+            # at a cylindrical equipotential; the straight distance for centres nearer the axis than R / 2
+            h = np.where(rho > 0.5 * R, R * np.abs(np.log(np.maximum(rho, 0.5 * R) / R)), np.abs(rho - R))
+        h = np.maximum(h, DISTANCE_FLOOR * rad[cells])
+        a_s = _face_areas(cells, cstart, cfacet, csign, pairs, start, ring, pv, pts, is_plane, surf, psign, pplanes,
+                          pnpl, pcyl, phas)
+        area += a_s
+        shape += a_s / h
+    return area, shape
+
+
+# ---------------------------------------------------------------------------------------------------------
 # the tessellation of a packing, clipped by the solid
 # ---------------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
@@ -844,6 +1083,9 @@ class Cells:
     pairs (m, 2) int64 i < j: cells sharing a facet of clipped area > AREA_FLOOR rbar^2; area_m2 (m,) that
     clipped area; distance_m (m,) ``|x_i - x_j|``; volume_m3 (n,) clipped cell volumes; normal (m, 3) unit
     ``(x_j - x_i) / d_ij``; full_area_m2 (m,) unclipped facet areas; empty (n,) bool: empty power cell;
+    faces: ``{face name: (cells (k,) int64, area_m2 (k,), distance_m (k,))}``, the area of each named face of
+    the solid that each cell covers (cells with area > AREA_FLOOR rbar^2), exact for plane and cylinder faces,
+    and the effective centre-to-face distance (module docstring, "Face electrodes");
     stats: counts and timings.
     """
 
@@ -854,11 +1096,15 @@ class Cells:
     normal: np.ndarray
     full_area_m2: np.ndarray
     empty: np.ndarray
+    faces: dict
     stats: dict
 
 
-def tessellate(x, r, container) -> Cells:
-    """Power cells of spheres (centres ``x`` (n, 3), radii ``r`` (n,) [m]) clipped by ``container``."""
+def tessellate(x, r, container, faces=None) -> Cells:
+    """Power cells of spheres (centres ``x`` (n, 3), radii ``r`` (n,) [m]) clipped by ``container``.
+
+    faces : the named faces of the solid whose area per cell to compute (default: all of them; ``()``: none).
+    """
     import time
 
     t0 = time.perf_counter()
@@ -934,16 +1180,30 @@ def tessellate(x, r, container) -> Cells:
     vol = np.maximum(vol, 0.0)
     t_vol = time.perf_counter() - t0 - t_clip
 
+    # the named faces: cells whose bounding ball meets the face's surface
+    names = tuple(faces) if faces is not None else tuple(
+        f for f in container.face_names if container.face_names.count(f) == 1)  # (an ambiguous name: none)
+    plans = _face_plans(container, parts, names) if names else {}
+    face_area = {}
+    cell_lists = (cstart, fid[order], sgn[order])
+    tess = (pairs, start, ring, pv, pts)
+    for name, plan in plans.items():
+        near_face = np.nonzero(container.face_distance(name, x) / rbar <= creach + _TOL)[0]
+        a, shape = _run_face(plan, near_face, cell_lists, tess, parts, centre, rbar, y, r / rbar)
+        hit = a > AREA_FLOOR
+        face_area[name] = (near_face[hit].astype(np.int64), a[hit] * rbar**2, (a[hit] / shape[hit]) * rbar)
+    t_faces = time.perf_counter() - t0 - t_clip - t_vol
+
     empty = np.ones(n, dtype=bool)
     empty[tets[tets < n]] = False
     keep = real & (clipped > 0.0)
     stats = {"n_dummy": len(pts) - n, "n_tetrahedra": len(tets), "n_flat_tetrahedra": n_flat,
              "n_facets": int(real.sum()), "n_branches": int(keep.sum()), "n_near_facets": len(near),
              "n_boundary_cells": len(bcells), "n_empty_cells": int(empty.sum()),
-             "frame_attempts": attempts, "facets_s": t_clip, "volume_s": t_vol,
+             "frame_attempts": attempts, "facets_s": t_clip, "volume_s": t_vol, "faces_s": t_faces,
              "wall_s": time.perf_counter() - t0}
     return Cells(pairs[keep].copy(), clipped[keep] * rbar**2, dist[keep] * rbar, vol * rbar**3, nrm[keep],
-                 area[keep] * rbar**2, empty, stats)
+                 area[keep] * rbar**2, empty, face_area, stats)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -954,6 +1214,8 @@ class LaguerreGraph(TransportGraph):
     """:class:`~dem.surfaces.TransportGraph` of ``dem-laguerre``, with what :meth:`after_breakage` needs.
 
     bonds : (nb, 2) the domain's bonds when the graph was built (``alive`` flags refer to them).
+    faces : ``{face name: (elements (k,), area_m2 (k,), distance_m (k,))}``: the area of each named face of
+    the solid in each cell, and the element centre's distance to the face (for :func:`dem.face_electrode`).
     witness : (m,) per pair, its witness order ``L_ik``: 1, 2, 3 bonds; 0 if none within 3 (module docstring).
     area_m2, distance_m : (m,) clipped facet area and centre distance (``shape_m = area_m2 / distance_m``).
     """
@@ -962,6 +1224,7 @@ class LaguerreGraph(TransportGraph):
     witness: np.ndarray = None
     area_m2: np.ndarray = None
     distance_m: np.ndarray = None
+    faces: dict = None
 
     def after_breakage(self, alive) -> LaguerreGraph:
         """The graph once the bonds flagged ``False`` in ``alive`` (one flag per bond of :attr:`bonds`, the
@@ -975,7 +1238,7 @@ class LaguerreGraph(TransportGraph):
             return self
         keep = conducting(self.n, self.bonds, alive, self.pairs, self.witness)
         return LaguerreGraph(self.pairs[keep], self.shape_m[keep], self.volume_m3, self.model, self.bonds,
-                             self.witness[keep], self.area_m2[keep], self.distance_m[keep])
+                             self.witness[keep], self.area_m2[keep], self.distance_m[keep], self.faces)
 
 
 def _csr(n, bonds):
@@ -1072,4 +1335,4 @@ def laguerre_model(domain, container=None) -> LaguerreGraph:
     witness = witness_orders(domain.n, bonds, cells.pairs)
     shape = cells.area_m2 / cells.distance_m
     return LaguerreGraph(cells.pairs, shape, cells.volume_m3, "dem-laguerre", bonds.copy(), witness,
-                         cells.area_m2, cells.distance_m)
+                         cells.area_m2, cells.distance_m, dict(cells.faces))

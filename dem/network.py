@@ -15,6 +15,11 @@ arithmetic the same number as ``dV / I``, without the cancellation that costs th
 and weak branches meet (2e-10 relative at six decades of conductance contrast), and, being variational, only
 quadratically sensitive to the solver's error.
 
+An electrode may also be a named face itself (a :class:`~dem.electrodes.FaceElectrode`, from models that know
+the area of each face in each element's cell: ``dem-laguerre``): its elements stay free and each is joined to
+the face's potential by a boundary branch of conductance ``a_i / (rho_e h_i)``; the face's current is the
+sum of those branches' currents, and their power enters ``P`` (``NetworkSolution.face_power_W``).
+
 Checked before solving (clear errors, never a NaN): an electrode that selects no element, an element in two
 electrodes, non-finite or non-positive resistivity or conductances.  A cluster of elements that touches no
 electrode is *floating*: its potential is undefined, so it is excluded from the solve, reported
@@ -68,9 +73,15 @@ class NetworkSolution:
     #: the linear solver used (its preconditioner is reused by ``solve_network(..., reuse=this)``)
     solver: LinearSolver | None = field(default=None, repr=False, compare=False)
     free: np.ndarray | None = field(default=None, repr=False, compare=False)  # indices of the solved elements
+    #: (n,) power dissipated in the face branches of face electrodes, per element [W] (zeros without them)
+    face_power_W: np.ndarray | None = field(default=None, repr=False, compare=False)
 
 
 def _check_electrodes(n, potentials):
+    """-> owner (n,) electrode index of each element held at its electrode's potential (-1: none), the names,
+    and the face branches ``(element (k,), electrode index (k,), geometric factor (k,) [m])``."""
+    from .electrodes import FaceElectrode
+
     if not isinstance(potentials, dict):
         raise ValueError("potentials must be a dict {name: (element indices or boolean mask, volts)}, got "
                          f"{type(potentials).__name__}")
@@ -78,6 +89,7 @@ def _check_electrodes(n, potentials):
         raise ValueError("potentials: at least one electrode {name: (element indices, volts)} is needed")
     owner = np.full(n, -1)
     names = list(potentials)
+    face_i, face_k, face_s = [], [], []
     for k, name in enumerate(names):
         spec = potentials[name]
         if not (isinstance(spec, (tuple, list)) and len(spec) == 2):
@@ -85,6 +97,21 @@ def _check_electrodes(n, potentials):
         idx, value = spec
         if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
             raise ValueError(f"electrode {name!r}: potential must be finite (a number of volts), got {value!r}")
+        if not np.isfinite(value):
+            raise ValueError(f"electrode {name!r}: potential must be finite, got {value!r} V")
+        if isinstance(idx, FaceElectrode):
+            fi, fs = np.asarray(idx.indices), np.asarray(idx.shape_m, dtype=float)
+            if fi.size == 0 or fi.shape != fs.shape or not np.issubdtype(fi.dtype, np.integer) \
+                    or fi.min() < 0 or fi.max() >= n:
+                raise ValueError(f"electrode {name!r}: face {idx.face!r} does not belong to this graph of {n} "
+                                 "elements (build it with face_electrode(graph, face) on the same graph)")
+            if not np.all(np.isfinite(fs)) or np.any(fs <= 0):
+                raise ValueError(f"electrode {name!r}: face branch factors area / distance must be finite and "
+                                 "positive [m]")
+            face_i.append(fi.astype(np.int64))
+            face_k.append(np.full(fi.size, k))
+            face_s.append(fs)
+            continue
         idx = np.asarray(idx)
         if idx.dtype == bool:
             if idx.shape != (n,):
@@ -94,15 +121,14 @@ def _check_electrodes(n, potentials):
             raise ValueError(f"electrode {name!r} selects no element: check its face name, tolerance or predicate")
         if not np.issubdtype(idx.dtype, np.integer) or idx.min() < 0 or idx.max() >= n:
             raise ValueError(f"electrode {name!r}: indices must be integers in [0, {n})")
-        if not np.isfinite(value):
-            raise ValueError(f"electrode {name!r}: potential must be finite, got {value!r} V")
         clash = owner[idx] >= 0
         if np.any(clash):
             other = names[owner[idx][clash][0]]
             raise ValueError(f"electrodes {other!r} and {name!r} share {int(clash.sum())} elements: "
                              "an element can belong to one electrode only")
         owner[idx] = k
-    return owner, names
+    cat = (lambda a, dt: np.concatenate(a) if a else np.zeros(0, dtype=dt))
+    return owner, names, (cat(face_i, np.int64), cat(face_k, np.int64), cat(face_s, float))
 
 
 @dataclass(frozen=True)
@@ -121,6 +147,9 @@ class ReducedSystem:
     values: np.ndarray  # potential of each electrode [V]
     label: np.ndarray  # connected component of each element
     floating: np.ndarray  # (n,) bool
+    face_i: np.ndarray = None  # (k,) element of each face branch (face electrodes)
+    face_k: np.ndarray = None  # (k,) its electrode index
+    face_c: np.ndarray = None  # (k,) its conductance [S]
 
     @cached_property
     def K(self) -> sp.csr_matrix:
@@ -142,7 +171,7 @@ def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *,
     shape = np.asarray(graph.shape_m, dtype=float)
     if len(shape) and (not np.all(np.isfinite(shape)) or np.any(shape <= 0)):
         raise ValueError("branch geometric factors S_ij / l_ij must be finite and positive")
-    owner, names = _check_electrodes(n, potentials)
+    owner, names, (face_i, face_k, face_s) = _check_electrodes(n, potentials)
     f = np.zeros(n) if injected_A is None else np.asarray(injected_A, dtype=float).copy()
     if f.shape != (n,) or not np.all(np.isfinite(f)):
         raise ValueError(f"injected_A must be a finite array of shape ({n},)")
@@ -153,6 +182,7 @@ def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *,
     fixed = owner >= 0
     touching = np.zeros(label.max() + 1, dtype=bool)
     touching[label[fixed]] = True
+    touching[label[face_i]] = True
     is_floating = ~touching[label]
     n_float = int(is_floating.sum())
     if n_float and floating == "refuse":
@@ -169,7 +199,7 @@ def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *,
     pos[free] = np.arange(nf)
     pi, pj = pos[i], pos[j]
     both = (pi >= 0) & (pj >= 0)
-    diag = (np.bincount(i, c, n) + np.bincount(j, c, n))[free]
+    diag = (np.bincount(i, c, n) + np.bincount(j, c, n) + np.bincount(face_i, face_s / rho_e, n))[free]
     cb = c[both]
     rows = np.concatenate([pi[both], pj[both], np.arange(nf)])
     cols = np.concatenate([pj[both], pi[both], np.arange(nf)])
@@ -180,7 +210,13 @@ def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *,
     rhs += np.bincount(pi[a], c[a] * u[j[a]], nf)
     a = (pj >= 0) & fixed[i]
     rhs += np.bincount(pj[a], c[a] * u[i[a]], nf)
-    return ReducedSystem(Kff, rhs, free, u, f, c, pairs, owner, names, values, label, is_floating)
+    # face branches: element to its face's potential (a diagonal term and a source at free elements)
+    face_c = face_s / rho_e
+    pf = pos[face_i]
+    a = pf >= 0
+    rhs += np.bincount(pf[a], face_c[a] * values[face_k[a]], nf)
+    return ReducedSystem(Kff, rhs, free, u, f, c, pairs, owner, names, values, label, is_floating, face_i, face_k,
+                         face_c)
 
 
 def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, method: str = "amg-cg",
@@ -230,25 +266,31 @@ def _finish(rs: ReducedSystem, u, result, solver=None) -> NetworkSolution:
     u[rs.floating] = 0.0
     du = u[pairs[:, 0]] - u[pairs[:, 1]]
     w = rs.c * du  # from pairs[:, 0] to pairs[:, 1]
-    # K u - f, from the branches: > 0 where current leaves a node into the network
-    reaction = np.bincount(pairs[:, 0], w, n) - np.bincount(pairs[:, 1], w, n) - rs.f
-    # current delivered by an electrode = reaction summed over its elements
-    per_owner = np.bincount(rs.owner + 1, reaction, len(rs.names) + 1)[1:]
+    fv = rs.values[rs.face_k]
+    wf = rs.face_c * (fv - u[rs.face_i])  # face branches: from the face into the element
+    # K u - f, from the branches (face branches as currents delivered to their elements): > 0 where current
+    # leaves a node into the network
+    reaction = np.bincount(pairs[:, 0], w, n) - np.bincount(pairs[:, 1], w, n) - rs.f - np.bincount(rs.face_i, wf, n)
+    # current delivered by an electrode = reaction summed over its elements, or the current of its face branches
+    per_owner = np.bincount(rs.owner + 1, reaction, len(rs.names) + 1)[1:] \
+        + np.bincount(rs.face_k, wf, len(rs.names))
     currents = {k: float(per_owner[idx]) for idx, k in enumerate(rs.names)}
-    wmax = float(np.max(np.abs(w))) if len(w) else 0.0
+    wmax = max(float(np.max(np.abs(w))) if len(w) else 0.0, float(np.max(np.abs(wf))) if len(wf) else 0.0)
     kcl = float(np.max(np.abs(reaction[rs.free])) / wmax) if (len(rs.free) and wmax > 0) else 0.0
-    resistance = _resistance(rs.label, rs.owner, rs.names, rs.values, currents)
+    members = [np.concatenate([np.nonzero(rs.owner == k)[0], rs.face_i[rs.face_k == k]]) for k in range(len(rs.names))]
+    resistance = _resistance(rs.label, members, rs.names, rs.values, currents)
+    face_power = np.bincount(rs.face_i, wf * (fv - u[rs.face_i]), n)
     if len(rs.names) == 2 and np.isfinite(resistance) and not np.any(rs.f):
         # Thomson: R = dV^2 / P with P = sum c du^2, a sum of positive terms; the electrode current (a
         # reaction, a difference of nearly equal terms next to strong branches) loses digits to cancellation
         dv = float(rs.values.max() - rs.values.min())
-        resistance = dv * dv / float(np.sum(w * du))
+        resistance = dv * dv / (float(np.sum(w * du)) + float(face_power.sum()))
     u[rs.floating] = np.nan
     return NetworkSolution(u, w, currents, resistance, kcl, int(rs.floating.sum()), rs.floating, result,
-                           solver, rs.free)
+                           solver, rs.free, face_power)
 
 
-def _resistance(label, owner, names, values, currents) -> float:
+def _resistance(label, members, names, values, currents) -> float:
     """R between the highest- and lowest-potential electrodes; inf when no cluster joins them."""
     if len(names) < 2:
         return float("inf")
@@ -256,7 +298,7 @@ def _resistance(label, owner, names, values, currents) -> float:
     dv = values[hi] - values[lo]
     if dv == 0:
         raise ValueError("all electrodes are at the same potential: no resistance can be measured")
-    if not set(label[owner == hi]) & set(label[owner == lo]):
+    if not set(label[members[hi]]) & set(label[members[lo]]):
         return float("inf")
     current = currents[names[hi]]
     return float(dv / current) if current > 0 else float("inf")

@@ -209,8 +209,14 @@ def element_sources(graph, power_W) -> np.ndarray:
 
 
 def joule_sources(graph, solution, eta: float = 1.0) -> np.ndarray:
-    """Element Joule sources [W] from a network solution: :func:`element_sources` of :func:`branch_power`."""
-    return element_sources(graph, branch_power(graph, solution, eta))
+    """Element Joule sources [W] from a network solution: :func:`element_sources` of :func:`branch_power`,
+    plus, with face electrodes, the power of each face branch (element to face), all of it to its element
+    (the half-cell between the centre and the face is the element's own)."""
+    q = element_sources(graph, branch_power(graph, solution, eta))
+    face = getattr(solution, "face_power_W", None)
+    if face is not None and len(face) == graph.n:
+        q = q + _eta(eta) * np.asarray(face, dtype=float)
+    return q
 
 
 def heat_capacity(graph, material: Material) -> np.ndarray:

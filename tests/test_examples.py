@@ -81,3 +81,37 @@ def test_step_file_packed(tmp_path):
     sol = dem.solve_network(dem.build(d), 1.0, {"t": (dem.on_face(d, c, "top"), 1.0),
                                                  "b": (dem.on_face(d, c, "bottom"), 0.0)})
     assert np.isfinite(sol.resistance_ohm) and sol.resistance_ohm > 0
+
+
+def test_readme_face_electrode_script():
+    """The README's dem-laguerre snippet: the end faces as electrodes give rho l / (pi r^2) to round-off."""
+    import math
+
+    import dem
+
+    rod = dem.Cylinder((0, 0, 0), (0, 0, 1), 1e-3, 5e-3)
+    domain = dem.pack(rod, n=1500, seed=1).with_contacts()
+    graph = dem.build(domain, "dem-laguerre", rod)
+    ends = dem.electrodes(graph, domain, rod, {"top": ("top", 1.0), "bottom": ("bottom", 0.0)})
+    sol = dem.solve_network(graph, rho_e=0.73e-6, potentials=ends)
+    assert sol.resistance_ohm == pytest.approx(0.73e-6 * 5e-3 / (math.pi * 1e-6), rel=1e-12)
+
+
+def test_face_electrodes_on_a_cad_solid():
+    """A convex CAD solid (an OCC box as a TriangleMesh, two triangles per face): its named faces get exact
+    cell areas and face electrodes, as on the exact Box (R = rho L / A)."""
+    from cases.geometry import from_occ
+    from dem import build, electrodes, pack, solve_network
+
+    def builder():
+        import gmsh
+
+        gmsh.model.occ.addBox(0, 0, 0, 3e-3, 1e-3, 1e-3)
+
+    c = from_occ("bar", builder, faces={"x0": lambda p: abs(p[0]) < 1e-12,
+                                        "x1": lambda p: abs(p[0] - 3e-3) < 1e-12}).container()
+    d = pack(c, n=600, seed=1).with_contacts()
+    g = build(d, "dem-laguerre", c)
+    assert g.faces["x0"][1].sum() == pytest.approx(1e-6, rel=1e-10)
+    sol = solve_network(g, 0.73e-6, electrodes(g, d, c, {"a": ("x1", 1.0), "b": ("x0", 0.0)}))
+    assert sol.resistance_ohm == pytest.approx(0.73e-6 * 3e-3 / 1e-6, rel=1e-10)
