@@ -127,7 +127,8 @@ class RodCase(Case):
         for n, g in d.groupby("n_target"):
             def m(q, col="rel_error", g=g):
                 return g[g.quantity == q][col].mean()
-            out.append(f"| {n} | {100 * m('resistance_ohm[touching]'):+.2f} | {100 * m('resistance_ohm@offset'):+.2f} | "
+            out.append(f"| {n} | {100 * m('resistance_ohm[touching]'):+.2f} | "
+                       f"{100 * m('resistance_ohm@offset'):+.2f} | "
                        f"{m('electrode_gap_m', 'value') / m('rbar_m', 'value'):.3f} | "
                        f"{100 * m('resistance_ohm@gap=0.01'):+.2f} | {100 * m('resistance_ohm@gap=0.02'):+.2f} | "
                        f"{m('coordination_mean', 'value'):.2f} | {m('fraction', 'value'):.3f} "

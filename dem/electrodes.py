@@ -48,7 +48,8 @@ class FaceElectrode:
     """A named face of the solid held at one potential, as a boundary condition on the face itself.
 
     Each element whose cell covers part of the face (area ``area_m2`` [m^2], centre at ``distance_m`` [m] from
-    a plane face; for a cylinder face of radius R, ``R |ln(rho_i / R)|``) is joined to the face's potential by a boundary branch of geometric factor
+    a plane face; for a cylinder face of radius R, ``R |ln(rho_i / R)|``) is joined to the face's potential by
+    a boundary branch of geometric factor
     ``shape_m = area_m2 / distance_m`` [m] (conductance ``shape_m / rho_e``): the two-point flux between a cell
     centre and its boundary face, the same rule as between two cells.  The elements stay free; the face's
     potential enters through those branches.  Build it with :func:`face_electrode`; pass it where an electrode

@@ -127,7 +127,9 @@ def _check_electrodes(n, potentials):
             raise ValueError(f"electrodes {other!r} and {name!r} share {int(clash.sum())} elements: "
                              "an element can belong to one electrode only")
         owner[idx] = k
-    cat = (lambda a, dt: np.concatenate(a) if a else np.zeros(0, dtype=dt))
+    def cat(parts, dtype):
+        return np.concatenate(parts) if parts else np.zeros(0, dtype=dtype)
+
     return owner, names, (cat(face_i, np.int64), cat(face_k, np.int64), cat(face_s, float))
 
 

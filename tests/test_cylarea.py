@@ -63,7 +63,7 @@ def reference(n, d, b, a, R, npts=200_000):
             cuts += [(th + c) % (2 * math.pi), (th - c) % (2 * math.pi)]
     cuts = np.unique(cuts)
     total = 0.0
-    for f0, f1 in zip(cuts[:-1], cuts[1:]):
+    for f0, f1 in zip(cuts[:-1], cuts[1:], strict=True):
         m = max(8, int(npts * (f1 - f0) / (2 * math.pi)))
         hh = (f1 - f0) / m
         phi = f0 + hh * (np.arange(m) + 0.5)

@@ -46,7 +46,7 @@ def test_face_areas_sum_to_the_faces(box, rod, plate):
         "plate": {"xmin": 4 * MM**2, "ymax": 4 * MM**2, "zmin": (16 - math.pi) * MM**2,
                 "zmax": (16 - math.pi) * MM**2, "hole": 2 * math.pi * MM * 1 * MM},
     }
-    for (d, g), solid in ((box, "box"), (rod, "rod"), (plate, "plate")):
+    for (_, g), solid in ((box, "box"), (rod, "rod"), (plate, "plate")):
         for face, area in expected[solid].items():
             idx, a, h = g.faces[face]
             assert a.sum() == pytest.approx(area, rel=1e-10), face
