@@ -234,7 +234,7 @@ def _targets(df, openpnm_csv: Path) -> list[str]:
         add("network re-solve at 200000 (reuse): the issue's absolute figure (2.7 s / 20)", again, 0.135)
     add("dem-laguerre built at 200000 within one electrical solve (its own, fresh, rtol 1e-6)",
         t("surfaces (dem-laguerre, tessellation)", 200000),
-        t("network solve, dem-laguerre face electrodes, fresh (rtol 1e-6)", 200000) or 0.0)
+        t("network solve, dem-laguerre face electrodes, fresh (rtol 1e-6)", 200000))
     add("implicit heat step at 200000 after the first (amg-cg)",
         t("heat step, implicit (amg-cg, 10 dt_monotone): next steps", 200000), 0.1)
     add("implicit heat step at 200000 after the first (jacobi-cg)",

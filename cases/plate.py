@@ -1,8 +1,8 @@
 """Non-uniform field: potential in a thick plate (paper section 3.2, figs. 8-9).
 
 Plate 22 x 22 x 5 mm (x, y, z) with a 6 mm through-thickness hole at (11, 11) mm (``cases.geometry.plate``,
-2278.6 mm^3; the paper's ~2260), AISI 304L (rho_e 0.73e-6 ohm m).  1 V on the elements touching the hole
-("source"), 0 V on those touching the edge face y = 0 ("ground"); the other faces insulated.  Electrical
+2278.6 mm^3; the paper's ~2260), AISI 304L (rho_e 0.73e-6 ohm m).  1 V on the hole ("source"), 0 V on the
+edge face y = 0 ("ground"), each model's own way (see "Electrodes" below); the other faces insulated.  Electrical
 only.
 
 Compared (each against the FEM reference, curved P2 on uniform meshes h = 1.6 / 1.13 / 0.8 / 0.57 mm,

@@ -47,7 +47,7 @@ Degenerate cases
   accuracy in the area.
 
 Cost: O(k^2) breakpoints, O(k) work per sub-interval, i.e. O(k^3) worst case; one set of small buffers is
-allocated per call.  ``cylinder_areas`` runs many polytopes stored one after another (CSR offsets).
+allocated per call.
 """
 
 import math
@@ -278,16 +278,3 @@ def cylinder_area(nrm, d, k, b, a, R):  # pragma: no cover - compiled
     surface inside the half-spaces is unbounded along the axis, 0 if it is empty or ``R <= 0``.
     """
     return _area(nrm, d, np.int64(0), np.int64(k), b, a, R)
-
-
-@numba.njit(cache=True)
-def cylinder_areas(nrm, d, start, b, a, R):  # pragma: no cover - compiled
-    """Areas for many polytopes: polytope c is the rows ``start[c]:start[c + 1]`` of ``nrm`` and ``d``.
-
-    start : (n + 1,) int64 offsets;  returns (n,) float64 (same conventions as ``cylinder_area``).
-    """
-    n = start.shape[0] - 1
-    out = np.empty(n)
-    for c in range(n):
-        out[c] = _area(nrm, d, start[c], start[c + 1], b, a, R)
-    return out

@@ -60,10 +60,11 @@ class FaceElectrode:
     indices: np.ndarray  # (k,) elements whose cells touch the face
     area_m2: np.ndarray  # (k,) area of the face in each cell [m^2]
     distance_m: np.ndarray  # (k,) effective centre-to-face distance [m] (dem.laguerre, "Face electrodes")
-    shape_m: np.ndarray  # (k,) area_m2 / distance_m [m]
 
-    def __len__(self) -> int:
-        return len(self.indices)
+    @property
+    def shape_m(self) -> np.ndarray:
+        """(k,) the boundary branches' geometric factors ``area_m2 / distance_m`` [m]."""
+        return self.area_m2 / self.distance_m
 
 
 def face_electrode(graph, face: str) -> FaceElectrode:
@@ -83,7 +84,7 @@ def face_electrode(graph, face: str) -> FaceElectrode:
     idx, area, dist = faces[face]
     if len(idx) == 0:
         raise ValueError(f"no cell covers face {face!r}: is the solid packed up to it?")
-    return FaceElectrode(face, idx, area, dist, area / dist)
+    return FaceElectrode(face, idx, area, dist)
 
 
 #: electrode rules of :func:`electrodes`

@@ -52,8 +52,9 @@ Computation (all of it in units of rbar about the centroid of the packing; SI ou
 * Not supported (NotImplementedError, never a wrong number): non-convex ``TriangleMesh`` solids, two
   non-coaxial cylinders in one part, overlapping cutters, nested ``Difference``.
 * Facets of clipped area < 1e-12 rbar^2 (round-off slivers) carry no branch; no division by an area.
-* Cost: Qhull's 4D hull dominates.  Rod, 2 shared cores: 0.2-0.3 s at 5000 elements, 1 s at 20000, 10-12 s
-  at 200000 (Qhull 8-9 s of it), about 4x one AMG-CG solve of the same network.
+* Cost: Qhull's 4D hull dominates.  Rod, 2 shared cores (``reports/bench/bench.md``): 0.2-0.6 s at 5000
+  elements, 1.4 s at 20000, 11.7 s at 200000 (facets 9.4 s, Qhull 8-9 s of it; volumes 1.5 s; face areas
+  0.6 s), 5.6x one AMG-CG solve of the same network with face electrodes.
 
 Face electrodes (:func:`dem.face_electrode`)
 --------------------------------------------

@@ -100,7 +100,9 @@ def _check_electrodes(n, potentials):
         if not np.isfinite(value):
             raise ValueError(f"electrode {name!r}: potential must be finite, got {value!r} V")
         if isinstance(idx, FaceElectrode):
-            fi, fs = np.asarray(idx.indices), np.asarray(idx.shape_m, dtype=float)
+            fi = np.asarray(idx.indices)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                fs = np.asarray(idx.shape_m, dtype=float)
             if fi.size == 0 or fi.shape != fs.shape or not np.issubdtype(fi.dtype, np.integer) \
                     or fi.min() < 0 or fi.max() >= n:
                 raise ValueError(f"electrode {name!r}: face {idx.face!r} does not belong to this graph of {n} "
@@ -201,7 +203,8 @@ def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *,
     pos[free] = np.arange(nf)
     pi, pj = pos[i], pos[j]
     both = (pi >= 0) & (pj >= 0)
-    diag = (np.bincount(i, c, n) + np.bincount(j, c, n) + np.bincount(face_i, face_s / rho_e, n))[free]
+    face_c = face_s / rho_e  # face branches: element to its face's potential
+    diag = (np.bincount(i, c, n) + np.bincount(j, c, n) + np.bincount(face_i, face_c, n))[free]
     cb = c[both]
     rows = np.concatenate([pi[both], pj[both], np.arange(nf)])
     cols = np.concatenate([pj[both], pi[both], np.arange(nf)])
@@ -212,8 +215,7 @@ def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *,
     rhs += np.bincount(pi[a], c[a] * u[j[a]], nf)
     a = (pj >= 0) & fixed[i]
     rhs += np.bincount(pj[a], c[a] * u[i[a]], nf)
-    # face branches: element to its face's potential (a diagonal term and a source at free elements)
-    face_c = face_s / rho_e
+    # face branches: a diagonal term (above) and a source at free elements
     pf = pos[face_i]
     a = pf >= 0
     rhs += np.bincount(pf[a], face_c[a] * values[face_k[a]], nf)

@@ -214,7 +214,7 @@ def joule_sources(graph, solution, eta: float = 1.0) -> np.ndarray:
     (the half-cell between the centre and the face is the element's own)."""
     q = element_sources(graph, branch_power(graph, solution, eta))
     face = getattr(solution, "face_power_W", None)
-    if face is not None and len(face) == graph.n:
+    if face is not None:
         q = q + _eta(eta) * np.asarray(face, dtype=float)
     return q
 

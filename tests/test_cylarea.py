@@ -8,7 +8,7 @@ from scipy.integrate import quad
 from scipy.linalg import null_space
 from scipy.spatial.transform import Rotation
 
-from dem.cylarea import cylinder_area, cylinder_areas
+from dem.cylarea import cylinder_area
 
 Z = np.array([0.0, 0.0, 1.0])
 O = np.zeros(3)
@@ -167,18 +167,11 @@ def test_unbounded_and_empty():
     assert area(n, d, R=-1.0) == 0.0
 
 
-def test_extra_rows_and_driver():
-    rng = np.random.default_rng(5)
-    cells = [random_cell(rng, k=k) for k in (12, 20, 7, 30)]
-    one = [area(n, d) for n, d in cells]
-    # k smaller than the number of rows: the rest is ignored
-    n0, d0 = cells[0]
+def test_extra_rows_are_ignored():
+    """k smaller than the number of rows (the caller's preallocated buffers): the rest is ignored."""
+    n0, d0 = random_cell(np.random.default_rng(5), k=12)
     junk = np.vstack([n0, [[0, 0, 1.0]]]), np.append(d0, -1e9)
-    assert cylinder_area(junk[0], junk[1], len(d0), O, Z, 1.0) == one[0]
-    start = np.cumsum([0] + [len(d) for _, d in cells]).astype(np.int64)
-    N = np.ascontiguousarray(np.vstack([n for n, _ in cells]))
-    D = np.concatenate([d for _, d in cells])
-    np.testing.assert_array_equal(cylinder_areas(N, D, start, O, Z, 1.0), one)
+    assert cylinder_area(junk[0], junk[1], len(d0), O, Z, 1.0) == area(n0, d0)
 
 
 # -- random polytopes ------------------------------------------------------------------------------------

@@ -123,7 +123,7 @@ def test_curved_face_distance_is_second_order():
     for name, face, volts in (("in", "inner", 1.0), ("out", "outer", 0.0)):
         idx, a, _ = g.faces[face]
         h = shell.face_distance(face, d.x[idx])
-        straight[name] = (FaceElectrode(face, idx, a, h, a / h), volts)
+        straight[name] = (FaceElectrode(face, idx, a, h), volts)
     err_straight = solve_network(g, RHO, straight).resistance_ohm / r_th - 1
     assert 0 < err < 0.002
     assert err_straight > 5 * err
@@ -162,7 +162,7 @@ def test_cracks_and_faces(rod):
     el = {"t": (face_electrode(broken, "top"), 1.0), "b": (face_electrode(broken, "bottom"), 0.0)}
     sol = solve_network(broken, RHO, el)
     assert sol.resistance_ohm == math.inf
-    assert np.all(np.isfinite(sol.potential_V[sol.free])) if len(sol.free) else True
+    assert len(sol.free) and np.all(np.isfinite(sol.potential_V[sol.free]))
 
 
 def test_face_electrode_errors(box):
@@ -179,6 +179,6 @@ def test_face_electrode_errors(box):
     alien = face_electrode(g, "xmax")  # from a 1000-element graph
     with pytest.raises(ValueError, match="does not belong to this graph of 60 elements"):
         solve_network(small_g, RHO, {"a": (alien, 1.0), "b": (face_electrode(small_g, "xmin"), 0.0)})
-    bad = FaceElectrode("xmin", alien.indices, alien.area_m2, alien.distance_m, -alien.shape_m)
+    bad = FaceElectrode("xmin", alien.indices, alien.area_m2, -alien.distance_m)
     with pytest.raises(ValueError, match="must be finite and positive"):
         solve_network(g, RHO, {"a": (bad, 1.0), "b": (face_electrode(g, "xmin"), 0.0)})
