@@ -32,7 +32,7 @@ test: $(STAMP)
 	$(PY) -m pytest -n $(JOBS) -q
 
 lint: $(STAMP)
-	$(PY) -m ruff check dem fem_reference cases tests benchmarks
+	$(PY) -m ruff check solvers materials geometry dem fem_reference cases tests benchmarks examples
 
 rod plate joule-rod notch torsion stability: $(STAMP)
 	$(PY) -m cases run $@ --jobs $(JOBS)

@@ -4,7 +4,7 @@
 
 For each N: a rod r = 1 mm, l = 5 mm packed with ``dem.pack(Cylinder(...), n=N, seed=1)`` (cached in
 ``reports/bench/cache/rod_n<N>_s1.npz``, shared with ``benchmarks.run``; the 200000 packing takes minutes), contacts
-``dem.contacts.detect_contacts``, the dem-paper graph ``dem.surfaces.build``, rho_e = 0.73e-6 ohm m, the
+``dem.contacts.detect_contacts``, the dem-paper graph ``dem.build``, rho_e = 0.73e-6 ohm m, the
 elements touching the top face at 1 V and the bottom face at 0 V.  The network is exported
 (``reports/bench/cache/openpnm_rod<N>.npz``: pairs, conductances shape_m / rho_e [S], coordinates, electrode
 indices, voltages) *without its floating clusters* (clusters touching no electrode: dem.network excludes them
@@ -14,7 +14,7 @@ what OpenPNM says about it, and our R is checked unchanged by the filtering.
 Two fresh processes per N, imports excluded from every time:
 
 - ours (``.venv``): ``dem.network.solve_network`` (reduction + AMG-CG setup + solve, rtol 1e-10) first call and
-  warm calls (median); ``dem.solvers.LinearSolver`` setup and solve separately at rtol 1e-10 and 1e-6, with
+  warm calls (median); ``solvers.LinearSolver`` setup and solve separately at rtol 1e-10 and 1e-6, with
   the resistance from the dissipated power (R = dV^2 / P, quadratic in the solution error) and from the
   electrode current (R = dV / I; see the report for why the two agree);
 - OpenPNM (``.venv-bench``, created here on first use from ``benchmarks/openpnm-requirements.txt``:
@@ -44,12 +44,14 @@ from pathlib import Path
 
 import numpy as np
 
+from materials import STEEL_304L
+
 ROOT = Path(__file__).resolve().parent.parent
 BENCH_VENV = ROOT / ".venv-bench"
 REQUIREMENTS = ROOT / "benchmarks" / "openpnm-requirements.txt"
 WORKER = ROOT / "benchmarks" / "openpnm_worker.py"
 CACHE = ROOT / "reports" / "bench" / "cache"
-RHO_E = 0.73e-6  # ohm m
+RHO_E = STEEL_304L.rho_e  # [ohm m]
 V_TOP, V_BOTTOM = 1.0, 0.0
 R_TOL = 1e-8  # required agreement of R with OpenPNM's, relative
 
@@ -102,9 +104,7 @@ def cached_domain(n: int):
 
 def network(n: int):
     """(domain, graph, top, bottom): the benchmark network, contacts detected afresh."""
-    from dem import build, on_face
-    from dem.contacts import detect_contacts
-    from dem.domain import Domain
+    from dem import Domain, build, detect_contacts, on_face
 
     d = cached_domain(n)
     d = Domain(d.x, d.r, detect_contacts(d.x, d.r), d.meta)
@@ -155,9 +155,9 @@ def ours_worker(n: int, repeats: int) -> dict:
     import pyamg  # noqa: F401  - imports excluded from the timings, as on the OpenPNM side
     import scipy.sparse.linalg  # noqa: F401
 
+    from dem.graph import TransportGraph
     from dem.network import reduce_network, solve_network
-    from dem.solvers import LinearSolver
-    from dem.surfaces import TransportGraph
+    from solvers import LinearSolver
 
     d, g, top, bottom = network(n)
     pots = {"top": (top, V_TOP), "bottom": (bottom, V_BOTTOM)}

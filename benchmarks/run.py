@@ -32,9 +32,11 @@ from pathlib import Path
 
 import numpy as np
 
+from materials import STEEL_304L
+
 ROOT = Path(__file__).resolve().parent.parent
 PAPER_TABLE_I = {"cg": 0.024, "cholesky": 0.033, "lu": 0.114}  # 5000 elements, one i7-4980HQ core [s]
-RHO_E = 0.73e-6  # AISI 304L [ohm m]
+RHO_E = STEEL_304L.rho_e  # [ohm m]
 
 
 def _reset_peak():
@@ -97,12 +99,11 @@ def packed_rod(rows, n, cache: Path):
 
 
 def one_size(n: int, repeats: int, direct_max: int, cache: Path, krylov_max: int = 200000) -> list[dict]:
-    from dem import Cylinder, build, electrodes, on_face
-    from dem.contacts import detect_contacts
-    from dem.domain import Domain
+    from dem import Cylinder, Domain, build, detect_contacts, electrodes, on_face
     from dem.network import laplacian, reduce_network, solve_network
-    from dem.solvers import LinearSolver
-    from dem.thermal import SCHEMES, Material, _Stepper, joule_sources, thermal_system
+    from dem.thermal import SCHEMES, Stepper, joule_sources, thermal_system
+    from materials import STEEL_304L
+    from solvers import LinearSolver
 
     rows: list[dict] = []
     rod = Cylinder((0, 0, 0), (0, 0, 1), 1e-3, 5e-3)
@@ -159,17 +160,16 @@ def one_size(n: int, repeats: int, direct_max: int, cache: Path, krylov_max: int
     print(f"  n={n:>8d} {'network re-solve (reuse)':52s} {np.median(times):9.4f} s", file=sys.stderr, flush=True)
 
     # heat steps: Joule sources of the solved field, both end faces held at 293.15 K
-    mat = Material(rho_c=7900.0, c=500.0, lam=15.0)
     q = joule_sources(g, ref)
     fixed = {"top": (el["top"][0], 293.15), "bottom": (el["bottom"][0], 293.15)}
-    system = thermal_system(g, mat, q, fixed=fixed)
+    system = thermal_system(g, STEEL_304L, q, fixed=fixed)
     T0 = np.full(d.n, 293.15)
-    T0[system.fixed] = system.fixed_T
+    T0[system.fixed] = system.fixed_K
     fi = system.free
     gdiag = system.G.diagonal()
     conducting = fi & (gdiag > 0)  # rattlers (no contact) have no conduction and no step bound
     dt_monotone = float(np.min(system.C[conducting] / gdiag[conducting]))
-    explicit = _Stepper(system, T0, dt_monotone, SCHEMES["explicit"], "direct", 1e-12)
+    explicit = Stepper(system, T0, dt_monotone, SCHEMES["explicit"], "direct", 1e-12)
     D = np.zeros(d.n)
     _stage(rows, "heat step, explicit", n, lambda: explicit.step(D), repeats)
     for method in ("amg-cg", "jacobi-cg", "direct"):
@@ -177,7 +177,7 @@ def one_size(n: int, repeats: int, direct_max: int, cache: Path, krylov_max: int
             continue
         dt = 10 * dt_monotone
         st = _stage(rows, f"heat step, implicit ({method}, 10 dt_monotone): setup", n,
-                    lambda m=method, dt=dt: _Stepper(system, T0, dt, SCHEMES["backward-euler"], m, 1e-10), 1)
+                    lambda m=method, dt=dt: Stepper(system, T0, dt, SCHEMES["backward-euler"], m, 1e-10), 1)
         state = {"D": np.zeros(d.n)}
 
         def step(st=st, state=state):

@@ -1,8 +1,10 @@
-"""Command line: ``python -m cases {list,run,report} ...`` (``--help`` on each)."""
+"""Command line: ``python -m cases {list,run,report,pack,compare} ...`` (``--help`` on each)."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import sys
 from pathlib import Path
 
@@ -55,8 +57,30 @@ def main(argv=None) -> int:
     rep = sub.add_parser("report", help="run every built-in case at its default sweep and write reports/")
     rep.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
     rep.add_argument("--scheduler", metavar="ADDRESS", help=_SCHEDULER_HELP)
+    _pack_parser(sub)
+    cmp_ = sub.add_parser("compare", help="compare the results.csv of two report folders (wall times aside)",
+                          description=(
+        "Compare OLD/<case>/results.csv with NEW/<case>/results.csv for every case in either: rows only one "
+        "side has, and the largest difference of value, reference and rel_error (relative; absolute for "
+        "fractions and residuals). Exit status 1 when a difference exceeds --rtol or a row is missing."))
+    cmp_.add_argument("old", type=Path)
+    cmp_.add_argument("new", type=Path)
+    cmp_.add_argument("--rtol", type=float, default=1e-9, help="largest difference allowed (default 1e-9)")
     args = ap.parse_args(argv)
 
+    if args.command == "pack":
+        return _pack(args)
+    if args.command == "compare":
+        from .compare import compare
+
+        try:
+            ok, table = compare(args.old, args.new, args.rtol)
+        except FileNotFoundError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        print(table)
+        print("same numbers" if ok else f"differences above {args.rtol:g} or missing rows")
+        return 0 if ok else 1
     if args.command == "list":
         for name in runner.BUILTIN:
             c = runner.load_case(name)
@@ -96,6 +120,79 @@ def main(argv=None) -> int:
         print("interrupted: the finished points are cached; run the same command again to resume",
               file=sys.stderr)
         return 130
+    return 0
+
+
+def _pack_parser(sub) -> None:
+    from dem import DEFAULT_GAP
+
+    p = sub.add_parser("pack", help="fill a solid with bonded spherical elements", description=(
+        "Pack a solid with N elements (radii uniform in rbar [1 - d/2, 1 + d/2], rbar from eq. 1 of the "
+        "paper) or with a given mean radius, bond the contacts, write the domain (.npz) and its quality "
+        "report (JSON and PNG: coordination and eccentricity histograms)."))
+    p.add_argument("--shape", required=True, help="rod, plate, notch, coax, or a STEP file")
+    size = p.add_mutually_exclusive_group(required=True)
+    size.add_argument("--n", type=int, help="target number of elements")
+    size.add_argument("--rbar", type=float, help="mean radius [m]")
+    p.add_argument("--seed", type=int, default=0, help="packing seed (default 0)")
+    p.add_argument("--dispersion", type=float, default=0.25, help="radius dispersion in [0, 1) (default 0.25)")
+    p.add_argument("--gap", type=float, default=DEFAULT_GAP,
+                   help=f"contact tolerance: bonded if |xi - xj| <= (1 + gap)(ri + rj) (default {DEFAULT_GAP})")
+    p.add_argument("-o", "--output", type=Path, required=True, help="domain file to write (.npz)")
+    p.add_argument("--vtp", type=Path, help="also write the elements for ParaView (.vtp, radius as point data)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _container(shape: str):
+    import geometry
+
+    if shape in geometry.SOLIDS:
+        return geometry.SOLIDS[shape]().container()
+    path = Path(shape)
+    if path.suffix.lower() in (".step", ".stp"):
+        return geometry.from_step(path, faces={}).container()
+    raise ValueError(f"unknown shape {shape!r}; valid: {', '.join(geometry.SOLIDS)} or a .step/.stp file")
+
+
+def _pack(args) -> int:
+    """``python -m cases pack``: a packed, bonded domain and its quality report."""
+    from dem import pack, quality
+    from dem.io import atomic_write_text
+
+    from .plots import plot_quality
+
+    try:
+        if args.output.suffix != ".npz":
+            raise ValueError(f"--output must end in .npz, got {str(args.output)!r}")
+        for flag, path in (("--output", args.output), ("--vtp", args.vtp)):
+            # before any work: a bad folder must not leave the other files written
+            if path is not None and not path.parent.is_dir():
+                raise FileNotFoundError(f"{flag}: output folder {str(path.parent)!r} does not exist or is not "
+                                        "a folder")
+            if path is not None and not os.access(path.parent, os.W_OK):
+                raise PermissionError(f"{flag}: output folder {str(path.parent)!r} is not writable")
+        if args.vtp is not None and args.vtp.suffix != ".vtp":
+            raise ValueError(f"--vtp must end in .vtp, got {str(args.vtp)!r}")
+        container = _container(args.shape)
+        domain = pack(container, n=args.n, rbar=args.rbar, dispersion=args.dispersion, seed=args.seed,
+                      progress=not args.quiet).with_contacts(args.gap)
+        domain.meta["shape"] = args.shape
+        q = quality(domain, container)
+        domain.meta["quality"] = {k: v for k, v in q.items() if not k.endswith("hist")}
+        domain.save(args.output)
+        stem = args.output.with_suffix("")
+        atomic_write_text(stem.with_name(stem.name + "_quality.json"), json.dumps(q, indent=1))
+        plot_quality(q, stem.with_name(stem.name + "_quality.png"), title=f"{args.shape}, seed {args.seed}")
+        if args.vtp:
+            domain.export_vtp(args.vtp)
+    except (ValueError, TypeError, KeyError, RuntimeError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"{domain.n} elements, {len(domain.bonds)} bonds, rbar {1e6 * domain.rbar:.1f} um, packing fraction "
+          f"{q['fraction']:.3f} (core {q['fraction_core']:.3f}), coordination {q['coordination_mean']:.2f} "
+          f"[{q['coordination_min']}-{q['coordination_max']}], mean overlap {q['overlap_mean_rbar']:.3f} rbar, "
+          f"{q['isolated_elements']} isolated, {q['components']} component(s); packed in "
+          f"{domain.meta['packing']['wall_s']:.1f} s -> {args.output}")
     return 0
 
 

@@ -5,7 +5,7 @@ A case is an object with
 - ``name``, ``title``, ``description`` (the physics and the reference, for the report);
 - ``physics``: the set of physics it needs, e.g. ``{"electrical"}`` or ``{"electrical", "thermal"}``;
   the runner and the engines compute nothing else;
-- ``material``: a :class:`Material` (SI);
+- ``material``: a :class:`materials.Material` (SI);
 - ``sizes``, ``seeds``, ``models``: the default sweep (element counts x packing seeds x conductance models);
 - ``run_point(model, n, seed, artifacts=None) -> list[dict]``: one sweep point, pure (no shared state), each
   row a measured quantity ``{"quantity", "value", "reference", "n_elements", ...}``; when ``artifacts`` is a
@@ -15,10 +15,10 @@ A case is an object with
 - optionally a numerical reference: ``references``, a tuple of ``(model, h [m])`` FEM points (e.g.
   ``("fem-p2", 0.2e-3)``), computed by ``run_reference(model, h, artifacts=None) -> list[dict]`` (rows with
   ``n_elements`` = degrees of freedom), and ``reference_values(ref_df) -> {quantity: value}``, the value each
-  DEM (and FEM) row of that quantity is compared with.  The default takes, per quantity, the Richardson
-  extrapolation of the finest three meshes of the last model listed (its estimated error is recorded as the
-  quantity ``<quantity>:reference_error``).  DEM points never wait for the FEM: the runner fills
-  ``reference`` and ``rel_error`` when it assembles ``results.csv``.
+  DEM (and FEM) row of that quantity is compared with.  The default takes, per scalar quantity
+  (:mod:`cases.quantities`), the Richardson extrapolation of the finest three meshes of the last model listed
+  (its estimated error is recorded as the quantity ``<quantity>:reference_error``).  DEM points never wait
+  for the FEM: the runner fills ``reference`` and ``rel_error`` when it assembles ``results.csv``.
 
 Built-in cases subclass :class:`Case`; a user's own case is any ``.py`` file defining ``CASE`` with these
 attributes, run by ``python -m cases run path/to/file.py`` through the same runner and report.
@@ -27,38 +27,13 @@ attributes, run by ``python -m cases run path/to/file.py`` through the same runn
 from __future__ import annotations
 
 import math
-import numbers
-from dataclasses import dataclass
+
+from materials import STEEL_304L, Material
+
+from . import quantities
 
 COLUMNS = ["case", "model", "n_target", "n_elements", "seed", "quantity", "value", "reference", "rel_error",
            "wall_s"]
-
-
-@dataclass(frozen=True)
-class Material:
-    """Isotropic material, SI units."""
-
-    name: str
-    rho_e: float  # electrical resistivity [ohm m]
-    rho_c: float | None = None  # density [kg/m^3]
-    c: float | None = None  # specific heat capacity [J/(kg K)]
-    lam: float | None = None  # thermal conductivity [W/(m K)]
-    E: float | None = None  # Young's modulus [Pa]
-    nu: float | None = None  # Poisson's ratio [-]
-    G: float | None = None  # shear modulus [Pa]
-    tau_y: float | None = None  # shear yield stress [Pa]
-
-    def __post_init__(self):
-        for k, v in self.__dict__.items():
-            if k != "name" and v is not None and (isinstance(v, bool) or not (
-                    isinstance(v, numbers.Real) and math.isfinite(v) and v > 0)):
-                raise ValueError(f"material {self.name!r}: {k} must be finite and positive, got {v!r}")
-
-
-#: AISI 304L stainless steel, paper table II
-STEEL_304L = Material("AISI 304L", rho_e=0.73e-6, rho_c=7900.0, c=500.0, lam=15.0, E=210e9, nu=0.3)
-#: ASTM 40 grey cast iron, paper table IV
-CAST_IRON_40 = Material("ASTM 40 grey cast iron", rho_e=0.11e-6, rho_c=7060.0, G=48.062e9, tau_y=400e6)
 
 
 def row(quantity: str, value: float, reference: float | None = None, **extra) -> dict:
@@ -92,19 +67,19 @@ class Case:
 
     def reference_values(self, ref_df) -> dict:
         """Per quantity: Richardson extrapolation over the finest 3 meshes of the last reference model."""
-        from fem_reference.refinement import refinement_study
+        from fem_reference import refinement_study
 
         out = {}
         if ref_df is None or ref_df.empty:
             return out
         model = self.references[-1][0]
-        d = ref_df[ref_df.model == model]
+        d = quantities.scalar(ref_df[ref_df.model == model])
         for quantity, g in d.groupby("quantity"):
             g = g.sort_values("h_m", ascending=False)
             if len(g) >= 3:
                 study = refinement_study(g.h_m.to_numpy()[-3:], g.value.to_numpy()[-3:])
                 out[quantity] = float(study.extrapolated)
-                out[f"{quantity}:reference_error"] = float(study.error_estimate)
+                out[quantities.reference_error(quantity)] = float(study.error_estimate)
             else:
                 out[quantity] = float(g.value.to_numpy()[-1])
         return out

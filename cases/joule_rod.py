@@ -46,19 +46,14 @@ import time
 
 import numpy as np
 
-from cases.case import STEEL_304L, Case, row
-from cases.geometry import rod
-from dem import build, electrodes, pack, solve_network
 from dem import thermal as th
-from dem.contacts import DEFAULT_GAP
-from dem.io import save_arrays
+from geometry import rod
+from materials import STEEL_304L
+
+from . import pipeline, quantities
+from .case import Case, row
 
 T0 = 293.15  # initial temperature [K]
-
-
-def thermal_material(material) -> th.Material:
-    """The thermal engine's material from a case material (rho_c, c, lam)."""
-    return th.Material(rho_c=material.rho_c, c=material.c, lam=material.lam)
 
 
 class JouleRodCase(Case):
@@ -84,30 +79,26 @@ class JouleRodCase(Case):
         return self.eta * np.asarray(t) * self.voltage_V**2 / (m.rho_e * m.rho_c * m.c * self.length_m**2)
 
     def run_point(self, model, n, seed, artifacts=None):
-        t0 = time.perf_counter()
-        container = rod(self.radius_m, self.length_m).container()
-        domain = pack(container, n=n, seed=seed).with_contacts(DEFAULT_GAP)
-        t1 = time.perf_counter()
-        graph = build(domain, model, container)
-        # the model's own electrodes: the end faces for dem-laguerre, the elements touching them for dem-paper
-        ends = electrodes(graph, domain, container, {"top": ("top", self.voltage_V), "bottom": ("bottom", 0.0)})
-        sol = solve_network(graph, self.material.rho_e, ends, method="direct")
+        ends = {"top": ("top", self.voltage_V), "bottom": ("bottom", 0.0)}
+        p = pipeline.electrical(rod(self.radius_m, self.length_m), model, n, seed, self.material.rho_e, ends,
+                                method="direct")
+        domain, graph, sol = p.domain, p.graph, p.solution
         t2 = time.perf_counter()
-        mat = thermal_material(self.material)
-        res = th.simulate(graph, sol, mat, t_end=self.t_end_s, dt=self.record_dt_s, eta=self.eta,
-                          conduction=self.conduction, T0=T0)
-        t3 = time.perf_counter()
-        wall = t3 - t0
+        mat = self.material
+        res = th.simulate(graph, sol, mat, t_end_s=self.t_end_s, dt_s=self.record_dt_s, eta=self.eta,
+                          conduction=self.conduction, T0_K=T0)
+        p.stages_s["thermal"] = time.perf_counter() - t2
+        wall = p.elapsed_s()
 
         vol = np.pi * self.radius_m**2 * self.length_m
         r_th = self.material.rho_e * self.length_m / (np.pi * self.radius_m**2)
         power = self.eta * self.voltage_V * sol.electrode_current_A["top"]  # V I [W]
         cap = float(np.sum(th.heat_capacity(graph, mat)))
-        rise = res.T_final - T0
-        wmean, amean = res.mean_T_weighted[-1] - T0, res.mean_T[-1] - T0
+        rise = res.temperature_K - T0
+        wmean, amean = res.mean_weighted_K[-1] - T0, res.mean_K[-1] - T0
         d_th = float(self.theory_rise(self.t_end_s))
         d_dem_power = power * self.t_end_s / (mat.rho_c * mat.c * vol)
-        rows = [row("temperature_rise_K@mean_weighted", wmean, d_th, wall_s=wall),
+        rows = [row("temperature_rise_K@mean_weighted", wmean, d_th),
                 row("temperature_rise_K@mean_arithmetic", amean, d_th),
                 row("temperature_rise_K@mean_weighted_vs_dem_power", wmean, d_dem_power),
                 row("temperature_K@mean_arithmetic_absolute", amean + T0, d_th + T0),
@@ -120,26 +111,21 @@ class JouleRodCase(Case):
                 row("temperature_rise_K@min", float(rise.min()), d_th),
                 row("temperature_rise_K@max", float(rise.max()), d_th),
                 row("floating_elements", sol.n_floating),
-                row("rbar_m", domain.rbar),
-                row("stage_s@pack", t1 - t0), row("stage_s@network", t2 - t1), row("stage_s@thermal", t3 - t2)]
-        for k, t in enumerate(res.times):
+                row("rbar_m", domain.rbar), *p.stage_rows()]
+        for k, t in enumerate(res.times_s):
             ref = float(self.theory_rise(t))
-            for q, v in (("mean_weighted", res.mean_T_weighted[k]), ("mean_arithmetic", res.mean_T[k])):
-                rows.append(row(f"history:temperature_rise_K@{q}", v - T0, ref if t > 0 else None, t_s=float(t)))
-        for r in rows:
-            r.setdefault("wall_s", float("nan"))
-            r["n_elements"] = domain.n
+            for q, v in (("mean_weighted", res.mean_weighted_K[k]), ("mean_arithmetic", res.mean_K[k])):
+                rows.append(row(quantities.history("temperature_rise_K", at=q), v - T0, ref if t > 0 else None,
+                                t_s=float(t)))
         if artifacts is not None:
-            stem = f"joule-rod_{model}_n{n}_s{seed}"
-            pdata = {"potential_V": sol.potential_V, "temperature_K": res.T_final,
+            pdata = {"potential_V": sol.potential_V, "temperature_K": res.temperature_K,
                      "heat_source_W": th.joule_sources(graph, sol, self.eta)}
-            domain.export_vtp(artifacts / f"{stem}.vtp", point_data=pdata)
-            save_arrays(artifacts / f"{stem}.npz", {}, x=domain.x, r=domain.r, potential_V=sol.potential_V,
-                        temperature_K=res.T_final)
-        return rows
+            pipeline.write_fields(artifacts, f"joule-rod_{model}_n{n}_s{seed}", domain, pdata,
+                                  arrays={"potential_V": sol.potential_V, "temperature_K": res.temperature_K})
+        return pipeline.finish(rows, domain.n, wall, headline=("temperature_rise_K@mean_weighted",))
 
     def report_sections(self, df, outdir) -> str:
-        from cases.fields import field_picture, history_plot
+        from .plots import field_picture, history_plot
 
         d = df[df.model.str.startswith("dem")]
         if d.empty:
@@ -178,11 +164,11 @@ class JouleRodCase(Case):
                 f"weighted, is {100 * np.min(np.abs(we)):.2f} ... {100 * np.max(np.abs(we)):.2f} % off.", "",
                 f"Energy conservation: max |stored - V I t| / (V I t) = {np.max(np.abs(eh.to_numpy())):.1e}; "
                 f"the engine's balance error {np.max(es.to_numpy()):.1e}.", ""]
-        h = d[d.quantity.str.startswith("history:")]
+        h = d[quantities.parsed(d.quantity).family == ("history",)]
         curves = []
         for k, ((_, seed), g) in enumerate(h.groupby(["n_target", "seed"])):
             for q, ls in (("mean_weighted", "-"), ("mean_arithmetic", "--")):
-                gq = g[g.quantity == f"history:temperature_rise_K@{q}"].sort_values("t_s")
+                gq = g[g.quantity == quantities.history("temperature_rise_K", at=q)].sort_values("t_s")
                 curves.append((f"DEM {q.replace('mean_', '')} mean, seed {seed}", gq.t_s, gq.value + T0,
                                {"color": f"C{k}", "ls": ls, "marker": "o", "ms": 3}))
         t = np.linspace(0, self.t_end_s, 11)
@@ -201,9 +187,9 @@ class JouleRodCase(Case):
                           cut=(1, 0.0), view=(10, 90), title="element potentials (half rod y <= 0)")
             out += ["## Fields", "", "![temperature](field_temperature.png)", "",
                     "![potential](field_potential.png)", ""]
-        c = d[d.quantity.str.startswith("stage_s@")].groupby("quantity").value.mean()
+        c = quantities.stages(d).groupby("stage").value.mean()
         out += ["## Cost", "", "Mean wall time per point (s): " +
-                ", ".join(f"{q.split('@')[1]} {v:.2f}" for q, v in c.items()) +
+                ", ".join(f"{stage} {v:.2f}" for stage, v in c.items()) +
                 f"; whole point {d[d.quantity == 'temperature_rise_K@mean_weighted'].wall_s.mean():.2f}.", ""]
         return "\n".join(out) + "\n"
 

@@ -1,7 +1,7 @@
 """Joule heating at a constriction: the notched bar (paper section 3.3, figs. 10, 12-14).
 
 Bar 7 x 1 x 1 mm (x, y, z) with two symmetric notches 0.5 mm long (3.25 <= x <= 3.75 mm) and 0.25 mm deep
-cut into y = 0 and y = 1 mm: the notch section is 0.5 x 1 mm (``cases.geometry.notch``, 6.75 mm^3; the
+cut into y = 0 and y = 1 mm: the notch section is 0.5 x 1 mm (``geometry.notch``, 6.75 mm^3; the
 paper's ~7).  AISI 304L (rho_e 0.73e-6 ohm m, rho_c 7900 kg/m^3, c 500 J/(kg K), lambda 15 W/(m K)).
 0 V on x = 0 ("left"), 1 V on x = 7 mm ("right"), each model's own way (``dem.electrodes``): ``dem-paper``
 on the elements touching the faces (the paper's rule), ``dem-laguerre`` on the faces themselves (face
@@ -11,11 +11,11 @@ Physics: electrical (solved once: the field does not change) + thermal *with con
 Joule source is concentrated and conduction carries heat out of it within 0.01 s (diffusion length
 ``sqrt(alpha t)`` = 0.19 mm, the notch's half-length is 0.25 mm), so it is on.  Time stepping: explicit
 (forward Euler, eq. 16, as the paper) at ``dt = dt_monotone = min_i C_i / G_ii`` of the network, about 0.53 of
-the stability limit ``dt_eigen = 2 / lambda_max(C^-1 G)`` (so stable and monotone; 43 steps at N = 5000,
-160 at 40000).  Each point also computes the exact-in-time solution of the same network ODE
+the stability limit ``dt_eigen = 2 / lambda_max(C^-1 G)`` (so stable and monotone; the steps per N are in the
+table below).  Each point also computes the exact-in-time solution of the same network ODE
 (``dem.thermal.exact_rise``, Krylov ``expm_multiply``) and records the explicit scheme's time error at the
-notch (``time_error@notch``): +0.28 % at N = 5000, +0.11 % at 20000 (first order in dt, dt ~ rbar^2), an
-order of magnitude below the spatial error.
+notch (``time_error@notch``, first order in dt, dt ~ rbar^2; the table below gives it per N beside the
+spatial error).
 
 Compared, against FEM (curved P2, graded towards the 4 re-entrant edges, ``h_min = h / 4`` within 0.25 mm,
 h = 0.2 / 0.14 / 0.1 mm, Crank-Nicolson dt = 1 ms; R: Richardson over the three, see
@@ -25,9 +25,9 @@ h = 0.14 mm, because the region's edge cuts cells and the sequence is not smooth
 - ``resistance_ohm``: equivalent resistance between the electrodes (paper: 9.2 % at 5000 -> 6.7 % at 40000);
 - ``temperature_rise_K@notch``: the rise after 0.01 s at the notch, DEM = the heat-capacity-weighted mean
   ``sum C_i dT_i / sum C_i`` over the elements whose centres lie within ``NOTCH_RADIUS`` = 0.2 mm of the
-  notch centre (3.5, 0.5, 0.5) mm (26 / 51 / 106 / 202 elements on average at N = 5000 ... 40000); FEM = the volume
-  mean over the same sphere (quadrature points inside it).  A fixed physical region, so that one FEM value
-  serves every N and the comparison is like for like (the FEM point value at the centre, recorded as
+  notch centre (3.5, 0.5, 0.5) mm (how many, per N: the table below); FEM = the volume mean over the same
+  sphere (quadrature points inside it).  A fixed physical region, so that one FEM value serves every N and
+  the comparison is like for like (the FEM point value at the centre, recorded as
   ``temperature_rise_K@notch_point``, is ~2 % above the sphere mean: the rise peaks at the centre).  Also
   ``[arithmetic]``, the plain mean over the same elements.  Paper: 12 % (5000), 5.8 % (10000), ~7 % beyond;
 - ``potential_gradient_V_per_m@notch+-0.1mm``: the least-squares slope dV/dx of the element potentials over the
@@ -52,12 +52,13 @@ import time
 
 import numpy as np
 
-from cases.case import STEEL_304L, Case, row
-from cases.geometry import MM, notch
-from dem import build, electrodes, pack, solve_network
 from dem import thermal as th
-from dem.contacts import DEFAULT_GAP
-from dem.io import save_arrays
+from geometry import MM, notch
+from materials import STEEL_304L
+
+from . import pipeline, quantities
+from .case import Case, row
+from .fields import binned, slope
 
 T0 = 293.15  # initial temperature [K]
 NOTCH_X = 3.5 * MM
@@ -66,10 +67,8 @@ GRADIENT_HALF_WIDTH = 0.1 * MM  # the fixed slab of the notch gradient [m]
 PROFILE_EDGES = np.linspace(0.0, 7.0 * MM, 71)  # 0.1 mm bins along x [m]
 REGION_MEANS = ("temperature_rise_K@notch", "potential_gradient_V_per_m@notch+-0.1mm")  # finest mesh, not Richardson
 FEM_WINDOWS = np.arange(20e-6, 150.1e-6, 10e-6)  # half-widths of the FEM gradients [m]
-
-
-def thermal_material(material) -> th.Material:
-    return th.Material(rho_c=material.rho_c, c=material.c, lam=material.lam)
+#: the FEM's gradient at the notch over each of FEM_WINDOWS (column window_m)
+FEM_WINDOW_GRADIENT = quantities.name("potential_gradient_V_per_m", at="notch(window)", family="fem")
 
 
 def _centreline(cond, heat, p0, p1, n: int):
@@ -122,40 +121,37 @@ class NotchCase(Case):
                   + tuple(("fem-p2", h * MM) for h in (0.2, 0.14, 0.1)))
     voltage_V, t_end_s, eta, fem_dt_s = 1.0, 0.01, 1.0, 1e-3
 
+    @property
+    def electrodes(self) -> dict:
+        """``{name: (face, volts)}``, for both engines."""
+        return {"right": ("right", self.voltage_V), "left": ("left", 0.0)}
+
     # -- DEM ---------------------------------------------------------------------------------------------
     def run_point(self, model, n, seed, artifacts=None):
-        from cases.fields import binned, slope
-
-        t0 = time.perf_counter()
         solid = notch()
-        container = solid.container()
-        domain = pack(container, n=n, seed=seed).with_contacts(DEFAULT_GAP)
-        t1 = time.perf_counter()
-        graph = build(domain, model, container)
-        # the model's own electrodes: the end faces for dem-laguerre, the elements touching them for dem-paper
-        sol = solve_network(graph, self.material.rho_e, electrodes(
-            graph, domain, container, {"right": ("right", self.voltage_V), "left": ("left", 0.0)}))
+        p = pipeline.electrical(solid, model, n, seed, self.material.rho_e, self.electrodes)
+        domain, graph, sol = p.domain, p.graph, p.solution
         t2 = time.perf_counter()
-        mat = thermal_material(self.material)
+        mat = self.material
         system = th.thermal_system(graph, mat, th.joule_sources(graph, sol, self.eta), conduction=self.conduction)
         bounds = th.step_bounds(system, l_min=float(domain.bond_length().min()), material=mat)
-        res = th.integrate(system, t_end=self.t_end_s, scheme=self.scheme, T0=T0, bounds=bounds,
+        res = th.integrate(system, t_end_s=self.t_end_s, scheme=self.scheme, T0_K=T0, bounds=bounds,
                            record_every=10**9)
         t3 = time.perf_counter()
         exact = th.exact_rise(system, T0, [self.t_end_s])[0]
-        t4 = time.perf_counter()
-        wall = t4 - t0
+        p.stages_s.update(thermal=t3 - t2, exact_check=time.perf_counter() - t3)
+        wall = p.elapsed_s()
 
         x, w, rbar = domain.x, graph.volume_m3, domain.rbar
-        rise = res.T_final - T0
+        rise = res.temperature_K - T0
         sphere = np.linalg.norm(x - solid.probes["notch"], axis=1) <= NOTCH_RADIUS
         slab = np.abs(x[:, 0] - NOTCH_X) <= 2 * rbar
         t_notch = weighted_mean(rise, w, sphere)
         g_fixed, n_fixed = slope(x[:, 0], sol.potential_V, NOTCH_X, GRADIENT_HALF_WIDTH)
         g_rbar, _ = slope(x[:, 0], sol.potential_V, NOTCH_X, 2 * rbar)
         power = self.eta * self.voltage_V * sol.electrode_current_A["right"]
-        rows = [row("resistance_ohm", sol.resistance_ohm, wall_s=wall),
-                row("temperature_rise_K@notch", t_notch, wall_s=wall),
+        rows = [row("resistance_ohm", sol.resistance_ohm),
+                row("temperature_rise_K@notch", t_notch),
                 row("temperature_rise_K@notch[arithmetic]", float(rise[sphere].mean())),
                 row("notch_sphere_elements", int(sphere.sum())),
                 row("temperature_rise_K@notch_slab", weighted_mean(rise, w, slab)),
@@ -167,29 +163,22 @@ class NotchCase(Case):
                 row("notch_slab_elements", int(slab.sum()), self.paper_slab.get(n)),
                 row("heat_stored_J", float(res.stored_J[-1]), power * self.t_end_s),
                 row("energy_error", res.energy_error),
-                row("dt_s", res.dt), row("steps", res.n_steps), row("dt_eigen_s", bounds.dt_eigen),
-                row("dt_gershgorin_s", bounds.dt_gershgorin), row("dt_monotone_s", bounds.dt_monotone),
-                row("dt_paper_s", bounds.dt_paper),
+                row("dt_s", res.dt_s), row("steps", res.n_steps), row("dt_eigen_s", bounds.dt_eigen_s),
+                row("dt_gershgorin_s", bounds.dt_gershgorin_s), row("dt_monotone_s", bounds.dt_monotone_s),
+                row("dt_paper_s", bounds.dt_paper_s),
                 row("floating_elements", sol.n_floating), row("kcl_residual", sol.kcl_residual),
-                row("rbar_m", rbar), row("stage_s@pack", t1 - t0), row("stage_s@network", t2 - t1),
-                row("stage_s@thermal", t3 - t2), row("stage_s@exact_check", t4 - t3)]
+                row("rbar_m", rbar), *p.stage_rows()]
         for q, v in (("potential_V", sol.potential_V), ("temperature_rise_K", rise)):
-            xc, vm, cnt = binned(x[:, 0], v, PROFILE_EDGES, w)
-            rows += [row(f"profile:{q}", float(m), x_m=float(c)) for c, m, k in zip(xc, vm, cnt, strict=True) if k > 0]
-        for r in rows:
-            r.setdefault("wall_s", float("nan"))
-            r["n_elements"] = domain.n
+            rows += pipeline.binned_rows(q, "x_m", *binned(x[:, 0], v, PROFILE_EDGES, w))
         if artifacts is not None:
-            stem = f"notch_{model}_n{n}_s{seed}"
-            domain.export_vtp(artifacts / f"{stem}.vtp", point_data={
-                "potential_V": sol.potential_V, "temperature_K": res.T_final, "heat_source_W": system.q})
-            save_arrays(artifacts / f"{stem}.npz", {}, x=x, r=domain.r, potential_V=sol.potential_V,
-                        temperature_K=res.T_final)
-        return rows
+            pipeline.write_fields(artifacts, f"notch_{model}_n{n}_s{seed}", domain,
+                                  {"potential_V": sol.potential_V, "temperature_K": res.temperature_K,
+                                   "heat_source_W": system.q},
+                                  arrays={"potential_V": sol.potential_V, "temperature_K": res.temperature_K})
+        return pipeline.finish(rows, domain.n, wall, headline=("resistance_ohm", "temperature_rise_K@notch"))
 
     # -- FEM ---------------------------------------------------------------------------------------------
     def run_reference(self, model, h, artifacts=None):
-        from cases.fields import binned, slope
         from fem_reference import solve_conduction, solve_heat
 
         if model not in ("fem-p1", "fem-p2"):
@@ -199,15 +188,15 @@ class NotchCase(Case):
         solid = notch()
         path = solid.mesh(h, order=order, grading={"h_min": h / 4, "dist_max": 0.25 * MM})
         m = self.material
-        cond = solve_conduction(path, 1.0 / m.rho_e, {"right": self.voltage_V, "left": 0.0}, order=order)
-        heat = solve_heat(cond, m.rho_c, m.c, m.lam, t_end=self.t_end_s, dt=self.fem_dt_s, eta=self.eta,
-                          scheme="cn", probes=solid.probes)
+        cond = solve_conduction(path, m.rho_e, self.electrodes, order=order)
+        heat = solve_heat(cond, m, t_end_s=self.t_end_s, dt_s=self.fem_dt_s, eta=self.eta, scheme="crank-nicolson",
+                          T0_K=T0, probes=solid.probes)
         wall = time.perf_counter() - t0
         basis = cond.basis
         xq = basis.mapping.F(basis.X).reshape(3, -1).T  # quadrature points [m]
         wq = np.asarray(basis.dx).ravel()  # their weights [m^3]
-        vq = np.asarray(basis.interpolate(cond.V)).ravel()
-        tq = np.asarray(basis.interpolate(heat.T)).ravel()
+        vq = np.asarray(basis.interpolate(cond.potential_V)).ravel()
+        tq = np.asarray(basis.interpolate(heat.rise_K)).ravel()
         sphere = np.linalg.norm(xq - solid.probes["notch"], axis=1) <= NOTCH_RADIUS
         g_fixed, _ = slope(xq[:, 0], vq, NOTCH_X, GRADIENT_HALF_WIDTH, wq)
         p0 = solid.probes["notch"] * [0, 1, 1]
@@ -215,24 +204,21 @@ class NotchCase(Case):
         centre = (np.abs(xs - NOTCH_X) <= GRADIENT_HALF_WIDTH) & np.isfinite(vline)
         rows = [row("resistance_ohm", cond.resistance_ohm),
                 row("temperature_rise_K@notch", weighted_mean(tq, wq, sphere)),
-                row("temperature_rise_K@notch_point", float(heat.probe_history_K["notch"][-1])),
+                row("temperature_rise_K@notch_point", float(heat.probe_rise_K["notch"][-1])),
                 row("potential_gradient_V_per_m@notch+-0.1mm", g_fixed),
                 row("potential_gradient_V_per_m@notch+-0.1mm[centreline]",
                     float(np.polyfit(xs[centre], vline[centre], 1)[0])),
                 row("sphere_volume_ratio", float(wq[sphere].sum() / (4 / 3 * np.pi * NOTCH_RADIUS**3))),
-                row("energy_imbalance", float(heat.energy_balance["imbalance"]))]
-        rows += [row("fem:potential_gradient_V_per_m@notch(window)", slope(xq[:, 0], vq, NOTCH_X, hw, wq)[0],
-                     window_m=float(hw)) for hw in FEM_WINDOWS]
+                row("energy_imbalance", float(heat.energy_imbalance))]
+        rows += [row(FEM_WINDOW_GRADIENT, slope(xq[:, 0], vq, NOTCH_X, hw, wq)[0], window_m=float(hw))
+                 for hw in FEM_WINDOWS]
         if model == self.references[-1][0] and h == min(hh for _, hh in self.references):
             for q, vals in (("potential_V", vq), ("temperature_rise_K", tq)):
-                xc, vm, cnt = binned(xq[:, 0], vals, PROFILE_EDGES, wq)
-                rows += [row(f"profile:{q}", float(v), x_m=float(c))
-                         for c, v, k in zip(xc, vm, cnt, strict=True) if k > 0]
+                rows += pipeline.binned_rows(q, "x_m", *binned(xq[:, 0], vals, PROFILE_EDGES, wq))
             ok = np.isfinite(vline)
-            rows += [row("profile:potential_V[centreline]", float(v), x_m=float(c))
-                     for c, v in zip(xs[ok], vline[ok], strict=True)]
-            rows += [row("profile:temperature_rise_K[centreline]", float(v), x_m=float(c))
-                     for c, v in zip(xs[ok], tline[ok], strict=True)]
+            for q, vals in (("potential_V", vline), ("temperature_rise_K", tline)):
+                rows += [row(quantities.profile(q, variant="centreline"), float(v), x_m=float(c))
+                         for c, v in zip(xs[ok], vals[ok], strict=True)]
             rows.append(row("centreline_points_dropped", int(np.sum(~ok))))
         for r in rows:
             r.update(n_elements=cond.ndofs, wall_s=wall)
@@ -241,8 +227,8 @@ class NotchCase(Case):
     def reference_values(self, ref_df) -> dict:
         if ref_df is None or ref_df.empty:
             return {}
-        scalar = ref_df[~ref_df.quantity.str.startswith(("profile:", "fem:"))]
-        values = super().reference_values(scalar)
+        values = super().reference_values(ref_df)
+        scalar = quantities.scalar(ref_df)
         # averages over a sphere / slab that the mesh does not follow converge irregularly (the region's edge
         # cuts cells): take the finest mesh, with its change from the previous mesh as the error estimate
         model = self.references[-1][0]
@@ -250,14 +236,15 @@ class NotchCase(Case):
             g = scalar[(scalar.model == model) & (scalar.quantity == q)].sort_values("h_m")
             if len(g):
                 values[q] = float(g.value.iloc[0])
-                values[f"{q}:reference_error"] = float(abs(g.value.iloc[0] - g.value.iloc[min(1, len(g) - 1)]))
+                values[quantities.reference_error(q)] = float(abs(g.value.iloc[0]
+                                                                  - g.value.iloc[min(1, len(g) - 1)]))
         if "temperature_rise_K@notch" in values:
             values["temperature_rise_K@notch[arithmetic]"] = values["temperature_rise_K@notch"]
         return values
 
     # -- report ------------------------------------------------------------------------------------------
     def report_sections(self, df, outdir) -> str:
-        from cases.fields import field_picture, profile_plot
+        from .plots import field_picture, profile_plot
 
         d = df[df.model.str.startswith("dem")]
         fem = df[df.model == "fem-p2"]
@@ -265,7 +252,7 @@ class NotchCase(Case):
         out = ["## The FEM reference", "",
                "| h (mm) | DOFs | R (ohm) | T sphere mean (K) | T at the centre (K) | dV/dx ±0.1 mm slab (V/m) "
                "| dV/dx ±0.1 mm centreline (V/m) | energy imbalance | wall (s) |", "|---" * 9 + "|"]
-        for h, g in fem[~fem.quantity.str.startswith(("profile:", "fem:"))].groupby("h_m", sort=False):
+        for h, g in quantities.scalar(fem).groupby("h_m", sort=False):
             q = g.set_index("quantity").value
             out.append(f"| {1e3 * h:.2f} | {int(g.n_elements.iloc[0])} | {q['resistance_ohm']:.7f} | "
                        f"{q['temperature_rise_K@notch']:.3f} | {q['temperature_rise_K@notch_point']:.3f} | "
@@ -274,12 +261,12 @@ class NotchCase(Case):
                        f"{q['energy_imbalance']:.1e} | {g.wall_s.iloc[0]:.1f} |")
         out += ["", "Reference values (R: Richardson over the three meshes; sphere and slab means: finest "
                 "mesh): " + ", ".join(
-            f"`{q}` = {ref[q]:.6g} (estimated error {ref.get(q + ':reference_error', np.nan):.1g})"
+            f"`{q}` = {ref[q]:.6g} (estimated error {ref.get(quantities.reference_error(q), np.nan):.1g})"
             for q in ("resistance_ohm", "temperature_rise_K@notch", "potential_gradient_V_per_m@notch+-0.1mm")
             if q in ref) + ".", ""]
 
         # per-N gradient over the paper's +-2 rbar window, FEM interpolated at the same window (finest mesh)
-        fw = fem[fem.quantity == "fem:potential_gradient_V_per_m@notch(window)"]
+        fw = fem[fem.quantity == FEM_WINDOW_GRADIENT]
         fw = fw[fw.h_m == fw.h_m.min()].sort_values("window_m")
         g2 = d[d.quantity == "potential_gradient_V_per_m@notch+-2rbar"].copy()
         if not fw.empty and not g2.empty:
@@ -317,7 +304,7 @@ class NotchCase(Case):
         for q, unit, label in (("potential_V", "potential (V)", "potential"),
                                ("temperature_rise_K", "temperature rise (K)", "temperature")):
             dem = []
-            pd_ = d[(d.quantity == f"profile:{q}")]
+            pd_ = d[(d.quantity == quantities.profile(q))]
             for n, g in pd_.groupby("n_target"):
                 if n != n_f:
                     continue
@@ -325,8 +312,8 @@ class NotchCase(Case):
                     gs = gs.sort_values("x_m")
                     dem.append((f"DEM N={n} seed {s} (0.1 mm bins)", gs.x_m, gs.value, {"color": f"C{j}"}))
             curves = []
-            fb = fem[fem.quantity == f"profile:{q}"].sort_values("x_m")
-            fc = fem[fem.quantity == f"profile:{q}[centreline]"].sort_values("x_m")
+            fb = fem[fem.quantity == quantities.profile(q)].sort_values("x_m")
+            fc = fem[fem.quantity == quantities.profile(q, variant="centreline")].sort_values("x_m")
             if not fb.empty:
                 curves.append(("FEM P2 (same bins, section mean)", fb.x_m, fb.value, {}))
             if not fc.empty:
@@ -336,14 +323,14 @@ class NotchCase(Case):
                              title=f"{label} along the bar at 0.01 s (grey: +-2 rbar at the notch, N={n_f})",
                              shade=shade)
                 out += [f"![{label} profile](profile_{label}.png)", ""]
-        pz = d[(d.quantity == "profile:potential_V") & (d.n_target == n_f)]
+        pz = d[(d.quantity == quantities.profile("potential_V")) & (d.n_target == n_f)]
         if not pz.empty:
             near = (pz.x_m > 2.9e-3) & (pz.x_m < 4.1e-3)
             dem = [(f"DEM N={n_f} seed {s}", g.sort_values("x_m").x_m, g.sort_values("x_m").value,
                     {"color": f"C{j}"}) for j, (s, g) in enumerate(pz[near].groupby("seed"))]
-            fb = fem[fem.quantity == "profile:potential_V"].sort_values("x_m")
+            fb = fem[fem.quantity == quantities.profile("potential_V")].sort_values("x_m")
             fb = fb[(fb.x_m > 2.9e-3) & (fb.x_m < 4.1e-3)]
-            fc = fem[fem.quantity == "profile:potential_V[centreline]"].sort_values("x_m")
+            fc = fem[fem.quantity == quantities.profile("potential_V", variant="centreline")].sort_values("x_m")
             fc = fc[(fc.x_m > 2.9e-3) & (fc.x_m < 4.1e-3)]
             profile_plot(outdir / "profile_potential_notch.png", dem,
                          [("FEM P2 (same bins)", fb.x_m, fb.value, {}),
@@ -363,15 +350,14 @@ class NotchCase(Case):
                           title=f"element temperatures at 0.01 s (z <= 0.5 mm), N {n_f} seed {self.field_point[2]}")
             out += ["## Fields", "", "![potential](field_potential.png)", "", "![temperature](field_temperature.png)",
                     ""]
-        c = d[d.quantity.str.startswith("stage_s@")].groupby(["n_target", "quantity"]).value.mean().unstack()
+        c = quantities.stages(d).groupby(["n_target", "stage"]).value.mean().unstack()
         out += ["## Cost", "", "Mean wall time per point (s; 'point' = everything from packing to the exact-in-time "
                 "check):", "",
                 "| N | pack | network | thermal | point | exact check |", "|---|---|---|---|---|---|"]
         for n, r in c.iterrows():
             w = d[(d.n_target == n) & (d.quantity == "resistance_ohm")].wall_s.mean()
-            out.append(f"| {n} | {r.get('stage_s@pack', np.nan):.1f} | {r.get('stage_s@network', np.nan):.2f} | "
-                       f"{r.get('stage_s@thermal', np.nan):.2f} | {w:.1f} | "
-                       f"{r.get('stage_s@exact_check', np.nan):.2f} |")
+            out.append(f"| {n} | {r.get('pack', np.nan):.1f} | {r.get('network', np.nan):.2f} | "
+                       f"{r.get('thermal', np.nan):.2f} | {w:.1f} | {r.get('exact_check', np.nan):.2f} |")
         return "\n".join(out) + "\n"
 
 

@@ -1,6 +1,6 @@
 """Non-uniform field: potential in a thick plate (paper section 3.2, figs. 8-9).
 
-Plate 22 x 22 x 5 mm (x, y, z) with a 6 mm through-thickness hole at (11, 11) mm (``cases.geometry.plate``,
+Plate 22 x 22 x 5 mm (x, y, z) with a 6 mm through-thickness hole at (11, 11) mm (``geometry.plate``,
 2278.6 mm^3; the paper's ~2260), AISI 304L (rho_e 0.73e-6 ohm m).  1 V on the hole ("source"), 0 V on the
 edge face y = 0 ("ground"), each model's own way (see "Electrodes" below); the other faces insulated.  Electrical
 only.
@@ -34,11 +34,13 @@ import time
 
 import numpy as np
 
-from cases.case import STEEL_304L, Case, row
-from cases.geometry import MM, plate
-from dem import build, electrodes, on_face, pack, solve_network
-from dem.contacts import DEFAULT_GAP
-from dem.io import save_arrays
+from dem import on_face
+from geometry import MM, plate
+from materials import STEEL_304L
+
+from . import pipeline, quantities
+from .case import Case, row
+from .fields import binned, point_value
 
 FIT_RADIUS = 2.5  # rbar: elements used for the DEM value at a point
 PROFILE_EDGES = np.linspace(0.0, 8.0e-3, 33)  # y bins [m] of the ground -> source profile through P1
@@ -64,50 +66,38 @@ class PlateCase(Case):
     voltage_V = 1.0
     methods = ("nearest", "idw")
 
-    def run_point(self, model, n, seed, artifacts=None):
-        from cases.fields import binned, point_value
+    @property
+    def electrodes(self) -> dict:
+        """``{name: (face, volts)}``, for both engines."""
+        return {"source": ("source", self.voltage_V), "ground": ("ground", 0.0)}
 
-        t0 = time.perf_counter()
+    def run_point(self, model, n, seed, artifacts=None):
         solid = plate()
-        container = solid.container()
-        domain = pack(container, n=n, seed=seed).with_contacts(DEFAULT_GAP)
-        t1 = time.perf_counter()
-        graph = build(domain, model, container)
+        p = pipeline.electrical(solid, model, n, seed, self.material.rho_e, self.electrodes)
+        container, domain, graph, sol = p.container, p.domain, p.graph, p.solution
         ground, source = on_face(domain, container, "ground"), on_face(domain, container, "source")
-        # the model's own electrodes: the faces themselves for dem-laguerre, the touching elements for dem-paper
-        sol = solve_network(graph, self.material.rho_e, electrodes(
-            graph, domain, container, {"source": ("source", self.voltage_V), "ground": ("ground", 0.0)}))
-        t2 = time.perf_counter()
         rbar = domain.rbar
         rows = []
-        for name in ("P1", "P2"):
-            pv = point_value(domain.x, sol.potential_V, solid.probes[name], FIT_RADIUS * rbar)
-            rows.append(row(f"potential_V@{name}", pv["fit"]))
-            rows += [row(f"potential_V@{name}[{m}]", pv[m]) for m in self.methods]
-            rows += [row(f"fit_elements@{name}", pv["elements"]),
-                     row(f"nearest_distance_rbar@{name}", pv["distance_m"] / rbar)]
-        wall = time.perf_counter() - t0
-        for r in rows:
-            if r["quantity"] in ("potential_V@P1", "potential_V@P2"):
-                r["wall_s"] = wall
-        rows.append(row("resistance_ohm", sol.resistance_ohm, wall_s=wall))
+        for probe in ("P1", "P2"):
+            pv = point_value(domain.x, sol.potential_V, solid.probes[probe], FIT_RADIUS * rbar)
+            rows.append(row(quantities.name("potential_V", at=probe), pv["fit"]))
+            rows += [row(quantities.name("potential_V", at=probe, variant=m), pv[m]) for m in self.methods]
+            rows += [row(quantities.name("fit_elements", at=probe), pv["elements"]),
+                     row(quantities.name("nearest_distance_rbar", at=probe), pv["distance_m"] / rbar)]
+        wall = p.elapsed_s()
+        rows.append(row("resistance_ohm", sol.resistance_ohm))
         gap_g = float(np.mean(container.face_distance("ground", domain.x[ground])))
         gap_s = float(np.mean(container.face_distance("source", domain.x[source])))
         rows += [row("electrode_gap_rbar@ground", gap_g / rbar), row("electrode_gap_rbar@source", gap_s / rbar),
                  row("electrode_elements", len(ground) + len(source)), row("floating_elements", sol.n_floating),
-                 row("kcl_residual", sol.kcl_residual), row("rbar_m", rbar),
-                 row("stage_s@pack", t1 - t0), row("stage_s@network", t2 - t1)]
+                 row("kcl_residual", sol.kcl_residual), row("rbar_m", rbar), *p.stage_rows()]
         band = np.abs(domain.x[:, 0] - solid.probes["P1"][0]) <= PROFILE_BAND
-        yc, vm, cnt = binned(domain.x[band, 1], sol.potential_V[band], PROFILE_EDGES, graph.volume_m3[band])
-        rows += [row("profile:potential_V", v, y_m=float(y)) for y, v, c in zip(yc, vm, cnt, strict=True) if c > 0]
-        for r in rows:
-            r.setdefault("wall_s", float("nan"))
-            r["n_elements"] = domain.n
+        rows += pipeline.binned_rows("potential_V", "y_m", *binned(domain.x[band, 1], sol.potential_V[band],
+                                                                   PROFILE_EDGES, graph.volume_m3[band]))
         if artifacts is not None:
-            stem = f"plate_{model}_n{n}_s{seed}"
-            domain.export_vtp(artifacts / f"{stem}.vtp", point_data={"potential_V": sol.potential_V})
-            save_arrays(artifacts / f"{stem}.npz", {}, x=domain.x, r=domain.r, potential_V=sol.potential_V)
-        return rows
+            pipeline.write_fields(artifacts, f"plate_{model}_n{n}_s{seed}", domain,
+                                  {"potential_V": sol.potential_V}, arrays={"potential_V": sol.potential_V})
+        return pipeline.finish(rows, domain.n, wall, headline=("potential_V@P1", "potential_V@P2", "resistance_ohm"))
 
     def run_reference(self, model, h, artifacts=None):
         from fem_reference import solve_conduction
@@ -118,41 +108,41 @@ class PlateCase(Case):
         t0 = time.perf_counter()
         solid = plate()
         path = solid.mesh(h, order=order)
-        cond = solve_conduction(path, 1.0 / self.material.rho_e, {"source": self.voltage_V, "ground": 0.0},
-                                order=order)
+        cond = solve_conduction(path, self.material.rho_e, self.electrodes, order=order)
         v = cond.probe([solid.probes["P1"], solid.probes["P2"]])
         wall = time.perf_counter() - t0
         rows = [row("potential_V@P1", v[0]), row("potential_V@P2", v[1]), row("resistance_ohm", cond.resistance_ohm)]
         if model == self.references[-1][0] and h == min(hh for _, hh in self.references):
             x0 = solid.probes["P1"].copy()
             ys, vs = cond.line(x0 * [1, 0, 1], x0 * [1, 0, 1] + [0, PROFILE_EDGES[-1], 0], 161)
-            rows += [row("profile:potential_V", float(vv), y_m=float(yy)) for yy, vv in zip(ys, vs, strict=True)]
+            rows += [row(quantities.profile("potential_V"), float(vv), y_m=float(yy)) for yy, vv in zip(ys, vs,
+                                                                                                   strict=True)]
         for r in rows:
             r.update(n_elements=cond.ndofs, wall_s=wall)
         return rows
 
     def reference_values(self, ref_df) -> dict:
-        scalar = ref_df[~ref_df.quantity.str.startswith("profile:")] if ref_df is not None else ref_df
-        values = super().reference_values(scalar)
-        for q in ("potential_V@P1", "potential_V@P2"):
+        values = super().reference_values(ref_df)
+        for probe in ("P1", "P2"):
+            q = quantities.name("potential_V", at=probe)
             if q in values:
-                values.update({f"{q}[{m}]": values[q] for m in self.methods})
+                values.update({quantities.name("potential_V", at=probe, variant=m): values[q] for m in self.methods})
         return values
 
     def report_sections(self, df, outdir) -> str:
-        from cases.fields import field_picture, profile_plot
+        from .plots import field_picture, profile_plot
 
         d = df[df.model.str.startswith("dem")]
         fem = df[df.model == "fem-p2"]
         out = ["## The FEM reference", "", "| h (mm) | DOFs | V(P1) (V) | V(P2) (V) | R (ohm) | wall (s) |",
                "|---|---|---|---|---|---|"]
-        for h, g in fem[~fem.quantity.str.startswith("profile:")].groupby("h_m", sort=False):
+        for h, g in quantities.scalar(fem).groupby("h_m", sort=False):
             q = g.set_index("quantity").value
             out.append(f"| {1e3 * h:.2f} | {int(g.n_elements.iloc[0])} | {q['potential_V@P1']:.6f} | "
                        f"{q['potential_V@P2']:.6f} | {q['resistance_ohm']:.6e} | {g.wall_s.iloc[0]:.1f} |")
         ref = df[df.model == "reference"].set_index("quantity").value
         out += ["", "Reference values (Richardson over the finest three): " + ", ".join(
-            f"{q} = {ref[q]:.7g} (estimated error {ref.get(q + ':reference_error', np.nan):.1g})"
+            f"{q} = {ref[q]:.7g} (estimated error {ref.get(quantities.reference_error(q), np.nan):.1g})"
             for q in ("potential_V@P1", "potential_V@P2", "resistance_ohm") if q in ref), ""]
         out += ["## How the DEM value at a point is taken, and what else explains the error", "",
                 "Mean over seeds of the signed error (%); electrode gaps in rbar.", "",
@@ -167,8 +157,8 @@ class PlateCase(Case):
                        f"{m('fit_elements@P2', 'value'):.0f} | {m('nearest_distance_rbar@P2', 'value'):.2f} | "
                        f"{100 * m('resistance_ohm'):+.2f} | {m('electrode_gap_rbar@ground', 'value'):.2f} | "
                        f"{m('electrode_gap_rbar@source', 'value'):.2f} |")
-        prof = d[d.quantity == "profile:potential_V"]
-        fp = fem[fem.quantity == "profile:potential_V"].sort_values("y_m")
+        prof = d[d.quantity == quantities.profile("potential_V")]
+        fp = fem[fem.quantity == quantities.profile("potential_V")].sort_values("y_m")
         if not prof.empty:
             dem = []
             for k, (n, g) in enumerate(prof.groupby("n_target")):
@@ -187,13 +177,12 @@ class PlateCase(Case):
             field_picture(outdir / "field_potential.png", z["x"], z["r"], z["potential_V"], "potential (V)",
                           title=f"element potentials, N {self.field_point[1]} seed {self.field_point[2]}")
             out += ["## Field", "", "![potential](field_potential.png)", ""]
-        c = d[d.quantity.str.startswith("stage_s@")].groupby(["n_target", "quantity"]).value.mean().unstack()
+        c = quantities.stages(d).groupby(["n_target", "stage"]).value.mean().unstack()
         out += ["## Cost", "", "Mean wall time per point (s):", "", "| N | pack | network | point |",
                 "|---|---|---|---|"]
         for n, r in c.iterrows():
             w = d[(d.n_target == n) & (d.quantity == "resistance_ohm")].wall_s.mean()
-            out.append(f"| {n} | {r.get('stage_s@pack', np.nan):.1f} | {r.get('stage_s@network', np.nan):.2f} | "
-                       f"{w:.1f} |")
+            out.append(f"| {n} | {r.get('pack', np.nan):.1f} | {r.get('network', np.nan):.2f} | {w:.1f} |")
         return "\n".join(out) + "\n"
 
 

@@ -1,7 +1,7 @@
 """Reports: ``report.md`` with the error table laid out like the paper's, and the convergence plot.
 
-Reads the tidy results of a case (``results.csv``), writes ``report.md`` and PNG plots beside it.  Every
-report states the command, commit, date and machine that produced it.  matplotlib is imported here only.
+Reads the tidy results of a case (``results.csv``), writes ``report.md`` and PNG plots beside it (drawn by
+:mod:`cases.plots`).  Every report states the command, commit, date and machine that produced it.
 """
 
 from __future__ import annotations
@@ -16,7 +16,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from dem.io import atomic_path, atomic_write_text
+from dem.io import atomic_write_text
+
+from . import plots
 
 
 def provenance(command: str | None = None) -> str:
@@ -74,47 +76,6 @@ def error_table(df: pd.DataFrame, quantity: str, paper: dict | None = None) -> s
     return "\n".join(out) + "\n"
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save_error_axes(fig, ax, path, xlabel: str, quantity: str, title: str) -> None:
-    """Log-log axes of |relative error| (%), written atomically to a PNG."""
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(f"|relative error| of {quantity} (%)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    _pyplot().close(fig)
-
-
-def convergence_plot(df: pd.DataFrame, quantity: str, path, paper: dict | None = None, title: str = "") -> None:
-    """|error| against N: each seed as a point, the seed mean as a line, the paper's points overlaid."""
-    plt = _pyplot()
-    d = df[(df.quantity == quantity) & df.model.str.startswith("dem")]
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for k, (model, dm) in enumerate(d.groupby("model")):
-        color = f"C{k}"
-        ax.scatter(dm.n_elements, 100 * dm.rel_error.abs(), s=14, color=color, alpha=0.6)
-        mean = dm.groupby("n_target").agg(n=("n_elements", "mean"), e=("rel_error", lambda e: e.abs().mean()))
-        ax.plot(mean.n, 100 * mean.e, "-", color=color, label=f"{model} (mean of seeds)")
-    if paper:
-        ns = [n for n in paper for _ in paper[n]]
-        es = [100 * abs(e) for n in paper for e in paper[n]]
-        ax.scatter(ns, es, marker="x", color="k", label="paper")
-    _save_error_axes(fig, ax, path, "number of elements N", quantity, title)
-
-
 def _cost_points(df: pd.DataFrame, quantity: str) -> pd.DataFrame:
     """Per model and size: mean, min and max |error| over seeds and mean wall time (DEM), or per mesh
     (reference models: one row per mesh, ``n`` its DOFs)."""
@@ -127,36 +88,13 @@ def _cost_points(df: pd.DataFrame, quantity: str) -> pd.DataFrame:
 
 
 def cost_plot(df: pd.DataFrame, quantity: str, path, title: str = "", paper: dict | None = None) -> str:
-    """|error| against wall time (left) and against elements / DOFs (right), every model side by side, the
-    seed spread as bars, the paper's points on the right; returns a Markdown table of the cheapest point
-    reaching 5 %, 2 % and 1 % for each model."""
-    plt = _pyplot()
+    """The trade plot of ``quantity`` (:func:`cases.plots.trade_plot`: |error| against wall time and against
+    elements / DOFs, every model side by side) and a Markdown table of the cheapest point reaching 5 %, 2 % and
+    1 % for each model."""
     pts = _cost_points(df, quantity)
     if pts.empty:
         return ""
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for k, (model, g) in enumerate(pts.groupby("model")):
-        for ax, x in zip(axes, ("wall", "n"), strict=True):
-            g = g.sort_values(x)
-            y = 100 * g.err.clip(lower=1e-7)
-            spread = np.vstack([y - 100 * g.err_min.clip(lower=1e-7), 100 * g.err_max.clip(lower=1e-7) - y])
-            ax.errorbar(g[x], y, yerr=np.clip(spread, 0, None), fmt="o-", color=f"C{k}", label=model, ms=4,
-                        capsize=2, lw=1)
-    if paper:
-        ns = [n for n in paper for _ in paper[n]]
-        es = [100 * abs(e) for n in paper for e in paper[n]]
-        axes[1].scatter(ns, es, marker="x", color="k", label="paper", zorder=5)
-    for ax in axes:
-        for level in (5, 2, 1):
-            ax.axhline(level, color="0.6", lw=0.8, ls=":")
-    axes[0].set_xscale("log")
-    axes[0].set_yscale("log")
-    axes[0].set_xlabel("wall time of a point, all stages (s)")
-    axes[0].set_ylabel(f"|relative error| of {quantity} (%)")
-    axes[0].grid(True, which="both", alpha=0.3)
-    axes[0].set_title(title, fontsize=9)
-    _save_error_axes(fig, axes[1], path, "DEM elements / FEM degrees of freedom", quantity,
-                     "bars: spread over packing seeds")
+    plots.trade_plot(pts, quantity, path, title, paper)
     lines = ["| model | cheapest point <= 5 % | <= 2 % | <= 1 % |", "|---|---|---|---|"]
     for model, g in pts.groupby("model"):
         lines.append(f"| {model} | " + " | ".join(_cheapest(model, g, lv) for lv in (0.05, 0.02, 0.01)) + " |")
@@ -194,7 +132,7 @@ def write_case_report(case, df: pd.DataFrame, outdir, command: str | None = None
         if getattr(case, "paper_note", ""):
             parts += [case.paper_note, ""]
         png = _png_name(quantity, "convergence")
-        convergence_plot(df, quantity, outdir / png, paper, title=case.title)
+        plots.convergence_plot(df, quantity, outdir / png, paper, title=case.title)
         parts += [f"![convergence]({png})", ""]
         table = cost_plot(df, quantity, outdir / png.replace("convergence_", "cost_"), title=case.title,
                           paper=paper)

@@ -29,15 +29,14 @@ Besides the resistance, each point records what explains its error:
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
-from dem import build, electrodes, on_face, pack, quality, solve_network
-from dem.contacts import DEFAULT_GAP
+from dem import build, electrodes, on_face, quality, solve_network
+from geometry import rod
+from materials import STEEL_304L
 
-from .case import STEEL_304L, Case, row
-from .geometry import rod
+from . import pipeline, quantities
+from .case import Case, row
 
 
 class RodCase(Case):
@@ -57,19 +56,12 @@ class RodCase(Case):
     radius_m, length_m, voltage_V = 1e-3, 5e-3, 1.0
 
     def run_point(self, model, n, seed, artifacts=None):
-        t0 = time.perf_counter()
-        container = rod(self.radius_m, self.length_m).container()
-        domain = pack(container, n=n, seed=seed).with_contacts(DEFAULT_GAP)
         rho = self.material.rho_e
         area = np.pi * self.radius_m**2
         ends = {"top": ("top", self.voltage_V), "bottom": ("bottom", 0.0)}
-
-        def resistance(d, rule="auto"):
-            g = build(d, model, container)
-            return solve_network(g, rho, electrodes(g, d, container, ends, rule)), g
-
-        sol, graph = resistance(domain)
-        wall = time.perf_counter() - t0
+        p = pipeline.electrical(rod(self.radius_m, self.length_m), model, n, seed, rho, ends)
+        wall = p.elapsed_s()
+        container, domain, graph, sol = p.container, p.domain, p.graph, p.solution
         rbar = domain.rbar
         r_th = rho * (self.length_m - 2 * rbar) / area
         # the model's own electrodes: the end faces themselves where it knows their areas (reference: the
@@ -107,14 +99,13 @@ class RodCase(Case):
                 row("current_share@wall", share, area_share),
                 row("current_density_A_m2@core", j_core, j_theory)]
         for gap in (0.01, 0.02) if not faces else ():  # (dem-laguerre's cells do not depend on the bonds)
-            r_gap = resistance(domain.with_contacts(gap), "touching")[0].resistance_ohm
-            rows.append(row(f"resistance_ohm@gap={gap:g}", r_gap, r_th))
-        for r in rows:
-            r.update(n_elements=domain.n, wall_s=wall if r["quantity"] == "resistance_ohm" else float("nan"))
+            d = domain.with_contacts(gap)
+            g = build(d, model, container)
+            r_gap = solve_network(g, rho, electrodes(g, d, container, ends, "touching")).resistance_ohm
+            rows.append(row(quantities.name("resistance_ohm", at=f"gap={gap:g}"), r_gap, r_th))
         if artifacts is not None:
-            domain.export_vtp(artifacts / f"rod_{model}_n{n}_s{seed}.vtp",
-                              point_data={"potential_V": sol.potential_V})
-        return rows
+            pipeline.write_fields(artifacts, f"rod_{model}_n{n}_s{seed}", domain, {"potential_V": sol.potential_V})
+        return pipeline.finish(rows, domain.n, wall, headline=("resistance_ohm",))
 
     def report_sections(self, df, outdir) -> str:
         d = df[df.model.str.startswith("dem")]

@@ -13,7 +13,7 @@ With ``scheduler`` (``python -m cases run ... --scheduler tcp://HOST:8786``) the
 Dask scheduler (``distributed.Client``) instead, and run on its workers.  The client keeps the lock, the
 progress bar and the cache: each finished point is written into ``<out>/cache`` on the client as its future
 completes, so a killed client resumes from the finished points.  Workers need the project installed (the
-same commit: each task checks a fingerprint of the ``dem``/``cases``/``fem_reference`` sources and of the
+same commit: each task checks a fingerprint of the project's sources (every package of it) and of the
 numerical dependencies against the client's and refuses to run on a mismatch); a user's case file is sent
 as source text with each task, so its path need not exist on the workers.  Each task runs with one
 BLAS/OpenMP/numba thread (``threadpoolctl``), as the local workers do; field files (``artifacts``) are
@@ -126,7 +126,7 @@ def run_point(point: Point, artifacts: str | None = None, case=None) -> pd.DataF
 #: seconds to wait for the scheduler at ``--scheduler ADDRESS`` before giving up
 SCHEDULER_TIMEOUT_S = 10.0
 #: what must be the same on the client and on every worker for the numbers to be the same
-_PACKAGES = ("dem", "cases", "fem_reference")
+_PACKAGES = ("solvers", "materials", "geometry", "dem", "fem_reference", "cases")
 _DEPENDENCIES = ("numpy", "scipy", "pandas", "numba", "pyamg", "scikit-fem", "gmsh")
 _WORKER_LOCK = threading.Lock()  # one point at a time per worker process (gmsh and BLAS limits are global)
 _SOURCE_CASES: dict = {}  # sha256 of a shipped case source -> its CASE, per worker process
@@ -134,7 +134,7 @@ _SOURCE_CASES: dict = {}  # sha256 of a shipped case source -> its CASE, per wor
 
 @functools.lru_cache(maxsize=1)
 def _environment_fingerprint() -> dict:
-    """A hash of the project's sources (``dem``, ``cases``, ``fem_reference``) and the versions of the numerical
+    """A hash of the project's sources (every package of :data:`_PACKAGES`) and the versions of the numerical
     dependencies: equal on the client and a worker when both run the same commit and the same stack."""
     from importlib.metadata import PackageNotFoundError, version
 
@@ -307,7 +307,7 @@ def _integers(values, name: str, low: int) -> tuple:
 def _check_sweep(sizes, seeds, models):
     if not models:
         raise ValueError("models must hold at least one model (leave it out for the case's default sweep)")
-    from dem.surfaces import MODELS
+    from dem import MODELS
 
     for m in models:
         if m not in MODELS and not m.startswith("fem-"):

@@ -36,12 +36,13 @@ from pathlib import Path
 
 import numpy as np
 
-from dem import Domain, build, on_face, pack, solve_network
-from dem.contacts import DEFAULT_GAP
+from dem import DEFAULT_GAP, Domain, build, on_face, pack, solve_network
 from dem.mechanics import calibrate_torsion, load_to_failure, torque
+from geometry import rod
+from materials import CAST_IRON_40
 
-from .case import CAST_IRON_40, Case, row
-from .geometry import rod
+from . import pipeline, quantities
+from .case import Case, row
 
 RATIOS = (0.3, 0.5, 0.8)  #: radius ratios of the calibration curve
 
@@ -152,18 +153,17 @@ class TorsionCase(Case):
                 row("electrical_solve_s_per_increment", float(np.nanmean([h["elec_s"] for h in history]))),
                 row("run_s", wall)]
         for ratio, c in sorted(curve.items()):
-            rows.append(row(f"stiffness_per_E_m3@ratio={ratio:g}", c.stiffness_per_E, ratio=ratio))
-            rows.append(row(f"E_mu_Pa@ratio={ratio:g}", c.params.E_mu, ratio=ratio))
+            rows.append(row(quantities.name("stiffness_per_E_m3", at=f"ratio={ratio:g}"), c.stiffness_per_E,
+                            ratio=ratio))
+            rows.append(row(quantities.name("E_mu_Pa", at=f"ratio={ratio:g}"), c.params.E_mu, ratio=ratio))
         for h in history:
             for q, key in (("R_over_R0", "R_kept"), ("R_over_R0_rebuilt", "R_rebuilt"),
                            ("tau_max_over_tau_y", "tau_ratio"), ("max_stress_over_threshold", "stress_ratio"),
                            ("broken_bonds@theta", "broken")):
                 rows.append(row(q, h[key], theta_rad=h["theta"]))
-        for r in rows:
-            r.update(n_elements=domain.n, wall_s=wall if r["quantity"] == "run_s" else float("nan"))
         if artifacts is not None:
             self._write_fields(Path(artifacts), domain, eq, hist, fields, n, seed, model)
-        return rows
+        return pipeline.finish(rows, domain.n, wall, headline=("run_s",))
 
     def _write_fields(self, folder, domain, eq, hist, fields, n, seed, model):
         stem = f"torsion_{model}_n{n}_s{seed}"
@@ -198,94 +198,13 @@ class TorsionCase(Case):
         out += ["", f"E_mu over seeds: mean {e.mean() / 1e9:.1f} GPa, spread (max/min - 1) "
                 f"{100 * (e.max() / e.min() - 1):.1f} %: calibrating on one packing and using another gives a "
                 "stiffness error of that order.", ""]
+        from .plots import fig16, torsion_fields
+
         png = fig16(df, outdir / "fig16_torsion.png", self.theta_y)
         out += ["## Resistance and stress against twist (fig. 16)", "", f"![fig16]({png})", ""]
-        for p in field_pictures(outdir / "fields", outdir):
+        for p in torsion_fields(outdir / "fields", outdir):
             out += [f"![fields]({p})", ""]
         return "\n".join(out) + "\n"
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def fig16(df, path, theta_y: float) -> str:
-    """R/R0 (kept and rebuilt surfaces) and tau_max / tau_y against theta, one line per seed."""
-    from dem.io import atomic_path
-
-    plt = _plt()
-    fig, (ax, bx) = plt.subplots(2, 1, figsize=(6.5, 6.5), sharex=True)
-    for k, (seed, g) in enumerate(df.groupby("seed")):
-        for q, style, label in (("R_over_R0", "-", "kept"), ("R_over_R0_rebuilt", ":", "rebuilt")):
-            d = g[g.quantity == q].sort_values("theta_rad")
-            y = d.value.to_numpy(dtype=float)
-            ax.plot(d.theta_rad, np.where(np.isfinite(y), y, np.nan), style, color=f"C{k}",
-                    label=f"seed {seed}, surfaces {label}")
-            cut = d.theta_rad[~np.isfinite(y)]
-            if len(cut) and label == "kept":
-                ax.axvline(cut.iloc[0], color=f"C{k}", lw=0.6, alpha=0.5)
-        d = g[g.quantity == "tau_max_over_tau_y"].sort_values("theta_rad")
-        bx.plot(d.theta_rad, 100 * d.value, color=f"C{k}", label=f"seed {seed}: 2T / (pi r^3)")
-        d = g[g.quantity == "max_stress_over_threshold"].sort_values("theta_rad")
-        bx.plot(d.theta_rad, 100 * d.value, "--", color=f"C{k}", lw=0.8, label=f"seed {seed}: max beam / threshold")
-    for a in (ax, bx):
-        a.axvline(theta_y, color="k", lw=0.8, ls="--")
-        a.grid(True, alpha=0.3)
-    ax.axhline(2.0, color="grey", lw=0.8, ls="-.")
-    ax.set_yscale("log")
-    ax.set_ylabel("R / R0 (vertical line: cut, R = inf)")
-    ax.legend(fontsize=7)
-    bx.set_ylabel("stress / yield (%)")
-    bx.set_xlabel("twist theta (rad); dashed: theta_y = tau_y l / (G r)")
-    bx.legend(fontsize=7)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    plt.close(fig)
-    return Path(path).name
-
-
-def field_pictures(folder, outdir) -> list[str]:
-    """Potential before / after cracking and the broken bonds, off-screen matplotlib 3D scatter."""
-    from dem.io import atomic_path, load_arrays
-
-    plt = _plt()
-    names = []
-    for f in sorted(Path(folder).glob("torsion_*_fields.npz")) if Path(folder).exists() else []:
-        meta, a = load_arrays(f)
-        x = 1e3 * a["x"]
-        fig = plt.figure(figsize=(12, 4.6))
-        for k, (key, title) in enumerate((("potential_before", "potential, intact (V)"),
-                                          ("potential_after", f"potential at theta = {meta['theta_after']:.4f} rad "
-                                                              "(last state before the cut)"))):
-            ax = fig.add_subplot(1, 3, k + 1, projection="3d")
-            p = ax.scatter(x[:, 0], x[:, 1], x[:, 2], c=a[key], s=3, cmap="viridis", vmin=0, vmax=1)
-            ax.set_title(title, fontsize=8)
-            fig.colorbar(p, ax=ax, shrink=0.6)
-        ax = fig.add_subplot(1, 3, 3, projection="3d")
-        b = a["bonds"][a["broken"].astype(bool)]
-        mid = 0.5 * (x[b[:, 0]] + x[b[:, 1]])
-        ax.scatter(x[:, 0], x[:, 1], x[:, 2], s=0.3, color="0.8", alpha=0.3)
-        ax.scatter(mid[:, 0], mid[:, 1], mid[:, 2], s=4, color="C3")
-        ax.set_title(f"broken bonds ({len(b)}), midpoints", fontsize=8)
-        for ax in fig.axes:
-            if hasattr(ax, "set_zlabel"):
-                ax.set_xlabel("x (mm)", fontsize=7)
-                ax.set_ylabel("y (mm)", fontsize=7)
-                ax.set_zlabel("z (mm)", fontsize=7)
-                ax.set_box_aspect((1, 1, 2.5))
-        fig.tight_layout()
-        name = f.name.replace("_fields.npz", "_fields.png")
-        with atomic_path(Path(outdir) / name) as tmp:
-            fig.savefig(tmp, format="png", dpi=100)
-        plt.close(fig)
-        names.append(name)
-    return names
 
 
 CASE = TorsionCase()

@@ -1,19 +1,25 @@
-"""demfem's DEM electro-thermal engine: numpy/scipy, no gmsh, no FEM.
+"""demfem's DEM electro-thermal engine: numpy, scipy and numba; no CAD, no FEM, no plotting.
 
-Packing (``pack``), contact graph (``Domain.with_contacts``), transmission-surface models (``surfaces``),
-the resistor network (``solve_network``), and the shared linear-solver layer (``solvers``).
+A packing (:func:`pack`, the paper's "Cooker") fills a container (:mod:`dem.containers`: exact primitives or a
+closed triangulated surface); its contacts bond it (:meth:`Domain.with_contacts`); a conductance model turns it
+into a transport graph (:func:`build`: ``dem-paper``, the paper's transmission surfaces, or ``dem-laguerre``,
+two-point flux on the clipped radical tessellation); electrodes are chosen (:func:`electrodes`, :func:`on_face`,
+:func:`where`, :func:`face_electrode`) and the resistor network solved (:func:`solve_network`, eqs. 6-10);
+:mod:`dem.thermal` heats it (eqs. 11-16) and :mod:`dem.mechanics` loads its bonded beams.  Linear systems go
+through the shared :mod:`solvers` layer; properties come as one :class:`materials.Material`.
 """
 
+from . import thermal
 from .contacts import DEFAULT_GAP, detect_contacts
-from .containers import Box, Cylinder, Difference
+from .containers import Box, Cylinder, Difference, TriangleMesh
 from .domain import Domain
 from .electrodes import FaceElectrode, electrodes, face_electrode, on_face, where
+from .graph import TransportGraph
+from .models import MODELS, build
 from .network import NetworkSolution, solve_network
 from .packing import mean_radius, pack
 from .quality import quality
-from .surfaces import MODELS, TransportGraph, build
 
-__all__ = ["Box", "Cylinder", "Difference", "DEFAULT_GAP", "detect_contacts", "Domain", "FaceElectrode", "electrodes",
-           "face_electrode", "on_face", "where",
-           "NetworkSolution", "solve_network", "mean_radius", "pack", "quality", "MODELS", "TransportGraph",
-           "build"]
+__all__ = ["Box", "Cylinder", "DEFAULT_GAP", "Difference", "Domain", "FaceElectrode", "MODELS", "NetworkSolution",
+           "TransportGraph", "TriangleMesh", "build", "detect_contacts", "electrodes", "face_electrode",
+           "mean_radius", "on_face", "pack", "quality", "solve_network", "thermal", "where"]

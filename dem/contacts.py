@@ -7,12 +7,11 @@ radii enlarged by a relative gap tolerance,
 
 A packing quenched at jamming has overlapping pairs (delta > 0) and near-touching pairs separated by small
 gaps; ``gap`` decides how many of the latter count.  The default is ``gap = 0``: bonded when touching or
-overlapping, the plain DEM definition.  Measured on rod packings of 1000-20000 elements (3 seeds): gap 0
-gives a mean coordination of 6.5-6.7 (the paper's fig. 2: 6.7), with a few rattlers (elements with no
-contact, left floating by the network); gap 0.01 gives 6.7-6.9, gap 0.02 6.9-7.2.  The paper's model is
-sensitive to it (more contacts, smaller alpha(n), higher resistance): on the rod at 20000 elements the
-error against theory is +3.5 % at gap 0, +5.4 % at 0.01, +6.3 % at 0.02 (``make rod``, report section
-"What the error is made of").  ``python -m dem pack --gap`` changes it.
+overlapping, the plain DEM definition, which gives the paper's mean coordination (fig. 2: 6.7) with a few
+rattlers (elements with no contact, left floating by the network).  A looser rule adds contacts; the
+paper's model is sensitive to it (more contacts, smaller alpha(n), higher resistance): ``make rod`` measures
+R at gap 0, 0.01 and 0.02 (``reports/rod/report.md``, "What the error is made of").  ``python -m cases pack
+--gap`` changes it.
 """
 
 from __future__ import annotations

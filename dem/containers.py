@@ -12,7 +12,7 @@ A container is anything with
 
 The primitives here (``Box``, ``Cylinder``) and their constructive combination (``Difference``) are exact.
 ``TriangleMesh`` wraps a closed triangulated surface (from gmsh, so from any CAD model or STEP file).
-No gmsh here: ``cases.geometry`` builds containers from gmsh models.
+No gmsh here: the ``geometry`` package builds containers from gmsh models.
 """
 
 from __future__ import annotations
@@ -161,7 +161,7 @@ class Difference:
 
     ``volume_m3`` [m^3] must be given unless every cutter's bounding box lies inside the base's and the
     cutters' boxes are pairwise disjoint, where it is exactly ``base.volume - sum(cutter.volume)``
-    (``cases.geometry`` takes it from the CAD kernel).  Face names are looked up in the base first,
+    (``geometry`` takes it from the CAD kernel).  Face names are looked up in the base first,
     then in each cutter; a name found in several parts is ambiguous and refused.
     """
 

@@ -22,7 +22,7 @@ rigid-body modes: it is *floating*, carries no load, and is taken out of the sys
 Solving
 -------
 The reduced, symmetrically scaled system (rotations carried as ``rbar theta``, so that all DOFs have units of
-length and the matrix is well scaled) is solved by the shared :class:`dem.solvers.LinearSolver`.  The default
+length and the matrix is well scaled) is solved by the shared :class:`solvers.LinearSolver`.  The default
 ``jacobi-cg`` has no setup to redo when a beam breaks and is warm-started from the previous equilibrium; a
 break updates the stored matrix in place (the beam's 144 entries), so a re-equilibration costs one CG solve.
 """
@@ -36,8 +36,9 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from solvers import METHODS, LinearSolver
+
 from .beams import DOF, BeamParameters, beams, global_stiffness, stress
-from .solvers import METHODS, LinearSolver
 
 
 @dataclass(frozen=True)
@@ -121,7 +122,7 @@ class Equilibrium:
     domain : bonded :class:`~dem.domain.Domain`.
     params : :class:`~dem.beams.BeamParameters`.
     supports : prescribed elements and their motion per unit load.
-    method : a :data:`dem.solvers.METHODS` name; ``jacobi-cg`` (default) is set up for free after a break.
+    method : a :data:`solvers.METHODS` name; ``jacobi-cg`` (default) is set up for free after a break.
     rtol : relative residual of the iterative solves.
 
     ``solve()`` returns the unit-load state ``u (n, 6)`` [m per unit, rad per unit], cached until

@@ -1,6 +1,6 @@
 """The resistor network (paper section 2.2, eqs. 6-10).
 
-Nodes are element centres, branches the pairs of a :class:`~dem.surfaces.TransportGraph` with conductances
+Nodes are element centres, branches the pairs of a :class:`~dem.graph.TransportGraph` with conductances
 ``c_ij = shape_ij / rho_e`` [S].  With the incidence matrix ``A (m x n)`` and ``C = diag(c)``, the network
 matrix is the weighted graph Laplacian ``K = A^T C A`` (eq. 9).  Electrodes are sets of elements with imposed
 potentials (Dirichlet); currents [A] may also be injected at any element (``f``).  Partitioning the nodes into
@@ -37,7 +37,9 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from .solvers import LinearSolver, SolveResult
+from solvers import LinearSolver, SolveResult
+
+from .electrodes import FaceElectrode
 
 
 def incidence(n: int, pairs: np.ndarray) -> sp.csr_matrix:
@@ -80,8 +82,6 @@ class NetworkSolution:
 def _check_electrodes(n, potentials):
     """-> owner (n,) electrode index of each element held at its electrode's potential (-1: none), the names,
     and the face branches ``(element (k,), electrode index (k,), geometric factor (k,) [m])``."""
-    from .electrodes import FaceElectrode
-
     if not isinstance(potentials, dict):
         raise ValueError("potentials must be a dict {name: (element indices or boolean mask, volts)}, got "
                          f"{type(potentials).__name__}")
@@ -230,11 +230,11 @@ def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, met
 
     Parameters
     ----------
-    graph : :class:`~dem.surfaces.TransportGraph`.
+    graph : :class:`~dem.graph.TransportGraph`.
     rho_e : electrical resistivity [ohm m], finite and > 0.
     potentials : ``{name: (indices or boolean mask, potential [V])}``.
     injected_A : optional ``(n,)`` currents injected at elements [A] (positive into the network).
-    method, rtol : linear solver (see :mod:`dem.solvers`).  ``rtol`` bounds the residual; the resistance, from
+    method, rtol : linear solver (see :mod:`solvers`).  ``rtol`` bounds the residual; the resistance, from
         the dissipated power, is quadratic in the solver's error (at rtol 1e-6 it is within 1e-10 of a tight
         solve: ``reports/bench/bench.md``).
     floating : ``"exclude"`` (default) or ``"refuse"`` clusters that touch no electrode.

@@ -78,31 +78,3 @@ def quality(domain, container, samples: int = 200_000, core_depth: float = 3.0, 
         "max_protrusion_m": float(protrusion.max()),
         "all_inside": bool(np.all(protrusion <= 1e-12 * rbar)),
     }
-
-
-def plot_quality(report: dict, path, title: str = "") -> None:
-    """Coordination (fig. 2) and eccentricity (fig. 4) histograms to a PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from .io import atomic_path
-
-    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.4))
-    h = report["coordination_hist"]
-    a.bar(range(len(h)), h, color="tab:blue")
-    a.set_xlabel("number of neighbours")
-    a.set_ylabel("elements")
-    a.set_title(f"coordination: mean {report['coordination_mean']:.2f}")
-    edges = np.asarray(report["eccentricity_hist_edges"])
-    b.bar(edges[:-1], report["eccentricity_hist"], width=np.diff(edges), align="edge", color="tab:orange",
-          edgecolor="k", lw=0.3)
-    b.axvline(0.4, color="k", ls="--", lw=1)
-    b.set_xlabel("eccentricity e (eq. 2)")
-    b.set_title(f"e < 0.4: {100 * report['eccentricity_below_0.4']:.0f} %")
-    fig.suptitle(title or f"{report['n_elements']} elements, packing fraction {report['fraction']:.3f}")
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    plt.close(fig)

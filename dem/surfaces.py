@@ -1,12 +1,6 @@
-"""Transmission-surface models: from a bonded domain to a transport graph (paper section 2.1, eqs. 2-5).
+"""The paper's transmission surfaces: from a bonded domain to a transport graph (section 2.1, eqs. 2-5, 13).
 
-A *model* is a function ``model(domain) -> TransportGraph``.  The graph holds the pairs that exchange
-current and heat, the geometric factor ``S_ij / l_ij`` [m] of each pair (electrical conductance
-``S_ij / (rho_e l_ij)``, thermal conductance ``lambda S_ij / l_ij``) and the volume each element stands for
-(``V_i / f_vi`` [m^3], heat capacity ``rho_c c V_i / f_vi``, eq. 13).  Electrical and thermal solves take any
-such graph, so other models can sit beside the paper's (register them in :data:`MODELS`).
-
-The paper's model ``dem-paper``
+The model ``dem-paper`` (registered in :mod:`dem.models`)
 -------------------------------
 ``alpha(n)``: face area, in units of r^2, of the regular polyhedron with ``n`` faces whose inscribed sphere
 has radius r: tetrahedron ``6 sqrt(3)``, cube 4, octahedron ``3 sqrt(3) / 2``, dodecahedron 1.3875,
@@ -21,20 +15,15 @@ Eccentricity (eq. 2) ``e_i = |x_i - mean_j x_j| / r_i``; ``f = 1`` if ``e < 0.4`
 Outside the polyhedra's range (our decision; the paper is silent): ``n < 3`` uses ``n = 3`` (13.588) and
 ``n > 20`` uses ``n = 20`` (0.7579), in ``alpha`` and in ``f_v`` alike.  Below 3 there is no polyhedron, and a
 linear extension would keep growing the surface of an element that barely touches the domain; above 20 the
-12-20 segment would reach zero surface at n ~ 30.  Both are rare (in our rod packings < 0.5 % of elements).
-
-``dem-laguerre`` (:mod:`dem.laguerre`)
-------------------------------------
-Two-point-flux finite volumes on the radical (Laguerre) tessellation of the packing, clipped exactly by the
-solid (needs ``container``): ``shape_m = A_ij / d_ij`` on every pair of cells sharing a facet, ``volume_m3``
-the clipped cell volumes.  It passes the patch test; broken bonds cut facets by the rule of its docstring.
+12-20 segment would reach zero surface at n ~ 30.  Both are rare in our packings (``python -m cases pack``
+writes the coordination histogram).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
+
+from .graph import TransportGraph
 
 #: faces -> alpha = face area / inradius^2 of the regular polyhedra
 POLYHEDRA = {
@@ -73,42 +62,6 @@ def eccentricity_factor(e) -> np.ndarray:
     return np.where(np.asarray(e) < ECCENTRICITY_LIMIT * (1 - 1e-9), 1.0, 2.0)
 
 
-@dataclass(frozen=True)
-class TransportGraph:
-    """Pairs that exchange current and heat, with their geometry.
-
-    pairs : (m, 2) int64, ``i < j``.
-    shape_m : (m,) ``S_ij / l_ij`` [m]; conductance = ``shape_m / rho_e`` [S], ``lambda * shape_m`` [W/K].
-    volume_m3 : (n,) volume each element stands for, ``V_i / f_vi`` [m^3] (heat capacity / (rho_c c)).
-    model : name of the model that built it.
-    """
-
-    pairs: np.ndarray
-    shape_m: np.ndarray
-    volume_m3: np.ndarray
-    model: str
-
-    @property
-    def n(self) -> int:
-        return len(self.volume_m3)
-
-    def without(self, broken) -> TransportGraph:
-        """The graph with the pairs flagged in the boolean mask ``broken`` removed."""
-        keep = ~np.asarray(broken, dtype=bool)
-        return TransportGraph(self.pairs[keep], self.shape_m[keep], self.volume_m3, self.model)
-
-    def after_breakage(self, alive) -> TransportGraph:
-        """The graph once the domain's bonds flagged ``False`` in ``alive`` (one flag per bond) have broken.
-
-        In a contact model each pair is a bond, so a broken bond removes its pair.  Models whose pairs are not
-        the bonds override this with their own rule of what a crack cuts.
-        """
-        alive = np.asarray(alive, dtype=bool)
-        if alive.shape != (len(self.pairs),):
-            raise ValueError(f"alive must hold one flag per pair ({len(self.pairs)}), got shape {alive.shape}")
-        return self.without(~alive)
-
-
 def paper_surfaces(domain) -> dict:
     """Per-element quantities of the paper's model: n, e, f, alpha, S_i [m^2], f_v (with f applied)."""
     n_i = domain.neighbour_count()
@@ -129,21 +82,3 @@ def paper_model(domain, container=None) -> TransportGraph:
         raise ValueError("two bonded elements share a centre: the branch length l_ij is zero")
     volume = 4.0 / 3.0 * np.pi * domain.r**3 / p["f_v"]
     return TransportGraph(b.copy(), s_ij / length, volume, "dem-paper")
-
-
-def _laguerre_model(domain, container=None) -> TransportGraph:
-    from .laguerre import laguerre_model  # lazy: dem.laguerre imports this module
-
-    return laguerre_model(domain, container)
-
-
-#: registry of transmission-surface models, by name: ``model(domain, container) -> TransportGraph``
-MODELS = {"dem-paper": paper_model, "dem-laguerre": _laguerre_model}
-
-
-def build(domain, model: str = "dem-paper", container=None) -> TransportGraph:
-    """The transport graph of ``domain`` under ``model``; ``container`` (the packed solid) for models that
-    clip by the solid's surface."""
-    if model not in MODELS:
-        raise ValueError(f"unknown model {model!r}; valid: {', '.join(MODELS)}")
-    return MODELS[model](domain, container)

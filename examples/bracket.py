@@ -10,7 +10,8 @@ Run: ``.venv/bin/python examples/bracket.py [N]``.  Used as a test (tests/test_e
 import sys
 
 import dem
-from cases.geometry import from_occ
+from geometry import from_occ
+from materials import STEEL_304L
 
 MM = 1e-3
 
@@ -32,7 +33,8 @@ def main(n: int = 3000, out: str = "bracket.vtp") -> float:
     graph = dem.build(domain, "dem-paper")
     source = dem.on_face(domain, container, "end_x")  # a named face ...
     ground = dem.where(domain, lambda x: x[:, 1] > 4 * MM - 1.01 * domain.r)  # ... or a predicate
-    sol = dem.solve_network(graph, rho_e=0.73e-6, potentials={"source": (source, 1.0), "ground": (ground, 0.0)})
+    sol = dem.solve_network(graph, rho_e=STEEL_304L.rho_e,
+                            potentials={"source": (source, 1.0), "ground": (ground, 0.0)})
     domain.export_vtp(out, point_data={"potential_V": sol.potential_V})
     print(f"{domain.n} elements, R = {sol.resistance_ohm:.4e} ohm, {sol.n_floating} floating, "
           f"KCL residual {sol.kcl_residual:.1e} -> {out}")

@@ -1,20 +1,25 @@
-"""FEM reference solver (scikit-fem on gmsh meshes): steady conduction and transient Joule heating.
+"""FEM reference solver (scikit-fem): steady conduction and transient Joule heating on a tetrahedral mesh.
 
->>> from cases.geometry import rod
+It takes a mesh file with physical surfaces (electrodes, held faces) and numbers (a resistivity, a
+:class:`materials.Material`); it never sees a case or a solid object, and it solves through the shared
+:mod:`solvers` layer.  Electrodes and held faces are given as the DEM engine takes them,
+``{name: (physical surface, value)}``.
+
+>>> from geometry import rod
+>>> from materials import STEEL_304L
 >>> from fem_reference import solve_conduction, solve_heat
->>> res = solve_conduction(rod().mesh(0.5e-3, order=2), sigma=1 / 0.73e-6,
-...                        potentials={"top": 1.0, "bottom": 0.0}, order=2)
->>> heat = solve_heat(res, rho_c=7900, c=500, lam=15, t_end=0.01, dt=1e-3)
+>>> res = solve_conduction(rod().mesh(0.5e-3, order=2), STEEL_304L.rho_e,
+...                        {"top": ("top", 1.0), "bottom": ("bottom", 0.0)}, order=2)
+>>> heat = solve_heat(res, STEEL_304L, t_end_s=0.01, dt_s=1e-3)
 
-Modules: ``mesh`` (MSH -> skfem, probes), ``linsolve`` (direct / AMG-CG), ``conduction``, ``heat``,
-``refinement`` (observed order, Richardson extrapolation).
+Modules: ``mesh`` (MSH -> skfem, probes), ``conduction``, ``heat``, ``refinement`` (observed order,
+Richardson extrapolation).
 """
 
 from .conduction import ConductionResult, solve_conduction
 from .heat import HeatResult, solve_heat
-from .linsolve import LinearSolver, SolveInfo
 from .mesh import FemMesh, line_points, load_mesh, point_values
-from .refinement import Refinement, refinement_study
+from .refinement import Refinement, fit_order, refinement_study
 
-__all__ = ["ConductionResult", "FemMesh", "HeatResult", "LinearSolver", "Refinement", "SolveInfo",
-           "line_points", "load_mesh", "point_values", "refinement_study", "solve_conduction", "solve_heat"]
+__all__ = ["ConductionResult", "FemMesh", "HeatResult", "Refinement", "fit_order", "line_points", "load_mesh",
+           "point_values", "refinement_study", "solve_conduction", "solve_heat"]

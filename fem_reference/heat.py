@@ -1,15 +1,16 @@
 """Transient heat conduction with a Joule source, on the mesh and basis of a conduction solution.
 
-    rho_c c dT/dt = div(lam grad T) + q,    q = eta sigma |grad V|^2,    T(0) = 0,
+    rho_c c dT/dt = div(lam grad T) + q,    q = eta |grad V|^2 / rho_e,    T(0) = T0,
 
-with ``T`` the temperature rise [K] above the uniform initial temperature, ``rho_c`` the mass density
-[kg/m^3] (the paper's name), ``c`` the specific heat [J/(kg K)], ``lam`` the thermal conductivity
-[W/(m K)], ``eta`` the fraction of the electrical power turned into heat.  Boundaries are adiabatic
-except the physical surfaces in ``fixed`` (name -> temperature rise [K]).
+``rho_c`` the mass density [kg/m^3] (the paper's name), ``c`` the specific heat [J/(kg K)], ``lam`` the thermal
+conductivity [W/(m K)] (all from one :class:`materials.Material`), ``eta`` the fraction of the electrical
+power turned into heat.  Boundaries are adiabatic except the physical surfaces in ``fixed``, held at a
+temperature [K].  The rise ``T - T0`` is what is marched and stored (``rise_K``), so that a 293 K offset costs
+no digits; ``temperature_K`` adds ``T0_K`` back.
 
 Galerkin in space with the conduction basis (P1 or P2, isoparametric on curved meshes): mass ``M``,
-stiffness ``A``, load ``q_i = int eta sigma |grad V|^2 phi_i``; the theta scheme in time
-(``"be"``: theta = 1, first order, L-stable; ``"cn"``: theta = 1/2, second order)
+stiffness ``A``, load ``q_i = int eta |grad V|^2 / rho_e phi_i``; the theta scheme in time
+(``"backward-euler"``: theta = 1, first order, L-stable; ``"crank-nicolson"``: theta = 1/2, second order)
 
     (M/dt + theta A) T^{n+1} = (M/dt - (1 - theta) A) T^n + q,
 
@@ -28,9 +29,14 @@ import numpy as np
 from skfem import BilinearForm, LinearForm
 from skfem.helpers import dot, grad
 
-from .conduction import ConductionResult, check_property
-from .linsolve import LinearSolver
+from materials import Material, as_material
+from solvers import LinearSolver
+
+from .conduction import ConductionResult, check_property, electrode_faces
 from .mesh import line_points, point_values, probe_matrix
+
+#: the time schemes, by name: theta
+SCHEMES = {"backward-euler": 1.0, "crank-nicolson": 0.5}
 
 
 @BilinearForm
@@ -50,33 +56,42 @@ def _joule(v, w):
 
 @dataclass
 class HeatResult:
-    """Transient temperature rise; SI units, temperatures in K above the initial one."""
+    """Transient temperature; SI units.  ``*_rise_K`` are rises above ``T0_K``, ``temperature_K`` absolute."""
 
     cond: ConductionResult
-    T: np.ndarray                      #: nodal temperature rise at t_end [K]
+    rise_K: np.ndarray                 #: nodal temperature rise at t_end [K]
+    T0_K: float                        #: initial temperature [K]
     times_s: np.ndarray                #: output times, 0 included [s]
     mean_rise_K: np.ndarray            #: volume-mean temperature rise at each output time [K]
-    probe_history_K: dict[str, np.ndarray]  #: requested probes, rise at each output time [K]
-    energy_balance: dict[str, float]   #: joule_in_J, stored_J, boundary_out_J, imbalance (relative)
+    probe_rise_K: dict[str, np.ndarray]  #: requested probes, rise at each output time [K]
+    joule_J: float                     #: Joule heat released over the run [J]
+    stored_J: float                    #: heat stored in the body at t_end [J]
+    boundary_J: float                  #: heat passed out through the fixed surfaces [J]
     solver: dict[str, float] = field(default_factory=dict)  #: method, max iterations, max residual
     timings_s: dict[str, float] = field(default_factory=dict)
 
     @property
-    def mean_final_K(self) -> float:
-        return float(self.mean_rise_K[-1])
+    def temperature_K(self) -> np.ndarray:
+        """Nodal temperature at t_end [K]."""
+        return self.T0_K + self.rise_K
+
+    @property
+    def energy_imbalance(self) -> float:
+        """``(joule - stored - boundary) / joule``, signed (0 without heat)."""
+        return (self.joule_J - self.stored_J - self.boundary_J) / self.joule_J if self.joule_J else 0.0
 
     def probe(self, points) -> np.ndarray:
         """Temperature rise [K] at ``t_end`` at points ``(k, 3)`` [m]."""
-        return point_values(self.cond.basis, self.T, points)
+        return point_values(self.cond.basis, self.rise_K, points)
 
     def line(self, p0, p1, n: int = 201) -> tuple[np.ndarray, np.ndarray]:
-        """Temperature rise along ``p0 -> p1`` [m] at ``t_end``: ``(s [m], T [K])``."""
+        """Temperature rise along ``p0 -> p1`` [m] at ``t_end``: ``(s [m], rise [K])``."""
         x = line_points(p0, p1, n)
         return np.linalg.norm(x - x[0], axis=1), self.probe(x)
 
 
-def solve_heat(cond: ConductionResult, rho_c: float, c: float, lam: float, t_end: float, dt: float,
-               eta: float = 1.0, scheme: str = "cn", fixed: dict[str, float] | None = None,
+def solve_heat(cond: ConductionResult, material: Material, *, t_end_s: float, dt_s: float, eta: float = 1.0,
+               scheme: str = "crank-nicolson", T0_K: float = 293.15, fixed: dict | None = None,
                probes: dict[str, np.ndarray] | None = None, method: str = "auto",
                rtol: float = 1e-12) -> HeatResult:
     """Joule heating from a conduction solution.
@@ -84,52 +99,54 @@ def solve_heat(cond: ConductionResult, rho_c: float, c: float, lam: float, t_end
     Parameters
     ----------
     cond
-        The electrical solution (mesh, basis, sigma, V).
-    rho_c, c, lam
-        Density [kg/m^3], specific heat [J/(kg K)], thermal conductivity [W/(m K)]; finite and > 0.
-    t_end, dt
+        The electrical solution (mesh, basis, rho_e, potential).
+    material
+        A :class:`materials.Material` with ``rho_c`` [kg/m^3], ``c`` [J/(kg K)], ``lam`` [W/(m K)].
+    t_end_s, dt_s
         End time and time step [s], both > 0; the step is adjusted down to ``t_end / ceil(t_end / dt)``.
     eta
         Joule efficiency in [0, 1].
     scheme
-        ``"be"`` (backward Euler) or ``"cn"`` (Crank-Nicolson).
+        ``"backward-euler"`` or ``"crank-nicolson"``.
+    T0_K
+        Initial temperature [K], absolute (>= 0).
     fixed
-        Physical surface name -> fixed temperature rise [K]; the rest is adiabatic.
+        ``{name: (physical surface name(s), temperature [K])}`` held surfaces; the rest is adiabatic.
     probes
-        Name -> point ``(3,)`` [m] whose temperature is recorded at every step.
+        Name -> point ``(3,)`` [m] whose temperature rise is recorded at every step.
     method, rtol
-        Linear solver, see :class:`fem_reference.linsolve.LinearSolver`.
+        Linear solver (:mod:`solvers`).
     """
     t0 = time.perf_counter()
-    rho_c = check_property(rho_c, "rho_c", "kg/m^3")
-    c = check_property(c, "c", "J/(kg K)")
-    lam = check_property(lam, "lam", "W/(m K)")
-    t_end = check_property(t_end, "t_end", "s")
-    dt = check_property(dt, "dt", "s")
+    material = as_material(material, "solve_heat").require("rho_c", "c", "lam", by="solve_heat")
+    rho_c, c, lam = material.rho_c, material.c, material.lam
+    t_end = check_property(t_end_s, "t_end_s", "s")
+    dt = check_property(dt_s, "dt_s", "s")
+    if isinstance(T0_K, bool) or not isinstance(T0_K, (int, float, np.integer, np.floating)) \
+            or not np.isfinite(T0_K) or T0_K < 0:
+        raise ValueError(f"T0_K must be an absolute temperature >= 0 K, got {T0_K!r}")
     eta = float(eta)
     if not 0.0 <= eta <= 1.0:
         raise ValueError(f"eta must be in [0, 1], got {eta!r}")
-    if scheme not in ("be", "cn"):
-        raise ValueError(f"scheme must be 'be' (backward Euler) or 'cn' (Crank-Nicolson), got {scheme!r}")
-    theta = 1.0 if scheme == "be" else 0.5
+    if scheme not in SCHEMES:
+        raise ValueError(f"scheme must be one of {', '.join(SCHEMES)}, got {scheme!r}")
+    theta = SCHEMES[scheme]
     nsteps = int(np.ceil(t_end / dt - 1e-9))
     dt = t_end / nsteps
 
     basis = cond.basis
+    sigma = 1.0 / cond.rho_e
     M = (rho_c * c) * _mass.assemble(basis).tocsr()
     A = lam * _stiffness.assemble(basis).tocsr()
-    q = eta * cond.sigma * _joule.assemble(basis, gV=basis.interpolate(cond.V))
+    q = eta * sigma * _joule.assemble(basis, gV=basis.interpolate(cond.potential_V))
     L = (M / dt + theta * A).tocsr()
     R = (M / dt - (1.0 - theta) * A).tocsr()
 
-    T = np.zeros(basis.N)
-    fixed = dict(fixed or {})
+    T = np.zeros(basis.N)  # the rise above T0
     D = [np.zeros(0, dtype=np.int64)]
-    for name, value in fixed.items():
-        if not np.isfinite(value):
-            raise ValueError(f"fixed temperature of {name!r} must be finite, got {value!r}")
-        d = basis.get_dofs(cond.fem.facets(name)).all()
-        T[d] = value
+    for _name, (faces, value) in electrode_faces(fixed, "fixed").items() if fixed else ():
+        d = basis.get_dofs(np.concatenate([cond.fem.facets(f) for f in faces])).all()
+        T[d] = value - float(T0_K)
         D.append(d)
     D = np.unique(np.concatenate(D))
     F = np.setdiff1d(np.arange(basis.N), D)
@@ -147,20 +164,18 @@ def solve_heat(cond: ConductionResult, rho_c: float, c: float, lam: float, t_end
     for _ in range(nsteps):
         b = R @ T + q
         T_old = T.copy()
-        T[F], info = solver.solve(b[F] - L_FD @ T[D], x0=T[F])
+        step = solver.solve(b[F] - L_FD @ T[D], x0=T[F])
+        T[F] = step.x
         if len(D):
             out_J -= dt * float((L_D @ T - R[D] @ T_old - q[D]).sum())
-        its, res = max(its, info.iterations), max(res, info.residual)
+        its, res = max(its, step.iterations), max(res, step.residual)
         mean.append(float(ones_M @ T) / heat_capacity)
         if names:
             hist.append(P @ T)
     t2 = time.perf_counter()
 
-    joule_J = float(q.sum()) * t_end
-    stored_J = float(ones_M @ T)
-    balance = {"joule_in_J": joule_J, "stored_J": stored_J, "boundary_out_J": out_J,
-               "imbalance": (joule_J - stored_J - out_J) / joule_J if joule_J else 0.0}
-    return HeatResult(cond, T, np.linspace(0.0, t_end, nsteps + 1), np.array(mean),
-                      {k: np.array([h[i] for h in hist]) for i, k in enumerate(names)}, balance,
+    return HeatResult(cond, T, float(T0_K), np.linspace(0.0, t_end, nsteps + 1), np.array(mean),
+                      {k: np.array([h[i] for h in hist]) for i, k in enumerate(names)},
+                      float(q.sum()) * t_end, float(ones_M @ T), out_J,
                       {"method": solver.method, "max_iterations": its, "max_residual": res},
                       {"setup": t1 - t0, "steps": t2 - t1})

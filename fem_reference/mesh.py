@@ -1,6 +1,6 @@
 """gmsh meshes into scikit-fem: tetrahedra, boundaries by physical name, point evaluation.
 
-:func:`load_mesh` reads a MSH file written by ``cases.geometry.Solid.mesh`` (through meshio, no gmsh
+:func:`load_mesh` reads a MSH file written by ``geometry.Solid.mesh`` (through meshio, no gmsh
 here) and returns a :class:`FemMesh`: a ``MeshTet1`` (4-node tetrahedra) or ``MeshTet2`` (10-node,
 curved, isoparametric) with the facets of each physical surface.  Coordinates are in metres.
 

@@ -1,7 +1,7 @@
 """Bad input is refused at the door: by our code, with the parameter named and what would be valid.
 
 Three tables: the Python API (engine, thermal, FEM reference, geometry, case runner), the files (domain
-``.npz``, gmsh meshes, STEP), and the two command lines (``python -m dem pack``, ``python -m cases run``).
+``.npz``, gmsh meshes, STEP), and the two command lines (``python -m cases pack``, ``python -m cases run``).
 Every refusal must be an exception of ours (ValueError, TypeError, KeyError, FileNotFoundError,
 PermissionError, NotADirectoryError) raised from a frame of this repository, not from deep inside numpy,
 scipy, meshio or gmsh; a failed command leaves no results file, no domain file and no temporary file.
@@ -20,14 +20,14 @@ import pandas as pd
 import pytest
 
 import dem
-from cases.case import Material as CaseMaterial
-from cases.geometry import from_step
+from dem import TransportGraph
 from dem import thermal as th
 from dem.beams import BeamParameters
-from dem.surfaces import TransportGraph
 from fem_reference.conduction import check_property, solve_conduction
 from fem_reference.heat import solve_heat
 from fem_reference.mesh import load_mesh
+from geometry import from_step
+from materials import STEEL_304L, Material
 
 ROOT = Path(__file__).resolve().parent.parent
 OURS = (ValueError, TypeError, KeyError, FileNotFoundError, PermissionError, NotADirectoryError)
@@ -87,7 +87,7 @@ def files(tmp_path_factory):
     (p / "empty.msh").write_text("")
     (p / "bad.step").write_text("ISO-10303-21;\nthis is not a STEP file\n")
     (p / "a_file").write_text("I am a file, not a folder\n")
-    from cases.geometry import rod
+    from geometry import rod
 
     mesh = rod().mesh(2e-3, path=p / "rod.msh")
     raw = mesh.read_bytes()
@@ -196,48 +196,58 @@ API = [
                                                          injected_A=np.ones(3)),
      r"injected_A must be a finite array of shape \(4,\)"),
     # thermal
-    ("material-zero-density", lambda s: th.Material(0.0, 500.0, 15.0),
-     r"rho_c \(density\) must be a finite number > 0"),
-    ("material-nan-conductivity", lambda s: th.Material(7900.0, 500.0, float("nan")),
-     r"lam \(thermal conductivity\) must be a finite"),
-    ("material-text-heat", lambda s: th.Material(7900.0, "500", 15.0),
-     r"c \(specific heat\) must be a finite number > 0"),
-    ("material-not-a-material", lambda s: th.simulate(s["g"], s["sol"], (7900, 500, 15), t_end=1e-3),
-     r"material must be a dem.thermal.Material"),
-    ("time-step-zero", lambda s: th.simulate(s["g"], s["sol"], th.AISI_304L, t_end=1e-3, dt=0.0),
-     r"dt \(time step\) must be a finite number > 0"),
-    ("time-step-negative", lambda s: th.simulate(s["g"], s["sol"], th.AISI_304L, t_end=1e-3, dt=-1e-4),
-     r"dt \(time step\) must be a finite number > 0"),
-    ("duration-negative", lambda s: th.simulate(s["g"], s["sol"], th.AISI_304L, t_end=-1.0),
-     r"t_end must be a finite time >= 0"),
-    ("duration-nan", lambda s: th.simulate(s["g"], s["sol"], th.AISI_304L, t_end=float("nan")),
-     r"t_end must be a finite time >= 0"),
-    ("fixed-temperature-text", lambda s: th.simulate(s["g"], s["sol"], th.AISI_304L, t_end=1e-3, dt=1e-4,
+    ("material-zero-density", lambda s: Material("m", rho_c=0.0, c=500.0, lam=15.0),
+     r"rho_c \(density \[kg/m\^3\]\) must be finite and positive"),
+    ("material-nan-conductivity", lambda s: Material("m", rho_c=7900.0, c=500.0, lam=float("nan")),
+     r"lam \(thermal conductivity \[W/\(m K\)\]\) must be finite"),
+    ("material-text-heat", lambda s: Material("m", rho_c=7900.0, c="500", lam=15.0),
+     r"c \(specific heat capacity \[J/\(kg K\)\]\) must be finite and positive"),
+    ("material-poisson-above-half", lambda s: Material("m", nu=0.6), r"nu \(Poisson's ratio \[-\]\) must be in "
+     r"\(-1, 0.5\)"),
+    ("material-not-a-material", lambda s: th.simulate(s["g"], s["sol"], (7900, 500, 15), t_end_s=1e-3),
+     r"simulate: material must be a materials.Material"),
+    ("material-lacks-heat-capacity", lambda s: th.simulate(s["g"], s["sol"], Material("copper", rho_e=1.7e-8),
+                                                           t_end_s=1e-3),
+     r"material 'copper' lacks rho_c \(density \[kg/m\^3\]\), c \(specific heat capacity"),
+    ("time-step-zero", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=1e-3, dt_s=0.0),
+     r"dt_s \(time step\) must be a finite number > 0"),
+    ("time-step-negative", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=1e-3, dt_s=-1e-4),
+     r"dt_s \(time step\) must be a finite number > 0"),
+    ("duration-negative", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=-1.0),
+     r"t_end_s must be a finite time >= 0"),
+    ("duration-nan", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=float("nan")),
+     r"t_end_s must be a finite time >= 0"),
+    ("fixed-temperature-text", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=1e-3, dt_s=1e-4,
                                                      fixed={"top": ([0], "300")}),
      r"fixed\['top'\]: temperature must be finite"),
-    ("fixed-sets-overlap", lambda s: th.simulate(s["g"], s["sol"], th.AISI_304L, t_end=1e-3, dt=1e-4,
+    ("fixed-sets-overlap", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=1e-3, dt_s=1e-4,
                                                  fixed={"a": ([0, 1], 300.0), "b": ([1], 300.0)}),
      r"fixed\['b'\] repeats an element or shares"),
-    ("fixed-selects-nothing", lambda s: th.simulate(s["g"], s["sol"], th.AISI_304L, t_end=1e-3, dt=1e-4,
+    ("fixed-selects-nothing", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=1e-3, dt_s=1e-4,
                                                     fixed={"a": ([], 300.0)}), r"fixed\['a'\] selects no element"),
-    ("initial-temperature-text", lambda s: th.simulate(s["g"], s["sol"], th.AISI_304L, t_end=1e-3, dt=1e-4, T0="hot"),
-     r"T0 \(initial temperature \[K\]\) must be numeric"),
-    ("heat-source-nan", lambda s: th.simulate(s["g"], np.full(s["d"].n, np.nan), th.AISI_304L, t_end=1e-3, dt=1e-4),
+    ("initial-temperature-text", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=1e-3, dt_s=1e-4,
+                                                       T0_K="hot"),
+     r"T0_K \(initial temperature \[K\]\) must be numeric"),
+    ("initial-temperature-negative", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=1e-3, dt_s=1e-4,
+                                                           T0_K=-20.0),
+     r"T0_K is an absolute temperature and must be >= 0 K"),
+    ("heat-source-nan", lambda s: th.simulate(s["g"], np.full(s["d"].n, np.nan), STEEL_304L, t_end_s=1e-3, dt_s=1e-4),
      r"heat sources must be a finite array of shape"),
-    ("conduction-flag-text", lambda s: th.simulate(s["g"], s["sol"], th.AISI_304L, t_end=1e-3, dt=1e-4,
+    ("conduction-flag-text", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=1e-3, dt_s=1e-4,
                                                    conduction="no"),
      r"conduction must be True or False"),
-    ("efficiency-above-one", lambda s: th.simulate(s["g"], s["sol"], th.AISI_304L, t_end=1e-3, eta=1.5),
+    ("efficiency-above-one", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=1e-3, eta=1.5),
      r"eta .* must be in \[0, 1\]"),
-    ("explicit-step-unstable", lambda s: th.simulate(s["g"], s["sol"], th.AISI_304L, t_end=10.0, dt=10.0),
-     r"explicit step dt = .* exceeds the stability bound dt_eigen = .*use dt <="),
+    ("explicit-step-unstable", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=10.0, dt_s=10.0),
+     r"explicit step dt = .* exceeds the stability bound dt_eigen = .*use dt_s <="),
     # mechanics, case materials, FEM reference
     ("beam-modulus-text", lambda s: BeamParameters("210e9"), r"E_mu must be a real number"),
     ("beam-radius-ratio", lambda s: BeamParameters(1e9, radius_ratio=3.0), r"radius_ratio .* must be in \(0, 2\]"),
-    ("case-material-negative", lambda s: CaseMaterial("x", rho_e=-1.0), r"rho_e must be finite and positive"),
-    ("case-material-bool", lambda s: CaseMaterial("x", rho_e=True), r"rho_e must be finite and positive"),
-    ("fem-sigma-text", lambda s: check_property("a", "sigma", "S/m"),
-     r"sigma must be a finite number > 0 \(in S/m\)"),
+    ("material-negative", lambda s: Material("x", rho_e=-1.0), r"rho_e \(electrical resistivity \[ohm m\]\) must "
+     r"be finite and positive"),
+    ("material-bool", lambda s: Material("x", rho_e=True), r"rho_e .* must be finite and positive"),
+    ("fem-resistivity-text", lambda s: check_property("a", "rho_e", "ohm m"),
+     r"rho_e must be a finite number > 0 \(in ohm m\)"),
 ]
 
 
@@ -282,13 +292,19 @@ FILES = [
     ("mesh-truncated", lambda p: load_mesh(p / "truncated.msh"),
      r"truncated.msh' is not a readable gmsh MSH file"),
     ("fem-unknown-electrode", lambda p: solve_conduction(
-        p / "rod.msh", 1e6, {"lid": 1.0, "bottom": 0.0}),
+        p / "rod.msh", 1e-6, {"lid": ("lid", 1.0), "bottom": ("bottom", 0.0)}),
      r"no physical surface 'lid' .*valid names: bottom, side, top"),
     ("fem-text-potential", lambda p: solve_conduction(
-        p / "rod.msh", 1e6, {"top": "1", "bottom": 0.0}), r"potential of electrode 'top' must be finite"),
+        p / "rod.msh", 1e-6, {"top": ("top", "1"), "bottom": ("bottom", 0.0)}),
+     r"potentials\['top'\]: the value must be a finite number"),
+    ("fem-electrode-not-a-pair", lambda p: solve_conduction(p / "rod.msh", 1e-6, {"top": 1.0}),
+     r"potentials\['top'\] must be a \(physical surface name\(s\), value\) pair"),
     ("fem-heat-negative-step", lambda p: solve_heat(
-        solve_conduction(p / "rod.msh", 1e6, {"top": 1.0, "bottom": 0.0}),
-        7900, 500, 15, t_end=1e-3, dt=-1e-4), r"dt must be finite and > 0 \(in s\)"),
+        solve_conduction(p / "rod.msh", 1e-6, {"top": ("top", 1.0), "bottom": ("bottom", 0.0)}),
+        STEEL_304L, t_end_s=1e-3, dt_s=-1e-4), r"dt_s must be finite and > 0 \(in s\)"),
+    ("fem-heat-negative-initial-temperature", lambda p: solve_heat(
+        solve_conduction(p / "rod.msh", 1e-6, {"top": ("top", 1.0), "bottom": ("bottom", 0.0)}),
+        STEEL_304L, t_end_s=1e-3, dt_s=1e-4, T0_K=-1.0), r"T0_K must be an absolute temperature >= 0 K"),
     ("step-missing", lambda p: from_step(p / "nope.step", faces={}),
      r"STEP file .*nope.step does not exist"),
     ("step-corrupt", lambda p: from_step(p / "bad.step", faces={}),
@@ -363,7 +379,7 @@ def run_cli(main, argv):
     return rc, err.getvalue()
 
 
-PACK = [  # python -m dem pack ... -o <tmp>/<out>: (id, extra argv, output path relative to tmp, match)
+PACK = [  # python -m cases pack ... -o <tmp>/<out>: (id, extra argv, output path relative to tmp, match)
     ("pack-cli-n-zero", ["--shape", "rod", "--n", "0"], "d.npz", r"n must be a positive integer, got 0"),
     ("pack-cli-n-text", ["--shape", "rod", "--n", "many"], "d.npz", r"argument --n: invalid int value: 'many'"),
     ("pack-cli-seed-float", ["--shape", "rod", "--n", "50", "--seed", "1.5"], "d.npz",
@@ -395,7 +411,7 @@ PACK = [  # python -m dem pack ... -o <tmp>/<out>: (id, extra argv, output path 
 
 @pytest.mark.parametrize("argv, out, match", [c[1:] for c in PACK], ids=[c[0] for c in PACK])
 def test_pack_cli_refuses(tmp_path, argv, out, match):
-    from dem.__main__ import main
+    from cases.__main__ import main
 
     (tmp_path / "bad.step").write_text("ISO-10303-21;\nnonsense\n")
     (tmp_path / "a_file").write_text("x")

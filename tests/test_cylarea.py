@@ -1,4 +1,4 @@
-"""dem.cylarea: exact area of a cylinder surface inside a convex polytope, against closed forms and quadrature."""
+"""dem.laguerre.cylarea: exact area of a cylinder surface inside a convex polytope, against closed forms and quadrature."""
 
 import math
 
@@ -8,7 +8,7 @@ from scipy.integrate import quad
 from scipy.linalg import null_space
 from scipy.spatial.transform import Rotation
 
-from dem.cylarea import cylinder_area
+from dem.laguerre.cylarea import cylinder_area
 
 Z = np.array([0.0, 0.0, 1.0])
 O = np.zeros(3)

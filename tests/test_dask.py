@@ -20,7 +20,8 @@ import logging
 import time
 
 import dem
-from cases.case import STEEL_304L, Case, row
+from cases.case import Case, row
+from materials import STEEL_304L
 
 
 class TinyBar(Case):

@@ -22,7 +22,7 @@ def test_bracket_script(tmp_path):
 def test_triangle_mesh_container_matches_exact_box():
     import numpy as np
 
-    from cases.geometry import from_occ
+    from geometry import from_occ
 
     def builder():
         import gmsh
@@ -59,7 +59,7 @@ def test_step_file_packed(tmp_path):
     import numpy as np
 
     import dem
-    from cases.geometry import from_step
+    from geometry import from_step
 
     gmsh.initialize(readConfigFiles=False)
     gmsh.option.setNumber("General.Terminal", 0)
@@ -100,8 +100,8 @@ def test_readme_face_electrode_script():
 def test_face_electrodes_on_a_cad_solid():
     """A convex CAD solid (an OCC box as a TriangleMesh, two triangles per face): its named faces get exact
     cell areas and face electrodes, as on the exact Box (R = rho L / A)."""
-    from cases.geometry import from_occ
     from dem import build, electrodes, pack, solve_network
+    from geometry import from_occ
 
     def builder():
         import gmsh

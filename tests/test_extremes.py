@@ -13,9 +13,10 @@ import pytest
 import dem
 from dem import thermal as th
 from dem.surfaces import alpha, volume_fraction
+from materials import STEEL_304L
 
 RHO = 0.73e-6
-MAT = th.AISI_304L
+MAT = STEEL_304L
 BAR = dem.Box((0, 0, 0), (1e-3, 1e-3, 2e-3))
 ROD = dem.Cylinder((0, 0, 0), (0, 0, 1), 1e-3, 5e-3)
 A3 = float(alpha(3))  # one neighbour: n clamped to 3 (documented in dem.surfaces)
@@ -26,8 +27,8 @@ def ends(d, c, hi="zmax", lo="zmin", volts=1.0):
 
 
 @pytest.fixture(scope="module")
-def rod():
-    d = dem.pack(ROD, n=300, seed=1).with_contacts()
+def rod(packed):
+    d = packed(ROD, 300)
     g = dem.build(d)
     e = ends(d, ROD, "top", "bottom")
     return d, g, e, dem.solve_network(g, RHO, e, method="direct").resistance_ohm
@@ -47,8 +48,8 @@ def test_one_element_by_hand():
     assert g.pairs.shape == (0, 2) and g.volume_m3[0] == pytest.approx(4 / 3 * np.pi * 1e-9 / volume_fraction(3))
     sol = dem.solve_network(g, RHO, {"only": ([0], 1.0)}, method="direct")
     assert sol.resistance_ohm == np.inf and sol.potential_V.tolist() == [1.0] and sol.kcl_residual == 0
-    r = th.simulate(g, sol, MAT, t_end=1.0, dt=0.1)  # no pairs: no step bound, nothing happens
-    assert r.T_final.tolist() == [293.15] and r.bounds.dt_eigen == np.inf
+    r = th.simulate(g, sol, MAT, t_end_s=1.0, dt_s=0.1)  # no pairs: no step bound, nothing happens
+    assert r.temperature_K.tolist() == [293.15] and r.bounds.dt_eigen_s == np.inf
     q = dem.quality(d, dem.Box((-1e-3,) * 3, (1e-3,) * 3), samples=2000)
     assert q["n_elements"] == 1 and q["isolated_elements"] == 1 and q["all_inside"]
 
@@ -77,9 +78,9 @@ def test_two_elements_by_hand_exact():
     # Joule heat: half the power to each, no conduction needed (equal halves); eq. 13 capacities
     t = 0.01
     for conduction in (False, True):
-        res = th.simulate(g, sol, MAT, t_end=t, dt=t / 10, conduction=conduction, scheme="backward-euler")
+        res = th.simulate(g, sol, MAT, t_end_s=t, dt_s=t / 10, conduction=conduction, scheme="backward-euler")
         C = MAT.rho_c * MAT.c * 4 / 3 * np.pi * r**3 / (2 * volume_fraction(3))
-        np.testing.assert_allclose(res.T_final - 293.15, 0.5 / sol.resistance_ohm * t / C, rtol=1e-10)
+        np.testing.assert_allclose(res.temperature_K - 293.15, 0.5 / sol.resistance_ohm * t / C, rtol=1e-10)
     # apart: no bond, R = inf, nothing floats, potentials are the applied ones
     apart = dem.build(dem.Domain([[0, 0, 0], [3 * r, 0, 0]], [r, r]).with_contacts())
     sol = dem.solve_network(apart, RHO, {"a": ([0], 1.0), "b": ([1], 0.0)})
@@ -104,9 +105,9 @@ def test_fifty_elements(bar50):
     assert sol.resistance_ohm == pytest.approx(direct.resistance_ohm, rel=1e-8) and sol.kcl_residual < 1e-8
     theory = RHO * (2e-3 - 2 * d.rbar) / 1e-6
     assert 0.7 < sol.resistance_ohm / theory < 1.3  # 50 elements: within 30 % of theory (measured +1.8 %)
-    r = th.simulate(g, sol, MAT, t_end=0.01, fixed={"hi": (ends(d, BAR)["hi"][0], 293.15)})  # dt_monotone
-    assert np.all(np.isfinite(r.T_final)) and r.energy_error < 1e-10 and r.bounds.eigen_method == "dense"
-    assert np.all(np.diff(r.max_T) >= -1e-12)  # monotone step: nothing cools
+    r = th.simulate(g, sol, MAT, t_end_s=0.01, fixed={"hi": (ends(d, BAR)["hi"][0], 293.15)})  # dt_monotone
+    assert np.all(np.isfinite(r.temperature_K)) and r.energy_error < 1e-10 and r.bounds.eigen_method == "dense"
+    assert np.all(np.diff(r.max_K) >= -1e-12)  # monotone step: nothing cools
 
 
 def test_every_element_on_an_electrode(bar50):
@@ -118,8 +119,8 @@ def test_every_element_on_an_electrode(bar50):
     assert sol.resistance_ohm == pytest.approx(RHO / g.shape_m[crossing].sum(), rel=1e-12)
     assert sol.solve is None and sol.n_floating == 0
     # every element at a fixed temperature too: the field stays put, the Joule heat all leaves
-    sol_t = th.simulate(g, sol, MAT, t_end=1e-3, dt=1e-4, fixed={"all": (np.ones(d.n, bool), 300.0)})
-    assert np.all(sol_t.T_final == 300.0)
+    sol_t = th.simulate(g, sol, MAT, t_end_s=1e-3, dt_s=1e-4, fixed={"all": (np.ones(d.n, bool), 300.0)})
+    assert np.all(sol_t.temperature_K == 300.0)
     assert sol_t.boundary_J[-1] == pytest.approx(1e-3 / sol.resistance_ohm, rel=1e-10)
 
 
@@ -170,8 +171,8 @@ def test_thermal_step_bound_scales_as_length_squared(bar50):
     for s in (1e-6, 1e3):
         gs = dem.build(dem.Domain(d.x * s, d.r * s, d.bonds))
         b = th.step_bounds(th.thermal_system(gs, MAT, np.zeros(d.n)))
-        assert b.dt_eigen == pytest.approx(ref.dt_eigen * s**2, rel=1e-10)
-        assert b.dt_monotone == pytest.approx(ref.dt_monotone * s**2, rel=1e-10)
+        assert b.dt_eigen_s == pytest.approx(ref.dt_eigen_s * s**2, rel=1e-10)
+        assert b.dt_monotone_s == pytest.approx(ref.dt_monotone_s * s**2, rel=1e-10)
 
 
 # -- a broken specimen ----------------------------------------------------------------------------------------
@@ -187,14 +188,14 @@ def test_specimen_broken_in_two(rod):
     # Joule + conduction on the broken graph: no current, no heat; temperatures finite and unchanged
     fixed = {"hi": (e["hi"][0], 293.15), "lo": (e["lo"][0], 293.15)}
     for scheme in ("explicit", "backward-euler"):
-        r = th.simulate(broken, sol, MAT, t_end=0.01, dt=None if scheme == "explicit" else 1e-3, scheme=scheme,
+        r = th.simulate(broken, sol, MAT, t_end_s=0.01, dt_s=None if scheme == "explicit" else 1e-3, scheme=scheme,
                         fixed=fixed)
-        assert np.all(np.isfinite(r.T_final)) and np.allclose(r.T_final, 293.15, atol=1e-9)
+        assert np.all(np.isfinite(r.temperature_K)) and np.allclose(r.temperature_K, 293.15, atol=1e-9)
     # a heat source in one half: it warms that half only, finite everywhere, energy kept
     q = np.where(z > 2.5e-3, 1e-3, 0.0)
-    r = th.simulate(broken, q, MAT, t_end=0.01, scheme="backward-euler", dt=1e-3)
-    assert np.all(np.isfinite(r.T_final)) and r.energy_error < 1e-10
-    assert np.all(r.T_final[z < 2.5e-3 - 2 * d.rbar] == pytest.approx(293.15, abs=1e-9))
+    r = th.simulate(broken, q, MAT, t_end_s=0.01, scheme="backward-euler", dt_s=1e-3)
+    assert np.all(np.isfinite(r.temperature_K)) and r.energy_error < 1e-10
+    assert np.all(r.temperature_K[z < 2.5e-3 - 2 * d.rbar] == pytest.approx(293.15, abs=1e-9))
 
 
 def test_slab_cut_out_floats_and_stays_finite(rod):
@@ -211,7 +212,7 @@ def test_slab_cut_out_floats_and_stays_finite(rod):
     assert np.all(np.isfinite(q)) and np.all(q >= 0) and q.sum() <= 1e-12 / r0  # vs 1 V^2 / R0 intact
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no NaN warnings from inside
-        r = th.simulate(broken, sol, MAT, t_end=0.01, dt=1e-3, scheme="crank-nicolson")
-    assert np.all(np.isfinite(r.T_final))
+        r = th.simulate(broken, sol, MAT, t_end_s=0.01, dt_s=1e-3, scheme="crank-nicolson")
+    assert np.all(np.isfinite(r.temperature_K))
     with pytest.raises(ValueError, match="touch no electrode"):  # or refused outright, if asked
         dem.solve_network(broken, RHO, e, floating="refuse")

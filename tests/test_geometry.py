@@ -1,10 +1,10 @@
-"""cases.geometry: one solid definition gives a consistent DEM container and gmsh mesh."""
+"""geometry: one solid definition gives a consistent DEM container and gmsh mesh."""
 
 import meshio
 import numpy as np
 import pytest
 
-from cases.geometry import MM, SOLIDS, coax, from_occ, notch, plate, rod, surface_triangulation
+from geometry import MM, SOLIDS, coax, from_occ, notch, plate, rod, surface_triangulation
 
 
 def _read(path):
@@ -22,7 +22,7 @@ ANALYTIC_VOLUME_M3 = {
 @pytest.mark.parametrize("name", sorted(SOLIDS))
 def test_volume_container_occ_analytic(name):
     s = SOLIDS[name]()
-    assert s.volume_m3 == pytest.approx(ANALYTIC_VOLUME_M3[name], rel=1e-9)
+    assert s.volume == pytest.approx(ANALYTIC_VOLUME_M3[name], rel=1e-9)
     assert s.container().volume == pytest.approx(ANALYTIC_VOLUME_M3[name], rel=1e-9)
 
 

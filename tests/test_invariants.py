@@ -1,6 +1,9 @@
-"""Invariants as property tests (hypothesis), beside tests/test_properties.py (linearity, reciprocity,
-charge conservation, series/parallel, Rayleigh on random networks), which they do not repeat:
+"""Invariants as property tests (hypothesis):
 
+- the laws of linear networks on random graphs (a spanning tree plus random extra branches, conductances over
+  six decades, random electrode sets): linearity in the applied voltage, reciprocity, charge conservation,
+  series and parallel laws, Rayleigh's monotonicity (raising a conductance never raises the equivalent
+  resistance; removing a branch never lowers it);
 - the whole pipeline (contacts, transmission surfaces, electrodes by face, solve) on a packed rod is
   invariant under rotation and translation of the domain *and* its container, and scales exactly as 1/s;
   relabelling the elements changes nothing;
@@ -20,20 +23,22 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 import dem
+from dem import TransportGraph
 from dem import thermal as th
-from dem.surfaces import TransportGraph
+from materials import STEEL_304L
 
 SETTINGS = settings(max_examples=20, deadline=None)
+NETWORKS = settings(max_examples=40, deadline=None)
 FEW = settings(max_examples=12, deadline=None)
 RHO = 0.73e-6
 L, RADIUS = 5e-3, 1e-3
 
 
 @pytest.fixture(scope="module")
-def packed():
+def rod300(packed):
     """A 300-element rod, packed once; no bonds (each transformed copy detects its own contacts)."""
     rod = dem.Cylinder((0, 0, 0), (0, 0, 1), RADIUS, L)
-    d = dem.pack(rod, n=300, seed=2)
+    d = packed(rod, 300, seed=2, bonded=False)
     return d, rod, pipeline(d, rod)
 
 
@@ -52,8 +57,8 @@ log_scale = st.floats(-6, 1)  # lengths from micrometres (s = 1e-6: a 5 um rod) 
 
 @SETTINGS
 @given(quaternions, st.tuples(*[st.floats(-10, 10)] * 3), log_scale)
-def test_rotation_translation_and_scaling_of_the_whole_pipeline(packed, quat, shift, log_s):
-    d, rod, ref = packed
+def test_rotation_translation_and_scaling_of_the_whole_pipeline(rod300, quat, shift, log_s):
+    d, rod, ref = rod300
     s = 10.0**log_s
     Q = Rotation.from_quat(np.asarray(quat) / np.linalg.norm(quat)).as_matrix()
     t = np.asarray(shift) * s * L  # up to 10 rod lengths away
@@ -73,8 +78,8 @@ def test_rotation_translation_and_scaling_of_the_whole_pipeline(packed, quat, sh
 
 @FEW
 @given(st.integers(0, 2**32 - 1))
-def test_relabelling_the_elements_changes_nothing(packed, seed):
-    d, rod, ref = packed
+def test_relabelling_the_elements_changes_nothing(rod300, seed):
+    d, rod, ref = rod300
     perm = np.random.default_rng(seed).permutation(d.n)
     got = pipeline(dem.Domain(d.x[perm], d.r[perm]), rod)
     assert got["R"] == pytest.approx(ref["R"], rel=1e-10)
@@ -83,11 +88,11 @@ def test_relabelling_the_elements_changes_nothing(packed, seed):
     np.testing.assert_allclose(got["sol"].potential_V[inverse], ref["sol"].potential_V, atol=1e-10)
 
 
-# -- Joule heating: energy -------------------------------------------------------------------------------------
+# -- random networks ------------------------------------------------------------------------------------------
 @st.composite
 def networks(draw, n_max=40):
     """A random connected network: spanning tree + extra branches, conductances over six decades, element
-    volumes over two; two disjoint electrode sets and a third, single-element one."""
+    volumes over two; two disjoint electrode sets and a third, single-element one (and the generator)."""
     n = draw(st.integers(4, n_max))
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     parent = np.array([rng.integers(0, k) for k in range(1, n)])
@@ -98,13 +103,70 @@ def networks(draw, n_max=40):
     volume = 1e-9 * 10.0 ** rng.uniform(-1, 1, n)
     order = rng.permutation(n)
     k = draw(st.integers(1, max(1, n // 3)))
-    return TransportGraph(pairs, shape, volume, "random"), order[:k], order[k:2 * k], order[2 * k:2 * k + 1]
+    return TransportGraph(pairs, shape, volume, "random"), order[:k], order[k:2 * k], order[2 * k:2 * k + 1], rng
+
+
+def R(g, a, b, va=1.0, vb=0.0):
+    return dem.solve_network(g, 1.0, {"a": (a, va), "b": (b, vb)}, method="direct")
+
+
+@NETWORKS
+@given(networks(), st.floats(-1e3, 1e3).filter(lambda v: abs(v) > 1e-3))
+def test_linearity_and_conservation(net, volts):
+    g, a, b, _, _ = net
+    s1, sv = R(g, a, b), R(g, a, b, volts, 0.0)
+    assert np.allclose(sv.branch_current_A, volts * s1.branch_current_A, rtol=1e-8,
+                       atol=1e-9 * abs(volts) * np.abs(s1.branch_current_A).max())
+    # charge: what enters at a leaves at b, to the round-off of the reactions K u (eps x sum |c| x dV)
+    ia, ib = s1.electrode_current_A["a"], s1.electrode_current_A["b"]
+    assert abs(ia + ib) <= 100 * np.finfo(float).eps * 2 * g.shape_m.sum()
+    assert np.isclose(1.0 / s1.resistance_ohm, ia, rtol=1e-6)
+    assert np.isclose(sv.resistance_ohm, s1.resistance_ohm, rtol=1e-9)
+
+
+@NETWORKS
+@given(networks())
+def test_reciprocity(net):
+    g, a, b, _, _ = net
+    assert np.isclose(R(g, a, b).resistance_ohm, R(g, b, a).resistance_ohm, rtol=1e-9)
+
+
+@NETWORKS
+@given(networks())
+def test_rayleigh_monotonicity(net):
+    g, a, b, _, rng = net
+    r0 = R(g, a, b).resistance_ohm
+    k = rng.integers(len(g.shape_m))
+    stronger = g.shape_m.copy()
+    stronger[k] *= 1 + rng.uniform(0.1, 10)
+    r_up = R(TransportGraph(g.pairs, stronger, g.volume_m3, "x"), a, b).resistance_ohm
+    assert r_up <= r0 * (1 + 1e-10)
+    cut = np.zeros(len(g.pairs), bool)
+    cut[k] = True
+    r_cut = R(g.without(cut), a, b).resistance_ohm
+    assert r_cut >= r0 * (1 - 1e-10)  # may be inf: the branch was a bridge
+
+
+@NETWORKS
+@given(st.lists(st.floats(1e-3, 1e3), min_size=1, max_size=12), st.lists(st.floats(1e-3, 1e3), min_size=1,
+                                                                       max_size=12))
+def test_series_and_parallel(series, parallel):
+    n = len(series) + 1
+    chain = TransportGraph(np.stack([np.arange(n - 1), np.arange(1, n)], 1), np.array(series), np.ones(n), "s")
+    r = dem.solve_network(chain, 1.0, {"a": ([0], 1.0), "b": ([n - 1], 0.0)}, method="direct").resistance_ohm
+    assert np.isclose(r, np.sum(1 / np.array(series)), rtol=1e-10)
+    bundle = TransportGraph(np.tile([[0, 1]], (len(parallel), 1)), np.array(parallel), np.ones(2), "p")
+    r = dem.solve_network(bundle, 1.0, {"a": ([0], 1.0), "b": ([1], 0.0)}, method="direct").resistance_ohm
+    assert np.isclose(r, 1 / np.sum(parallel), rtol=1e-12)
+
+
+# -- Joule heating: energy -------------------------------------------------------------------------------------
 
 
 @SETTINGS
 @given(networks(), st.floats(-3, 3), st.floats(-8, 2), st.floats(0.0, 1.0))
 def test_joule_energy_is_conserved(net, log_v, log_rho, eta):
-    g, a, b, _ = net
+    g, a, b, _, _ = net
     V, rho = 10.0**log_v, 10.0**log_rho
     sol = dem.solve_network(g, rho, {"a": (a, V), "b": (b, 0.0)}, method="direct")
     p = th.branch_power(g, sol)
@@ -121,7 +183,7 @@ def test_joule_energy_is_conserved(net, log_v, log_rho, eta):
 @given(networks(), st.floats(-1, 1).filter(lambda f: abs(f) > 1e-3))
 def test_joule_energy_with_three_electrodes(net, frac):
     """Three electrodes, one in between (or outside) the others: dissipated = sum_e V_e I_e."""
-    g, a, b, c = net
+    g, a, b, c, _ = net
     assume(len(c) == 1)
     volts = {"a": 1.0, "b": 0.0, "c": frac}
     sol = dem.solve_network(g, 1e-6, {k: (idx, volts[k]) for k, idx in (("a", a), ("b", b), ("c", c))},
@@ -130,22 +192,22 @@ def test_joule_energy_with_three_electrodes(net, frac):
     assert th.joule_sources(g, sol).sum() == pytest.approx(delivered, rel=1e-10)
 
 
-def test_joule_energy_on_the_packed_rod(packed):
-    _, _, ref = packed
+def test_joule_energy_on_the_packed_rod(rod300):
+    _, _, ref = rod300
     g, sol = ref["g"], ref["sol"]
     q = th.joule_sources(g, sol)
     assert q.sum() == pytest.approx(1.0 / ref["R"], rel=1e-10)
     assert q.sum() == pytest.approx(sol.electrode_current_A["top"], rel=1e-10)
-    r = th.simulate(g, sol, th.AISI_304L, t_end=1e-3, conduction=False)
+    r = th.simulate(g, sol, STEEL_304L, t_end_s=1e-3, conduction=False)
     assert r.stored_J[-1] + r.boundary_J[-1] == pytest.approx(q.sum() * 1e-3, rel=1e-10)
 
 
 # -- heat: explicit against implicit ---------------------------------------------------------------------------
 def _system(net, with_fixed):
-    g, a, b, _ = net
+    g, a, b, _, _ = net
     sol = dem.solve_network(g, 1e-6, {"a": (a, 1.0), "b": (b, 0.0)}, method="direct")
     fixed = {"a": (a, 293.15)} if with_fixed else None
-    return g, sol, fixed, th.thermal_system(g, th.AISI_304L, th.joule_sources(g, sol), fixed=fixed)
+    return g, sol, fixed, th.thermal_system(g, STEEL_304L, th.joule_sources(g, sol), fixed=fixed)
 
 
 @FEW
@@ -153,16 +215,16 @@ def _system(net, with_fixed):
 def test_explicit_and_implicit_agree_at_small_steps(net, with_fixed):
     g, sol, fixed, system = _system(net, with_fixed)
     b = th.step_bounds(system)
-    t_end = 10 * b.dt_eigen
+    t_end = 10 * b.dt_eigen_s
     exact = th.exact_rise(system, 293.15, [t_end], method="modal")[0]
     scale = np.abs(exact).max()
     assume(scale > 0)
 
     def final(scheme, f):
-        r = th.simulate(g, sol, th.AISI_304L, t_end=t_end, dt=f * b.dt_eigen, scheme=scheme, fixed=fixed,
+        r = th.simulate(g, sol, STEEL_304L, t_end_s=t_end, dt_s=f * b.dt_eigen_s, scheme=scheme, fixed=fixed,
                         record_every=10**6)
         assert r.energy_error < 1e-10
-        return r.T_final - 293.15
+        return r.temperature_K - 293.15
 
     ex, be, cn = final("explicit", 0.02), final("backward-euler", 0.02), final("crank-nicolson", 0.02)
     err = {k: np.abs(v - exact).max() / scale for k, v in (("ex", ex), ("be", be), ("cn", cn))}
@@ -180,27 +242,27 @@ def test_explicit_guard_never_lets_a_run_diverge(net, with_fixed, factor, subste
     assume(abs(factor - 1.0) > 1e-6)  # at the bound itself round-off decides; both outcomes are right
     g, sol, fixed, system = _system(net, with_fixed)
     b = th.step_bounds(system)
-    dt = factor * b.dt_eigen
+    dt = factor * b.dt_eigen_s
     t_end = 5 * dt
-    run = dict(t_end=t_end, dt=dt, scheme="explicit", fixed=fixed, substep=substep)
+    run = dict(t_end_s=t_end, dt_s=dt, scheme="explicit", fixed=fixed, substep=substep)
     if factor > 1.0 and not substep:
         with pytest.raises(th.StabilityError, match=r"explicit step dt = .* exceeds the stability bound "
-                                                    r"dt_eigen = .*: use dt <= .*implicit scheme, or substep=True"):
-            th.simulate(g, sol, th.AISI_304L, **run)
+                                                    r"dt_eigen = .*: use dt_s <= .*implicit scheme, or substep=True"):
+            th.simulate(g, sol, STEEL_304L, **run)
         return
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # the substep warning
-        r = th.simulate(g, sol, th.AISI_304L, **run)
-    D = r.T_final - 293.15
+        r = th.simulate(g, sol, STEEL_304L, **run)
+    D = r.temperature_K - 293.15
     assert np.all(np.isfinite(D)) and r.energy_error < 1e-10
     free = system.free
     C, q = system.C[free], system.q[free]
     # stability (C-norm): |C^1/2 D| <= t |C^-1/2 q| for any accepted step
     assert np.linalg.norm(np.sqrt(C) * D[free]) <= t_end * np.linalg.norm(q / np.sqrt(C)) * (1 + 1e-9)
-    if r.dt / r.substeps <= b.dt_monotone * (1 + 1e-12):
+    if r.dt_s / r.substeps <= b.dt_monotone_s * (1 + 1e-12):
         # maximum principle: q >= 0 and a uniform start: nothing cools, nothing passes the heat it was given
         scale = t_end * q.sum() / C.min()
         assert np.all(D >= -1e-12 * scale)
         assert np.all(D[free] <= t_end * q.sum() / C * (1 + 1e-9))
     if substep and factor > 1.0:
-        assert r.substeps >= 2 and r.dt / r.substeps <= b.dt_monotone * (1 + 1e-12)
+        assert r.substeps >= 2 and r.dt_s / r.substeps <= b.dt_monotone_s * (1 + 1e-12)

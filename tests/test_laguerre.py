@@ -3,26 +3,13 @@
 import numpy as np
 import pytest
 
-from dem import Box, Cylinder, Difference, Domain, build, on_face, pack, solve_network
+from dem import Box, Cylinder, Difference, Domain, TransportGraph, build, on_face, pack, solve_network
 from dem.containers import TriangleMesh
 from dem.laguerre import LaguerreGraph, conducting, tessellate
-from dem.surfaces import TransportGraph
 
 RHO = 0.73e-6  # [ohm m]
 BOX = Box((0, 0, 0), (4e-3, 1e-3, 1e-3))
 ROD = Cylinder((0, 0, 0), (0, 0, 1), 1e-3, 5e-3)
-
-
-@pytest.fixture(scope="module")
-def box():
-    d = pack(BOX, n=1000, seed=1).with_contacts()
-    return d, build(d, "dem-laguerre", BOX)
-
-
-@pytest.fixture(scope="module")
-def rod():
-    d = pack(ROD, n=1000, seed=1).with_contacts()
-    return d, build(d, "dem-laguerre", ROD)
 
 
 def closure(d, g):
@@ -60,9 +47,9 @@ def test_container_is_required():
         build(d, "dem-laguerre")
 
 
-def test_patch_test_and_closure_on_a_box(box):
+def test_patch_test_and_closure_on_a_box(laguerre_bar):
     """u = g . x: zero net current at interior elements (dem-paper: not), closure sum A n = 0."""
-    d, g = box
+    d, g = laguerre_bar
     assert isinstance(g, LaguerreGraph) and g.model == "dem-laguerre"
     assert np.all(g.pairs[:, 0] < g.pairs[:, 1]) and np.all(g.shape_m > 0)
     interior = BOX.sdf(d.x) < -3 * d.rbar
@@ -75,10 +62,10 @@ def test_patch_test_and_closure_on_a_box(box):
     assert np.max(np.abs(closure(d, g)[interior])) < 1e-12 * g.area_m2.mean()
 
 
-def test_cell_volumes_on_a_box(box):
+def test_cell_volumes_on_a_box(laguerre_bar):
     """Clipped volumes sum to the box; on interior cells the pyramid identity V = sum A h / 3 with h the
     radical-plane distance (d^2 + r_i^2 - r_j^2) / 2d, computed here from the radii, not the vertices."""
-    d, g = box
+    d, g = laguerre_bar
     assert g.volume_m3.sum() == pytest.approx(BOX.volume, rel=1e-10)
     assert np.all(g.volume_m3 > 0)
     i, j = g.pairs.T
@@ -93,10 +80,10 @@ def test_cell_volumes_on_a_box(box):
     assert 0.15 < apart < 0.40
 
 
-def test_box_resistance(box):
+def test_box_resistance(laguerre_bar):
     """Face electrodes: rho L / A to rounding.  The paper's rule (elements touching the end faces, reference
     rho (L - 2 rbar) / A): measured +0.19..+0.53 % at N = 1000 (3 seeds), +0.35..+0.39 % at 2000."""
-    d, g = box
+    d, g = laguerre_bar
     r_faces = face_electrode_resistance(d, g, 0, 0.0, 4e-3)
     assert r_faces == pytest.approx(RHO * 4e-3 / 1e-6, rel=1e-9)
     el = {"b": (on_face(d, BOX, "xmax"), 1.0), "a": (on_face(d, BOX, "xmin"), 0.0)}
@@ -105,11 +92,11 @@ def test_box_resistance(box):
     assert -0.002 < err < 0.012
 
 
-def test_rod_exact_clipping_and_resistance(rod):
+def test_rod_exact_clipping_and_resistance(laguerre_rod):
     """Cells cut by the curved side: volumes sum to pi R^2 L, the axial closure is exact on cells away from
     the end faces, face electrodes give rho L / A.  Touching-element electrodes against rho (L - 2 rbar) / A:
     measured +0.14..+0.48 % at N = 1000 (6 seeds), +0.13..+0.30 % at 2000 (3 seeds); dem-paper +5.7..+10.5 %."""
-    d, g = rod
+    d, g = laguerre_rod
     assert g.volume_m3.sum() == pytest.approx(ROD.volume, rel=1e-10)
     z = d.x[:, 2]
     away = (z > 3 * d.rbar) & (z < 5e-3 - 3 * d.rbar)
@@ -147,10 +134,10 @@ class Prism(TriangleMesh):
         return np.max(np.asarray(x) @ self._n.T - self._d, axis=1)
 
 
-def test_cylinder_clipping_matches_a_fine_prism(rod):
+def test_cylinder_clipping_matches_a_fine_prism(laguerre_rod):
     """Independent check of the ellipse clipping and of the curved-cell volumes: a 1024-sided inscribed prism
     (plane clipping only) gives the same facet areas and cell volumes to its O(sides^-2) geometric error."""
-    d, g = rod
+    d, g = laguerre_rod
     mesh = Prism(1e-3, 5e-3, 1024)
     c = tessellate(d.x, d.r, mesh)
     assert c.volume_m3.sum() == pytest.approx(mesh.volume, rel=1e-10)
@@ -205,8 +192,8 @@ def cube_mesh(lo, hi, dent=0.0):
     return TriangleMesh(np.array(v), np.array(tri))
 
 
-def test_convex_mesh_equals_box_and_nonconvex_is_refused(box):
-    d, g = box
+def test_convex_mesh_equals_box_and_nonconvex_is_refused(laguerre_bar):
+    d, g = laguerre_bar
     c = tessellate(d.x, d.r, cube_mesh(BOX.lo, BOX.hi))
     np.testing.assert_array_equal(c.pairs, g.pairs)
     np.testing.assert_allclose(c.area_m2, g.area_m2, rtol=1e-9)
@@ -215,10 +202,10 @@ def test_convex_mesh_equals_box_and_nonconvex_is_refused(box):
         tessellate(d.x, d.r, cube_mesh(BOX.lo, BOX.hi, dent=0.2e-3))
 
 
-def test_empty_power_cell(box):
+def test_empty_power_cell(laguerre_bar):
     """A small sphere deep inside a big one has an empty power cell: volume 0, no branch; the network leaves
     it floating."""
-    d, _ = box
+    d, _ = laguerre_bar
     i = int(np.argmin(BOX.sdf(d.x)))
     x = np.r_[d.x, [d.x[i] + 0.3 * d.r[i] * np.array([0.6, 0.0, 0.8])]]
     e = Domain(x, np.r_[d.r, 0.2 * d.rbar]).with_contacts()
@@ -246,10 +233,10 @@ def test_crack_rule_by_hand():
     np.testing.assert_array_equal(conducting(6, bonds, alive, pairs, w), [0, 0, 0, 1, 0, 0, 0])
 
 
-def test_broken_bonds(box):
+def test_broken_bonds(laguerre_bar):
     """Intact: the same graph.  Every bond across a plane broken: no facet crosses it, R = inf.  Half the
     plane: R rises (measured R/R0 = 1.12-1.14 at N = 2000, 3 seeds), and only the facets of the crack go."""
-    d, g = box
+    d, g = laguerre_bar
     with pytest.raises(ValueError, match="one flag per domain bond"):
         g.after_breakage(np.ones(3, bool))
     assert g.after_breakage(np.ones(len(d.bonds), bool)) is g

@@ -15,17 +15,18 @@ from dem.mechanics import (
     torque,
     twist,
 )
+from materials import CAST_IRON_40
 
 R, L = 1e-3, 5e-3
-G, TAU_Y, RHO_E = 48.062e9, 400e6, 0.11e-6
+G, TAU_Y, RHO_E = CAST_IRON_40.G, CAST_IRON_40.tau_y, CAST_IRON_40.rho_e
 TARGET = G * np.pi * R**4 / 2 / L  # G J / l [N m / rad]
 THETA_Y = TAU_Y * L / (G * R)
 
 
 @pytest.fixture(scope="module")
-def rod():
+def rod(packed):
     c = Cylinder([0, 0, 0], [0, 0, 1], R, L)
-    d = pack(c, n=600, seed=1).with_contacts()
+    d = packed(c, 600)
     return d, on_face(d, c, "bottom"), on_face(d, c, "top")
 
 

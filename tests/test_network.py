@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from dem import Cylinder, Domain, build, on_face, pack, solve_network
-from dem.solvers import METHODS
-from dem.surfaces import TransportGraph, alpha, paper_surfaces, volume_fraction
+from dem import Cylinder, Domain, TransportGraph, build, on_face, solve_network
+from dem.surfaces import alpha, paper_surfaces, volume_fraction
+from solvers import METHODS
 
 RHO = 0.73e-6  # 304L, paper table II [ohm m]
 ROD = Cylinder((0, 0, 0), (0, 0, 1), 1e-3, 5e-3)
@@ -17,8 +17,8 @@ def chain(n_nodes, shape=1.0):
 
 
 @pytest.fixture(scope="module")
-def rod():
-    d = pack(ROD, n=2000, seed=1).with_contacts()
+def rod(packed):
+    d = packed(ROD, 2000)
     return d, build(d), on_face(d, ROD, "bottom"), on_face(d, ROD, "top")
 
 

@@ -10,8 +10,8 @@ ROD = Cylinder((0, 0, 0), (0, 0, 1), 1e-3, 5e-3)
 
 
 @pytest.fixture(scope="module")
-def rod2000():
-    d = pack(ROD, n=2000, seed=1).with_contacts()
+def rod2000(packed):
+    d = packed(ROD, 2000)
     return d, quality(d, ROD, samples=100_000)
 
 

@@ -104,19 +104,50 @@ def test_cli_help_and_list():
     assert out.returncode == 0 and "--sizes" in out.stdout and "--jobs" in out.stdout
     out = subprocess.run([sys.executable, "-m", "cases", "list"], capture_output=True, text=True, env=env)
     assert out.returncode == 0 and "rod" in out.stdout
-    out = subprocess.run([sys.executable, "-m", "dem", "pack", "--help"], capture_output=True, text=True, env=env)
+    out = subprocess.run([sys.executable, "-m", "cases", "pack", "--help"], capture_output=True, text=True, env=env)
     assert out.returncode == 0 and "--gap" in out.stdout
 
 
-def test_dem_pack_cli(tmp_path):
+def test_pack_cli(tmp_path):
     from dem import Domain
-    from dem.__main__ import main as dem_cli
 
     out = tmp_path / "rod.npz"
-    assert dem_cli(["pack", "--shape", "rod", "--n", "300", "--seed", "2", "-o", str(out), "--vtp",
+    assert cli(["pack", "--shape", "rod", "--n", "300", "--seed", "2", "-o", str(out), "--vtp",
                     str(tmp_path / "rod.vtp"), "--quiet"]) == 0
     d = Domain.load(out)
     assert d.n == 300 and d.bonds is not None and d.meta["seed"] == 2
     assert (tmp_path / "rod_quality.json").exists() and (tmp_path / "rod_quality.png").exists()
-    assert dem_cli(["pack", "--shape", "sphere", "--n", "10", "-o", str(out)]) == 2
-    assert dem_cli(["pack", "--shape", "rod", "--n", "10", "-o", str(tmp_path / "x.txt")]) == 2
+    assert cli(["pack", "--shape", "sphere", "--n", "10", "-o", str(out)]) == 2
+    assert cli(["pack", "--shape", "rod", "--n", "10", "-o", str(tmp_path / "x.txt")]) == 2
+
+
+def _results(folder, rows):
+    (folder / "c").mkdir(parents=True)
+    pd.DataFrame(rows).to_csv(folder / "c" / "results.csv", index=False, float_format="%.12g")
+
+
+def test_compare_tells_the_same_numbers_from_changed_ones(tmp_path, capsys):
+    """``python -m cases compare``: wall times and round-off residuals aside, a change in the 10th digit of a
+    value is found, and so is a row one side lacks."""
+    row = {"case": "c", "model": "dem-paper", "n_target": 100, "n_elements": 100, "seed": 1}
+    old = [dict(row, quantity="resistance_ohm", value=1.234567890123e-3, reference=1.2e-3, rel_error=0.0288,
+                wall_s=1.0),
+           dict(row, quantity="kcl_residual", value=1e-12, reference=float("nan"), rel_error=float("nan"),
+                wall_s=float("nan")),
+           dict(row, quantity="stage_s@pack", value=0.5, reference=float("nan"), rel_error=float("nan"),
+                wall_s=float("nan"))]
+    same = [dict(r) for r in old]
+    same[0]["wall_s"], same[1]["value"], same[2]["value"] = 9.0, 3e-12, 7.0  # timings and round-off
+    changed = [dict(r) for r in old]
+    changed[0]["value"] = 1.234567891123e-3  # +8e-10 relative
+    _results(tmp_path / "old", old)
+    _results(tmp_path / "same", same)
+    _results(tmp_path / "changed", changed)
+    _results(tmp_path / "fewer", old[:1])
+    assert cli(["compare", str(tmp_path / "old"), str(tmp_path / "same")]) == 0
+    assert "same numbers" in capsys.readouterr().out
+    assert cli(["compare", str(tmp_path / "old"), str(tmp_path / "changed"), "--rtol", "1e-10"]) == 1
+    assert "8.1e-10" in capsys.readouterr().out
+    assert cli(["compare", str(tmp_path / "old"), str(tmp_path / "changed")]) == 0
+    assert cli(["compare", str(tmp_path / "old"), str(tmp_path / "fewer")]) == 1
+    assert cli(["compare", str(tmp_path / "nowhere"), str(tmp_path / "nothing")]) == 2

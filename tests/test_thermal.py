@@ -5,25 +5,20 @@ import warnings
 import numpy as np
 import pytest
 
-from dem import Cylinder, TransportGraph, build, on_face, pack, solve_network
+from dem import TransportGraph, solve_network
 from dem import thermal as th
+from dem.thermal import stepping
+from materials import STEEL_304L, Material
 
-MAT = th.AISI_304L
-RHO_E = 0.73e-6
+MAT = STEEL_304L
+RHO_E = STEEL_304L.rho_e
 
 
 # -- fixtures and hand-built graphs --------------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def rod():
+def rod(solved_rod):
     """A 400-element packing of the paper's rod, 1 V across, solved exactly (direct solver)."""
-    c = Cylinder((0, 0, 0), (0, 0, 1), 1e-3, 5e-3)
-    d = pack(c, n=400, seed=3).with_contacts()
-    g = build(d)
-    top, bottom = on_face(d, c, "top"), on_face(d, c, "bottom")
-    sol = solve_network(g, RHO_E, {"top": (top, 1.0), "bottom": (bottom, 0.0)}, method="direct")
-    return {"d": d, "g": g, "sol": sol, "top": top, "bottom": bottom,
-            "VI": 1.0 * sol.electrode_current_A["top"],
-            "fixed": {"top": (top, 293.15), "bottom": (bottom, 293.15)}}
+    return solved_rod
 
 
 def chain(n_cells, length=1e-3, area=1e-6, ghost=True):
@@ -90,36 +85,37 @@ def test_floating_elements_carry_no_power():
     q = th.element_sources(g, p)
     np.testing.assert_allclose(p, [0.25, 0.25, 0.0], rtol=1e-14)
     np.testing.assert_allclose(q, [0.125, 0.25, 0.125, 0, 0], rtol=1e-14)
-    r = th.simulate(g, sol, th.Material(1.0, 1.0, 1.0), t_end=1.0, dt=0.1, scheme="backward-euler", T0=0.0)
-    assert np.all(np.isfinite(r.T_final)) and r.T_final[3] == 0 and r.T_final[4] == 0
+    unit = Material("unit", rho_c=1.0, c=1.0, lam=1.0)
+    r = th.simulate(g, sol, unit, t_end_s=1.0, dt_s=0.1, scheme="backward-euler", T0_K=0.0)
+    assert np.all(np.isfinite(r.temperature_K)) and r.temperature_K[3] == 0 and r.temperature_K[4] == 0
 
 
 # -- energy balance ------------------------------------------------------------------------------------------
 def test_pure_joule_is_exact_and_conserves_energy(rod):
     g, sol = rod["g"], rod["sol"]
     t_end = 0.01
-    r = th.simulate(g, sol, MAT, t_end=t_end, conduction=False, T0=300.0, snapshot_times=[0.005])
-    assert r.n_steps == 1 and r.scheme == "exact" and np.isinf(r.bounds.dt_eigen)
+    r = th.simulate(g, sol, MAT, t_end_s=t_end, conduction=False, T0_K=300.0, snapshot_times_s=[0.005])
+    assert r.n_steps == 1 and r.scheme == "exact" and np.isinf(r.bounds.dt_eigen_s)
     assert r.stored_J[-1] == pytest.approx(rod["VI"] * t_end, rel=1e-10)
     assert r.energy_error < 1e-12
     q, C = th.joule_sources(g, sol), th.heat_capacity(g, MAT)
-    np.testing.assert_allclose(r.T_final - 300.0, q * t_end / C, rtol=1e-12)
-    np.testing.assert_allclose(r.snapshots[0] - 300.0, q * 0.005 / C, rtol=1e-12)
+    np.testing.assert_allclose(r.temperature_K - 300.0, q * t_end / C, rtol=1e-12)
+    np.testing.assert_allclose(r.snapshots_K[0] - 300.0, q * 0.005 / C, rtol=1e-12)
     # sampling does not change an exact solution
-    r2 = th.simulate(g, sol, MAT, t_end=t_end, dt=1e-3, conduction=False, T0=300.0, probes=[0, 5])
-    assert len(r2.times) == 11 and np.allclose(r2.T_final, r.T_final, rtol=1e-13)
-    np.testing.assert_allclose(r2.probe_T[:, 1] - 300.0, q[5] / C[5] * r2.times, rtol=1e-12)
+    r2 = th.simulate(g, sol, MAT, t_end_s=t_end, dt_s=1e-3, conduction=False, T0_K=300.0, probes=[0, 5])
+    assert len(r2.times_s) == 11 and np.allclose(r2.temperature_K, r.temperature_K, rtol=1e-13)
+    np.testing.assert_allclose(r2.probe_K[:, 1] - 300.0, q[5] / C[5] * r2.times_s, rtol=1e-12)
 
 
 @pytest.mark.parametrize("scheme", sorted(th.SCHEMES))
 def test_energy_with_conduction_adiabatic(rod, scheme):
     g, sol = rod["g"], rod["sol"]
-    r = th.simulate(g, sol, MAT, t_end=0.01, dt=2e-4, scheme=scheme, T0=293.15)
+    r = th.simulate(g, sol, MAT, t_end_s=0.01, dt_s=2e-4, scheme=scheme, T0_K=293.15)
     assert r.energy_error < 1e-12
     assert r.stored_J[-1] == pytest.approx(rod["VI"] * 0.01, rel=1e-10)
     assert r.boundary_J[-1] == 0.0
     C = th.heat_capacity(g, MAT)
-    assert r.mean_T_weighted[-1] - 293.15 == pytest.approx(rod["VI"] * 0.01 / C.sum(), rel=1e-10)
+    assert r.mean_weighted_K[-1] - 293.15 == pytest.approx(rod["VI"] * 0.01 / C.sum(), rel=1e-10)
 
 
 @pytest.mark.parametrize("scheme,method", [("explicit", "direct"), ("backward-euler", "direct"),
@@ -128,12 +124,12 @@ def test_energy_with_conduction_adiabatic(rod, scheme):
 def test_energy_with_fixed_ends(rod, scheme, method):
     g, sol = rod["g"], rod["sol"]
     dt = 1e-3 if scheme == "explicit" else 5e-3
-    r = th.simulate(g, sol, MAT, t_end=0.2, dt=dt, scheme=scheme, fixed=rod["fixed"], method=method,
+    r = th.simulate(g, sol, MAT, t_end_s=0.2, dt_s=dt, scheme=scheme, fixed=rod["fixed"], method=method,
                     record_every=7)
-    np.testing.assert_allclose(r.joule_J, rod["VI"] * r.times, rtol=1e-12)
+    np.testing.assert_allclose(r.joule_J, rod["VI"] * r.times_s, rtol=1e-12)
     assert r.boundary_J[-1] > 0.1 * r.joule_J[-1]  # real heat loss through the ends
     assert r.energy_error < 1e-10
-    assert np.all(r.T_final[rod["top"]] == 293.15)
+    assert np.all(r.temperature_K[rod["top"]] == 293.15)
 
 
 def test_uniform_field_gives_uniform_temperature():
@@ -146,9 +142,9 @@ def test_uniform_field_gives_uniform_temperature():
     VI = 1.0 / sol.resistance_ohm
     theory = VI * 0.01 / (MAT.rho_c * MAT.c * length * area)  # eq. 13 with f_v = 1 over the whole bar
     for conduction in (False, True):
-        r = th.simulate(g, sol, MAT, t_end=0.01, dt=1e-3, scheme="crank-nicolson", conduction=conduction,
-                        T0=0.0)
-        np.testing.assert_allclose(r.T_final, theory, rtol=1e-10)
+        r = th.simulate(g, sol, MAT, t_end_s=0.01, dt_s=1e-3, scheme="crank-nicolson", conduction=conduction,
+                        T0_K=0.0)
+        np.testing.assert_allclose(r.temperature_K, theory, rtol=1e-10)
         assert r.stored_J[-1] == pytest.approx(VI * 0.01, rel=1e-12)
 
 
@@ -161,10 +157,10 @@ def test_bar_against_fourier_series_converges():
         g, x, h = chain(n, length, area)
         q = np.full(n + 1, s * area * h)
         q[0] = 0.0
-        r = th.simulate(g, q, MAT, t_end=t, dt=h**2 / MAT.diffusivity / 4, scheme="crank-nicolson",
-                        fixed={"end": ([0], 0.0)}, T0=0.0)
+        r = th.simulate(g, q, MAT, t_end_s=t, dt_s=h**2 / MAT.diffusivity / 4, scheme="crank-nicolson",
+                        fixed={"end": ([0], 0.0)}, T0_K=0.0)
         exact = fourier_bar(x[1:], t, s, length, MAT)
-        errs.append(np.max(np.abs(r.T_final[1:] - exact)) / np.max(exact))
+        errs.append(np.max(np.abs(r.temperature_K[1:] - exact)) / np.max(exact))
         hs.append(h)
         assert r.energy_error < 1e-10
     rate = np.polyfit(np.log(hs), np.log(errs), 1)[0]
@@ -177,9 +173,9 @@ def test_uniform_chain_bounds_match_paper():
     g, _, h = chain(200, ghost=False)
     system = th.thermal_system(g, MAT, np.zeros(g.n))
     b = th.step_bounds(system, l_min=h, material=MAT)
-    assert b.dt_gershgorin == pytest.approx(b.dt_paper, rel=1e-12)
-    assert b.dt_monotone == pytest.approx(b.dt_paper, rel=1e-12)
-    assert b.dt_paper <= b.dt_eigen < 1.001 * b.dt_paper
+    assert b.dt_gershgorin_s == pytest.approx(b.dt_paper_s, rel=1e-12)
+    assert b.dt_monotone_s == pytest.approx(b.dt_paper_s, rel=1e-12)
+    assert b.dt_paper_s <= b.dt_eigen_s < 1.001 * b.dt_paper_s
 
 
 # -- schemes -------------------------------------------------------------------------------------------------
@@ -187,31 +183,31 @@ def test_schemes_converge_to_exact(rod):
     g, sol, fixed = rod["g"], rod["sol"], rod["fixed"]
     system = th.thermal_system(g, MAT, th.joule_sources(g, sol), fixed=fixed)
     b = th.step_bounds(system)
-    t_end = 40 * b.dt_eigen
+    t_end = 40 * b.dt_eigen_s
     exact = th.exact_rise(system, 293.15, [t_end])[0]
     scale = np.max(np.abs(exact))
     err = {}
     for scheme in th.SCHEMES:
         err[scheme] = []
         for f in (0.4, 0.2, 0.1):
-            r = th.simulate(g, sol, MAT, t_end=t_end, dt=f * b.dt_eigen, scheme=scheme, fixed=fixed)
-            err[scheme].append(np.max(np.abs(r.T_final - 293.15 - exact)) / scale)
+            r = th.simulate(g, sol, MAT, t_end_s=t_end, dt_s=f * b.dt_eigen_s, scheme=scheme, fixed=fixed)
+            err[scheme].append(np.max(np.abs(r.temperature_K - 293.15 - exact)) / scale)
     for scheme, order in (("explicit", 1), ("backward-euler", 1), ("crank-nicolson", 2)):
         rate = np.log2(err[scheme][0] / err[scheme][-1]) / 2
         assert abs(rate - order) < 0.2, (scheme, err[scheme])
     assert err["explicit"][-1] < 5e-3 and err["backward-euler"][-1] < 5e-3
     assert err["crank-nicolson"][-1] < 1e-4
     # explicit and implicit agree at small steps
-    r_fe = th.simulate(g, sol, MAT, t_end=t_end, dt=0.1 * b.dt_eigen, fixed=fixed)
-    r_cn = th.simulate(g, sol, MAT, t_end=t_end, dt=0.1 * b.dt_eigen, scheme="crank-nicolson", fixed=fixed)
-    assert np.max(np.abs(r_fe.T_final - r_cn.T_final)) < 5e-3 * scale
+    r_fe = th.simulate(g, sol, MAT, t_end_s=t_end, dt_s=0.1 * b.dt_eigen_s, fixed=fixed)
+    r_cn = th.simulate(g, sol, MAT, t_end_s=t_end, dt_s=0.1 * b.dt_eigen_s, scheme="crank-nicolson", fixed=fixed)
+    assert np.max(np.abs(r_fe.temperature_K - r_cn.temperature_K)) < 5e-3 * scale
 
 
 def test_exact_rise_expm_matches_modal():
     g, _, h = chain(30)
     q = np.full(g.n, 1.0)
     system = th.thermal_system(g, MAT, q, fixed={"end": ([0], 0.0)})
-    t = np.array([0.0, 3.0, 1.0]) * th.step_bounds(system).dt_eigen * 20
+    t = np.array([0.0, 3.0, 1.0]) * th.step_bounds(system).dt_eigen_s * 20
     expm = th.exact_rise(system, 0.0, t)
     modal = th.exact_rise(system, 0.0, t, method="modal")
     np.testing.assert_allclose(expm, modal, rtol=1e-10, atol=1e-12 * np.abs(modal).max())
@@ -221,13 +217,13 @@ def test_exact_rise_expm_matches_modal():
 def test_implicit_solver_set_up_once(rod, monkeypatch):
     built = []
 
-    class Counting(th.LinearSolver):
+    class Counting(stepping.LinearSolver):
         def __init__(self, *a, **kw):
             built.append(1)
             super().__init__(*a, **kw)
 
-    monkeypatch.setattr(th, "LinearSolver", Counting)
-    r = th.simulate(rod["g"], rod["sol"], MAT, t_end=0.1, dt=0.005, scheme="backward-euler",
+    monkeypatch.setattr(stepping, "LinearSolver", Counting)
+    r = th.simulate(rod["g"], rod["sol"], MAT, t_end_s=0.1, dt_s=0.005, scheme="backward-euler",
                     fixed=rod["fixed"])
     assert r.n_steps == 20 and len(built) == 1
 
@@ -235,10 +231,10 @@ def test_implicit_solver_set_up_once(rod, monkeypatch):
 def test_crank_nicolson_oscillates_backward_euler_monotone():
     g, _, h = chain(50, ghost=False)
     system = th.thermal_system(g, MAT, np.zeros(g.n), fixed={"cold": ([0], 0.0)})
-    dt = 100 * th.step_bounds(system).dt_eigen
-    kw = {"t_end": 20 * dt, "dt": dt, "fixed": {"cold": ([0], 0.0)}, "T0": 1.0, "probes": [1, 2]}
-    cn = th.simulate(g, np.zeros(g.n), MAT, scheme="crank-nicolson", **kw).probe_T[:, 0]
-    be = th.simulate(g, np.zeros(g.n), MAT, scheme="backward-euler", **kw).probe_T[:, 0]
+    dt = 100 * th.step_bounds(system).dt_eigen_s
+    kw = {"t_end_s": 20 * dt, "dt_s": dt, "fixed": {"cold": ([0], 0.0)}, "T0_K": 1.0, "probes": [1, 2]}
+    cn = th.simulate(g, np.zeros(g.n), MAT, scheme="crank-nicolson", **kw).probe_K[:, 0]
+    be = th.simulate(g, np.zeros(g.n), MAT, scheme="backward-euler", **kw).probe_K[:, 0]
     dcn, dbe = np.diff(cn), np.diff(be)
     assert np.sum(np.diff(np.sign(dcn)) != 0) >= 5  # CN: the increments change sign again and again
     assert cn.min() < 0  # and undershoot the cold wall
@@ -256,90 +252,70 @@ def test_bounds_ordering_on_random_graphs(seed):
     fixed = {"sink": (rng.choice(n, 10, replace=False), 0.0)} if seed else None
     system = th.thermal_system(g, MAT, np.zeros(n), fixed=fixed)
     b = th.step_bounds(system)
-    assert b.dt_monotone <= b.dt_gershgorin * (1 + 1e-12) and b.dt_gershgorin <= b.dt_eigen * (1 + 1e-12)
+    assert b.dt_monotone_s <= b.dt_gershgorin_s * (1 + 1e-12) and b.dt_gershgorin_s <= b.dt_eigen_s * (1 + 1e-12)
     fi = system.free
     A = system.G[fi][:, fi].toarray() / system.C[fi][:, None]
-    assert 2 / np.max(np.linalg.eigvals(A).real) == pytest.approx(b.dt_eigen, rel=1e-10)
+    assert 2 / np.max(np.linalg.eigvals(A).real) == pytest.approx(b.dt_eigen_s, rel=1e-10)
 
 
 def test_lanczos_bound_matches_dense_and_errs_safe(rod, monkeypatch):
     system = th.thermal_system(rod["g"], MAT, np.zeros(rod["g"].n), fixed=rod["fixed"])
     lanczos = th.step_bounds(system)
-    monkeypatch.setattr(th, "DENSE_EIGEN_MAX", 10**4)
+    monkeypatch.setattr(th.bounds, "DENSE_EIGEN_MAX", 10**4)
     dense = th.step_bounds(system)
     assert dense.eigen_method == "dense" and lanczos.eigen_method == "lanczos"
-    assert lanczos.lambda_max >= dense.lambda_max * (1 - 1e-14)  # an upper estimate: the guard errs safe
-    assert lanczos.dt_eigen == pytest.approx(dense.dt_eigen, rel=1e-6)
+    assert lanczos.lambda_max_per_s >= dense.lambda_max_per_s * (1 - 1e-14)  # an upper estimate: the guard errs safe
+    assert lanczos.dt_eigen_s == pytest.approx(dense.dt_eigen_s, rel=1e-6)
 
 
 def test_guard_refuses_unstable_explicit_step(rod):
     g, sol, fixed = rod["g"], rod["sol"], rod["fixed"]
-    b = th.simulate(g, sol, MAT, t_end=0.0, dt=1.0, fixed=fixed).bounds
-    ok = th.simulate(g, sol, MAT, t_end=100 * b.dt_eigen, dt=0.99 * b.dt_eigen, fixed=fixed)
-    assert np.all(np.isfinite(ok.T_final))
+    b = th.simulate(g, sol, MAT, t_end_s=0.0, dt_s=1.0, fixed=fixed).bounds
+    ok = th.simulate(g, sol, MAT, t_end_s=100 * b.dt_eigen_s, dt_s=0.99 * b.dt_eigen_s, fixed=fixed)
+    assert np.all(np.isfinite(ok.temperature_K))
     with pytest.raises(th.StabilityError, match=r"dt = .* exceeds the stability bound dt_eigen"):
-        th.simulate(g, sol, MAT, t_end=100 * 1.01 * b.dt_eigen, dt=1.01 * b.dt_eigen, fixed=fixed)
+        th.simulate(g, sol, MAT, t_end_s=100 * 1.01 * b.dt_eigen_s, dt_s=1.01 * b.dt_eigen_s, fixed=fixed)
     # substepping: warned, stable, and right
-    t_end = 10 * b.dt_eigen
+    t_end = 10 * b.dt_eigen_s
     with pytest.warns(RuntimeWarning, match="substeps"):
-        sub = th.simulate(g, sol, MAT, t_end=t_end, dt=t_end / 2, fixed=fixed, substep=True)
+        sub = th.simulate(g, sol, MAT, t_end_s=t_end, dt_s=t_end / 2, fixed=fixed, substep=True)
     assert sub.substeps >= 5
     system = th.thermal_system(g, MAT, th.joule_sources(g, sol), fixed=fixed)
     exact = th.exact_rise(system, 293.15, [t_end])[0]
-    assert np.max(np.abs(sub.T_final - 293.15 - exact)) < 0.05 * np.max(exact)
+    assert np.max(np.abs(sub.temperature_K - 293.15 - exact)) < 0.05 * np.max(exact)
     # guard off: an unstable run is still never allowed to blow up quietly
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         with pytest.raises(th.StabilityError, match="non-finite"):
-            th.simulate(g, sol, MAT, t_end=5000 * b.dt_eigen, dt=1.5 * b.dt_eigen, fixed=fixed, guard=False)
-
-
-def test_stability_study_small(rod):
-    g, sol, fixed = rod["g"], rod["sol"], rod["fixed"]
-    system = th.thermal_system(g, MAT, th.joule_sources(g, sol), fixed=fixed)
-    b = th.step_bounds(system)
-    f_mono = b.dt_monotone / b.dt_eigen
-    rows = th.stability_study(g, sol, MAT, fixed=fixed, explicit_factors=(f_mono, 0.99, 1.01, 2.0),
-                              implicit_factors=(1.0, 1e3), t_end=3e3 * b.dt_eigen, samples=20)
-    by = {(r["scheme"], r["factor"]): r for r in rows}
-    assert by[("explicit", f_mono)]["bounded"] and by[("explicit", f_mono)]["monotone"]
-    assert by[("explicit", 0.99)]["bounded"] and by[("explicit", 0.99)]["guard"] == "accepted"
-    for f in (1.01, 2.0):
-        assert not by[("explicit", f)]["bounded"] and by[("explicit", f)]["guard"] == "refused"
-    for scheme in ("backward-euler", "crank-nicolson"):
-        for f in (1.0, 1e3):
-            assert by[(scheme, f)]["bounded"] and np.isfinite(by[(scheme, f)]["error"])
-        assert by[(scheme, 1.0)]["error"] < 1e-2
-    assert by[("backward-euler", 1e3)]["monotone"] and not by[("crank-nicolson", 1e3)]["monotone"]
-    assert "explicit" in th.format_table(rows)
+            th.simulate(g, sol, MAT, t_end_s=5000 * b.dt_eigen_s, dt_s=1.5 * b.dt_eigen_s, fixed=fixed, guard=False)
 
 
 # -- bad input -----------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("kw,match", [
-    ({"dt": 0.0}, "dt"), ({"dt": -1e-3}, "dt"), ({"dt": float("nan")}, "dt"),
-    ({"t_end": -1.0}, "t_end"), ({"t_end": float("inf")}, "t_end"),
+    ({"dt_s": 0.0}, "dt_s"), ({"dt_s": -1e-3}, "dt_s"), ({"dt_s": float("nan")}, "dt_s"),
+    ({"t_end_s": -1.0}, "t_end_s"), ({"t_end_s": float("inf")}, "t_end_s"),
     ({"eta": 1.5}, r"eta .*\[0, 1\]"), ({"eta": -0.1}, "eta"),
     ({"scheme": "rk4"}, "scheme"), ({"record_every": 0}, "record_every"),
-    ({"T0": float("nan")}, "T0"), ({"fixed": {"x": ([10**6], 300.0)}}, "indices"),
+    ({"T0_K": float("nan")}, "T0_K"), ({"fixed": {"x": ([10**6], 300.0)}}, "indices"),
     ({"fixed": {"x": ([0], float("inf"))}}, "temperature"), ({"probes": [-1]}, "probes"),
 ])
 def test_bad_simulation_input(rod, kw, match):
-    args = {"t_end": 0.01, "dt": 1e-3, **kw}
+    args = {"t_end_s": 0.01, "dt_s": 1e-3, **kw}
     with pytest.raises(ValueError, match=match):
         th.simulate(rod["g"], rod["sol"], MAT, **args)
 
 
 @pytest.mark.parametrize("props,match", [
-    ((0.0, 500.0, 15.0), r"rho_c .*> 0"), ((7900.0, -1.0, 15.0), r"c \(specific heat\)"),
+    ((0.0, 500.0, 15.0), r"rho_c .*finite and positive"), ((7900.0, -1.0, 15.0), r"c \(specific heat capacity"),
     ((7900.0, 500.0, float("nan")), "lam"), ((float("inf"), 500.0, 15.0), "rho_c"),
 ])
 def test_bad_material(props, match):
     with pytest.raises(ValueError, match=match):
-        th.Material(*props)
+        Material("m", rho_c=props[0], c=props[1], lam=props[2])
 
 
 def test_bad_source_shape(rod):
     with pytest.raises(ValueError, match="heat sources"):
-        th.simulate(rod["g"], np.ones(3), MAT, t_end=0.01, dt=1e-3)
-    with pytest.raises(ValueError, match="dt is required"):
-        th.simulate(rod["g"], rod["sol"], MAT, t_end=0.01, scheme="backward-euler")
+        th.simulate(rod["g"], np.ones(3), MAT, t_end_s=0.01, dt_s=1e-3)
+    with pytest.raises(ValueError, match="dt_s is required"):
+        th.simulate(rod["g"], rod["sol"], MAT, t_end_s=0.01, scheme="backward-euler")

@@ -1,10 +1,11 @@
-"""One definition of each solid, two uses: a gmsh OpenCASCADE model (FEM mesh) and a DEM container.
+"""A solid, defined once, used twice: a gmsh OpenCASCADE model (the FEM mesh) and a DEM container.
 
 A :class:`Solid` is built either *constructively* from the exact primitives of :mod:`dem.containers`
 (``Box``, ``Cylinder``) as ``base minus cutters``, or from a user's own OCC model (:func:`from_occ`,
 :func:`from_step`).  The same primitives give
 
-- the DEM container: ``Difference(base, cutters, volume_m3=<OCC volume>)``, exact signed distance;
+- the DEM container: the primitive itself, or ``Difference(base, cutters, volume_m3=<OCC volume>)``, exact
+  signed distance; a user's OCC solid gives a :class:`~dem.containers.TriangleMesh` of its surface;
 - the gmsh model: ``occ.addBox``/``occ.addCylinder`` and ``occ.cut``; each gmsh surface gets the face
   name whose surface contains it (tested with the container's own ``face_distance``), so the physical
   surface "ground" of the mesh and the DEM face "ground" are the same set of points by construction.
@@ -13,11 +14,8 @@ Units: everything is in metres, gmsh models included (built in metres, meshes wr
 STEP files are converted to metres on import).  Meshes are gmsh MSH 4.1 files with the physical volume
 ``"domain"`` and one physical surface per named face; unnamed faces are free (insulated) boundaries.
 
-The paper's solids (Hubert et al. 2016, sections 3.1-3.3; figures 8 and 10 give no dimensions, so
-the ones chosen here match the volumes quoted in the text) are :func:`rod`, :func:`plate`,
-:func:`notch`; :func:`coax` is a FEM check with an analytic resistance.  ``SOLIDS`` maps names to them.
-
-gmsh is imported in this module only.
+A gmsh session is opened only when something needs the CAD kernel: a mesh, a surface triangulation, or the
+volume of a solid that is not a bare primitive (:attr:`Solid.volume`, computed once).
 """
 
 from __future__ import annotations
@@ -33,9 +31,8 @@ from pathlib import Path
 import gmsh
 import numpy as np
 
-from dem.containers import Box, Cylinder, Difference
+from dem.containers import Box, Cylinder, Difference, TriangleMesh
 
-MM = 1e-3  #: one millimetre [m]
 FacePredicate = Callable[[np.ndarray], bool]
 
 
@@ -88,7 +85,9 @@ class Solid:
     builder
         For user solids: a function adding OCC entities to the current gmsh model (no synchronize needed).
     volume_m3
-        Volume [m^3] from the OCC kernel (``occ.getMass``); computed when not given.
+        Volume [m^3], if known; otherwise :attr:`volume` asks the OCC kernel (``occ.getMass``) once: at once
+        for a user's OCC model (which checks it builds), when first needed for a constructive solid (a bare
+        primitive needs no CAD kernel at all).
     """
 
     name: str
@@ -105,12 +104,25 @@ class Solid:
             raise ValueError("give exactly one of base (constructive solid) or builder (OCC function)")
         self.cutters = tuple(self.cutters)
         self.probes = {k: np.asarray(v, dtype=float).reshape(3) for k, v in self.probes.items()}
+        if self.volume_m3 is not None:
+            self.volume_m3 = _positive(self.volume_m3, f"solid {self.name!r}: volume_m3", "m^3")
+        elif self.builder is not None:
+            _ = self.volume  # a user's OCC model or STEP file: built once now, so that a bad one fails here
+
+    @property
+    def volume(self) -> float:
+        """Volume [m^3]: the given ``volume_m3``, a bare primitive's own, or the OCC kernel's (computed once)."""
         if self.volume_m3 is None:
-            with _session(self.name):
-                self._build()
-                self.volume_m3 = sum(gmsh.model.occ.getMass(3, t) for _, t in gmsh.model.getEntities(3))
-        if not np.isfinite(self.volume_m3) or self.volume_m3 <= 0:
-            raise ValueError(f"solid {self.name!r}: OCC volume is {self.volume_m3!r} m^3, not positive")
+            if self.base is not None and not self.cutters:
+                self.volume_m3 = float(self.base.volume)
+            else:
+                with _session(self.name):
+                    self._build()
+                    v = sum(gmsh.model.occ.getMass(3, t) for _, t in gmsh.model.getEntities(3))
+                if not np.isfinite(v) or v <= 0:
+                    raise ValueError(f"solid {self.name!r}: OCC volume is {v!r} m^3, not positive")
+                self.volume_m3 = float(v)
+        return self.volume_m3
 
     # ---- the two uses ---------------------------------------------------------------------------
     def container(self, h: float | None = None):
@@ -122,15 +134,8 @@ class Solid:
         if self.base is not None:
             if not self.cutters:
                 return self.base
-            return Difference(self.base, self.cutters, volume_m3=self.volume_m3)
-        try:
-            from dem.containers import TriangleMesh
-        except ImportError as err:
-            raise NotImplementedError(
-                f"solid {self.name!r} comes from an OCC model/STEP file: its container needs "
-                "dem.containers.TriangleMesh, which is not written yet"
-            ) from err
-        h = float(np.cbrt(self.volume_m3)) / 20.0 if h is None else h
+            return Difference(self.base, self.cutters, volume_m3=self.volume)
+        h = float(np.cbrt(self.volume)) / 20.0 if h is None else h
         return TriangleMesh(*surface_triangulation(self, h))
 
     def mesh(self, h: float, order: int = 1, path: str | Path | None = None,
@@ -246,7 +251,10 @@ class Solid:
 
 
 def _positive(v, name: str, unit: str) -> float:
-    v = float(v)
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a finite positive value in {unit}, got {v!r}") from None
     if not np.isfinite(v) or v <= 0:
         raise ValueError(f"{name} must be a finite positive value in {unit}, got {v!r}")
     return v
@@ -359,71 +367,3 @@ def from_step(path: str | Path, faces: dict[str, FacePredicate],
                              f"{exc}") from None
 
     return from_occ(path.stem, builder, faces, probes)
-
-
-def _hole(base, axis, radius: float, length: float, name: str) -> Cylinder:
-    """A cylindrical cutter whose side is the face ``name`` and whose ends are outside the solid."""
-    return Cylinder(base, axis, radius, length, rename={"side": name, "bottom": f"{name}_cut_bottom",
-                                                         "top": f"{name}_cut_top"})
-
-
-def _box_cutter(lo, hi, prefix: str) -> Box:
-    names = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
-    return Box(lo, hi, rename={f: f"{prefix}_{f}" for f in names})
-
-
-def rod(radius: float = 1 * MM, length: float = 5 * MM) -> Solid:
-    """Paper section 3.1 rod: cylinder r = 1 mm, l = 5 mm along z from z = 0 (volume 15.708 mm^3).
-
-    Faces "bottom" (z = 0), "top" (z = l), "side".  Probe "centre" = (0, 0, l/2).
-    """
-    c = Cylinder([0, 0, 0], [0, 0, 1], radius, length)
-    return Solid("rod", base=c, faces=dict.fromkeys(("bottom", "top", "side")),
-                 probes={"centre": [0, 0, length / 2]})
-
-
-def plate() -> Solid:
-    """Paper section 3.2 plate: 22 mm (x) x 22 mm (y) x 5 mm (z) with a 6 mm hole at (11, 11) mm.
-
-    Volume 22*22*5 - pi 3^2 5 = 2278.6 mm^3 (paper: ~2260).  Faces "ground" (the edge face y = 0, 0 V)
-    and "source" (the hole's cylindrical surface, 1 V); the others are free.  Probes "P1" = (11, 4, 2.5) mm,
-    halfway between ground and source; "P2" = (0, 22, 2.5) mm, the top-left corner (on the boundary).
-    """
-    box = Box([0, 0, 0], [22 * MM, 22 * MM, 5 * MM], rename={"ymin": "ground"})
-    hole = _hole([11 * MM, 11 * MM, -1 * MM], [0, 0, 1], 3 * MM, 7 * MM, "source")
-    return Solid("plate", base=box, cutters=(hole,), faces=dict.fromkeys(("ground", "source")),
-                 probes={"P1": np.array([11, 4, 2.5]) * MM, "P2": np.array([0, 22, 2.5]) * MM})
-
-
-def notch() -> Solid:
-    """Paper section 3.3 notched bar: 7 x 1 x 1 mm (x, y, z) from the origin, two symmetric notches.
-
-    The notches are cut into the faces y = 0 and y = 1 mm at mid-length, 0.5 mm long in x
-    (3.25 <= x <= 3.75 mm) and 0.25 mm deep in y, through the thickness: the notch section is
-    0.5 mm (y) x 1 mm (z).  Volume 7 - 2 * 0.5 * 0.25 = 6.75 mm^3 (paper: ~7).  Faces "left" (x = 0, 0 V)
-    and "right" (x = 7 mm, 1 V).  Probe "notch" = (3.5, 0.5, 0.5) mm; profiles run along x through
-    (., 0.5, 0.5) mm.  Re-entrant edges (interior angle 270 deg, field singular as r^(-1/3)): the 4 notch
-    floor edges parallel to z at x = 3.25 / 3.75 mm, y = 0.25 / 0.75 mm.  The 4 mouth edges (y = 0, 1 mm)
-    are convex (90 deg) and carry no singularity.
-    """
-    bar = Box([0, 0, 0], [7 * MM, 1 * MM, 1 * MM], rename={"xmin": "left", "xmax": "right"})
-    lower = _box_cutter(np.array([3.25, -0.25, -0.5]) * MM, np.array([3.75, 0.25, 1.5]) * MM, "notch_lo")
-    upper = _box_cutter(np.array([3.25, 0.75, -0.5]) * MM, np.array([3.75, 1.25, 1.5]) * MM, "notch_hi")
-    edges = tuple((np.array([x, y, 0.0]) * MM, np.array([x, y, 1.0]) * MM)
-                  for x in (3.25, 3.75) for y in (0.25, 0.75))
-    return Solid("notch", base=bar, cutters=(lower, upper), faces=dict.fromkeys(("left", "right")),
-                 probes={"notch": np.array([3.5, 0.5, 0.5]) * MM}, reentrant_edges=edges)
-
-
-def coax(r1: float = 1 * MM, r2: float = 2 * MM, length: float = 1 * MM) -> Solid:
-    """Coaxial shell r1 = 1 mm < r < r2 = 2 mm, l = 1 mm along z (FEM check, R = rho ln(r2/r1)/(2 pi l)).
-
-    Faces "inner" (r = r1) and "outer" (r = r2); the ends are free.  Probe "mid" = ((r1+r2)/2, 0, l/2).
-    """
-    outer = Cylinder([0, 0, 0], [0, 0, 1], r2, length, rename={"side": "outer"})
-    inner = _hole([0, 0, -length], [0, 0, 1], r1, 3 * length, "inner")
-    return Solid("coax", base=outer, cutters=(inner,), faces=dict.fromkeys(("inner", "outer")),
-                 probes={"mid": [(r1 + r2) / 2, 0, length / 2]})
-
-
-SOLIDS: dict[str, Callable[[], Solid]] = {"rod": rod, "plate": plate, "notch": notch, "coax": coax}

@@ -1,32 +1,37 @@
-"""One linear-solver layer for every symmetric positive-definite system of the engine.
+"""The sparse-solver layer both engines use: one contract for every symmetric positive-definite system.
 
-The electrical network, implicit heat steps and the mechanics all solve ``K x = b`` with ``K`` sparse, symmetric
-and positive definite.  A :class:`LinearSolver` is built once for a matrix (factorisation or preconditioner set
-up there) and then solves any number of right-hand sides: that is how time steps and loading increments reuse
-their setup.  Every solve returns a :class:`SolveResult` with the solution, a convergence flag, the iteration
-count and the final relative residual ``|b - K x| / |b|``, measured, not trusted.
+The DEM network, its implicit heat steps and its mechanics, and the FEM reference's conduction and heat
+systems all solve ``K x = b`` with ``K`` sparse, symmetric and positive definite.  A :class:`LinearSolver` is
+built once for a matrix (factorisation or preconditioner set up there) and then solves any number of
+right-hand sides: that is how time steps and loading increments reuse their setup.  Every solve returns a
+:class:`SolveResult` with the solution, a convergence flag, the iteration count and the final relative
+residual ``|b - K x| / |b|``, measured, not trusted.  This package belongs to neither engine (``dem`` and
+``fem_reference`` both import it; it imports neither) and needs only numpy, scipy and pyamg.
 
 Methods
 -------
-``amg-cg``     conjugate gradient preconditioned by smoothed-aggregation algebraic multigrid (pyamg); default.
+``amg-cg``     conjugate gradient preconditioned by smoothed-aggregation algebraic multigrid (pyamg).
 ``jacobi-cg``  conjugate gradient with the diagonal (Jacobi) preconditioner.
 ``cg``         plain conjugate gradient.
-``direct``     sparse LU (SuperLU through ``scipy.sparse.linalg.splu``), exact to round-off.
+``direct``     sparse LU (SuperLU in symmetric mode: a symmetric ordering, no pivoting, as suits an SPD
+               matrix), exact to round-off.
+``auto``       ``direct`` up to :data:`DIRECT_MAX_UNKNOWNS` unknowns, ``amg-cg`` beyond (the FEM's default:
+               a factorisation's fill-in grows fast on 3-D meshes).
 
 Non-convergence raises :class:`SolverError` unless ``on_fail="warn"`` is asked for, which warns loudly.
 
-Speed
------
-- The iterative methods run with one BLAS thread.  Their work is sparse products and vector updates, which
-  are bound by memory bandwidth; extra BLAS threads gain almost nothing on an idle machine.  On a loaded one,
-  they spin-wait: measured at 20000 elements with another job on the second core, the AMG setup took 1.06 s
-  with two OpenBLAS threads and 0.08 s with one.
-- Re-solves reuse their setup.  :meth:`LinearSolver.solve` takes many right-hand sides and an initial guess
-  ``x0``.  :meth:`LinearSolver.updated` gives the solver of a modified matrix (a few broken bonds, another
-  time step) that keeps the old preconditioner: the preconditioner stays symmetric positive definite, so CG
-  still converges; only its rate depends on how close the two matrices are.
-- The AMG setup is deterministic: pyamg estimates a spectral radius from a random start vector.  We seed
-  that start vector, so that repeated runs give the same numbers to the last digit.
+Why
+---
+- The iterative methods run with one BLAS thread.  Their work is sparse products and vector updates, bound by
+  memory bandwidth, so extra BLAS threads gain almost nothing on an idle machine, and on a loaded one they
+  spin-wait (``make bench`` measures the solver stages: ``reports/bench/bench.md``).
+- Re-solves reuse their setup.  :meth:`LinearSolver.solve` takes an initial guess ``x0``.
+  :meth:`LinearSolver.updated` gives the solver of a modified matrix (a few broken bonds, another time step)
+  that keeps the old preconditioner: it stays symmetric positive definite, so CG still converges; only its
+  rate depends on how close the two matrices are.
+- The AMG setup is deterministic: pyamg estimates a spectral radius from a random start vector drawn from
+  numpy's global generator.  We seed it (and restore the caller's state), so that repeated runs give the same
+  numbers to the last digit.
 """
 
 from __future__ import annotations
@@ -39,7 +44,11 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-METHODS = ("amg-cg", "jacobi-cg", "cg", "direct")
+METHODS = ("amg-cg", "jacobi-cg", "cg", "direct", "auto")
+#: ``auto`` factorises systems up to this many unknowns
+DIRECT_MAX_UNKNOWNS = 20_000
+#: the residual a direct solve must reach (round-off grows with the condition number)
+DIRECT_RESIDUAL = 1e-8
 
 
 _CONTROLLER = None
@@ -57,11 +66,13 @@ def _one_blas_thread():
 
 
 class SolverError(RuntimeError):
-    """A linear solve did not reach its tolerance."""
+    """A linear solve did not reach its tolerance, or CG broke down."""
 
 
 @dataclass(frozen=True)
 class SolveResult:
+    """The outcome of one solve: solution, convergence, iterations, final relative residual, timings."""
+
     x: np.ndarray
     converged: bool
     iterations: int
@@ -77,10 +88,11 @@ class LinearSolver:
     Parameters
     ----------
     K : sparse matrix (n, n), symmetric positive definite.
-    method : one of :data:`METHODS`.
-    rtol : relative residual tolerance of the iterative methods (ignored by ``direct``, which is checked
-        against it all the same).
-    maxiter : iteration cap of the iterative methods (default ``max(1000, n)`` for plain CG, 500 with a
+    method : one of :data:`METHODS` (``auto`` resolves to ``direct`` or ``amg-cg`` by the size of ``K``;
+        :attr:`method` is then the one chosen).
+    rtol : relative residual tolerance of the iterative methods; a direct solve is checked against
+        ``max(10 rtol, DIRECT_RESIDUAL)``.
+    maxiter : iteration cap of the iterative methods (default ``max(1000, n)`` for plain CG, 2000 with a
         preconditioner).
     on_fail : ``"raise"`` (default) or ``"warn"`` when the tolerance is not reached.
     """
@@ -98,16 +110,20 @@ class LinearSolver:
             raise ValueError(f"K must be square, got shape {K.shape}")
         if K.nnz and not np.all(np.isfinite(K.data)):
             raise ValueError("K contains NaN or inf entries: check the conductances / properties")
-        self.K, self.method, self.rtol, self.on_fail = K, method, float(rtol), on_fail
         n = K.shape[0]
-        self.maxiter = maxiter or (max(1000, n) if method == "cg" else 500)
+        if method == "auto":
+            method = "direct" if n <= DIRECT_MAX_UNKNOWNS else "amg-cg"
+        self.K, self.method, self.rtol, self.on_fail = K, method, float(rtol), on_fail
+        self.maxiter = maxiter or (max(1000, n) if method == "cg" else 2000)
         t0 = time.perf_counter()
         self._M = None
         self._lu = None
         if n == 0:
             pass
         elif method == "direct":
-            self._lu = spla.splu(K.tocsc())
+            # SPD: a symmetric ordering and no pivoting (10-20x faster than SuperLU's default on 3-D P2)
+            self._lu = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                                 options={"SymmetricMode": True})
         elif _preconditioner is not None:
             self._M = _preconditioner
         elif method == "jacobi-cg":
@@ -187,12 +203,16 @@ class LinearSolver:
                 if x0.shape != (n,) or not np.all(np.isfinite(x0)):
                     raise ValueError(f"x0 must be a finite array of shape ({n},)")
             with _one_blas_thread():
-                x, _info = spla.cg(self.K, b, x0=x0, rtol=self.rtol, atol=0.0, maxiter=self.maxiter, M=self._M,
-                                   callback=_cb)
+                x, info = spla.cg(self.K, b, x0=x0, rtol=self.rtol, atol=0.0, maxiter=self.maxiter, M=self._M,
+                                  callback=_cb)
             iterations = count[0]
+            if info < 0:
+                raise SolverError(f"{self.method} broke down (scipy cg info = {info}, n = {n}): is K positive "
+                                  "definite?")
         residual = float(np.linalg.norm(b - self.K @ x) / bnorm)
         # CG's own stopping test uses the recursive residual; check the true one with a little slack
-        converged = bool(np.all(np.isfinite(x)) and residual <= max(10 * self.rtol, 1e-13))
+        floor = DIRECT_RESIDUAL if self.method == "direct" else 1e-13
+        converged = bool(np.all(np.isfinite(x)) and residual <= max(10 * self.rtol, floor))
         result = SolveResult(x, converged, iterations, residual, self.method, setup_s, time.perf_counter() - t0)
         if not converged:
             msg = (f"{self.method} did not converge: relative residual {residual:.3e} > rtol {self.rtol:.1e} "

@@ -1,0 +1,248 @@
+"""Every picture of the reports, drawn off-screen with matplotlib (imported here only, Agg backend).
+
+Each function writes one PNG atomically: convergence (error against N) and trade plots (error against wall
+time and size) of :mod:`cases.report`, profiles along a line (DEM bins beside FEM curves), histories in time,
+3-D scatters of an element field, the packing quality histograms (figs. 2, 4) and the torsion case's fig. 16.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from dem.io import atomic_path, load_arrays
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path, dpi: int = 110) -> None:
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=dpi)
+    _plt().close(fig)
+
+
+def _save_error_axes(fig, ax, path, xlabel: str, quantity: str, title: str) -> None:
+    """Log-log axes of |relative error| (%), written atomically to a PNG."""
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(f"|relative error| of {quantity} (%)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def convergence_plot(df: pd.DataFrame, quantity: str, path, paper: dict | None = None, title: str = "") -> None:
+    """|error| against N: each seed as a point, the seed mean as a line, the paper's points overlaid."""
+    plt = _plt()
+    d = df[(df.quantity == quantity) & df.model.str.startswith("dem")]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for k, (model, dm) in enumerate(d.groupby("model")):
+        color = f"C{k}"
+        ax.scatter(dm.n_elements, 100 * dm.rel_error.abs(), s=14, color=color, alpha=0.6)
+        mean = dm.groupby("n_target").agg(n=("n_elements", "mean"), e=("rel_error", lambda e: e.abs().mean()))
+        ax.plot(mean.n, 100 * mean.e, "-", color=color, label=f"{model} (mean of seeds)")
+    if paper:
+        ns = [n for n in paper for _ in paper[n]]
+        es = [100 * abs(e) for n in paper for e in paper[n]]
+        ax.scatter(ns, es, marker="x", color="k", label="paper")
+    _save_error_axes(fig, ax, path, "number of elements N", quantity, title)
+
+
+
+def trade_plot(pts, quantity: str, path, title: str = "", paper: dict | None = None) -> None:
+    """|error| against wall time (left) and against elements / DOFs (right), one line per model, the seed
+    spread as bars, the paper's points on the right; ``pts`` as :func:`cases.report._cost_points` gives it
+    (per model and size: ``err, err_min, err_max, wall, n``)."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for k, (model, g) in enumerate(pts.groupby("model")):
+        for ax, x in zip(axes, ("wall", "n"), strict=True):
+            g = g.sort_values(x)
+            y = 100 * g.err.clip(lower=1e-7)
+            spread = np.vstack([y - 100 * g.err_min.clip(lower=1e-7), 100 * g.err_max.clip(lower=1e-7) - y])
+            ax.errorbar(g[x], y, yerr=np.clip(spread, 0, None), fmt="o-", color=f"C{k}", label=model, ms=4,
+                        capsize=2, lw=1)
+    if paper:
+        ns = [n for n in paper for _ in paper[n]]
+        es = [100 * abs(e) for n in paper for e in paper[n]]
+        axes[1].scatter(ns, es, marker="x", color="k", label="paper", zorder=5)
+    for ax in axes:
+        for level in (5, 2, 1):
+            ax.axhline(level, color="0.6", lw=0.8, ls=":")
+    axes[0].set_xscale("log")
+    axes[0].set_yscale("log")
+    axes[0].set_xlabel("wall time of a point, all stages (s)")
+    axes[0].set_ylabel(f"|relative error| of {quantity} (%)")
+    axes[0].grid(True, which="both", alpha=0.3)
+    axes[0].set_title(title, fontsize=9)
+    _save_error_axes(fig, axes[1], path, "DEM elements / FEM degrees of freedom", quantity,
+                     "bars: spread over packing seeds")
+
+
+def profile_plot(path, dem: list, fem: list, xlabel: str, ylabel: str, title: str = "", shade=None,
+                 xscale: float = 1e3) -> None:
+    """DEM bin means (``dem``: list of ``(label, x [m], y, style dict)``) beside FEM curves (``fem``: the same).
+
+    ``shade``: ``(x0, x1)`` [m] greyed (e.g. the +-2 rbar window of the notch); x is plotted in mm.
+    """
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    if shade is not None:
+        ax.axvspan(xscale * shade[0], xscale * shade[1], color="0.85", zorder=0)
+    for label, xs, ys, style in fem:
+        ax.plot(xscale * np.asarray(xs), ys, label=label, **({"color": "k", "lw": 1.2} | style))
+    for label, xs, ys, style in dem:
+        ax.plot(xscale * np.asarray(xs), ys, label=label, **({"marker": ".", "ls": "none", "ms": 4} | style))
+    _finish(fig, ax, path, xlabel, ylabel, title)
+
+
+def _finish(fig, ax, path, xlabel: str, ylabel: str, title: str) -> None:
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def history_plot(path, curves: list, xlabel: str, ylabel: str, title: str = "") -> None:
+    """Curves ``(label, t, y, style dict)`` against time (t in ms)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for label, t, y, style in curves:
+        ax.plot(1e3 * np.asarray(t), y, label=label, **style)
+    _finish(fig, ax, path, xlabel, ylabel, title)
+
+
+def field_picture(path, x: np.ndarray, r: np.ndarray, values: np.ndarray, label: str, title: str = "",
+                  cut=None, cmap: str = "viridis", max_points: int = 30000, view=None) -> None:
+    """3-D scatter of the elements (mm), coloured by ``values``, rendered off-screen.
+
+    ``cut``: ``(axis, level [m])``: only the elements with ``x[:, axis] <= level`` are drawn, so that the
+    inside of the solid shows (a half-model).  At most ``max_points`` elements are drawn (a fixed subsample).
+    ``view``: ``(elevation, azimuth)`` of the camera [deg].
+    """
+    plt = _plt()
+    keep = np.isfinite(values)
+    if cut is not None:
+        keep &= x[:, cut[0]] <= cut[1]
+    idx = np.nonzero(keep)[0]
+    if len(idx) > max_points:
+        idx = np.sort(np.random.default_rng(0).choice(idx, max_points, replace=False))
+    fig = plt.figure(figsize=(7, 5))
+    ax = fig.add_subplot(projection="3d")
+    xs = 1e3 * x[idx]
+    size = 4.0 * (r[idx] / r.mean()) ** 2 * min(1.0, (3000 / max(len(idx), 1)) ** 0.5) * 3
+    sc = ax.scatter(xs[:, 0], xs[:, 1], xs[:, 2], c=values[idx], s=size, cmap=cmap, depthshade=False,
+                    linewidths=0)
+    ext = xs.max(axis=0) - xs.min(axis=0)
+    ax.set_box_aspect(np.maximum(ext, 0.05 * ext.max()))
+    if view is not None:
+        ax.view_init(*view)
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_zlabel("z (mm)")
+    fig.colorbar(sc, ax=ax, shrink=0.6, label=label)
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_quality(report: dict, path, title: str = "") -> None:
+    """Coordination (fig. 2) and eccentricity (fig. 4) histograms to a PNG."""
+    plt = _plt()
+    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.4))
+    h = report["coordination_hist"]
+    a.bar(range(len(h)), h, color="tab:blue")
+    a.set_xlabel("number of neighbours")
+    a.set_ylabel("elements")
+    a.set_title(f"coordination: mean {report['coordination_mean']:.2f}")
+    edges = np.asarray(report["eccentricity_hist_edges"])
+    b.bar(edges[:-1], report["eccentricity_hist"], width=np.diff(edges), align="edge", color="tab:orange",
+          edgecolor="k", lw=0.3)
+    b.axvline(0.4, color="k", ls="--", lw=1)
+    b.set_xlabel("eccentricity e (eq. 2)")
+    b.set_title(f"e < 0.4: {100 * report['eccentricity_below_0.4']:.0f} %")
+    fig.suptitle(title or f"{report['n_elements']} elements, packing fraction {report['fraction']:.3f}")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def fig16(df, path, theta_y: float) -> str:
+    """R/R0 (kept and rebuilt surfaces) and tau_max / tau_y against theta, one line per seed."""
+    plt = _plt()
+    fig, (ax, bx) = plt.subplots(2, 1, figsize=(6.5, 6.5), sharex=True)
+    for k, (seed, g) in enumerate(df.groupby("seed")):
+        for q, style, label in (("R_over_R0", "-", "kept"), ("R_over_R0_rebuilt", ":", "rebuilt")):
+            d = g[g.quantity == q].sort_values("theta_rad")
+            y = d.value.to_numpy(dtype=float)
+            ax.plot(d.theta_rad, np.where(np.isfinite(y), y, np.nan), style, color=f"C{k}",
+                    label=f"seed {seed}, surfaces {label}")
+            cut = d.theta_rad[~np.isfinite(y)]
+            if len(cut) and label == "kept":
+                ax.axvline(cut.iloc[0], color=f"C{k}", lw=0.6, alpha=0.5)
+        d = g[g.quantity == "tau_max_over_tau_y"].sort_values("theta_rad")
+        bx.plot(d.theta_rad, 100 * d.value, color=f"C{k}", label=f"seed {seed}: 2T / (pi r^3)")
+        d = g[g.quantity == "max_stress_over_threshold"].sort_values("theta_rad")
+        bx.plot(d.theta_rad, 100 * d.value, "--", color=f"C{k}", lw=0.8, label=f"seed {seed}: max beam / threshold")
+    for a in (ax, bx):
+        a.axvline(theta_y, color="k", lw=0.8, ls="--")
+        a.grid(True, alpha=0.3)
+    ax.axhline(2.0, color="grey", lw=0.8, ls="-.")
+    ax.set_yscale("log")
+    ax.set_ylabel("R / R0 (vertical line: cut, R = inf)")
+    ax.legend(fontsize=7)
+    bx.set_ylabel("stress / yield (%)")
+    bx.set_xlabel("twist theta (rad); dashed: theta_y = tau_y l / (G r)")
+    bx.legend(fontsize=7)
+    fig.tight_layout()
+    _save(fig, path)
+    return Path(path).name
+
+
+def torsion_fields(folder, outdir) -> list[str]:
+    """The torsion case's potential before / after cracking and the broken bonds, 3-D scatters, one PNG per
+    ``torsion_*_fields.npz`` in ``folder``; returns the PNG names."""
+    plt = _plt()
+    names = []
+    for f in sorted(Path(folder).glob("torsion_*_fields.npz")) if Path(folder).exists() else []:
+        meta, a = load_arrays(f)
+        x = 1e3 * a["x"]
+        fig = plt.figure(figsize=(12, 4.6))
+        for k, (key, title) in enumerate((("potential_before", "potential, intact (V)"),
+                                          ("potential_after", f"potential at theta = {meta['theta_after']:.4f} rad "
+                                                              "(last state before the cut)"))):
+            ax = fig.add_subplot(1, 3, k + 1, projection="3d")
+            p = ax.scatter(x[:, 0], x[:, 1], x[:, 2], c=a[key], s=3, cmap="viridis", vmin=0, vmax=1)
+            ax.set_title(title, fontsize=8)
+            fig.colorbar(p, ax=ax, shrink=0.6)
+        ax = fig.add_subplot(1, 3, 3, projection="3d")
+        b = a["bonds"][a["broken"].astype(bool)]
+        mid = 0.5 * (x[b[:, 0]] + x[b[:, 1]])
+        ax.scatter(x[:, 0], x[:, 1], x[:, 2], s=0.3, color="0.8", alpha=0.3)
+        ax.scatter(mid[:, 0], mid[:, 1], mid[:, 2], s=4, color="C3")
+        ax.set_title(f"broken bonds ({len(b)}), midpoints", fontsize=8)
+        for ax in fig.axes:
+            if hasattr(ax, "set_zlabel"):
+                ax.set_xlabel("x (mm)", fontsize=7)
+                ax.set_ylabel("y (mm)", fontsize=7)
+                ax.set_zlabel("z (mm)", fontsize=7)
+                ax.set_box_aspect((1, 1, 2.5))
+        fig.tight_layout()
+        name = f.name.replace("_fields.npz", "_fields.png")
+        _save(fig, Path(outdir) / name, dpi=100)
+        names.append(name)
+    return names

@@ -1,0 +1,147 @@
+"""The tessellation of a packing, clipped by the solid: :func:`tessellate` and the :class:`Cells` it returns.
+
+The driver: parts of the solid (:mod:`.parts`), the regular triangulation and facets (:mod:`.triangulation`),
+facet areas and cell volumes clipped exactly (:mod:`.clipping`), the named faces' areas per cell
+(:mod:`.faces`).  Qhull's 4-D hull dominates the cost (``make bench``: ``reports/bench/bench.md``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import ConvexHull
+
+from .clipping import _TOL, AREA_FLOOR, _cell_volumes, _clipped_areas
+from .faces import _face_plans, _run_face
+from .parts import _pack_parts, _parts
+from .triangulation import FRAME_MARGIN, FRAME_SPACING, _facet_geometry, _frame, _power_vertices, _rings
+
+
+@dataclass(frozen=True)
+class Cells:
+    """The clipped power cells of a packing [SI].
+
+    pairs (m, 2) int64 i < j: cells sharing a facet of clipped area > AREA_FLOOR rbar^2; area_m2 (m,) that
+    clipped area; distance_m (m,) ``|x_i - x_j|``; volume_m3 (n,) clipped cell volumes; normal (m, 3) unit
+    ``(x_j - x_i) / d_ij``; full_area_m2 (m,) unclipped facet areas; empty (n,) bool: empty power cell;
+    faces: ``{face name: (cells (k,) int64, area_m2 (k,), distance_m (k,))}``, the area of each named face of
+    the solid that each cell covers (cells with area > AREA_FLOOR rbar^2), exact for plane and cylinder faces,
+    and the effective centre-to-face distance (:mod:`.faces`);
+    stats: counts and timings.
+    """
+
+    pairs: np.ndarray
+    area_m2: np.ndarray
+    distance_m: np.ndarray
+    volume_m3: np.ndarray
+    normal: np.ndarray
+    full_area_m2: np.ndarray
+    empty: np.ndarray
+    faces: dict
+    stats: dict
+
+
+def tessellate(x, r, container, faces=None) -> Cells:
+    """Power cells of spheres (centres ``x`` (n, 3), radii ``r`` (n,) [m]) clipped by ``container``.
+
+    faces : the named faces of the solid whose area per cell to compute (default: all of them; ``()``: none).
+    """
+    t0 = time.perf_counter()
+    x = np.ascontiguousarray(x, dtype=float)
+    r = np.ascontiguousarray(r, dtype=float)
+    n = len(x)
+    parts = _parts(container)
+    rbar = float(r.mean())
+    centre = x.mean(axis=0)
+    y = (x - centre) / rbar
+    lo, hi = (np.asarray(b, float) for b in container.bounds)
+    lo = np.minimum((lo - centre) / rbar, y.min(axis=0))
+    hi = np.maximum((hi - centre) / rbar, y.max(axis=0))
+    tsign, planes, npl, cyl, has_cyl = _pack_parts(parts, centre, rbar)
+    extent = float(np.max(hi - lo))
+    # the frame must lie farther (in power distance) from every point of the solid than the nearest element;
+    # 4 rbar suffices for a packing; a sparse cloud of spheres gets a frame farther out
+    attempts = 0
+    for margin in (FRAME_MARGIN, FRAME_MARGIN + extent, FRAME_MARGIN + 8.0 * extent):
+        attempts += 1
+        pts = np.ascontiguousarray(np.concatenate([y, _frame(lo, hi, margin, max(FRAME_SPACING, margin))]))
+        w = np.concatenate([(r / rbar) ** 2, np.zeros(len(pts) - n)])
+        lift = np.c_[pts, np.einsum("ij,ij->i", pts, pts) - w]
+        hull = ConvexHull(lift)
+        low = hull.equations[:, 3] < 0.0
+        tets = np.ascontiguousarray(hull.simplices[low].astype(np.int64))
+        remap = np.full(len(low), -1, dtype=np.int64)
+        remap[low] = np.arange(int(low.sum()))
+        nbr = np.ascontiguousarray(remap[hull.neighbors[low]])
+        pv, n_flat = _power_vertices(pts, w, tets, hull.equations[low])
+        pairs, start, ring, n_open = _rings(tets, nbr, n, pv, pts)
+        if n_open:
+            raise RuntimeError(f"dem-laguerre: {n_open} edges at a real element have an open ring of "
+                               "tetrahedra (a real cell is unbounded): the dummy frame failed")
+        area, cen, rad = _facet_geometry(pairs, start, ring, pv, pts)
+        # clip the facets: wholly inside (full area), wholly outside (0), or exactly
+        sd = container.sdf(cen * rbar + centre) / rbar
+        clipped = np.where(sd <= -(rad + _TOL), area, 0.0)
+        near = np.nonzero(np.abs(sd) < rad + _TOL)[0]
+        clipped[near] = _clipped_areas(near, pairs, start, ring, pv, pts, tsign, planes, npl, cyl, has_cyl)
+        clipped[clipped < AREA_FLOOR] = 0.0
+        real = pairs[:, 1] < n
+        leak = clipped[~real]
+        if not (len(leak) and leak.max() > 0.0):
+            break
+    else:
+        raise RuntimeError(f"dem-laguerre: a dummy cell reaches into the solid (facet area {leak.max():.3g} "
+                           "rbar^2) even with a far frame: do the spheres fill the container?")
+    t_clip = time.perf_counter() - t0
+
+    # volumes: pyramids from x_i on wholly interior cells, exact polyhedron clipping on the others
+    nrm = pts[pairs[:, 1]] - pts[pairs[:, 0]]
+    dist = np.linalg.norm(nrm, axis=1)
+    nrm /= dist[:, None]
+    hi_ = np.einsum("ij,ij->i", cen - pts[pairs[:, 0]], nrm)
+    hj_ = np.einsum("ij,ij->i", pts[pairs[:, 1]] - cen, nrm)
+    reach_i = np.linalg.norm(cen - pts[pairs[:, 0]], axis=1) + rad
+    reach_j = np.linalg.norm(cen - pts[pairs[:, 1]], axis=1) + rad
+    creach = np.zeros(n)
+    np.maximum.at(creach, pairs[:, 0], reach_i)
+    np.maximum.at(creach, pairs[real, 1], reach_j[real])
+    vol = (np.bincount(pairs[:, 0], area * hi_, n) + np.bincount(pairs[real, 1], area[real] * hj_[real], n)) / 3.0
+    csd = container.sdf(x) / rbar
+    bcells = np.nonzero(csd > -(creach + _TOL))[0]
+    owner = np.concatenate([pairs[:, 0], pairs[real, 1]])
+    fid = np.concatenate([np.arange(len(pairs)), np.nonzero(real)[0]])
+    sgn = np.concatenate([np.ones(len(pairs)), -np.ones(int(real.sum()))])
+    order = np.argsort(owner, kind="stable")
+    cstart = np.zeros(n + 1, dtype=np.int64)
+    cstart[1:] = np.cumsum(np.bincount(owner, minlength=n))
+    vol[bcells] = _cell_volumes(bcells, cstart, fid[order], sgn[order], pairs, start, ring, pv, pts, tsign, planes,
+                                npl, cyl, has_cyl)
+    vol = np.maximum(vol, 0.0)
+    t_vol = time.perf_counter() - t0 - t_clip
+
+    # the named faces: cells whose bounding ball meets the face's surface
+    names = tuple(faces) if faces is not None else tuple(
+        f for f in container.face_names if container.face_names.count(f) == 1)  # (an ambiguous name: none)
+    plans = _face_plans(container, parts, names) if names else {}
+    face_area = {}
+    cell_lists = (cstart, fid[order], sgn[order])
+    tess = (pairs, start, ring, pv, pts)
+    for name, plan in plans.items():
+        near_face = np.nonzero(container.face_distance(name, x) / rbar <= creach + _TOL)[0]
+        a, shape = _run_face(plan, near_face, cell_lists, tess, parts, centre, rbar, y, r / rbar)
+        hit = a > AREA_FLOOR
+        face_area[name] = (near_face[hit].astype(np.int64), a[hit] * rbar**2, (a[hit] / shape[hit]) * rbar)
+    t_faces = time.perf_counter() - t0 - t_clip - t_vol
+
+    empty = np.ones(n, dtype=bool)
+    empty[tets[tets < n]] = False
+    keep = real & (clipped > 0.0)
+    stats = {"n_dummy": len(pts) - n, "n_tetrahedra": len(tets), "n_flat_tetrahedra": n_flat,
+             "n_facets": int(real.sum()), "n_branches": int(keep.sum()), "n_near_facets": len(near),
+             "n_boundary_cells": len(bcells), "n_empty_cells": int(empty.sum()),
+             "frame_attempts": attempts, "facets_s": t_clip, "volume_s": t_vol, "faces_s": t_faces,
+             "wall_s": time.perf_counter() - t0}
+    return Cells(pairs[keep].copy(), clipped[keep] * rbar**2, dist[keep] * rbar, vol * rbar**3, nrm[keep],
+                 area[keep] * rbar**2, empty, face_area, stats)

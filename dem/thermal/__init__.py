@@ -1,0 +1,33 @@
+"""Joule heating and heat conduction on a transport graph (paper section 2.3, eqs. 11-16).
+
+The network heat equation ``C dT/dt = -G T + q`` on the elements: Joule sources ``q`` from a network
+solution (:mod:`.joule`, eq. 11, half of each branch's power to each of its elements), heat capacities ``C``
+(eq. 13) and the conduction Laplacian ``G`` (eq. 16) with held elements (:mod:`.system`), the explicit step
+bounds beside the paper's eq. 14 (:mod:`.bounds`), the theta schemes and :func:`simulate` (:mod:`.stepping`),
+and the exact-in-time solution the schemes are measured against (:mod:`.exact`).  Temperatures are absolute,
+in kelvin (``*_K``); rises above the initial temperature say so (``rise_K``).
+
+>>> import dem, materials
+>>> res = dem.thermal.simulate(graph, solution, materials.STEEL_304L, t_end_s=0.01, conduction=False)
+>>> res.mean_weighted_K[-1], res.energy_error
+"""
+
+from .bounds import StepBounds, paper_step_bound, step_bounds
+from .exact import exact_rise, modal_rise
+from .joule import branch_power, element_sources, joule_sources
+from .stepping import (
+                       SCHEMES,
+                       StabilityError,
+                       Stepper,
+                       ThermalResult,
+                       heat_sources,
+                       initial_temperature,
+                       integrate,
+                       simulate,
+)
+from .system import ThermalSystem, conductance_matrix, fixed_sets, heat_capacity, thermal_system
+
+__all__ = ["SCHEMES", "StabilityError", "StepBounds", "Stepper", "ThermalResult", "ThermalSystem", "branch_power",
+           "conductance_matrix", "element_sources", "exact_rise", "fixed_sets", "heat_capacity", "heat_sources",
+           "initial_temperature", "integrate", "joule_sources", "modal_rise", "paper_step_bound", "simulate",
+           "step_bounds", "thermal_system"]

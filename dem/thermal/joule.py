@@ -1,0 +1,61 @@
+"""Joule heating: the power released in each branch and how it is shared between elements (eqs. 11, 13).
+
+Branch power (eq. 11): ``P_ij = eta du_ij w_ij`` [W], ``du_ij = u_i - u_j``, ``w_ij`` the current from ``i``
+to ``j``, so ``P_ij = eta du_ij^2 / R_ij >= 0``.  *Our sharing rule*: each branch's power is split half and
+half between its two elements, ``q_i = 1/2 sum_j P_ij``.  Every watt lands on exactly one element, so
+``sum_i q_i = sum_ij P_ij = eta u^T K u = eta sum_e V_e I_e`` (``eta V I`` for two electrodes) to round-off.
+Elements of floating clusters (NaN potential, zero current) get no power.  With face electrodes, the power of
+each face branch (element to face) goes wholly to its element: the half-cell between the centre and the face
+is the element's own.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..checks import efficiency
+
+
+def branch_power(graph, solution, eta: float = 1.0) -> np.ndarray:
+    """Eq. 11: power released in each branch, ``P_ij = eta (u_i - u_j) w_ij`` [W], shape ``(m,)``, >= 0.
+
+    Parameters
+    ----------
+    graph : :class:`~dem.graph.TransportGraph` the network was solved on.
+    solution : :class:`~dem.network.NetworkSolution`; branches touching a floating element carry no power.
+    eta : share of the electrical power released as heat, in [0, 1].
+    """
+    eta = efficiency(eta)
+    u = np.asarray(solution.potential_V, dtype=float)
+    w = np.asarray(solution.branch_current_A, dtype=float)
+    pairs = np.asarray(graph.pairs)
+    if u.shape != (graph.n,) or w.shape != (len(pairs),):
+        raise ValueError(f"the network solution ({u.shape[0]} elements, {w.shape[0]} branches) does not "
+                         f"belong to this graph ({graph.n} elements, {len(pairs)} pairs)")
+    du = u[pairs[:, 0]] - u[pairs[:, 1]] if len(pairs) else np.zeros(0)
+    live = np.isfinite(du)
+    return np.where(live, eta * np.where(live, du, 0.0) * w, 0.0)
+
+
+def element_sources(graph, power_W) -> np.ndarray:
+    """Element heat sources [W], shape ``(n,)``: each branch's power shared half and half by its two elements.
+
+    ``sum(element_sources) == sum(power_W)`` to round-off, for any graph.
+    """
+    p = np.asarray(power_W, dtype=float)
+    pairs = np.asarray(graph.pairs)
+    if p.shape != (len(pairs),) or not np.all(np.isfinite(p)):
+        raise ValueError(f"power_W must be a finite array of shape ({len(pairs)},)")
+    if not len(pairs):
+        return np.zeros(graph.n)
+    return 0.5 * (np.bincount(pairs[:, 0], p, graph.n) + np.bincount(pairs[:, 1], p, graph.n))
+
+
+def joule_sources(graph, solution, eta: float = 1.0) -> np.ndarray:
+    """Element Joule sources [W] from a network solution: :func:`element_sources` of :func:`branch_power`,
+    plus, with face electrodes, the power of each face branch, all of it to its element."""
+    q = element_sources(graph, branch_power(graph, solution, eta))
+    face = getattr(solution, "face_power_W", None)
+    if face is not None:
+        q = q + efficiency(eta) * np.asarray(face, dtype=float)
+    return q

@@ -1,0 +1,17 @@
+"""Solids, defined once: the gmsh OpenCASCADE model that the FEM meshes and the container that the DEM packs.
+
+gmsh is imported in this package only.  ``geometry`` sits below ``cases`` and beside the two engines: it uses
+``dem.containers`` (the DEM's primitives and triangulated surfaces) and writes mesh files that
+``fem_reference`` reads, importing neither engine's solvers.
+
+>>> from geometry import rod
+>>> solid = rod()
+>>> container = solid.container()        # dem.Cylinder: no CAD kernel needed
+>>> path = solid.mesh(0.5e-3, order=2)   # curved 10-node tetrahedra, physical surfaces "top", "bottom", "side"
+"""
+
+from .paper import MM, SOLIDS, coax, notch, plate, rod
+from .solid import Solid, from_occ, from_step, surface_triangulation
+
+__all__ = ["MM", "SOLIDS", "Solid", "coax", "from_occ", "from_step", "notch", "plate", "rod",
+           "surface_triangulation"]

@@ -1,0 +1,101 @@
+"""Shared fixtures: the paper's solids as containers, and packings made once per test process.
+
+``packed(container, n, seed)`` returns a bonded domain and keeps it for the session (each xdist worker has its
+own), so that the files that need the same packing (the 2000-element rod of the network and packing tests,
+the 1000-element rod and box of the tessellation and face-electrode tests, ...) pack it once.  A cached domain
+is shared: take copies before changing its arrays.  ``case_points`` runs a case's own ``run_point`` over sizes
+and seeds into one frame, as the runner would.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import dem
+
+MM = 1e-3
+#: the paper's rod (section 3.1): r = 1 mm, l = 5 mm along z from the origin
+ROD = dem.Cylinder((0, 0, 0), (0, 0, 1), 1 * MM, 5 * MM)
+#: a 4 x 1 x 1 mm bar along x
+BAR = dem.Box((0, 0, 0), (4 * MM, 1 * MM, 1 * MM))
+
+def _key(container) -> str:
+    return repr(container)
+
+@pytest.fixture(scope="session")
+def packed():
+    """``packed(container, n, seed=1, gap=0.0, bonded=True, **pack_kw) -> dem.Domain``, cached."""
+    cache: dict = {}
+
+    def get(container, n: int, seed: int = 1, gap: float = dem.DEFAULT_GAP, bonded: bool = True, **kw):
+        key = (_key(container), n, seed, gap, bonded, tuple(sorted(kw.items())))
+        if key not in cache:
+            d = dem.pack(container, n=n, seed=seed, **kw)
+            cache[key] = d.with_contacts(gap) if bonded else d
+        return cache[key]
+
+    return get
+
+@pytest.fixture(scope="session")
+def built(packed):
+    """``built(container, n, seed=1, model="dem-paper") -> (domain, graph)``, cached like :func:`packed`."""
+    cache: dict = {}
+
+    def get(container, n: int, seed: int = 1, model: str = "dem-paper"):
+        key = (_key(container), n, seed, model)
+        if key not in cache:
+            d = packed(container, n, seed)
+            cache[key] = d, dem.build(d, model, container)
+        return cache[key]
+
+    return get
+
+
+@pytest.fixture(scope="session")
+def laguerre_bar(built):
+    """The 4 x 1 x 1 mm bar, 1000 elements (seed 1), dem-laguerre: ``(domain, graph)``."""
+    return built(BAR, 1000, model="dem-laguerre")
+
+
+@pytest.fixture(scope="session")
+def laguerre_rod(built):
+    """The paper's rod, 1000 elements (seed 1), dem-laguerre: ``(domain, graph)``."""
+    return built(ROD, 1000, model="dem-laguerre")
+
+
+@pytest.fixture(scope="session")
+def solved_rod(packed):
+    """The paper's rod, 400 elements (seed 3), dem-paper, 1 V across its ends, solved exactly (direct)."""
+    d = packed(ROD, 400, seed=3)
+    g = dem.build(d)
+    top, bottom = dem.on_face(d, ROD, "top"), dem.on_face(d, ROD, "bottom")
+    sol = dem.solve_network(g, 0.73e-6, {"top": (top, 1.0), "bottom": (bottom, 0.0)}, method="direct")
+    return {"d": d, "g": g, "sol": sol, "top": top, "bottom": bottom, "VI": 1.0 * sol.electrode_current_A["top"],
+            "fixed": {"top": (top, 293.15), "bottom": (bottom, 293.15)}}
+
+@pytest.fixture(scope="session")
+def case_points():
+    """``case_points(case, model, sizes, seeds) -> DataFrame``: ``case.run_point`` at every (size, seed), with
+    ``n_target`` and ``seed`` columns, as the runner assembles them."""
+
+    def run(case, model: str, sizes, seeds=(1, 2, 3)) -> pd.DataFrame:
+        frames = []
+        for n in sizes:
+            for s in seeds:
+                df = pd.DataFrame(case.run_point(model, n, s))
+                frames.append(df.assign(n_target=n, seed=s, model=model))
+        return pd.concat(frames, ignore_index=True)
+
+    return run
+
+def per_seed(df: pd.DataFrame, quantity: str, n: int, col: str = "rel_error") -> np.ndarray:
+    """One value per seed (sorted by seed) of ``quantity`` at size ``n``."""
+    d = df[(df.quantity == quantity) & (df.n_target == n)].sort_values("seed")
+    return d[col].to_numpy(dtype=float)
+
+@pytest.fixture(scope="session")
+def seeds_of():
+    """``seeds_of(df, quantity, n, col="rel_error")``: one value per seed."""
+    return per_seed
