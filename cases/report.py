@@ -20,6 +20,9 @@ from dem.io import atomic_write_text
 
 from . import plots
 
+#: relative errors below this are round-off: no convergence rate is fitted to them
+ROUND_OFF = 1e-12
+
 
 def provenance(command: str | None = None) -> str:
     root = Path(__file__).resolve().parent.parent
@@ -69,7 +72,9 @@ def error_table(df: pd.DataFrame, quantity: str, paper: dict | None = None) -> s
             out.append(line)
         means = dm.groupby("n_target").rel_error.apply(lambda e: np.nanmean(np.abs(e)))
         means = means[np.isfinite(means) & (means > 0)]
-        if len(means) >= 2:
+        if len(means) and means.max() < ROUND_OFF:
+            out += ["", f"Every mean |error| is below {ROUND_OFF:g}: round-off, no rate to fit."]
+        elif len(means) >= 2:
             k = np.polyfit(np.log(means.index.to_numpy(float)), np.log(means.to_numpy()), 1)[0]
             out += ["", f"Observed rate: mean |error| ~ N^{k:.2f} (least squares over N = "
                     f"{', '.join(str(n) for n in means.index)})."]
