@@ -5,7 +5,7 @@ JOBS    ?= 2
 TORSION_SIZES ?= 5000
 BENCH_SIZES ?= 5000,20000,200000,1000000  # the million is packed once (~12-20 min here), then cached
 
-.PHONY: help venv test lint report bench bench-openpnm rod plate joule-rod notch torsion stability clean
+.PHONY: help venv test lint report bench bench-openpnm rod plate joule-rod notch torsion stability bus-bar ring clean
 
 help:
 	@echo "make report   run every validation case at its default sweep, write reports/"
@@ -16,6 +16,8 @@ help:
 	@echo "make notch    constriction: resistance, notch temperature, profiles vs FEM (paper 3.3, figs. 12-14)"
 	@echo "make torsion  pin torsion: cracks raise the resistance (paper 4, fig. 16)"
 	@echo "make stability  explicit/implicit steps past the stability limit, tiny domains, extreme resistivity"
+	@echo "make bus-bar  a CAD part from STEP: a U-shaped bus bar (non-convex) vs FEM"
+	@echo "make ring     a curved CAD solid: a quarter torus vs its closed form"
 	@echo "make bench    stage timings and the OpenPNM comparison, writes reports/bench/"
 	@echo "make bench-openpnm  our network solve beside OpenPNM's (own venv .venv-bench, from PyPI)"
 	@echo "make lint     ruff"
@@ -34,7 +36,7 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(PY) -m ruff check solvers materials geometry dem fem_reference cases tests benchmarks examples
 
-rod plate joule-rod notch torsion stability: $(STAMP)
+rod plate joule-rod notch torsion stability bus-bar ring: $(STAMP)
 	$(PY) -m cases run $@ --jobs $(JOBS)
 
 report: $(STAMP)

@@ -149,11 +149,13 @@ def write_case_report(case, df: pd.DataFrame, outdir, command: str | None = None
                       "<details><summary>every point</summary>", "", trade_table(df, quantity), "</details>", ""]
     dem_models = [m for m in dict.fromkeys(df.model) if str(m).startswith("dem")]
     first = next((m for m in getattr(case, "models", ()) if m in dem_models), dem_models[0] if dem_models else None)
-    if len(dem_models) > 1:
+    every_model = getattr(case, "report_all_models", False)  # a case whose sections compare the models itself
+    if len(dem_models) > 1 and not every_model:
         parts += [f"## Details of `{first}`", "", f"The sections below are computed for `{first}`; "
                   f"{', '.join(f'`{m}`' for m in dem_models if m != first)} appear in the tables and plots above.",
                   ""]
-    parts.append(case.report_sections(df[~df.model.str.startswith("dem") | (df.model == first)], outdir))
+    parts.append(case.report_sections(df if every_model else df[~df.model.str.startswith("dem") | (df.model == first)],
+                                      outdir))
     fields = sorted((outdir / "fields").glob("*.vtp")) if (outdir / "fields").exists() else []
     if fields:
         parts += ["## Fields for ParaView", ""] + [f"- `fields/{f.name}` (not committed; regenerate with the "

@@ -45,7 +45,7 @@ from .case import COLUMNS
 
 #: built-in cases: name -> module defining CASE
 BUILTIN = {"rod": "cases.rod", "plate": "cases.plate", "joule-rod": "cases.joule_rod", "notch": "cases.notch",
-           "torsion": "cases.torsion", "stability": "cases.stability"}
+           "torsion": "cases.torsion", "stability": "cases.stability", "bus-bar": "cases.bus_bar", "ring": "cases.ring"}
 REPORTS = Path(__file__).resolve().parent.parent / "reports"
 
 

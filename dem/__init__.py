@@ -11,7 +11,7 @@ through the shared :mod:`solvers` layer; properties come as one :class:`material
 
 from . import thermal
 from .contacts import DEFAULT_GAP, detect_contacts
-from .containers import Box, Cylinder, Difference, TriangleMesh
+from .containers import Box, Cylinder, Difference
 from .domain import Domain
 from .electrodes import FaceElectrode, electrodes, face_electrode, on_face, where
 from .graph import TransportGraph
@@ -19,6 +19,7 @@ from .models import MODELS, build
 from .network import NetworkSolution, solve_network
 from .packing import mean_radius, pack
 from .quality import quality
+from .surface import TriangleMesh
 
 __all__ = ["Box", "Cylinder", "DEFAULT_GAP", "Difference", "Domain", "FaceElectrode", "MODELS", "NetworkSolution",
            "TransportGraph", "TriangleMesh", "build", "detect_contacts", "electrodes", "face_electrode",

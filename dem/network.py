@@ -90,6 +90,7 @@ def _check_electrodes(n, potentials):
     owner = np.full(n, -1)
     names = list(potentials)
     face_i, face_k, face_s = [], [], []
+    face_of = {}  # face -> the electrode on it: one electrode per face
     for k, name in enumerate(names):
         spec = potentials[name]
         if not (isinstance(spec, (tuple, list)) and len(spec) == 2):
@@ -100,6 +101,10 @@ def _check_electrodes(n, potentials):
         if not np.isfinite(value):
             raise ValueError(f"electrode {name!r}: potential must be finite, got {value!r} V")
         if isinstance(idx, FaceElectrode):
+            if idx.face in face_of:
+                raise ValueError(f"electrodes {face_of[idx.face]!r} and {name!r} are both on face {idx.face!r}: a face "
+                                 "can carry one electrode only")
+            face_of[idx.face] = name
             fi = np.asarray(idx.indices)
             with np.errstate(divide="ignore", invalid="ignore"):
                 fs = np.asarray(idx.shape_m, dtype=float)

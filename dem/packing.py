@@ -16,6 +16,11 @@ Algorithm (a quench of soft spheres, O'Hern et al. 2003):
    settled (it fell by less than ``etol`` over 50 iterations), or at ``max_iter``;
 4. every element is projected back inside the container, so that all spheres lie inside exactly.
 
+The wall forces ask the container's signed distance for the elements near its surface only (those that can
+reach it before the next Verlet rebuild); a container with a wall list (``near``: a triangulated surface)
+gives them their candidate triangles at each rebuild instead, so that a CAD solid packs at the speed of a
+primitive (``make bench``).
+
 The target density (0.63 by eq. 1, 0.64 with the 25 % dispersion's <r^3>) sits at jamming, so the final state
 keeps small residual overlaps: they are returned in the statistics, never hidden.
 All lengths are worked in units of ``rbar`` internally, SI [m] outside.
@@ -240,18 +245,26 @@ def _fire_sums(f, v, x, x_ref):  # pragma: no cover - compiled
     return fv, ff, vv, fmax2, dmax2
 
 
-def _forces(x, r, pairs, sdf, near, f):
+def _forces(x, r, pairs, sdf, near, f, wall=None):
     """Forces ``-dE/dx`` (into ``f``) and the energy ``E`` of pair overlaps and wall penetrations.
 
-    Only the elements in ``near`` can touch a wall (see the Verlet update in :func:`pack`).
+    Only the elements in ``near`` can touch a wall (see the Verlet update in :func:`pack`).  ``wall``: the
+    container's wall list for them (``x -> (sdf, gradient)``, in rbar units), or ``None`` to ask ``sdf``.
     """
     energy = _pair_forces(x, r, pairs, f)
     if len(near):
-        pen = sdf(x[near]) + r[near]
-        hit = pen > 0
-        near, pen = near[hit], pen[hit]
+        if wall is None:
+            pen = sdf(x[near]) + r[near]
+            hit = pen > 0
+            near, pen = near[hit], pen[hit]
+            grad = _sdf_gradient(sdf, x[near]) if len(near) else None
+        else:
+            s, g = wall(x[near])
+            pen = s + r[near]
+            hit = pen > 0
+            near, pen, grad = near[hit], pen[hit], g[hit]
         if len(near):
-            f[near] -= pen[:, None] * _sdf_gradient(sdf, x[near])
+            f[near] -= pen[:, None] * grad
             energy += 0.5 * float(pen @ pen)
     return energy
 
@@ -296,6 +309,17 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
     if hasattr(container, "sdf_gradient"):
         sdf.gradient = lambda p: container.sdf_gradient(p * rbar)
 
+    def wall_list(p, skin_rbar, d):  # the container's own wall list for the elements at p, if it has one
+        if not hasattr(container, "near"):
+            return None
+        local = container.near(p * rbar, skin_rbar * rbar, d * rbar)
+
+        def wall(q):
+            s_m, g = local(q * rbar)
+            return s_m / rbar, g
+
+        return wall
+
     r = 1.0 + dispersion * (rng.random(n) - 0.5)
     x = _initial_positions(sdf, lo, hi, r, rng)
 
@@ -306,19 +330,34 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
     cell = 2 * r.max() + skin
     ids = np.arange(n)  # original index of the element in each slot (slots are kept sorted by cell)
     x_ref, pairs, dmax2 = None, None, 0.0
+    # with a wall list: each element's signed distance at its last exact query and how far it has moved since,
+    # so that elements provably deep inside are not asked again
+    d_known, moved = None, np.zeros(n)
     it, fmax, energy_ref, stalled, check_every = 0, np.inf, None, False, 50
     bar = _progress(progress, max_iter, n)
     for it in range(1, max_iter + 1):
         if x_ref is None or dmax2 > (0.5 * skin) ** 2:
             # Verlet list from a cell grid; elements re-ordered by cell so that neighbours sit close in memory
+            if d_known is not None:
+                moved += np.linalg.norm(x - x_ref, axis=1)  # how far each element went since the last rebuild
             order, cid, nc = _cell_order(x, cell)
             x, r, v, f, ids = x[order], r[order], v[order], f[order], ids[order]
             pairs = _cell_pairs(x, r, skin, cid, nc)
             x_ref = x.copy()
             # sdf is 1-Lipschitz and no element moves more than skin/2 before the next rebuild, so only
             # these can reach the wall until then
-            near = np.nonzero(sdf(x) + r > -0.5 * skin)[0]
-        energy = _forces(x, r, pairs, sdf, near, f)
+            if not hasattr(container, "near"):
+                d = sdf(x)
+            elif d_known is None:
+                d = d_known = sdf(x)
+            else:  # an upper bound d_known + moved (sdf is 1-Lipschitz); exact where it might be near a wall
+                d_known, moved = d_known[order], moved[order]
+                ask = np.nonzero(d_known + moved + r > -0.5 * skin)[0]
+                d_known[ask], moved[ask] = sdf(x[ask]), 0.0
+                d = d_known + moved
+            near = np.nonzero(d + r > -0.5 * skin)[0]
+            wall = wall_list(x[near], skin, d[near]) if len(near) else None
+        energy = _forces(x, r, pairs, sdf, near, f, wall)
         power, ff, vv, fmax2, dmax2 = _fire_sums(f, v, x, x_ref)
         fmax = float(np.sqrt(fmax2))
         if fmax < ftol:
@@ -359,15 +398,23 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
                                                   "container_volume_m3": float(container.volume)})
 
 
-def _project_inside(sdf, x, r, rounds=20):
-    """Move every element whose sphere pokes out back inside: ``sdf(x_i) <= -r_i`` for all i."""
+def _project_inside(sdf, x, r, rounds=100):
+    """Move every element whose sphere pokes out back inside: ``sdf(x_i) <= -r_i`` for all i.
+
+    Each round steps the protruding elements along the gradient by their protrusion and a margin.  In a wedge
+    between two faces (the corners of a box, the edges of a CAD part) the steps alternate between the faces and
+    the protrusion falls by |cos| of the angle between their normals a round: a right angle takes two rounds,
+    an acute wedge more; after ``rounds`` rounds the margin grows threefold a round (to 1e-3 rbar at most)
+    until every element is in."""
     x = x.copy()
     margin = 1e-9
-    for _ in range(rounds):
+    for k in range(rounds + 20):
         pen = sdf(x) + r
         out = np.nonzero(pen > -margin)[0]
         if len(out) == 0:
             return x, r
+        if k >= rounds:
+            margin = min(3.0 * margin, 1e-3)
         x[out] -= (pen[out] + 2 * margin)[:, None] * _sdf_gradient(sdf, x[out])
     pen = sdf(x) + r
     if np.any(pen > 0):

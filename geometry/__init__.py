@@ -10,8 +10,12 @@ gmsh is imported in this package only.  ``geometry`` sits below ``cases`` and be
 >>> path = solid.mesh(0.5e-3, order=2)   # curved 10-node tetrahedra, physical surfaces "top", "bottom", "side"
 """
 
-from .paper import MM, SOLIDS, coax, notch, plate, rod
-from .solid import Solid, from_occ, from_step, surface_triangulation
+from .paper import MM, coax, notch, plate, rod
+from .parts import bus_bar, ring, ring_resistance
+from .solid import Solid, from_occ, from_step, surface_triangulation, write_step
 
-__all__ = ["MM", "SOLIDS", "Solid", "coax", "from_occ", "from_step", "notch", "plate", "rod",
-           "surface_triangulation"]
+#: the built-in solids by name
+SOLIDS = {"rod": rod, "plate": plate, "notch": notch, "coax": coax, "bus-bar": bus_bar, "ring": ring}
+
+__all__ = ["MM", "SOLIDS", "Solid", "bus_bar", "coax", "from_occ", "from_step", "notch", "plate", "ring",
+           "ring_resistance", "rod", "surface_triangulation", "write_step"]

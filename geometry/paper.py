@@ -2,12 +2,10 @@ r"""The paper's solids (Hubert et al. 2016, sections 3.1-3.3) and a coaxial chec
 
 Figures 8 and 10 of the paper give no dimensions: the ones chosen here match the volumes quoted in its
 text.  :func:`rod`, :func:`plate`, :func:`notch`; :func:`coax` is a FEM check with an analytic resistance.
-``SOLIDS`` maps their names to them.  Lengths in metres (``MM`` = one millimetre).
+Lengths in metres (``MM`` = one millimetre).
 """
 
 from __future__ import annotations
-
-from collections.abc import Callable
 
 import numpy as np
 
@@ -81,6 +79,3 @@ def coax(r1: float = 1 * MM, r2: float = 2 * MM, length: float = 1 * MM) -> Soli
     inner = _hole([0, 0, -length], [0, 0, 1], r1, 3 * length, "inner")
     return Solid("coax", base=outer, cutters=(inner,), faces=dict.fromkeys(("inner", "outer")),
                  probes={"mid": [(r1 + r2) / 2, 0, length / 2]})
-
-
-SOLIDS: dict[str, Callable[[], Solid]] = {"rod": rod, "plate": plate, "notch": notch, "coax": coax}

@@ -23,7 +23,9 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
+import sys
 import tempfile
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,9 +33,12 @@ from pathlib import Path
 import gmsh
 import numpy as np
 
-from dem.containers import Box, Cylinder, Difference, TriangleMesh
+from dem.containers import Box, Cylinder, Difference
+from dem.surface import TriangleMesh, orient_outward
 
 FacePredicate = Callable[[np.ndarray], bool]
+#: sizes [m] (cube root of the volume) of the parts we expect; outside, a warning suggests a unit mistake
+SIZE_RANGE_M = (1e-6, 10.0)
 
 
 @contextlib.contextmanager
@@ -75,9 +80,10 @@ class Solid:
         Constructive solids: ``base`` minus ``cutters``, primitives of :mod:`dem.containers` [m].
         ``None``/empty for user solids, which give ``builder`` instead.
     faces
-        Named faces exposed as physical surfaces, each with a predicate ``f(x (3,) [m]) -> bool`` that is
-        true on that face.  A gmsh surface takes the name whose predicate holds at all its sample points.
-        Constructive solids give ``None``: their predicates are ``container().face_distance(name) ~ 0``.
+        Named faces exposed as physical surfaces, each a predicate ``f(x (3,) [m]) -> bool`` true on that face
+        (a gmsh surface takes the name whose predicate holds at all its sample points) or the CAD model's own
+        surface tag(s) (an int or a list: :meth:`surfaces` lists them).  Constructive solids give ``None``:
+        their predicates are ``container().face_distance(name) ~ 0``.
     probes
         Named probe points, name -> ``(3,)`` array [m].
     reentrant_edges
@@ -108,6 +114,12 @@ class Solid:
             self.volume_m3 = _positive(self.volume_m3, f"solid {self.name!r}: volume_m3", "m^3")
         elif self.builder is not None:
             _ = self.volume  # a user's OCC model or STEP file: built once now, so that a bad one fails here
+            size = float(np.cbrt(self.volume))
+            if not SIZE_RANGE_M[0] <= size <= SIZE_RANGE_M[1]:
+                warnings.warn(f"solid {self.name!r} is {size:.3g} m across (the cube root of its volume), outside "
+                              f"{SIZE_RANGE_M[0]:g}-{SIZE_RANGE_M[1]:g} m: is the CAD file in other units than it "
+                              "says (mm read as m)? gmsh converts STEP files to metres from the units they declare",
+                              UserWarning, stacklevel=3)
 
     @property
     def volume(self) -> float:
@@ -129,14 +141,16 @@ class Solid:
         """The DEM container: the exact primitive/``Difference``, or a ``TriangleMesh`` for user solids.
 
         ``h`` [m] is the triangulation size of user solids (default: cube root of the volume / 20); curved
-        faces are then faceted with an error of order h^2 / R.
+        faces are then faceted with an error of order h^2 / R, which ``TriangleMesh.geometric_error()``
+        reports against the CAD volume and face areas.
         """
         if self.base is not None:
             if not self.cutters:
                 return self.base
             return Difference(self.base, self.cutters, volume_m3=self.volume)
         h = float(np.cbrt(self.volume)) / 20.0 if h is None else h
-        return TriangleMesh(*surface_triangulation(self, h))
+        v, t, labels, names, areas = surface_triangulation(self, h)
+        return TriangleMesh(v, t, labels, names, cad_volume_m3=self.volume, cad_face_areas_m2=areas)
 
     def mesh(self, h: float, order: int = 1, path: str | Path | None = None,
              grading: dict | None = None) -> Path:
@@ -201,25 +215,53 @@ class Solid:
         occ.synchronize()
 
     def _surface_names(self) -> dict[int, str]:
-        """Map gmsh surface tags to face names, requiring each named face to own >= 1 surface."""
+        """Map gmsh surface tags to face names, requiring each named face to own >= 1 surface.
+
+        A face is given by a predicate (true at every sample point of its surfaces) or by the CAD model's own
+        surface tags (an int or a sequence of them: ``Solid.surfaces()`` lists them); a surface claimed by
+        two names is refused."""
         lo, hi = np.array(gmsh.model.getBoundingBox(-1, -1)).reshape(2, 3)
         tol = 1e-6 * float(np.linalg.norm(hi - lo))
-        preds = dict(self.faces)
-        if self.base is not None:
-            c = self.container()
-            preds = {n: (lambda x, n=n: c.face_distance(n, x[None])[0] <= tol) for n in self.faces}
+        surfaces = {s for _, s in gmsh.model.getEntities(2)}
+        preds, tagged = {}, {}
+        for n, spec in self.faces.items():
+            if spec is None and self.base is not None:
+                c = self.container()
+                preds[n] = lambda x, n=n, c=c: c.face_distance(n, x[None])[0] <= tol
+            elif callable(spec):
+                preds[n] = spec
+            else:
+                tags = _surface_tags(spec, n, self.name)
+                unknown = sorted(tags - surfaces)
+                if unknown:
+                    raise ValueError(f"solid {self.name!r}: face {n!r} names surfaces {unknown} that the model does "
+                                     f"not have (its surfaces: {sorted(surfaces)}; Solid.surfaces() lists them)")
+                tagged[n] = tags
         names = {}
         for _, s in gmsh.model.getEntities(2):
-            pts = _surface_samples(s)
-            hits = [n for n, f in preds.items() if all(bool(f(x)) for x in pts)]
+            hits = [n for n, tags in tagged.items() if s in tags]
+            if preds:
+                pts = _surface_samples(s)
+                hits += [n for n, f in preds.items() if all(bool(f(x)) for x in pts)]
             if len(hits) > 1:
-                raise ValueError(f"solid {self.name!r}: surface {s} matches several faces {hits}")
+                raise ValueError(f"solid {self.name!r}: surface {s} matches several faces {hits}: give each surface "
+                                 "one name")
             if hits:
                 names[s] = hits[0]
-        missing = set(preds) - set(names.values())
+        missing = set(self.faces) - set(names.values())
         if missing:
             raise ValueError(f"solid {self.name!r}: faces {sorted(missing)} select no surface of the model")
         return names
+
+    def surfaces(self) -> list[dict]:
+        """The CAD model's surfaces: ``{"tag", "area_m2", "centre_m", "name"}`` each (``name``: the face this
+        solid gives it, or ``None``), to choose faces by tag (``faces={"end": 7}``)."""
+        with _session(self.name):
+            self._build()
+            names = self._surface_names()
+            return [{"tag": s, "area_m2": float(gmsh.model.occ.getMass(2, s)),
+                     "centre_m": np.array(gmsh.model.occ.getCenterOfMass(2, s)), "name": names.get(s)}
+                    for _, s in gmsh.model.getEntities(2)]
 
     def _physical_groups(self) -> dict[int, str]:
         vols = [t for _, t in gmsh.model.getEntities(3)]
@@ -248,6 +290,19 @@ class Solid:
         f.setAsBackgroundMesh(thr)
         for k in ("MeshSizeExtendFromBoundary", "MeshSizeFromPoints", "MeshSizeFromCurvature"):
             gmsh.option.setNumber(f"Mesh.{k}", 0)
+
+
+def _surface_tags(spec, face: str, solid: str) -> set[int]:
+    """A face given by CAD surface tags: an int or a sequence of ints."""
+    tags = [spec] if isinstance(spec, (int, np.integer)) and not isinstance(spec, bool) else spec
+    try:
+        tags = {int(t) for t in tags if not isinstance(t, bool) and int(t) == t}
+    except (TypeError, ValueError):
+        tags = set()
+    if not tags:
+        raise ValueError(f"solid {solid!r}: face {face!r} must be a predicate f(x (3,) [m]) -> bool or CAD surface "
+                         f"tag(s) (int or a list of ints), got {spec!r:.80}")
+    return tags
 
 
 def _positive(v, name: str, unit: str) -> float:
@@ -294,66 +349,65 @@ def surface_triangulation(solid: Solid, h: float):
     solid
         Any :class:`Solid`.
     h
-        Element size [m].
+        Element size [m] of the surface mesh (gmsh 2-D meshing only; no volume mesh is made).
 
     Returns
     -------
     vertices : (nv, 3) float array [m]
-    triangles : (nt, 3) int array, counter-clockwise seen from outside (normals point out of the solid)
+    triangles : (nt, 3) int array, counter-clockwise seen from outside (``dem.surface.orient_outward``)
     labels : (nt,) int array, the face of each triangle
     label_names : dict int -> str; the named faces, and ``"free"`` for all unnamed surfaces
+    cad_face_areas : dict str -> float, the CAD area of each named face [m^2]
     """
     h = _positive(h, "h", "m")
     with _session(solid.name):
         solid._build()
         names = solid._surface_names()
         gmsh.option.setNumber("Mesh.MeshSizeMax", h)
-        gmsh.model.mesh.generate(3)  # the tetrahedra orient the boundary triangles
+        gmsh.model.mesh.generate(2)
         tags, xyz, _ = gmsh.model.mesh.getNodes()
-        _, _, tet = gmsh.model.mesh.getElements(3)
         tris, surf = [], []
         for _, s in gmsh.model.getEntities(2):
             _, _, nodes = gmsh.model.mesh.getElements(2, s)
             t = np.reshape(nodes[0], (-1, 3))
             tris.append(t)
             surf.append(np.full(len(t), s))
+        cad_area = {}
+        for s, n in names.items():
+            cad_area[n] = cad_area.get(n, 0.0) + float(gmsh.model.occ.getMass(2, s))
     index = np.zeros(int(tags.max()) + 1, dtype=np.int64)
     index[tags.astype(np.int64)] = np.arange(len(tags))
     x = np.reshape(xyz, (-1, 3))
     tri = index[np.concatenate(tris).astype(np.int64)]
-    tet = index[np.concatenate(tet).astype(np.int64).reshape(-1, 4)]
-    # the fourth vertex of the tetrahedron owning each boundary triangle lies inside
-    faces = np.concatenate([tet[:, [1, 2, 3]], tet[:, [0, 2, 3]], tet[:, [0, 1, 3]], tet[:, [0, 1, 2]]])
-    apex = np.concatenate([tet[:, 0], tet[:, 1], tet[:, 2], tet[:, 3]])
-    base = np.array([1, len(x), len(x) ** 2], dtype=np.int64)
-    key = np.sort(faces, axis=1) @ base
-    order = np.argsort(key)
-    want = np.sort(tri, axis=1) @ base
-    pos = np.searchsorted(key[order], want)
-    inner = apex[order[np.clip(pos, 0, len(order) - 1)]]
-    a, b, c = x[tri[:, 0]], x[tri[:, 1]], x[tri[:, 2]]
-    flip = np.einsum("ij,ij->i", np.cross(b - a, c - a), x[inner] - a) > 0
-    tri[flip] = tri[flip][:, [0, 2, 1]]
     used, tri = np.unique(tri, return_inverse=True)
-    tri = tri.reshape(-1, 3)
+    x, tri = x[used], tri.reshape(-1, 3)
+    tri = orient_outward(x, tri)
     face_names = list(solid.faces) + ["free"]
     surf = np.concatenate(surf)
     labels = np.array([face_names.index(names.get(s, "free")) for s in surf], dtype=np.int64)
-    return x[used], tri, labels, dict(enumerate(face_names))
+    return x, tri, labels, dict(enumerate(face_names)), cad_area
 
 
-def from_occ(name: str, builder: Callable[[], None], faces: dict[str, FacePredicate],
-             probes: dict[str, np.ndarray] | None = None) -> Solid:
+def from_occ(name: str, builder: Callable[[], None], faces: dict, probes: dict[str, np.ndarray] | None = None,
+             reentrant_edges=()) -> Solid:
     """A user's solid from a function that adds OCC entities (in metres) to the current gmsh model.
 
-    ``faces`` maps each face name to a predicate ``f(x (3,) [m]) -> bool`` true on that face.
+    ``faces`` maps each face name to a predicate ``f(x (3,) [m]) -> bool`` true on that face, or to the
+    model's own surface tag(s) (``Solid.surfaces()`` lists them).  ``reentrant_edges``: segments
+    ``(p0, p1)`` [m] along re-entrant edges, where ``Solid.mesh(grading=...)`` refines.
     """
-    return Solid(name, builder=builder, faces=dict(faces), probes=dict(probes or {}))
+    return Solid(name, builder=builder, faces=dict(faces), probes=dict(probes or {}),
+                 reentrant_edges=tuple(reentrant_edges))
 
 
-def from_step(path: str | Path, faces: dict[str, FacePredicate],
-              probes: dict[str, np.ndarray] | None = None) -> Solid:
-    """A user's solid from a STEP file, converted to metres on import (see :func:`from_occ`)."""
+def from_step(path: str | Path, faces: dict, probes: dict[str, np.ndarray] | None = None,
+              reentrant_edges=()) -> Solid:
+    """A user's solid from a STEP file, converted to metres on import (see :func:`from_occ`).
+
+    gmsh converts the file to metres from the units it declares; a part whose size comes out outside
+    1 um - 10 m is warned about (a file in mm read as m).  Faces may be chosen by the surface tags gmsh gives
+    the file's faces (stable for a given file; ``Solid.surfaces()`` lists them with their areas and centres).
+    """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"STEP file {path} does not exist")
@@ -366,4 +420,35 @@ def from_step(path: str | Path, faces: dict[str, FacePredicate],
             raise ValueError(f"STEP file {path} could not be read (is it an ISO 10303-21 STEP file?): "
                              f"{exc}") from None
 
-    return from_occ(path.stem, builder, faces, probes)
+    return from_occ(path.stem, builder, faces, probes, reentrant_edges)
+
+
+def write_step(builder: Callable[[], None], path: str | Path, name: str = "part") -> Path:
+    """Write the OCC model that ``builder`` adds (in metres) to a STEP file, atomically; returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with _session(name):
+        builder()
+        gmsh.model.occ.synchronize()
+        # the STEP writer declares the target unit with the model's numbers (millimetres unless told): the model
+        # is in metres, so say metres, whatever an earlier session left set
+        gmsh.option.setString("Geometry.OCCTargetUnit", "M")
+        tmp = path.with_name(f".{path.stem}.{os.getpid()}.part.step")
+        with _quiet_stdout():  # OpenCASCADE's STEP writer prints its statistics to the process's stdout
+            gmsh.write(str(tmp))
+        tmp.replace(path)
+    return path
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    """Send the process's file descriptor 1 to /dev/null for the duration (C++ code that prints)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)

@@ -65,6 +65,33 @@ def laguerre_rod(built):
     return built(ROD, 1000, model="dem-laguerre")
 
 
+def cube_surface(lo, hi, dent=0.0):
+    """A closed TriangleMesh of the box lo..hi, each face split into 4 triangles about its centre and labelled
+    with the Box's face names; ``dent`` [m] pushes the centre of the top face (zmax) inwards: a non-convex
+    solid of volume ``box - area(top) dent / 3``."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    corners = np.array([[x, y, z] for z in (0, 1) for y in (0, 1) for x in (0, 1)], float)
+    v = list(lo + corners * (hi - lo))
+    faces = [(0, 2, 3, 1), (4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2), (1, 3, 7, 5)]
+    names = ("zmin", "zmax", "ymin", "ymax", "xmin", "xmax")
+    tri, labels = [], []
+    for q, f in enumerate(faces):
+        c = np.mean([v[k] for k in f], axis=0)
+        if q == 1:
+            c = c - np.array([0, 0, dent])
+        v.append(c)
+        ci = len(v) - 1
+        tri += [(f[k], f[(k + 1) % 4], ci) for k in range(4)]
+        labels += [q] * 4
+    return dem.TriangleMesh(np.array(v), np.array(tri), np.array(labels), dict(enumerate(names)))
+
+
+@pytest.fixture(scope="session")
+def cube_mesh():
+    """``cube_mesh(lo, hi, dent=0.0)``: :func:`cube_surface`."""
+    return cube_surface
+
+
 @pytest.fixture(scope="session")
 def solved_rod(packed):
     """The paper's rod, 400 elements (seed 3), dem-paper, 1 V across its ends, solved exactly (direct)."""

@@ -57,7 +57,7 @@ def small():
     g = dem.build(d)
     ends = {"top": (dem.on_face(d, BOX, "zmax"), 1.0), "bottom": (dem.on_face(d, BOX, "zmin"), 0.0)}
     sol = dem.solve_network(g, 0.73e-6, ends, method="direct")
-    return {"d": d, "g": g, "sol": sol, "ends": ends}
+    return {"d": d, "g": g, "sol": sol, "ends": ends, "gl": dem.build(d, "dem-laguerre", BOX)}
 
 
 @pytest.fixture(scope="module")
@@ -188,6 +188,10 @@ API = [
     ("resistivity-text", lambda s: dem.solve_network(chain(), "1e-6", {"a": ([0], 1.0), "b": ([3], 0.0)}),
      r"rho_e must be a finite positive resistivity"),
     ("model-unknown", lambda s: dem.build(s["d"], "dem-magic"), r"unknown model 'dem-magic'; valid: dem-paper"),
+    ("face-electrode-twice", lambda s: dem.solve_network(
+        s["gl"], 1e-6, {"a": (dem.face_electrode(s["gl"], "zmax"), 1.0),
+                        "b": (dem.face_electrode(s["gl"], "zmax"), 0.0)}),
+     r"electrodes 'a' and 'b' are both on face 'zmax': a face can carry one electrode only"),
     ("graph-nan-geometry", lambda s: dem.solve_network(
         TransportGraph(chain().pairs, np.array([1, np.nan, 1]), np.ones(4), "x"),
                                                        1.0, {"a": ([0], 1.0), "b": ([3], 0.0)}),

@@ -17,9 +17,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from cases.bus_bar import CASE as BUS_BAR
 from cases.joule_rod import CASE as JOULE
 from cases.notch import CASE as NOTCH
 from cases.plate import CASE as PLATE
+from cases.ring import CASE as RING
 from cases.rod import CASE as ROD
 from cases.stability import CASE as STABILITY
 from cases.stability import study_quantity
@@ -355,3 +357,46 @@ def test_stability_time_orders_and_divergence_rate(stability):
     assert k[1.01] > k[1.1] > k[2.0] >= 1
     growth = [k[f] * np.log(abs(1 - 2 * f)) for f in (1.01, 1.1)]
     assert growth[0] == pytest.approx(growth[1], rel=0.1), (k, growth)
+
+
+# -- CAD parts: a non-convex STEP part and a curved solid with a closed form ---------------------------------
+CAD_SIZES, CAD_SEEDS = (1000, 3000), (1, 2)
+
+
+@pytest.fixture(scope="module")
+def ring_laguerre(case_points):
+    return case_points(RING, "dem-laguerre", CAD_SIZES, CAD_SEEDS)
+
+
+@pytest.fixture(scope="module")
+def bus_bar_laguerre(case_points):
+    return case_points(BUS_BAR, "dem-laguerre", CAD_SIZES, CAD_SEEDS)
+
+
+def test_ring_against_its_closed_form(ring_laguerre):
+    """The quarter torus, faceted (its volume a few 1e-4 short of the CAD's, which the rows report):
+    dem-laguerre's R within the 0.3 % target of the closed form at every CI size and seed, falling with N, and
+    the potential at the middle of the ring within 0.3 % of V0 / 2; the FEM (curved P2, the case's coarsest
+    mesh) within 1e-4."""
+    for n in CAD_SIZES:
+        assert np.all(np.abs(per_seed(ring_laguerre, "resistance_ohm", n)) < 3e-3), n
+        assert np.all(np.abs(per_seed(ring_laguerre, "potential_V@middle", n)) < 3e-3), n
+    e = seed_means(ring_laguerre, "resistance_ohm", CAD_SIZES)
+    assert e[1] < e[0], e
+    geo = ring_laguerre[ring_laguerre.quantity == "geometric_error@volume"].value
+    assert np.all((geo < 0) & (geo > -1e-3))
+    fem = {r["quantity"]: r for r in RING.run_reference("fem-p2", RING.references[0][1])}
+    assert abs(fem["resistance_ohm"]["rel_error"]) < 1e-4
+
+
+def test_bus_bar_from_step_against_the_fem(bus_bar_laguerre):
+    """The U-shaped bus bar written to STEP and read back (non-convex, re-entrant inner edges): its surface
+    is exact (planar), dem-laguerre's R within the 0.5 % target of the FEM (P2 graded, h = 0.35 mm) at 3000
+    elements and falling with N; the middle of the base at V0 / 2 (symmetry) within 0.1 %."""
+    fem = {r["quantity"]: r["value"] for r in BUS_BAR.run_reference("fem-p2", 0.35e-3)}
+    e = [against(bus_bar_laguerre, "resistance_ohm", fem["resistance_ohm"], n) for n in CAD_SIZES]
+    assert np.all(np.abs(e[1]) < 5e-3) and np.mean(np.abs(e[1])) < np.mean(np.abs(e[0])), e
+    for n in CAD_SIZES:
+        assert np.all(np.abs(per_seed(bus_bar_laguerre, "potential_V@base", n)) < 1e-3)
+    geo = bus_bar_laguerre[bus_bar_laguerre.quantity.str.startswith("geometric_error")].value
+    assert np.all(np.abs(geo) < 1e-12)

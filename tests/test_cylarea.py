@@ -1,4 +1,5 @@
-"""dem.laguerre.cylarea: exact area of a cylinder surface inside a convex polytope, against closed forms and quadrature."""
+"""dem.laguerre.cylarea: the exact area of a cylinder surface inside a convex polytope, against closed forms
+and quadrature."""
 
 import math
 

@@ -43,7 +43,7 @@ def test_triangle_mesh_container_matches_exact_box():
 def test_open_surface_refused():
     import numpy as np
 
-    from dem.containers import TriangleMesh
+    from dem.surface import TriangleMesh
 
     v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0]])
     t = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])

@@ -16,14 +16,23 @@ ANALYTIC_VOLUME_M3 = {
     "plate": (22 * 22 * 5 - np.pi * 3**2 * 5) * MM**3,
     "notch": (7 - 2 * 0.5 * 0.25) * MM**3,
     "coax": np.pi * (2**2 - 1**2) * MM**3,
+    "bus-bar": 2 * 2 * (10 + 2 * 6) * MM**3,
+    "ring": np.pi**2 * 3 * 1**2 / 2 * MM**3,
 }
+#: the mesh sizes of the physical-group test
+MESH_H = {"rod": 0.5, "plate": 2.0, "notch": 0.25, "coax": 0.5, "bus-bar": 1.0, "ring": 0.5}
+#: a curved CAD surface is faceted in its container: its volume is short by the triangulation's error
+CONTAINER_RTOL = {"ring": 5e-3}
 
 
 @pytest.mark.parametrize("name", sorted(SOLIDS))
 def test_volume_container_occ_analytic(name):
     s = SOLIDS[name]()
     assert s.volume == pytest.approx(ANALYTIC_VOLUME_M3[name], rel=1e-9)
-    assert s.container().volume == pytest.approx(ANALYTIC_VOLUME_M3[name], rel=1e-9)
+    c = s.container()
+    assert c.volume == pytest.approx(ANALYTIC_VOLUME_M3[name], rel=CONTAINER_RTOL.get(name, 1e-9))
+    if hasattr(c, "geometric_error"):
+        assert c.geometric_error()["volume"] == pytest.approx(c.volume / s.volume - 1, abs=1e-15)
 
 
 @pytest.mark.parametrize("name", sorted(SOLIDS))
@@ -62,7 +71,7 @@ def test_face_distance():
 @pytest.mark.parametrize("order", [1, 2])
 def test_mesh_physical_groups(name, order, tmp_path):
     s = SOLIDS[name]()
-    h = {"rod": 0.5, "plate": 2.0, "notch": 0.25, "coax": 0.5}[name] * MM
+    h = MESH_H[name] * MM
     m = _read(s.mesh(h, order=order, path=tmp_path / f"{name}.msh"))
     assert set(m.field_data) == {"domain", *s.faces}
     vol, tri = ("tetra", "triangle") if order == 1 else ("tetra10", "triangle6")
@@ -73,7 +82,9 @@ def test_mesh_physical_groups(name, order, tmp_path):
     for face in s.faces:
         nodes = m.cells_dict[tri][tags == m.field_data[face][0]]
         assert len(nodes) > 0
-        assert np.max(c.face_distance(face, m.points[nodes.ravel()])) < 1e-9
+        # (a faceted container's face lies within the triangulation's sagitta of the CAD face)
+        tol = 1e-9 if name not in CONTAINER_RTOL else 0.05 * MM
+        assert np.max(c.face_distance(face, m.points[nodes.ravel()])) < tol
     # mesh in metres, within the container's bounds
     lo, hi = c.bounds
     assert np.all(m.points >= lo - 1e-9) and np.all(m.points <= hi + 1e-9)
@@ -97,7 +108,8 @@ def test_grading_refines_near_reentrant_edges(tmp_path):
 
 
 def test_surface_triangulation_closed_and_outward():
-    v, t, labels, names = surface_triangulation(notch(), 0.25 * MM)
+    v, t, labels, names, areas = surface_triangulation(notch(), 0.25 * MM)
+    assert areas == pytest.approx({"left": 1 * MM**2, "right": 1 * MM**2}, rel=1e-9)
     a, b, c = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
     assert np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6 == pytest.approx(6.75 * MM**3, rel=1e-9)
     edges = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)

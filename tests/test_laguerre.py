@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from dem import Box, Cylinder, Difference, Domain, TransportGraph, build, on_face, pack, solve_network
-from dem.containers import TriangleMesh
+from dem import Box, Cylinder, Difference, Domain, TransportGraph, TriangleMesh, build, on_face, pack, solve_network
 from dem.laguerre import LaguerreGraph, conducting, tessellate
 
 RHO = 0.73e-6  # [ohm m]
@@ -174,32 +173,43 @@ def test_difference_plate_with_a_hole():
     assert np.max(np.abs(net[away])) < 1e-10 * mean_w
 
 
-def cube_mesh(lo, hi, dent=0.0):
-    """Closed TriangleMesh of a box, each face split into 4 triangles about its centre; ``dent`` pushes the
-    centre of the top face inwards (a non-convex solid)."""
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    corners = np.array([[x, y, z] for z in (0, 1) for y in (0, 1) for x in (0, 1)], float)
-    v = list(lo + corners * (hi - lo))
-    faces = [(0, 2, 3, 1), (4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2), (1, 3, 7, 5)]
-    tri = []
-    for q, f in enumerate(faces):
-        c = np.mean([v[k] for k in f], axis=0)
-        if q == 1:
-            c = c - np.array([0, 0, dent])
-        v.append(c)
-        ci = len(v) - 1
-        tri += [(f[k], f[(k + 1) % 4], ci) for k in range(4)]
-    return TriangleMesh(np.array(v), np.array(tri))
-
-
-def test_convex_mesh_equals_box_and_nonconvex_is_refused(laguerre_bar):
+def test_convex_mesh_equals_box(laguerre_bar, cube_mesh):
+    """The box given as a triangulated surface takes the other clipping route (dem.laguerre.mesh: Green's
+    theorem on the facets, triangles clipped by the cells): the same cells, facet areas, volumes, face areas
+    and face distances as the Box primitive, to round-off."""
     d, g = laguerre_bar
+    a = tessellate(d.x, d.r, BOX)
     c = tessellate(d.x, d.r, cube_mesh(BOX.lo, BOX.hi))
-    np.testing.assert_array_equal(c.pairs, g.pairs)
-    np.testing.assert_allclose(c.area_m2, g.area_m2, rtol=1e-9)
-    np.testing.assert_allclose(c.volume_m3, g.volume_m3, rtol=1e-9)
-    with pytest.raises(NotImplementedError, match="not convex"):
-        tessellate(d.x, d.r, cube_mesh(BOX.lo, BOX.hi, dent=0.2e-3))
+    np.testing.assert_array_equal(c.pairs, a.pairs)
+    np.testing.assert_allclose(c.area_m2, a.area_m2, rtol=0, atol=1e-12 * a.area_m2.mean())
+    np.testing.assert_allclose(c.volume_m3, a.volume_m3, rtol=0, atol=1e-12 * a.volume_m3.mean())
+    for face, (idx, area, dist) in a.faces.items():
+        np.testing.assert_array_equal(c.faces[face][0], idx)
+        np.testing.assert_allclose(c.faces[face][1], area, rtol=1e-12)
+        np.testing.assert_allclose(c.faces[face][2], dist, rtol=1e-12)
+    assert a.boundary_m2 is None
+
+
+def test_nonconvex_mesh_closes_every_cell(laguerre_bar, cube_mesh):
+    """A dented box (its top pushed in at the centre: not convex).  Every cell closes: the facets' clipped areas
+    and the surface inside it sum to zero as vectors (the divergence theorem), to round-off; the volumes sum to
+    the solid's and the face areas to each face's own; at interior cells the patch test holds."""
+    d, _ = laguerre_bar
+    dented = cube_mesh(BOX.lo, BOX.hi, dent=0.3e-3)
+    c = tessellate(d.x, d.r, dented)
+    vec = c.area_m2[:, None] * c.normal
+    s = np.zeros((d.n, 3))
+    np.add.at(s, c.pairs[:, 0], vec)
+    np.add.at(s, c.pairs[:, 1], -vec)
+    assert np.max(np.abs(s + c.boundary_m2)) < 1e-12 * c.area_m2.mean()
+    assert c.volume_m3.sum() == pytest.approx(dented.volume, rel=1e-12)
+    assert dented.volume == pytest.approx(BOX.volume - 4e-3 * 1e-3 * 0.3e-3 / 3, rel=1e-12)
+    for face in dented.face_names:
+        assert c.faces[face][1].sum() == pytest.approx(dented.face_area_m2(face), rel=1e-12), face
+    g = build(d, "dem-laguerre", dented)
+    interior = dented.sdf(d.x) < -3 * d.rbar
+    net, mean_w = imbalance(d, g, np.array([0.6, -0.48, 0.64]))
+    assert interior.sum() > 50 and np.max(np.abs(net[interior])) < 1e-10 * mean_w
 
 
 def test_empty_power_cell(laguerre_bar):

@@ -18,7 +18,7 @@ face (:func:`dem.face_electrode`):
 
 Distances are floored at ``DISTANCE_FLOOR r_i`` (a centre on the face: a nearly imposed potential, never an
 infinite conductance).  The face branch's Joule power heats its own cell (``dem.thermal.joule_sources``).
-Faces of a convex ``TriangleMesh`` are supported when each of its planar facets carries one face label.
+(A triangulated solid's faces are integrated by :mod:`.mesh`.)
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ..containers import Difference, TriangleMesh
+from ..containers import Difference
 from .clipping import _clip_part, _sort_about
 from .cylarea import cylinder_area
 from .parts import _pack_parts, _Part
@@ -148,7 +148,7 @@ def _face_owner(container, name):
         container.face_distance(name, np.zeros((1, 3)))  # the container's own error: unknown or ambiguous
         raise KeyError(f"unknown face {name!r}")
     p = prims[owners[0]]
-    return owners[0], (name if isinstance(p, TriangleMesh) else p._canonical(name))
+    return owners[0], p._canonical(name)
 
 
 def _face_plans(container, parts, names) -> dict:
@@ -163,12 +163,8 @@ def _face_plans(container, parts, names) -> dict:
         uses = list(range(len(parts))) if prim == 0 else [prim]
         out = []
         for k, tag in enumerate(own.tags):
-            if tag[0] != prim or not (tag[1] == canon or (isinstance(tag[1], frozenset) and canon in tag[1])):
+            if tag != (prim, canon):
                 continue
-            if isinstance(tag[1], frozenset) and len(tag[1]) > 1:
-                raise NotImplementedError(f"dem-laguerre: face {name!r} shares a plane with face(s) "
-                                          f"{', '.join(sorted(tag[1] - {canon}))}: its area per cell is not "
-                                          "supported (give each planar facet of the mesh one face label)")
             n, d = own.planes[k]
             use = []
             for t in uses:

@@ -3,11 +3,12 @@
 The solid is written as signed convex parts, each an intersection of half-spaces ``n . y <= d`` with at most
 one infinite circular cylinder (base b, axis a, radius R): ``Box`` (6 planes), ``Cylinder`` (2 end planes and
 its cylinder), ``Difference(base, cutters)`` = ``base - sum_k (base ∩ cutter_k)`` (cutters pairwise disjoint;
-two cylinders in one part only if coaxial), a convex ``TriangleMesh`` (its face planes).  Each plane and
+two cylinders in one part only if coaxial).  Each plane and
 cylinder carries a tag naming the face of the solid it bounds (for :mod:`.faces`).
 
-Not supported (NotImplementedError, never a wrong number): non-convex ``TriangleMesh`` solids, two
-non-coaxial cylinders in one part, overlapping cutters, nested ``Difference``.
+A ``TriangleMesh`` (any CAD solid, convex or not) takes the other route, :mod:`.mesh`.  Not supported here
+(NotImplementedError, never a wrong number): two non-coaxial cylinders in one part, overlapping cutters,
+nested ``Difference``.
 """
 
 from __future__ import annotations
@@ -16,14 +17,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..containers import Box, Cylinder, Difference, TriangleMesh
+from ..containers import Box, Cylinder, Difference
 
 
 @dataclass
 class _Part:
     planes: list  # [(n (3,), d)]
     cyl: tuple | None  # (b (3,), a (3,), R)
-    tags: list = None  # per plane, the face it bounds: (primitive, face name) or (primitive, frozenset of names)
+    tags: list = None  # per plane, the face it bounds: (primitive, face name)
     cyl_tag: tuple | None = None
 
 
@@ -42,40 +43,13 @@ def _cylinder_part(c, prim=0) -> _Part:
                  [(prim, "bottom"), (prim, "top")], (prim, "side"))
 
 
-def _mesh_part(c, prim=0) -> _Part:
-    v, t = c.v, c.t
-    p0, p1, p2 = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
-    nrm = np.cross(p1 - p0, p2 - p0)
-    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
-    d = np.einsum("ij,ij->i", nrm, p0)
-    scale = float(np.linalg.norm(v.max(0) - v.min(0)))
-    # convex iff every vertex lies on the inner side of every face plane
-    key = np.round(np.c_[nrm, d / scale] * 1e9).astype(np.int64)
-    _, first = np.unique(key, axis=0, return_index=True)
-    _, plane_of = np.unique(key, axis=0, return_inverse=True)
-    names = [set() for _ in first]
-    for tri, pl in enumerate(plane_of.ravel()):
-        names[pl].add(c.label_names.get(int(c.labels[tri]), str(int(c.labels[tri]))))
-    nrm, d = nrm[first], d[first]
-    worst = max(float(np.max(v[k:k + 2048] @ nrm.T - d[None, :])) for k in range(0, len(v), 2048))
-    if worst > 1e-9 * scale:
-        raise NotImplementedError(
-            "dem-laguerre clips cells exactly by convex parts; this TriangleMesh is not convex (a vertex lies "
-            f"{worst:.3g} m outside a face plane). Non-convex meshes are not supported: write the solid as a "
-            "Difference of primitives, or split it")
-    return _Part([(nrm[k], float(d[k])) for k in range(len(d))], None,
-                 [(prim, frozenset(names[k])) for k in range(len(d))])
-
-
 def _convex_part(c, prim=0) -> _Part:
     if isinstance(c, Box):
         return _box_part(c, prim)
     if isinstance(c, Cylinder):
         return _cylinder_part(c, prim)
-    if isinstance(c, TriangleMesh):
-        return _mesh_part(c, prim)
     raise NotImplementedError(f"dem-laguerre cannot clip by a {type(c).__name__} as a convex part "
-                              "(Box, Cylinder or a convex TriangleMesh)")
+                              "(Box or Cylinder; a triangulated solid is clipped by its surface, dem.laguerre.mesh)")
 
 
 def _intersect(p: _Part, q: _Part) -> _Part:

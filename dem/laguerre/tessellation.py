@@ -1,8 +1,10 @@
 """The tessellation of a packing, clipped by the solid: :func:`tessellate` and the :class:`Cells` it returns.
 
-The driver: parts of the solid (:mod:`.parts`), the regular triangulation and facets (:mod:`.triangulation`),
-facet areas and cell volumes clipped exactly (:mod:`.clipping`), the named faces' areas per cell
-(:mod:`.faces`).  Qhull's 4-D hull dominates the cost (``make bench``: ``reports/bench/bench.md``).
+The driver: the regular triangulation and facets (:mod:`.triangulation`), then facet areas, cell volumes and
+the named faces' areas per cell, clipped exactly, by one of two routes: a solid made of primitives as signed
+convex parts (:mod:`.parts`, :mod:`.clipping`, :mod:`.faces`: planes and exact cylinders), or a triangulated
+surface, convex or not (:mod:`.mesh`).  Qhull's 4-D hull dominates the cost (``make bench``:
+``reports/bench/bench.md``).
 """
 
 from __future__ import annotations
@@ -13,8 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull
 
+from ..surface import TriangleMesh
 from .clipping import _TOL, AREA_FLOOR, _cell_volumes, _clipped_areas
-from .faces import _face_plans, _run_face
+from .faces import DISTANCE_FLOOR, _face_plans, _run_face
+from .mesh import MeshSolid
 from .parts import _pack_parts, _parts
 from .triangulation import FRAME_MARGIN, FRAME_SPACING, _facet_geometry, _frame, _power_vertices, _rings
 
@@ -28,8 +32,10 @@ class Cells:
     ``(x_j - x_i) / d_ij``; full_area_m2 (m,) unclipped facet areas; empty (n,) bool: empty power cell;
     faces: ``{face name: (cells (k,) int64, area_m2 (k,), distance_m (k,))}``, the area of each named face of
     the solid that each cell covers (cells with area > AREA_FLOOR rbar^2), exact for plane and cylinder faces,
-    and the effective centre-to-face distance (:mod:`.faces`);
-    stats: counts and timings.
+    and the effective centre-to-face distance (:mod:`.faces`, :mod:`.mesh`);
+    stats: counts and timings; boundary_m2 (n, 3): for a triangulated solid, ``sum_t A_it n_t``, the
+    area-weighted outward normal of the solid's surface inside each cell (with the facets', it closes the
+    cell), else None.
     """
 
     pairs: np.ndarray
@@ -41,6 +47,7 @@ class Cells:
     empty: np.ndarray
     faces: dict
     stats: dict
+    boundary_m2: np.ndarray | None = None
 
 
 def tessellate(x, r, container, faces=None) -> Cells:
@@ -52,14 +59,18 @@ def tessellate(x, r, container, faces=None) -> Cells:
     x = np.ascontiguousarray(x, dtype=float)
     r = np.ascontiguousarray(r, dtype=float)
     n = len(x)
-    parts = _parts(container)
+    surface = isinstance(container, TriangleMesh)
+    parts = None if surface else _parts(container)
     rbar = float(r.mean())
     centre = x.mean(axis=0)
     y = (x - centre) / rbar
     lo, hi = (np.asarray(b, float) for b in container.bounds)
     lo = np.minimum((lo - centre) / rbar, y.min(axis=0))
     hi = np.maximum((hi - centre) / rbar, y.max(axis=0))
-    tsign, planes, npl, cyl, has_cyl = _pack_parts(parts, centre, rbar)
+    if surface:
+        solid = MeshSolid(container, centre, rbar)
+    else:
+        tsign, planes, npl, cyl, has_cyl = _pack_parts(parts, centre, rbar)
     extent = float(np.max(hi - lo))
     # the frame must lie farther (in power distance) from every point of the solid than the nearest element;
     # 4 rbar suffices for a packing; a sparse cloud of spheres gets a frame farther out
@@ -85,7 +96,10 @@ def tessellate(x, r, container, faces=None) -> Cells:
         sd = container.sdf(cen * rbar + centre) / rbar
         clipped = np.where(sd <= -(rad + _TOL), area, 0.0)
         near = np.nonzero(np.abs(sd) < rad + _TOL)[0]
-        clipped[near] = _clipped_areas(near, pairs, start, ring, pv, pts, tsign, planes, npl, cyl, has_cyl)
+        if surface:
+            clipped[near] = solid.facet_areas(near, pairs, start, ring, pv, pts, cen, rad)
+        else:
+            clipped[near] = _clipped_areas(near, pairs, start, ring, pv, pts, tsign, planes, npl, cyl, has_cyl)
         clipped[clipped < AREA_FLOOR] = 0.0
         real = pairs[:, 1] < n
         leak = clipped[~real]
@@ -116,16 +130,31 @@ def tessellate(x, r, container, faces=None) -> Cells:
     order = np.argsort(owner, kind="stable")
     cstart = np.zeros(n + 1, dtype=np.int64)
     cstart[1:] = np.cumsum(np.bincount(owner, minlength=n))
-    vol[bcells] = _cell_volumes(bcells, cstart, fid[order], sgn[order], pairs, start, ring, pv, pts, tsign, planes,
-                                npl, cyl, has_cyl)
+    if surface:  # the divergence theorem over the cell's clipped facets and the surface inside it (.mesh)
+        t_cell, t_tri, t_area, t_dist = solid.cell_surfaces(bcells, cstart, fid[order], sgn[order], pairs, start,
+                                                            ring, pv, pts, creach)
+        closed = (np.bincount(pairs[:, 0], clipped * hi_, n) + np.bincount(pairs[real, 1], clipped[real] * hj_[real], n)
+                  + np.bincount(t_cell, t_area * t_dist, n)) / 3.0
+        vol[bcells] = closed[bcells]
+    else:
+        vol[bcells] = _cell_volumes(bcells, cstart, fid[order], sgn[order], pairs, start, ring, pv, pts, tsign,
+                                    planes, npl, cyl, has_cyl)
     vol = np.maximum(vol, 0.0)
     t_vol = time.perf_counter() - t0 - t_clip
 
     # the named faces: cells whose bounding ball meets the face's surface
     names = tuple(faces) if faces is not None else tuple(
         f for f in container.face_names if container.face_names.count(f) == 1)  # (an ambiguous name: none)
-    plans = _face_plans(container, parts, names) if names else {}
     face_area = {}
+    if surface:  # a face's area in a cell: its triangles' areas inside the cell; the length: to each one's plane
+        for name in names:
+            sel = np.isin(t_tri, container.face_triangles(name)) & (t_area > 0)
+            length = np.maximum(t_dist[sel], DISTANCE_FLOOR * r[t_cell[sel]] / rbar)
+            a = np.bincount(t_cell[sel], t_area[sel], n)
+            shape = np.bincount(t_cell[sel], t_area[sel] / length, n)
+            hit = np.nonzero(a > AREA_FLOOR)[0]
+            face_area[name] = (hit.astype(np.int64), a[hit] * rbar**2, (a[hit] / shape[hit]) * rbar)
+    plans = _face_plans(container, parts, names) if names and not surface else {}
     cell_lists = (cstart, fid[order], sgn[order])
     tess = (pairs, start, ring, pv, pts)
     for name, plan in plans.items():
@@ -138,10 +167,14 @@ def tessellate(x, r, container, faces=None) -> Cells:
     empty = np.ones(n, dtype=bool)
     empty[tets[tets < n]] = False
     keep = real & (clipped > 0.0)
+    boundary = None
+    if surface:
+        vec = t_area[:, None] * solid.fn[t_tri] * rbar**2
+        boundary = np.stack([np.bincount(t_cell, vec[:, k], n) for k in range(3)], axis=1)
     stats = {"n_dummy": len(pts) - n, "n_tetrahedra": len(tets), "n_flat_tetrahedra": n_flat,
              "n_facets": int(real.sum()), "n_branches": int(keep.sum()), "n_near_facets": len(near),
              "n_boundary_cells": len(bcells), "n_empty_cells": int(empty.sum()),
              "frame_attempts": attempts, "facets_s": t_clip, "volume_s": t_vol, "faces_s": t_faces,
              "wall_s": time.perf_counter() - t0}
     return Cells(pairs[keep].copy(), clipped[keep] * rbar**2, dist[keep] * rbar, vol * rbar**3, nrm[keep],
-                 area[keep] * rbar**2, empty, face_area, stats)
+                 area[keep] * rbar**2, empty, face_area, stats, boundary)

@@ -1,0 +1,334 @@
+"""Solids bounded by a closed triangulated surface (any CAD part, a STEP file): checks, orientation, distances.
+
+A :class:`TriangleMesh` is a container like the primitives (``bounds``, ``volume``, ``sdf``, named faces), for
+a surface that is closed, edge-manifold, consistently oriented with its normals out of the solid, and free of
+self-intersections (all checked when it is built, with errors that say what is wrong).
+
+Distances are exact for the triangulated surface:
+
+- bulk queries (``sdf``, ``sdf_gradient``, ``face_distance``: the packing's first draws, the tessellation's
+  tests, the quality report) go to libigl's AABB tree (``igl.signed_distance``, the sign from the
+  angle-weighted pseudo-normal of the closest feature, Baerentzen and Aanaes 2005), ~2 us a point;
+- the packing's per-iteration wall forces use :meth:`TriangleMesh.near`: a wall list, like the pair Verlet
+  list.  For points ``x0`` that move at most ``delta`` before the next rebuild, the triangles within
+  ``|sdf(x0)| + 2 delta`` of ``x0`` hold the closest one of every later position (the distance is
+  1-Lipschitz), so the exact closest point over those few candidates is the exact closest point over the
+  whole surface.  The list takes ``delta`` = the skin, twice the Verlet criterion's ``skin / 2``, since a
+  rebuild is detected one step after it is due.
+
+A curved CAD face is represented by its triangles: the triangulation size sets the geometric error, of order
+``h^2 / R``; ``cad_volume_m3`` and ``cad_face_areas_m2`` (given by ``geometry``) let it be reported.
+"""
+
+from __future__ import annotations
+
+import igl
+import numba
+import numpy as np
+from scipy.spatial import cKDTree
+
+#: |winding number - 1| (inside) or |winding number| (outside) above this, just off the surface: refused
+WINDING_TOL = 0.25
+
+
+def _as_points(x) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 2 or x.shape[1] != 3:
+        raise ValueError(f"points must have shape (k, 3), got {x.shape}")
+    return x
+
+
+def _edges(t: np.ndarray):
+    """Undirected edge id of each triangle side (ab, bc, ca) and how many triangles share each edge."""
+    e = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
+    _, inv, counts = np.unique(np.sort(e, axis=1), axis=0, return_inverse=True, return_counts=True)
+    return inv.reshape(3, -1).T, counts
+
+
+def orient_outward(vertices, triangles) -> np.ndarray:
+    """The triangles of a closed, edge-manifold surface (possibly several shells, e.g. a cavity inside a part),
+    reordered so that every normal points out of the solid they bound.
+
+    Each shell is oriented consistently (breadth-first over shared edges, ``igl.bfs_orient``), then as a whole:
+    a shell nested inside an even number of others bounds the solid from inside out (positive enclosed
+    volume), one nested inside an odd number bounds a cavity (negative).
+    """
+    v = np.asarray(vertices, dtype=float)
+    t = np.asarray(triangles, dtype=np.int64)
+    f, comp = igl.bfs_orient(t)
+    f = np.asarray(f, dtype=np.int64).copy()
+    comp = np.asarray(comp).ravel()
+    shells = np.unique(comp)
+    for s in shells:
+        sel = comp == s
+        a, b, c = v[f[sel, 0]], v[f[sel, 1]], v[f[sel, 2]]
+        vol = np.einsum("ij,ij->i", a, np.cross(b, c)).sum()
+        probe = v[f[sel][0, 0]].reshape(1, 3)  # a vertex of this shell: inside or outside each other shell
+        depth = sum(int(abs(float(np.ravel(igl.winding_number(v, f[comp == o], probe))[0])) > 0.5)
+                    for o in shells if o != s)
+        want = 1.0 if depth % 2 == 0 else -1.0
+        if vol * want < 0:
+            f[sel] = f[sel][:, [0, 2, 1]]
+    return f
+
+
+class TriangleMesh:
+    """A solid bounded by a closed, outward-oriented triangulated surface.
+
+    Parameters
+    ----------
+    vertices : (nv, 3) [m].
+    triangles : (nt, 3) int, counter-clockwise seen from outside (:func:`orient_outward` makes them so).
+    labels : (nt,) int, the face each triangle belongs to; ``label_names`` maps labels to face names.
+    cad_volume_m3, cad_face_areas_m2 : the exact solid's volume [m^3] and named faces' areas [m^2], when the
+        surface approximates a CAD model (``geometry`` gives them): :meth:`geometric_error` compares.
+    """
+
+    def __init__(self, vertices, triangles, labels=None, label_names=None, *, cad_volume_m3=None,
+                 cad_face_areas_m2=None):
+        v = np.ascontiguousarray(vertices, dtype=float)
+        t = np.ascontiguousarray(triangles, dtype=np.int64)
+        if v.ndim != 2 or v.shape[1] != 3 or t.ndim != 2 or t.shape[1] != 3 or len(t) < 4:
+            raise ValueError("a closed surface needs vertices (nv, 3) and at least 4 triangles (nt, 3)")
+        if t.min() < 0 or t.max() >= len(v):
+            raise ValueError("triangle indices must lie in [0, number of vertices)")
+        if not np.all(np.isfinite(v)):
+            raise ValueError("vertices contain NaN or inf")
+        self.v, self.t = v, t
+        self.labels = np.zeros(len(t), dtype=np.int64) if labels is None else np.asarray(labels, np.int64)
+        if self.labels.shape != (len(t),):
+            raise ValueError(f"labels must hold one face label per triangle ({len(t)}), got {self.labels.shape}")
+        self.label_names = dict(label_names or {})
+        a, b, c = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
+        cross = np.cross(b - a, c - a)
+        area2 = np.linalg.norm(cross, axis=1)
+        if np.any(area2 <= 1e-14 * np.max(area2)):
+            raise ValueError(f"{int(np.sum(area2 <= 1e-14 * np.max(area2)))} triangles have zero area")
+        self._check_closed()
+        self._volume = float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+        if not self._volume > 0:
+            raise ValueError(f"the surface encloses volume {self._volume:.3g} m^3: it is inside out or degenerate "
+                             "(orient it with dem.surface.orient_outward)")
+        self._fn = cross / area2[:, None]
+        self._area = 0.5 * area2
+        self._pseudo_normals(a, b, c)
+        self._centroid = (a + b + c) / 3.0
+        self._reach = np.max(np.linalg.norm(np.stack([a, b, c]) - self._centroid, axis=2), axis=0)
+        self._tree = self._aabb = None
+        self._check_winding()
+        self.cad_volume_m3 = cad_volume_m3
+        self.cad_face_areas_m2 = dict(cad_face_areas_m2 or {})
+
+    # -- checks -------------------------------------------------------------------------------------------
+    def _check_closed(self):
+        self._edge_of, counts = _edges(self.t)
+        if np.any(counts != 2):
+            raise ValueError(f"the surface is open or non-manifold: {int(np.sum(counts != 2))} edges are not "
+                             "shared by exactly two triangles")
+        directed = np.concatenate([self.t[:, [0, 1]], self.t[:, [1, 2]], self.t[:, [2, 0]]])
+        if len(np.unique(directed, axis=0)) != len(directed):
+            raise ValueError("the surface is not consistently oriented (two triangles run an edge the same way): "
+                             "orient it with dem.surface.orient_outward")
+
+    def _check_winding(self, samples: int = 2000):
+        """Just inside every (sampled) triangle the winding number is 1, just outside 0: otherwise the
+        surface intersects itself (or a shell is inside out)."""
+        rng = np.random.default_rng(0)
+        idx = np.arange(len(self.t)) if len(self.t) <= samples else rng.choice(len(self.t), samples, replace=False)
+        eps = 1e-3 * np.sqrt(self._area[idx])
+        c, n = self._centroid[idx], self._fn[idx]
+        pts = np.concatenate([c - eps[:, None] * n, c + eps[:, None] * n])
+        w = np.asarray(igl.fast_winding_number(self.v, self.t, pts)).ravel()
+        inside, outside = w[:len(idx)], w[len(idx):]
+        bad = (np.abs(inside - 1) > WINDING_TOL) | (np.abs(outside) > WINDING_TOL)
+        if np.any(bad):
+            k = int(np.argmax(bad))
+            raise ValueError(f"the surface intersects itself or is inside out: {int(bad.sum())} of {len(idx)} "
+                             f"sampled triangles see a winding number of {inside[k]:.2f} just inside and "
+                             f"{outside[k]:.2f} just outside (1 and 0 for a closed, outward surface), e.g. near "
+                             f"{self._centroid[idx[k]].tolist()} m")
+
+    def _pseudo_normals(self, a, b, c):
+        ne = np.zeros((self._edge_of.max() + 1, 3))
+        for k in range(3):
+            np.add.at(ne, self._edge_of[:, k], self._fn)
+        self._en = ne / np.linalg.norm(ne, axis=1, keepdims=True)
+        nv = np.zeros_like(self.v)
+        for k, (p, q, r) in enumerate(((a, b, c), (b, c, a), (c, a, b))):
+            u, w = q - p, r - p
+            ang = np.arccos(np.clip(np.einsum("ij,ij->i", u, w) / (np.linalg.norm(u, axis=1)
+                                                                   * np.linalg.norm(w, axis=1)), -1, 1))
+            np.add.at(nv, self.t[:, k], self._fn * ang[:, None])
+        self._vn = nv / np.linalg.norm(nv, axis=1, keepdims=True)
+
+    # -- the container protocol ------------------------------------------------------------------------------
+    @property
+    def bounds(self):
+        return self.v.min(axis=0), self.v.max(axis=0)
+
+    @property
+    def volume(self) -> float:
+        return self._volume
+
+    @property
+    def area_m2(self) -> float:
+        return float(self._area.sum())
+
+    def _signed(self, x):
+        """``(sdf, gradient)`` of points ``x`` (k, 3) [m]: the closest triangle from libigl's AABB tree (built
+        once), then the closest point, the sign from the pseudo-normal of the feature hit and the gradient
+        from :func:`_local_sdf` on that one triangle."""
+        x = np.ascontiguousarray(_as_points(x))
+        if self._aabb is None:
+            self._aabb = igl.AABB()
+            self._aabb.init(self.v, self.t)
+        s, g = np.empty(len(x)), np.empty((len(x), 3))
+        if len(x):
+            tri = np.ascontiguousarray(self._aabb.squared_distance(self.v, self.t, x)[1], dtype=np.int64)
+            _local_sdf(x, np.arange(len(x) + 1, dtype=np.int64), tri, self.v, self.t, self._fn, self._en,
+                       self._edge_of, self._vn, s, g)
+        return s, g
+
+    def sdf(self, x) -> np.ndarray:
+        return self._signed(x)[0]
+
+    def sdf_gradient(self, x) -> np.ndarray:
+        """Unit gradient of the signed distance (away from the closest surface point, outward on it)."""
+        return self._signed(x)[1]
+
+    @property
+    def face_names(self) -> tuple[str, ...]:
+        return tuple(self.label_names[k] for k in sorted(self.label_names))
+
+    def face_labels(self, name: str) -> list[int]:
+        labels = [k for k, v in self.label_names.items() if v == name]
+        if not labels:
+            raise KeyError(f"unknown face {name!r}; valid faces: {', '.join(self.face_names)}")
+        return labels
+
+    def face_triangles(self, name: str) -> np.ndarray:
+        """Indices of the triangles of the named face."""
+        return np.nonzero(np.isin(self.labels, self.face_labels(name)))[0]
+
+    def face_distance(self, name: str, x) -> np.ndarray:
+        x = _as_points(x)
+        tri = self.t[self.face_triangles(name)]
+        d2 = igl.point_mesh_squared_distance(x, self.v, tri)[0]
+        return np.sqrt(np.asarray(d2))
+
+    def face_area_m2(self, name: str) -> float:
+        return float(self._area[self.face_triangles(name)].sum())
+
+    def geometric_error(self) -> dict:
+        """The triangulated surface against the CAD model it approximates: relative errors of the volume and
+        of each named face's area (``{}`` for what the CAD values do not give)."""
+        out = {}
+        if self.cad_volume_m3:
+            out["volume"] = self._volume / self.cad_volume_m3 - 1.0
+        for name, area in self.cad_face_areas_m2.items():
+            if area and name in self.face_names:
+                out[f"area@{name}"] = self.face_area_m2(name) / area - 1.0
+        return out
+
+    # -- wall lists ---------------------------------------------------------------------------------------
+    def near(self, x0, skin: float, sdf=None) -> LocalSurface:
+        """A :class:`LocalSurface` for points ``x0`` (k, 3) [m] that will each move at most ``skin / 2`` [m],
+        exact up to ``skin`` (a Verlet rebuild is detected a step late) (``sdf``: their signed distances, if
+        already known)."""
+        x0 = _as_points(x0)
+        if self._tree is None:
+            self._tree = cKDTree(self._centroid)
+        bound = np.abs(self.sdf(x0) if sdf is None else np.asarray(sdf)) + 2 * skin  # nearer triangles: candidates
+        lists = self._tree.query_ball_point(x0, bound + float(self._reach.max()))
+        counts = np.fromiter((len(a) for a in lists), dtype=np.int64, count=len(lists))
+        owner = np.repeat(np.arange(len(x0)), counts)
+        cand = np.fromiter((j for a in lists for j in a), dtype=np.int64, count=int(counts.sum()))
+        # a triangle lies within its reach of its centroid: keep those whose bounding sphere meets the bound
+        keep = np.linalg.norm(self._centroid[cand] - x0[owner], axis=1) <= bound[owner] + self._reach[cand]
+        cand, owner = cand[keep], owner[keep]
+        start = np.zeros(len(x0) + 1, dtype=np.int64)
+        start[1:] = np.cumsum(np.bincount(owner, minlength=len(x0)))
+        return LocalSurface(self, start, cand)
+
+
+class LocalSurface:
+    """The triangles near each of k points, from :meth:`TriangleMesh.near`; ``(sdf, gradient)`` of the points'
+    new positions, exact while each is within ``skin / 2`` of where the list was made."""
+
+    def __init__(self, mesh: TriangleMesh, start: np.ndarray, cand: np.ndarray):
+        self.mesh, self.start, self.cand = mesh, start, cand
+
+    def __call__(self, x) -> tuple[np.ndarray, np.ndarray]:
+        m = self.mesh
+        x = np.ascontiguousarray(x, dtype=float)
+        s, g = np.empty(len(x)), np.empty((len(x), 3))
+        _local_sdf(x, self.start, self.cand, m.v, m.t, m._fn, m._en, m._edge_of, m._vn, s, g)
+        return s, g
+
+
+@numba.njit(cache=True)
+def _local_sdf(x, start, cand, v, t, fn, en, edge_of, vn, s_out, g_out):  # pragma: no cover - compiled
+    """For each point: the closest point over its candidate triangles (Ericson, Real-Time Collision
+    Detection, 5.1.5), the sign from the pseudo-normal of the feature hit (0 face, 1-3 vertex a/b/c, 4-6 edge
+    ab/bc/ca), and the unit gradient (away from the closest point; the pseudo-normal on the surface)."""
+    for i in range(x.shape[0]):
+        px, py, pz = x[i, 0], x[i, 1], x[i, 2]
+        best = np.inf
+        tri_b, feat_b = -1, 0
+        qbx = qby = qbz = 0.0
+        for jj in range(start[i], start[i + 1]):
+            tri = cand[jj]
+            ia, ib, ic = t[tri, 0], t[tri, 1], t[tri, 2]
+            ax, ay, az = v[ia, 0], v[ia, 1], v[ia, 2]
+            abx, aby, abz = v[ib, 0] - ax, v[ib, 1] - ay, v[ib, 2] - az
+            acx, acy, acz = v[ic, 0] - ax, v[ic, 1] - ay, v[ic, 2] - az
+            apx, apy, apz = px - ax, py - ay, pz - az
+            d1 = abx * apx + aby * apy + abz * apz
+            d2 = acx * apx + acy * apy + acz * apz
+            bpx, bpy, bpz = apx - abx, apy - aby, apz - abz
+            d3 = abx * bpx + aby * bpy + abz * bpz
+            d4 = acx * bpx + acy * bpy + acz * bpz
+            cpx, cpy, cpz = apx - acx, apy - acy, apz - acz
+            d5 = abx * cpx + aby * cpy + abz * cpz
+            d6 = acx * cpx + acy * cpy + acz * cpz
+            vc = d1 * d4 - d3 * d2
+            vb = d5 * d2 - d1 * d6
+            va = d3 * d6 - d5 * d4
+            if d1 <= 0 and d2 <= 0:
+                u, w, feat = 0.0, 0.0, 1
+            elif d3 >= 0 and d4 <= d3:
+                u, w, feat = 1.0, 0.0, 2
+            elif d6 >= 0 and d5 <= d6:
+                u, w, feat = 0.0, 1.0, 3
+            elif vc <= 0 and d1 >= 0 and d3 <= 0:
+                u, w, feat = d1 / (d1 - d3), 0.0, 4
+            elif vb <= 0 and d2 >= 0 and d6 <= 0:
+                u, w, feat = 0.0, d2 / (d2 - d6), 6
+            elif va <= 0 and (d4 - d3) >= 0 and (d5 - d6) >= 0:
+                w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+                u, feat = 1.0 - w, 5
+            else:
+                den = 1.0 / (va + vb + vc)
+                u, w, feat = vb * den, vc * den, 0
+            qx, qy, qz = ax + abx * u + acx * w, ay + aby * u + acy * w, az + abz * u + acz * w
+            dd = np.sqrt((px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2)
+            if dd < best:
+                best, tri_b, feat_b = dd, tri, feat
+                qbx, qby, qbz = qx, qy, qz
+        if feat_b == 0:
+            nx, ny, nz = fn[tri_b, 0], fn[tri_b, 1], fn[tri_b, 2]
+        elif feat_b <= 3:
+            k = t[tri_b, feat_b - 1]
+            nx, ny, nz = vn[k, 0], vn[k, 1], vn[k, 2]
+        else:
+            k = edge_of[tri_b, feat_b - 4]
+            nx, ny, nz = en[k, 0], en[k, 1], en[k, 2]
+        side = (px - qbx) * nx + (py - qby) * ny + (pz - qbz) * nz
+        sign = -1.0 if side < 0 else 1.0
+        s_out[i] = sign * best
+        if best > 0:
+            g_out[i, 0] = sign * (px - qbx) / best
+            g_out[i, 1] = sign * (py - qby) / best
+            g_out[i, 2] = sign * (pz - qbz) / best
+        else:
+            g_out[i, 0], g_out[i, 1], g_out[i, 2] = nx, ny, nz

@@ -1,0 +1,136 @@
+"""dem.surface: closed triangulated surfaces as containers: their checks, orientation, exact distances and wall
+lists; CAD parts through geometry (surface tags, the geometric error of a curved surface, unit warnings)."""
+
+import igl
+import numpy as np
+import pytest
+
+import dem
+from dem.surface import LocalSurface, TriangleMesh, orient_outward
+from fem_reference import fit_order
+from geometry import Solid, bus_bar, ring
+
+MM = 1e-3
+LO, HI = np.zeros(3), np.array([4 * MM, 1 * MM, 1 * MM])
+
+
+def brute(mesh, x):
+    """The signed distance by the wall-list kernel with every triangle a candidate (no tree at all)."""
+    start = np.arange(len(x) + 1) * len(mesh.t)
+    every = LocalSurface(mesh, start, np.tile(np.arange(len(mesh.t)), len(x)))
+    return every(x)
+
+
+def test_distances_are_exact(cube_mesh):
+    """On the box's surface the distance is the Box's own, exactly; on a dented (non-convex) box libigl's tree
+    and a search over every triangle agree to round-off, and the sign agrees with the winding number."""
+    rng = np.random.default_rng(0)
+    x = LO + (HI - LO) * rng.uniform(-0.3, 1.3, (2000, 3))
+    box = cube_mesh(LO, HI)
+    np.testing.assert_allclose(box.sdf(x), dem.Box(LO, HI).sdf(x), rtol=0, atol=1e-18)
+    dented = cube_mesh(LO, HI, dent=0.4 * MM)
+    s, g = dented._signed(x)
+    sb, gb = brute(dented, x)
+    np.testing.assert_allclose(s, sb, rtol=0, atol=1e-18)
+    np.testing.assert_allclose(np.linalg.norm(g, axis=1), 1.0, rtol=1e-12)
+    w = np.asarray(igl.winding_number(dented.v, dented.t, x)).ravel()
+    far = np.abs(s) > 1e-9 * MM
+    np.testing.assert_array_equal((s < 0)[far], (w > 0.5)[far])
+
+
+def test_wall_list_packing_is_the_plain_packing(cube_mesh):
+    """The packing's wall list gives the same packing as asking the surface's exact distance every iteration
+    (the elements' positions to round-off), on a non-convex solid."""
+    dented = cube_mesh(LO, HI, dent=0.4 * MM)
+
+    class Plain:  # the same solid without its wall list
+        bounds, volume = dented.bounds, dented.volume
+        sdf, sdf_gradient = staticmethod(dented.sdf), staticmethod(dented.sdf_gradient)
+
+    a = dem.pack(dented, n=600, seed=4)
+    b = dem.pack(Plain(), n=600, seed=4)
+    assert a.meta["packing"]["iterations"] == b.meta["packing"]["iterations"]
+    assert np.max(np.abs(a.x - b.x)) < 1e-9 * a.rbar
+    assert np.all(dented.sdf(a.x) <= -a.r * (1 - 1e-9))
+
+
+def test_orientation_of_shells_with_a_cavity(cube_mesh):
+    """A 3 mm cube with a 1 mm cubic cavity in its middle (two shells, the inner one bounding empty space):
+    orient_outward turns any mix of triangle orientations into normals out of the solid, so the volume is the
+    cube's less the cavity's and the cavity is outside."""
+    o = cube_mesh(np.zeros(3), np.full(3, 3 * MM))
+    i = cube_mesh(np.full(3, MM), np.full(3, 2 * MM))
+    v, t = np.r_[o.v, i.v], np.r_[o.t, i.t + len(o.v)]
+    flip = np.random.default_rng(1).random(len(t)) < 0.5
+    t[flip] = t[flip][:, [0, 2, 1]]
+    mesh = TriangleMesh(v, orient_outward(v, t))
+    assert mesh.volume == pytest.approx((27 - 1) * MM**3, rel=1e-12)
+    assert mesh.sdf(np.array([[1.5 * MM] * 3]))[0] == pytest.approx(0.5 * MM, rel=1e-12)  # outside, in the hole
+    assert mesh.sdf(np.array([[0.5 * MM] * 3]))[0] == pytest.approx(-0.5 * MM, rel=1e-12)
+
+
+def _bad(cube):
+    v, t = cube.v, cube.t
+    two = np.r_[t, t[:1]]
+    flipped = t.copy()
+    flipped[0] = flipped[0, [0, 2, 1]]
+    overlap_v = np.r_[v, v + np.array([1 * MM, 0.3 * MM, 0.3 * MM])]
+    overlap_t = np.r_[t, t + len(v)]
+    return [
+        ("open", v, t[1:], r"open or non-manifold: \d+ edges are not shared by exactly two triangles"),
+        ("non-manifold", v, two, r"open or non-manifold"),
+        ("one triangle flipped", v, flipped, r"not consistently oriented .*orient_outward"),
+        ("inside out", v, t[:, [0, 2, 1]], r"encloses volume -.* inside out"),
+        ("self-intersecting", overlap_v, overlap_t, r"intersects itself or is inside out: .* winding number"),
+        ("index out of range", v, np.r_[t[:-1], [[0, 1, len(v)]]], r"triangle indices must lie in"),
+        ("zero-area triangle", np.r_[v, v[:1]], np.r_[t, [[0, 0, 1]]], r"zero area"),
+    ]
+
+
+@pytest.mark.parametrize("case", range(7))
+def test_bad_surfaces_are_refused(cube_mesh, case):
+    what, v, t, match = _bad(cube_mesh(LO, HI))[case]
+    with pytest.raises(ValueError, match=match):
+        TriangleMesh(v, t)
+
+
+def test_curved_surface_error_is_second_order():
+    """The ring's torus faceted at size h: volume and end-face areas come out short, by an amount that falls
+    as h^2 (declared order 2, tolerance 0.3), and geometric_error says so."""
+    solid = ring()
+    hs = np.array([0.4, 0.2, 0.1]) * MM
+    errs = [solid.container(h).geometric_error() for h in hs]
+    vol = np.array([e["volume"] for e in errs])
+    assert np.all(vol < 0)
+    assert fit_order(hs, vol) == pytest.approx(2.0, abs=0.3)
+    assert all(e["area@end_a"] < 0 for e in errs)
+
+
+def test_faces_by_cad_surface_tag():
+    """A STEP part's faces chosen by the CAD's own surface tags give the same triangles as by predicates; an
+    unknown tag and a surface claimed by two names are refused."""
+    solid = bus_bar()
+    by_name = {s["tag"]: s["name"] for s in solid.surfaces() if s["name"]}
+    assert sorted(by_name.values()) == ["leg_a", "leg_b"]
+    tags = {n: t for t, n in by_name.items()}
+    tagged = Solid("bus-bar-tags", builder=solid.builder, faces=tags)
+    a, b = solid.container(), tagged.container()
+    for face in ("leg_a", "leg_b"):
+        assert b.face_area_m2(face) == pytest.approx(a.face_area_m2(face), rel=1e-12)
+        assert a.face_area_m2(face) == pytest.approx(4 * MM**2, rel=1e-12)
+    with pytest.raises(ValueError, match=r"face 'x' names surfaces \[9999\] that the model does not have"):
+        Solid("bad", builder=solid.builder, faces={"x": 9999}).container()
+    with pytest.raises(ValueError, match=r"matches several faces"):
+        Solid("twice", builder=solid.builder, faces={"a": tags["leg_a"], "b": solid.faces["leg_a"]}).container()
+    with pytest.raises(ValueError, match=r"must be a predicate .* or CAD surface tag"):
+        Solid("what", builder=solid.builder, faces={"a": "leg_a"}).container()
+
+
+def test_a_part_in_the_wrong_units_is_warned_about():
+    import gmsh
+
+    def huge():  # a 100 x 20 x 20 mm bar built in metres' numbers: 100 m long
+        gmsh.model.occ.addBox(0, 0, 0, 100, 20, 20)
+
+    with pytest.warns(UserWarning, match=r"outside 1e-06-10 m: is the CAD file in other units"):
+        Solid("huge", builder=huge, faces={})
