@@ -46,6 +46,7 @@ bench: $(STAMP)
 	$(PY) -m benchmarks.openpnm_compare
 	$(PY) -m benchmarks.run --sizes $(BENCH_SIZES)
 	$(PY) -m benchmarks.torsion --sizes $(TORSION_SIZES)
+	$(PY) -m benchmarks.cad --sizes 5000,20000
 
 bench-openpnm: $(STAMP)
 	$(PY) -m benchmarks.openpnm_compare

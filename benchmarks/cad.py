@@ -1,0 +1,117 @@
+"""CAD solids against primitives (``make bench``): packing and tessellation of the same rod given both ways.
+
+    python -m benchmarks.cad --sizes 5000,20000   -> reports/bench/cad.md
+
+The paper's rod (r = 1 mm, l = 5 mm) as the exact ``dem.Cylinder`` and as a CAD part: built in OpenCASCADE,
+written to STEP, read back and triangulated (``geometry.from_step``, default surface size).  Per size, seed 1,
+one thread: the packing time (the triangulated solid with its wall lists; and, for the record, the same
+solid asking its exact distance every iteration instead), the dem-laguerre tessellation (exact cylinder
+clipping against clipping by the triangulated surface), the resistance each gives, and libigl's distance
+query rate.  The two packings are not the same packing (the faceted rod is a little smaller), so the ratio is
+of wall times for the same request.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _rod_step(folder: Path):
+    import gmsh
+
+    from geometry import from_step, write_step
+
+    def builder():
+        gmsh.model.occ.addCylinder(0, 0, 0, 0, 0, 5e-3, 1e-3)
+
+    path = write_step(builder, folder / "rod.step", "rod")
+    return from_step(path, faces={"top": lambda p: abs(p[2] - 5e-3) < 1e-9, "bottom": lambda p: abs(p[2]) < 1e-9})
+
+
+class _Plain:
+    """A container's distance without its wall list: the per-iteration query the wall list replaces."""
+
+    def __init__(self, c):
+        self.c, self.bounds, self.volume = c, c.bounds, c.volume
+
+    def sdf(self, x):
+        return self.c.sdf(x)
+
+    def sdf_gradient(self, x):
+        return self.c.sdf_gradient(x)
+
+
+def _timed(fn):
+    t0 = time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - t0
+
+
+def measure(n: int, folder: Path) -> list[dict]:
+    import dem
+    from materials import STEEL_304L
+
+    cyl = dem.Cylinder((0, 0, 0), (0, 0, 1), 1e-3, 5e-3)
+    mesh = _rod_step(folder).container()
+    rows = []
+    ends = {"top": ("top", 1.0), "bottom": ("bottom", 0.0)}
+    for label, c in (("Cylinder", cyl), ("STEP, triangulated", mesh)):
+        d, t_pack = _timed(lambda c=c: dem.pack(c, n=n, seed=1))
+        d = d.with_contacts()
+        g, t_tess = _timed(lambda d=d, c=c: dem.build(d, "dem-laguerre", c))
+        sol = dem.solve_network(g, STEEL_304L.rho_e, dem.electrodes(g, d, c, ends))
+        r_exact = STEEL_304L.rho_e * 5e-3 / c.volume * 5e-3
+        rows.append({"n": n, "solid": label, "triangles": len(getattr(c, "t", ())), "pack_s": t_pack,
+                     "iterations": d.meta["packing"]["iterations"], "tessellation_s": t_tess,
+                     "R_over_rho_l2_by_V": sol.resistance_ohm / r_exact - 1})
+    _, t_plain = _timed(lambda: dem.pack(_Plain(mesh), n=n, seed=1))
+    rows[-1]["pack_plain_s"] = t_plain
+    x = np.random.default_rng(0).uniform(-1e-3, 1e-3, (100_000, 3)) + [0, 0, 2.5e-3]
+    mesh.sdf(x[:10])
+    _, t_q = _timed(lambda: mesh.sdf(x))
+    rows[-1]["query_us"] = 1e6 * t_q / len(x)
+    return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.cad", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--sizes", default="5000,20000", help="element counts (default 5000,20000)")
+    ap.add_argument("--out", type=Path, default=ROOT / "reports" / "bench")
+    args = ap.parse_args(argv)
+    from cases.report import provenance
+    from dem.io import atomic_write_text
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for n in (int(s) for s in args.sizes.split(",")):
+        print(f"cad n = {n}", file=sys.stderr, flush=True)
+        rows += measure(n, args.out / "cache")
+    lines = ["# CAD solids against primitives: the rod both ways", "",
+             provenance(f"python -m benchmarks.cad --sizes {args.sizes}"), "", __doc__.split("\n\n")[2], "",
+             "| N | solid | triangles | packing (s) | iterations | packing / Cylinder's | tessellation (s) | "
+             "tessellation / Cylinder's | R / (rho l^2 / V) - 1 |", "|---" * 9 + "|"]
+    for n in sorted({r["n"] for r in rows}):
+        ref = next(r for r in rows if r["n"] == n and r["solid"] == "Cylinder")
+        for r in (r for r in rows if r["n"] == n):
+            lines.append(f"| {n} | {r['solid']} | {r['triangles'] or '-'} | {r['pack_s']:.2f} | {r['iterations']} | "
+                         f"{r['pack_s'] / ref['pack_s']:.2f} | {r['tessellation_s']:.2f} | "
+                         f"{r['tessellation_s'] / ref['tessellation_s']:.2f} | {r['R_over_rho_l2_by_V']:+.1e} |")
+    mesh_rows = [r for r in rows if "pack_plain_s" in r]
+    lines += ["", "Without its wall lists (the exact distance asked every iteration, libigl's AABB tree) the "
+              "triangulated rod packs in " + ", ".join(f"{r['pack_plain_s']:.2f} s (N = {r['n']})" for r in mesh_rows)
+              + f"; libigl answers a distance query in {mesh_rows[0]['query_us']:.1f} us a point (1e5 points).", ""]
+    atomic_write_text(args.out / "cad.md", "\n".join(lines))
+    print(f"wrote {args.out / 'cad.md'}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
