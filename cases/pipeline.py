@@ -47,14 +47,15 @@ class ElectricalPoint:
 
 
 def electrical(solid, model: str, n: int, seed: int, rho_e: float, spec: dict, *, gap: float = dem.DEFAULT_GAP,
-               method: str = "amg-cg", surface_h: float | None = None) -> ElectricalPoint:
+               method: str = "amg-cg", container=None) -> ElectricalPoint:
     """Pack ``solid`` with ``n`` elements (``seed``), bond the contacts (``gap``), build ``model`` and solve the
     network at resistivity ``rho_e`` [ohm m] with the electrodes ``spec`` ``{name: (face, volts)}``.
-    ``surface_h`` [m]: the triangulation size of a CAD solid's container (``Solid.container``).
+    ``container``: the solid's container if already made (a CAD solid's triangulated surface at a chosen size);
+    default ``solid.container()``.
 
     Stages: ``pack`` (container, packing, contacts) and ``network`` (graph, electrodes, solve)."""
     t0 = time.perf_counter()
-    container = solid.container(surface_h)
+    container = solid.container() if container is None else container
     domain = dem.pack(container, n=n, seed=seed).with_contacts(gap)
     t1 = time.perf_counter()
     graph = dem.build(domain, model, container)

@@ -18,6 +18,7 @@ P2 within 1e-4.
 
 from __future__ import annotations
 
+import functools
 import time
 
 from geometry import ring, ring_resistance
@@ -28,6 +29,12 @@ from .case import Case, row
 from .fields import point_value
 
 FIT_RADIUS = 2.5  # rbar
+
+
+@functools.lru_cache(maxsize=4)
+def _container(h: float):
+    """The ring's triangulated surface at size ``h`` [m], made once per process (gmsh: ~1 s at 0.05 mm)."""
+    return ring().container(h)
 
 
 class RingCase(Case):
@@ -56,7 +63,7 @@ class RingCase(Case):
     def run_point(self, model, n, seed, artifacts=None):
         solid = ring()
         p = pipeline.electrical(solid, model, n, seed, self.material.rho_e, self.electrodes,
-                                surface_h=self.surface_h_m)
+                                container=_container(self.surface_h_m))
         d, sol = p.domain, p.solution
         v = point_value(d.x, sol.potential_V, solid.probes["middle"], FIT_RADIUS * d.rbar)
         wall = p.elapsed_s()

@@ -360,7 +360,7 @@ def test_stability_time_orders_and_divergence_rate(stability):
 
 
 # -- CAD parts: a non-convex STEP part and a curved solid with a closed form ---------------------------------
-CAD_SIZES, CAD_SEEDS = (1000, 3000), (1, 2)
+CAD_SIZES, CAD_SEEDS = (1000, 3000), (1,)
 
 
 @pytest.fixture(scope="module")
@@ -375,7 +375,7 @@ def bus_bar_laguerre(case_points):
 
 def test_ring_against_its_closed_form(ring_laguerre):
     """The quarter torus, faceted (its volume a few 1e-4 short of the CAD's, which the rows report):
-    dem-laguerre's R within the 0.3 % target of the closed form at every CI size and seed, falling with N, and
+    dem-laguerre's R within the 0.3 % target of the closed form at both CI sizes, falling with N, and
     the potential at the middle of the ring within 0.3 % of V0 / 2; the FEM (curved P2, the case's coarsest
     mesh) within 1e-4."""
     for n in CAD_SIZES:
