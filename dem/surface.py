@@ -45,6 +45,20 @@ def _edges(t: np.ndarray):
     return inv.reshape(3, -1).T, counts
 
 
+def triangles_near(tree, centroid, reach, points, radius) -> tuple[np.ndarray, np.ndarray]:
+    """CSR lists ``(ptr, cand)`` of the triangles whose bounding sphere (``centroid``, ``reach``; ``tree`` a
+    k-d tree of the centroids) meets each ball (``points`` (k, 3), ``radius`` (k,))."""
+    lists = tree.query_ball_point(points, radius + float(reach.max()))
+    counts = np.fromiter((len(a) for a in lists), dtype=np.int64, count=len(lists))
+    owner = np.repeat(np.arange(len(points)), counts)
+    cand = np.fromiter((j for a in lists for j in a), dtype=np.int64, count=int(counts.sum()))
+    keep = np.linalg.norm(centroid[cand] - points[owner], axis=1) <= radius[owner] + reach[cand]
+    cand, owner = cand[keep], owner[keep]
+    ptr = np.zeros(len(points) + 1, dtype=np.int64)
+    ptr[1:] = np.cumsum(np.bincount(owner, minlength=len(points)))
+    return ptr, np.ascontiguousarray(cand)
+
+
 def orient_outward(vertices, triangles) -> np.ndarray:
     """The triangles of a closed, edge-manifold surface (possibly several shells, e.g. a cavity inside a part),
     reordered so that every normal points out of the solid they bound.
@@ -239,15 +253,7 @@ class TriangleMesh:
         if self._tree is None:
             self._tree = cKDTree(self._centroid)
         bound = np.abs(self.sdf(x0) if sdf is None else np.asarray(sdf)) + 2 * skin  # nearer triangles: candidates
-        lists = self._tree.query_ball_point(x0, bound + float(self._reach.max()))
-        counts = np.fromiter((len(a) for a in lists), dtype=np.int64, count=len(lists))
-        owner = np.repeat(np.arange(len(x0)), counts)
-        cand = np.fromiter((j for a in lists for j in a), dtype=np.int64, count=int(counts.sum()))
-        # a triangle lies within its reach of its centroid: keep those whose bounding sphere meets the bound
-        keep = np.linalg.norm(self._centroid[cand] - x0[owner], axis=1) <= bound[owner] + self._reach[cand]
-        cand, owner = cand[keep], owner[keep]
-        start = np.zeros(len(x0) + 1, dtype=np.int64)
-        start[1:] = np.cumsum(np.bincount(owner, minlength=len(x0)))
+        start, cand = triangles_near(self._tree, self._centroid, self._reach, x0, bound)
         return LocalSurface(self, start, cand)
 
 

@@ -32,6 +32,7 @@ import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..surface import triangles_near
 from .clipping import _clip_halfspace
 from .faces import _load_halfspaces
 
@@ -51,15 +52,7 @@ class MeshSolid:
 
     def _candidates(self, points, radius) -> tuple[np.ndarray, np.ndarray]:
         """CSR lists ``(ptr, cand)`` of the triangles whose bounding sphere meets the ball (point, radius)."""
-        lists = self.tree.query_ball_point(points, radius + float(self.reach.max()))
-        counts = np.fromiter((len(a) for a in lists), dtype=np.int64, count=len(lists))
-        owner = np.repeat(np.arange(len(points)), counts)
-        cand = np.fromiter((j for a in lists for j in a), dtype=np.int64, count=int(counts.sum()))
-        keep = np.linalg.norm(self.centroid[cand] - points[owner], axis=1) <= radius[owner] + self.reach[cand]
-        cand, owner = cand[keep], owner[keep]
-        ptr = np.zeros(len(points) + 1, dtype=np.int64)
-        ptr[1:] = np.cumsum(np.bincount(owner, minlength=len(points)))
-        return ptr, np.ascontiguousarray(cand)
+        return triangles_near(self.tree, self.centroid, self.reach, points, radius)
 
     def facet_areas(self, fidx, pairs, start, ring, pv, y, cen, rad) -> np.ndarray:
         """Area of each listed facet inside the solid [scale^2]."""
