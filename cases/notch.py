@@ -179,7 +179,7 @@ class NotchCase(Case):
 
     # -- FEM ---------------------------------------------------------------------------------------------
     def run_reference(self, model, h, artifacts=None):
-        from fem_reference import solve_conduction, solve_heat
+        from fem_reference import quadrature, solve_conduction, solve_heat
 
         if model not in ("fem-p1", "fem-p2"):
             raise ValueError(f"notch: unknown reference model {model!r} (fem-p1, fem-p2)")
@@ -193,8 +193,7 @@ class NotchCase(Case):
                           T0_K=T0, probes=solid.probes)
         wall = time.perf_counter() - t0
         basis = cond.basis
-        xq = basis.mapping.F(basis.X).reshape(3, -1).T  # quadrature points [m]
-        wq = np.asarray(basis.dx).ravel()  # their weights [m^3]
+        xq, wq = quadrature(basis)  # quadrature points [m] and their weights [m^3]
         vq = np.asarray(basis.interpolate(cond.potential_V)).ravel()
         tq = np.asarray(basis.interpolate(heat.rise_K)).ravel()
         sphere = np.linalg.norm(xq - solid.probes["notch"], axis=1) <= NOTCH_RADIUS

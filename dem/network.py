@@ -20,6 +20,12 @@ the area of each face in each element's cell: ``dem-laguerre``): its elements st
 the face's potential by a boundary branch of conductance ``a_i / (rho_e h_i)``; the face's current is the
 sum of those branches' currents, and their power enters ``P`` (``NetworkSolution.face_power_W``).
 
+An electrode may instead be *driven by a current* (``currents={name: (where, amperes)}``): its elements (or
+its face) share one unknown potential, into which the given total current flows.  That unknown is one more
+row of the same system (the elements it holds are lumped into it; a face electrode's face is its node), so a
+current drive costs the same single solve as a voltage drive; ``electrode_potential_V`` gives the potential
+found.  Each driven electrode must be joined to an electrode at an imposed potential, the return path.
+
 Checked before solving (clear errors, never a NaN): an electrode that selects no element, an element in two
 electrodes, non-finite or non-positive resistivity or conductances.  A cluster of elements that touches no
 electrode is *floating*: its potential is undefined, so it is excluded from the solve, reported
@@ -77,29 +83,44 @@ class NetworkSolution:
     free: np.ndarray | None = field(default=None, repr=False, compare=False)  # indices of the solved elements
     #: (n,) power dissipated in the face branches of face electrodes, per element [W] (zeros without them)
     face_power_W: np.ndarray | None = field(default=None, repr=False, compare=False)
+    #: the potential of every electrode [V]: the imposed one, or the one found for a current-driven electrode
+    electrode_potential_V: dict = field(default_factory=dict)
+    #: the names of the current-driven electrodes
+    driven: tuple = ()
 
 
-def _check_electrodes(n, potentials):
-    """-> owner (n,) electrode index of each element held at its electrode's potential (-1: none), the names,
-    and the face branches ``(element (k,), electrode index (k,), geometric factor (k,) [m])``."""
-    if not isinstance(potentials, dict):
-        raise ValueError("potentials must be a dict {name: (element indices or boolean mask, volts)}, got "
-                         f"{type(potentials).__name__}")
-    if not potentials:
+def _value(name, value, unit, what):
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not np.isfinite(value):
+        raise ValueError(f"electrode {name!r}: {what} must be finite (a number of {unit}), got {value!r}")
+    return float(value)
+
+
+def _check_electrodes(n, potentials, currents):
+    """-> owner (n,) electrode index of each element of an element-set electrode (-1: none), the names, the
+    value of each electrode (volts for the first ``len(potentials)``, amperes for the current-driven ones) and
+    the face branches ``(element (k,), electrode index (k,), geometric factor (k,) [m])``."""
+    for arg, what in ((potentials, "potentials"), (currents, "currents")):
+        if not isinstance(arg, dict):
+            raise ValueError(f"{what} must be a dict {{name: (element indices or boolean mask, "
+                             f"{'volts' if what == 'potentials' else 'amperes'})}}, got {type(arg).__name__}")
+    if not potentials and not currents:
         raise ValueError("potentials: at least one electrode {name: (element indices, volts)} is needed")
+    both = sorted(set(potentials) & set(currents))
+    if both:
+        raise ValueError(f"electrodes {both} are given both a potential and a current: give each one of them")
     owner = np.full(n, -1)
-    names = list(potentials)
+    names = list(potentials) + list(currents)
+    values = np.zeros(len(names))
     face_i, face_k, face_s = [], [], []
     face_of = {}  # face -> the electrode on it: one electrode per face
     for k, name in enumerate(names):
-        spec = potentials[name]
+        spec = potentials[name] if k < len(potentials) else currents[name]
+        kind = ("potential", "volts") if k < len(potentials) else ("current", "amperes")
         if not (isinstance(spec, (tuple, list)) and len(spec) == 2):
-            raise ValueError(f"electrode {name!r} must be an (indices, volts) pair, got {spec!r:.80}")
+            raise ValueError(f"electrode {name!r} must be an (indices, {kind[1]}) pair, got {spec!r:.80}")
         idx, value = spec
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-            raise ValueError(f"electrode {name!r}: potential must be finite (a number of volts), got {value!r}")
-        if not np.isfinite(value):
-            raise ValueError(f"electrode {name!r}: potential must be finite, got {value!r} V")
+        values[k] = _value(name, value, kind[1], kind[0])
         if isinstance(idx, FaceElectrode):
             if idx.face in face_of:
                 raise ValueError(f"electrodes {face_of[idx.face]!r} and {name!r} are both on face {idx.face!r}: a face "
@@ -137,15 +158,20 @@ def _check_electrodes(n, potentials):
     def cat(parts, dtype):
         return np.concatenate(parts) if parts else np.zeros(0, dtype=dtype)
 
-    return owner, names, (cat(face_i, np.int64), cat(face_k, np.int64), cat(face_s, float))
+    return owner, names, values, (cat(face_i, np.int64), cat(face_k, np.int64), cat(face_s, float))
 
 
 @dataclass(frozen=True)
 class ReducedSystem:
-    """The network with its boundary conditions applied: ``Kff u_f = rhs`` on the free elements."""
+    """The network with its boundary conditions applied: ``Kff x = rhs``.
 
-    Kff: sp.csr_matrix  # free block [S]
-    rhs: np.ndarray  # f_f - K_fd u_d [A]
+    The unknowns ``x`` are the potentials of the free elements (``free``) followed by one potential per
+    current-driven electrode (``driven``): the elements of such an electrode share its one unknown, and a face
+    electrode's face is that unknown's node.
+    """
+
+    Kff: sp.csr_matrix  # [S]
+    rhs: np.ndarray  # f_f - K_fd u_d, plus each driven electrode's current [A]
     free: np.ndarray  # indices of the free elements
     u: np.ndarray  # (n,) potentials with the imposed values set [V]
     f: np.ndarray  # (n,) injected currents [A]
@@ -153,12 +179,19 @@ class ReducedSystem:
     pairs: np.ndarray  # (m, 2) the branches
     owner: np.ndarray  # (n,) electrode index or -1
     names: list
-    values: np.ndarray  # potential of each electrode [V]
+    values: np.ndarray  # imposed potential [V] of each potential electrode, current [A] of each driven one
     label: np.ndarray  # connected component of each element
     floating: np.ndarray  # (n,) bool
     face_i: np.ndarray = None  # (k,) element of each face branch (face electrodes)
     face_k: np.ndarray = None  # (k,) its electrode index
     face_c: np.ndarray = None  # (k,) its conductance [S]
+    n_potential: int = 0  # electrodes 0 .. n_potential - 1 impose a potential, the others a current
+    pos: np.ndarray = None  # (n,) each element's unknown (-1: imposed or floating)
+
+    @property
+    def driven(self) -> np.ndarray:
+        """Indices (into ``names``) of the current-driven electrodes; their unknowns follow the free elements."""
+        return np.arange(self.n_potential, len(self.names))
 
     @cached_property
     def K(self) -> sp.csr_matrix:
@@ -166,7 +199,7 @@ class ReducedSystem:
         return laplacian(len(self.u), self.pairs, self.c)
 
 
-def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *,
+def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *, currents: dict | None = None,
                    floating: str = "exclude") -> ReducedSystem:
     """Check the inputs and apply the boundary conditions (see :func:`solve_network`).
 
@@ -180,19 +213,31 @@ def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *,
     shape = np.asarray(graph.shape_m, dtype=float)
     if len(shape) and (not np.all(np.isfinite(shape)) or np.any(shape <= 0)):
         raise ValueError("branch geometric factors S_ij / l_ij must be finite and positive")
-    owner, names, (face_i, face_k, face_s) = _check_electrodes(n, potentials)
+    currents = {} if currents is None else currents
+    owner, names, values, (face_i, face_k, face_s) = _check_electrodes(n, potentials, currents)
+    n_pot, n_el = len(potentials), len(names)
     f = np.zeros(n) if injected_A is None else np.asarray(injected_A, dtype=float).copy()
     if f.shape != (n,) or not np.all(np.isfinite(f)):
         raise ValueError(f"injected_A must be a finite array of shape ({n},)")
     c = shape / rho_e
     i, j = pairs[:, 0], pairs[:, 1]
-    adj = sp.csr_matrix((np.ones(len(pairs), dtype=np.int8), (i, j)), shape=(n, n))
-    _, label = connected_components(adj, directed=False)
-    fixed = owner >= 0
-    touching = np.zeros(label.max() + 1, dtype=bool)
-    touching[label[fixed]] = True
-    touching[label[face_i]] = True
-    is_floating = ~touching[label]
+    # clusters, a driven electrode joining the elements it holds or faces (its node: n + its index)
+    held = np.nonzero(owner >= 0)[0]
+    ei = np.concatenate([i, held, face_i])
+    ej = np.concatenate([j, n + owner[held], n + face_k])
+    adj = sp.csr_matrix((np.ones(len(ei), dtype=np.int8), (ei, ej)), shape=(n + n_el, n + n_el))
+    _, label_all = connected_components(adj, directed=False)
+    # a cluster is grounded when it holds an element or a face branch of a potential electrode
+    grounded = np.zeros(label_all.max() + 1, dtype=bool)
+    grounded[label_all[n + np.arange(n_pot)]] = True
+    for k in range(n_pot, n_el):
+        if not grounded[label_all[n + k]]:
+            raise ValueError(f"current electrode {names[k]!r} is not joined to any electrode with an imposed "
+                             "potential: the current has nowhere to return (add a grounded electrode, "
+                             "potentials={name: (where, 0.0)}, on the same body)")
+    label = label_all[:n]
+    fixed = (owner >= 0) & (owner < n_pot)
+    is_floating = ~grounded[label]
     n_float = int(is_floating.sum())
     if n_float and floating == "refuse":
         raise ValueError(f"{n_float} elements form clusters that touch no electrode (floating); "
@@ -200,36 +245,45 @@ def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *,
     if np.any(f[is_floating] != 0):
         raise ValueError("current is injected into a floating cluster: it has nowhere to go")
     u = np.zeros(n)
-    values = np.array([potentials[k][1] for k in names], dtype=float)
-    u[fixed] = values[owner[fixed]]
-    free = np.nonzero(~fixed & ~is_floating)[0]
-    nf = len(free)
+    volts = np.where(np.arange(n_el) < n_pot, values, 0.0)
+    u[fixed] = volts[owner[fixed]]
+    driven_el = owner >= n_pot
+    free = np.nonzero(~fixed & ~driven_el & ~is_floating)[0]
+    nf, nd = len(free), n_el - n_pot
+    nu = nf + nd
     pos = np.full(n, -1, dtype=np.int64)
     pos[free] = np.arange(nf)
-    pi, pj = pos[i], pos[j]
-    both = (pi >= 0) & (pj >= 0)
+    pos[driven_el] = nf + owner[driven_el] - n_pot
+    node = np.concatenate([np.full(n_pot, -1), nf + np.arange(nd)])  # each electrode's unknown (-1: imposed)
     face_c = face_s / rho_e  # face branches: element to its face's potential
-    diag = (np.bincount(i, c, n) + np.bincount(j, c, n) + np.bincount(face_i, face_c, n))[free]
-    cb = c[both]
-    rows = np.concatenate([pi[both], pj[both], np.arange(nf)])
-    cols = np.concatenate([pj[both], pi[both], np.arange(nf)])
-    Kff = sp.csr_matrix((np.concatenate([-cb, -cb, diag]), (rows, cols)), shape=(nf, nf))
-    # f_f - K_fd u_d: a branch from a free element to an imposed one adds c u_d to the free element
-    rhs = f[free].copy()
-    a = (pi >= 0) & fixed[j]
-    rhs += np.bincount(pi[a], c[a] * u[j[a]], nf)
-    a = (pj >= 0) & fixed[i]
-    rhs += np.bincount(pj[a], c[a] * u[i[a]], nf)
-    # face branches: a diagonal term (above) and a source at free elements
-    pf = pos[face_i]
-    a = pf >= 0
-    rhs += np.bincount(pf[a], face_c[a] * values[face_k[a]], nf)
+    # every conductance between two unknowns p != q, or from an unknown p to an imposed potential v
+    pi, pj = pos[i], pos[j]
+    pf, qf = pos[face_i], node[face_k]
+    a_p = np.concatenate([pi, pf])
+    a_q = np.concatenate([pj, qf])
+    a_c = np.concatenate([c, face_c])
+    v_p = np.concatenate([u[i], u[face_i]])  # the imposed potential at either end, where it is imposed
+    v_q = np.concatenate([u[j], volts[face_k]])
+    both = (a_p >= 0) & (a_q >= 0) & (a_p != a_q)
+    one_p = (a_p >= 0) & (a_q < 0)  # p an unknown, q imposed
+    one_q = (a_q >= 0) & (a_p < 0)
+    diag = np.zeros(nu)
+    diag += np.bincount(a_p[both], a_c[both], nu) + np.bincount(a_q[both], a_c[both], nu)
+    diag += np.bincount(a_p[one_p], a_c[one_p], nu) + np.bincount(a_q[one_q], a_c[one_q], nu)
+    rows = np.concatenate([a_p[both], a_q[both], np.arange(nu)])
+    cols = np.concatenate([a_q[both], a_p[both], np.arange(nu)])
+    cb = a_c[both]
+    Kff = sp.csr_matrix((np.concatenate([-cb, -cb, diag]), (rows, cols)), shape=(nu, nu))
+    rhs = np.zeros(nu)
+    rhs += np.bincount(pos[pos >= 0], f[pos >= 0], nu)
+    rhs += np.bincount(a_p[one_p], a_c[one_p] * v_q[one_p], nu) + np.bincount(a_q[one_q], a_c[one_q] * v_p[one_q], nu)
+    rhs[nf:] += values[n_pot:]
     return ReducedSystem(Kff, rhs, free, u, f, c, pairs, owner, names, values, label, is_floating, face_i, face_k,
-                         face_c)
+                         face_c, n_pot, pos)
 
 
-def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, method: str = "amg-cg",
-                  rtol: float = 1e-10, floating: str = "exclude",
+def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, currents: dict | None = None,
+                  method: str = "amg-cg", rtol: float = 1e-10, floating: str = "exclude",
                   reuse: NetworkSolution | None = None) -> NetworkSolution:
     """Solve the resistor network of ``graph`` for resistivity ``rho_e`` [ohm m].
 
@@ -237,8 +291,13 @@ def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, met
     ----------
     graph : :class:`~dem.graph.TransportGraph`.
     rho_e : electrical resistivity [ohm m], finite and > 0.
-    potentials : ``{name: (indices or boolean mask, potential [V])}``.
+    potentials : ``{name: (indices, boolean mask or FaceElectrode, potential [V])}``, electrodes at an imposed
+        potential.
     injected_A : optional ``(n,)`` currents injected at elements [A] (positive into the network).
+    currents : ``{name: (indices, boolean mask or FaceElectrode, current [A])}``, current-driven electrodes:
+        each an equipotential (its elements, or its face, share one potential) into which the given total
+        current flows; the potential is found (``electrode_potential_V``).  Each must be joined to an electrode
+        of ``potentials`` (the return path).  One solve, whatever their number.
     method, rtol : linear solver (see :mod:`solvers`).  ``rtol`` bounds the residual; the resistance, from
         the dissipated power, is quadratic in the solver's error (at rtol 1e-6 it is within 1e-10 of a tight
         solve: ``reports/bench/bench.md``).
@@ -249,33 +308,41 @@ def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, met
         the same or a subset of its own (elements that came loose); otherwise the network is solved afresh.
         The answer is the same either way, to ``rtol``.
     """
-    rs = reduce_network(graph, rho_e, potentials, injected_A, floating=floating)
+    rs = reduce_network(graph, rho_e, potentials, injected_A, currents=currents, floating=floating)
     u = rs.u.copy()
     result = solver = None
-    if len(rs.free):
+    x = np.zeros(0)
+    if rs.Kff.shape[0]:
         x0 = None
         old = None if reuse is None or reuse.solver is None or reuse.solver.method != method else reuse.free
-        if old is not None and len(old):
+        driven = [rs.names[k] for k in rs.driven]
+        if old is not None and len(old) and list(reuse.driven) == driven:
             # where this network's free elements sit among the old ones (fewer if some came loose since)
             keep = np.minimum(np.searchsorted(old, rs.free), len(old) - 1)
-            if np.array_equal(old[keep], rs.free):
+            if np.array_equal(old[keep], rs.free) and (not driven or len(keep) == len(old)):
                 solver = reuse.solver.updated(rs.Kff, keep=None if len(keep) == len(old) else keep, rtol=rtol)
-                x0 = reuse.potential_V[rs.free]
+                x0 = np.concatenate([reuse.potential_V[rs.free],
+                                     [reuse.electrode_potential_V[k] for k in driven]])
                 x0 = x0 if np.all(np.isfinite(x0)) else None
         if solver is None:
             solver = LinearSolver(rs.Kff, method=method, rtol=rtol)
         result = solver.solve(rs.rhs, x0=x0)
-        u[rs.free] = result.x
-    return _finish(rs, u, result, solver)
+        x = result.x
+        u[rs.free] = x[:len(rs.free)]
+        held = rs.owner >= rs.n_potential
+        u[held] = x[len(rs.free) + rs.owner[held] - rs.n_potential]
+    return _finish(rs, u, x[len(rs.free):], result, solver)
 
 
-def _finish(rs: ReducedSystem, u, result, solver=None) -> NetworkSolution:
+def _finish(rs: ReducedSystem, u, x_driven, result, solver=None) -> NetworkSolution:
     pairs = rs.pairs
     n = len(u)
     u[rs.floating] = 0.0
+    volts = rs.values.copy()  # each electrode's potential: imposed, or solved for
+    volts[rs.n_potential:] = x_driven
     du = u[pairs[:, 0]] - u[pairs[:, 1]]
     w = rs.c * du  # from pairs[:, 0] to pairs[:, 1]
-    fv = rs.values[rs.face_k]
+    fv = volts[rs.face_k]
     wf = rs.face_c * (fv - u[rs.face_i])  # face branches: from the face into the element
     # K u - f, from the branches (face branches as currents delivered to their elements): > 0 where current
     # leaves a node into the network
@@ -285,18 +352,21 @@ def _finish(rs: ReducedSystem, u, result, solver=None) -> NetworkSolution:
         + np.bincount(rs.face_k, wf, len(rs.names))
     currents = {k: float(per_owner[idx]) for idx, k in enumerate(rs.names)}
     wmax = max(float(np.max(np.abs(w))) if len(w) else 0.0, float(np.max(np.abs(wf))) if len(wf) else 0.0)
-    kcl = float(np.max(np.abs(reaction[rs.free])) / wmax) if (len(rs.free) and wmax > 0) else 0.0
+    # Kirchhoff at every unknown: the free elements, and each driven electrode (its current in, its branches out)
+    balance = np.concatenate([reaction[rs.free], per_owner[rs.n_potential:] - rs.values[rs.n_potential:]])
+    kcl = float(np.max(np.abs(balance)) / wmax) if (len(balance) and wmax > 0) else 0.0
     members = [np.concatenate([np.nonzero(rs.owner == k)[0], rs.face_i[rs.face_k == k]]) for k in range(len(rs.names))]
-    resistance = _resistance(rs.label, members, rs.names, rs.values, currents)
+    resistance = _resistance(rs.label, members, rs.names, volts, currents)
     face_power = np.bincount(rs.face_i, wf * (fv - u[rs.face_i]), n)
     if len(rs.names) == 2 and np.isfinite(resistance) and not np.any(rs.f):
         # Thomson: R = dV^2 / P with P = sum c du^2, a sum of positive terms; the electrode current (a
         # reaction, a difference of nearly equal terms next to strong branches) loses digits to cancellation
-        dv = float(rs.values.max() - rs.values.min())
+        dv = float(volts.max() - volts.min())
         resistance = dv * dv / (float(np.sum(w * du)) + float(face_power.sum()))
     u[rs.floating] = np.nan
     return NetworkSolution(u, w, currents, resistance, kcl, int(rs.floating.sum()), rs.floating, result,
-                           solver, rs.free, face_power)
+                           solver, rs.free, face_power, dict(zip(rs.names, map(float, volts), strict=True)),
+                           tuple(rs.names[k] for k in rs.driven))
 
 
 def _resistance(label, members, names, values, currents) -> float:

@@ -18,8 +18,9 @@ Richardson extrapolation).
 
 from .conduction import ConductionResult, solve_conduction
 from .heat import HeatResult, solve_heat
-from .mesh import FemMesh, line_points, load_mesh, point_values
+from .mesh import FemMesh, face_mean, line_points, load_mesh, point_values, quadrature, region_mean
 from .refinement import Refinement, fit_order, refinement_study
 
-__all__ = ["ConductionResult", "FemMesh", "HeatResult", "Refinement", "fit_order", "line_points", "load_mesh",
-           "point_values", "refinement_study", "solve_conduction", "solve_heat"]
+__all__ = ["ConductionResult", "FemMesh", "HeatResult", "Refinement", "face_mean", "fit_order", "line_points",
+           "load_mesh", "point_values", "quadrature", "refinement_study", "region_mean", "solve_conduction",
+           "solve_heat"]

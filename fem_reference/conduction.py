@@ -26,12 +26,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import scipy.sparse as sp
 from skfem import Basis, BilinearForm, ElementTetP1, ElementTetP2
 from skfem.helpers import dot, grad
 
 from solvers import LinearSolver, SolveResult
 
-from .mesh import FemMesh, line_points, load_mesh, point_values
+from .mesh import FemMesh, face_mean, line_points, load_mesh, point_values
 
 
 @BilinearForm
@@ -56,11 +57,16 @@ class ConductionResult:
     fem: FemMesh
     basis: Basis
     rho_e: float                          #: electrical resistivity [ohm m]
-    potentials: dict[str, float]          #: imposed potential of each electrode [V]
+    potentials: dict[str, float]          #: potential of each electrode [V]: imposed, or found (current-driven)
     potential_V: np.ndarray               #: nodal potential [V]
     electrode_current_A: dict[str, float]  #: current into the body through each electrode [A]
     solve: SolveResult
     timings_s: dict[str, float] = field(default_factory=dict)
+    driven: tuple = ()                    #: the current-driven electrodes
+
+    def face_mean(self, face: str | tuple) -> float:
+        """Mean potential [V] over a physical surface (or several): ``int V dA / int dA``."""
+        return face_mean(self.fem, self.basis, self.potential_V, face)
 
     @property
     def ndofs(self) -> int:
@@ -110,8 +116,8 @@ def electrode_faces(potentials: dict, what: str = "potentials") -> dict[str, tup
 
 
 def solve_conduction(mesh: str | Path | FemMesh, rho_e: float, potentials: dict, order: int = 1,
-                     method: str = "auto", rtol: float = 1e-10) -> ConductionResult:
-    """Solve steady conduction with Dirichlet electrodes.
+                     method: str = "auto", rtol: float = 1e-10, currents: dict | None = None) -> ConductionResult:
+    """Solve steady conduction with Dirichlet electrodes, and current-driven ones.
 
     Parameters
     ----------
@@ -126,6 +132,11 @@ def solve_conduction(mesh: str | Path | FemMesh, rho_e: float, potentials: dict,
     method, rtol
         Linear solver (a :data:`solvers.METHODS` name; ``"auto"``: direct up to 20 000 unknowns, else
         AMG-CG) and its relative tolerance.
+    currents
+        ``{electrode name: (physical surface name(s), current [A])}``: perfect electrodes driven by a total
+        current into the body.  The DOFs of each such surface share one unknown potential (the surface is an
+        equipotential, as a DEM current electrode is), found in the same single solve; the result's
+        ``potentials`` holds it.  At least one electrode of ``potentials`` is needed as the return path.
     """
     t0 = time.perf_counter()
     fem = mesh if isinstance(mesh, FemMesh) else load_mesh(mesh)
@@ -133,29 +144,44 @@ def solve_conduction(mesh: str | Path | FemMesh, rho_e: float, potentials: dict,
     if order not in (1, 2):
         raise ValueError(f"order must be 1 or 2, got {order!r}")
     spec = electrode_faces(potentials)
+    driven = electrode_faces(currents, "currents") if currents else {}
+    both = sorted(set(spec) & set(driven))
+    if both:
+        raise ValueError(f"electrodes {both} are given both a potential and a current: give each one of them")
     t1 = time.perf_counter()
     basis = Basis(fem.mesh, ElementTetP2() if order == 2 else ElementTetP1())
     K = ((1.0 / rho_e) * _laplace.assemble(basis)).tocsr()
     t2 = time.perf_counter()
 
     electrode_dofs = {e: basis.get_dofs(np.concatenate([fem.facets(f) for f in faces])).all()
-                      for e, (faces, _) in spec.items()}
+                      for e, (faces, _) in {**spec, **driven}.items()}
     values = {e: v for e, (_, v) in spec.items()}
     V = np.zeros(basis.N)
     owner = np.full(basis.N, "", dtype=object)
     for e, d in electrode_dofs.items():
-        clash = [o for o in set(owner[d]) - {""} if values[o] != values[e]]
+        clash = [o for o in set(owner[d]) - {""} if o in driven or e in driven or values[o] != values[e]]
         if clash:
             raise ValueError(f"electrodes {e!r} and {clash[0]!r} touch but have different potentials")
-        owner[d], V[d] = e, values[e]
-    D = np.unique(np.concatenate(list(electrode_dofs.values())))
-    free = np.setdiff1d(np.arange(basis.N), D)
-    solver = LinearSolver(K[free][:, free], method=method, rtol=rtol)
-    result = solver.solve(-(K[free][:, D] @ V[D]))
-    V[free] = result.x
+        owner[d] = e
+        if e in values:
+            V[d] = values[e]
+    D = np.unique(np.concatenate([electrode_dofs[e] for e in spec]))
+    lumped = np.concatenate([electrode_dofs[e] for e in driven]) if driven else np.zeros(0, dtype=np.int64)
+    free = np.setdiff1d(np.arange(basis.N), np.concatenate([D, lumped]))
+    # unknowns: the free DOFs, then one potential per driven electrode (P: unknowns -> DOFs)
+    nf, nd = len(free), len(driven)
+    rows = np.concatenate([free, lumped])
+    cols = np.concatenate([np.arange(nf)] + [np.full(len(electrode_dofs[e]), nf + k) for k, e in enumerate(driven)])
+    P = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(basis.N, nf + nd))
+    rhs = -(P.T @ (K[:, D] @ V[D]))
+    rhs[nf:] += [i for _, i in driven.values()]
+    solver = LinearSolver((P.T @ K @ P).tocsr(), method=method, rtol=rtol)
+    result = solver.solve(rhs)
+    V += P @ result.x
+    values.update({e: float(result.x[nf + k]) for k, e in enumerate(driven)})
     t3 = time.perf_counter()
 
     r = K @ V
     currents = {e: float(r[d].sum()) for e, d in electrode_dofs.items()}
     timings = {"load": t1 - t0, "assemble": t2 - t1, "solve": t3 - t2}
-    return ConductionResult(fem, basis, rho_e, values, V, currents, result, timings)
+    return ConductionResult(fem, basis, rho_e, values, V, currents, result, timings, tuple(driven))

@@ -26,6 +26,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 from skfem import BilinearForm, LinearForm
 from skfem.helpers import dot, grad
 
@@ -33,7 +34,7 @@ from materials import Material, as_material
 from solvers import LinearSolver
 
 from .conduction import ConductionResult, check_property, electrode_faces
-from .mesh import line_points, point_values, probe_matrix
+from .mesh import face_mean, line_points, point_values, probe_matrix
 
 #: the time schemes, by name: theta
 SCHEMES = {"backward-euler": 1.0, "crank-nicolson": 0.5}
@@ -80,6 +81,10 @@ class HeatResult:
         """``(joule - stored - boundary) / joule``, signed (0 without heat)."""
         return (self.joule_J - self.stored_J - self.boundary_J) / self.joule_J if self.joule_J else 0.0
 
+    def face_mean(self, face: str | tuple) -> float:
+        """Mean temperature rise [K] at ``t_end`` over a physical surface (or several)."""
+        return face_mean(self.cond.fem, self.cond.basis, self.rise_K, face)
+
     def probe(self, points) -> np.ndarray:
         """Temperature rise [K] at ``t_end`` at points ``(k, 3)`` [m]."""
         return point_values(self.cond.basis, self.rise_K, points)
@@ -93,7 +98,7 @@ class HeatResult:
 def solve_heat(cond: ConductionResult, material: Material, *, t_end_s: float, dt_s: float, eta: float = 1.0,
                scheme: str = "crank-nicolson", T0_K: float = 293.15, fixed: dict | None = None,
                probes: dict[str, np.ndarray] | None = None, method: str = "auto",
-               rtol: float = 1e-12) -> HeatResult:
+               rtol: float = 1e-12, conduction: bool = True) -> HeatResult:
     """Joule heating from a conduction solution.
 
     Parameters
@@ -116,9 +121,18 @@ def solve_heat(cond: ConductionResult, material: Material, *, t_end_s: float, dt
         Name -> point ``(3,)`` [m] whose temperature rise is recorded at every step.
     method, rtol
         Linear solver (:mod:`solvers`).
+    conduction
+        ``False``: no heat flows (``lam`` is not needed, nor read): ``M dT/dt = q``, which every theta scheme
+        integrates exactly (the source is constant), so ``dt_s`` only samples the history.  Held surfaces
+        need conduction.
     """
     t0 = time.perf_counter()
-    material = as_material(material, "solve_heat").require("rho_c", "c", "lam", by="solve_heat")
+    if not isinstance(conduction, (bool, np.bool_)):
+        raise ValueError(f"conduction must be True or False, got {conduction!r}")
+    material = as_material(material, "solve_heat").require("rho_c", "c", *(("lam",) if conduction else ()),
+                                                           by="solve_heat")
+    if fixed and not conduction:
+        raise ValueError("fixed: held surfaces exchange heat by conduction only; with conduction=False give none")
     rho_c, c, lam = material.rho_c, material.c, material.lam
     t_end = check_property(t_end_s, "t_end_s", "s")
     dt = check_property(dt_s, "dt_s", "s")
@@ -137,7 +151,7 @@ def solve_heat(cond: ConductionResult, material: Material, *, t_end_s: float, dt
     basis = cond.basis
     sigma = 1.0 / cond.rho_e
     M = (rho_c * c) * _mass.assemble(basis).tocsr()
-    A = lam * _stiffness.assemble(basis).tocsr()
+    A = lam * _stiffness.assemble(basis).tocsr() if conduction else sp.csr_matrix((basis.N, basis.N))
     q = eta * sigma * _joule.assemble(basis, gV=basis.interpolate(cond.potential_V))
     L = (M / dt + theta * A).tocsr()
     R = (M / dt - (1.0 - theta) * A).tocsr()

@@ -199,3 +199,34 @@ def _locate(mesh, mapping, x: np.ndarray, k: int = 24, tol: float = 1e-9):
     if np.any(bad):
         raise ValueError(f"points outside the mesh (coordinates in m): {x[bad][:5].tolist()}")
     return cells, X
+
+
+def face_mean(fem: FemMesh, basis, u: np.ndarray, face) -> float:
+    """Mean of the field ``u`` (of ``basis``) over a physical surface or a tuple of them: ``int u dA / int dA``
+    (on a curved mesh the facets' own isoparametric map)."""
+    from skfem import FacetBasis, Functional
+
+    faces = (face,) if isinstance(face, str) else tuple(face)
+    fb = FacetBasis(fem.mesh, basis.elem, facets=np.concatenate([fem.facets(f) for f in faces]))
+    integral = Functional(lambda w: w["u"]).assemble(fb, u=fb.interpolate(u))
+    area = Functional(lambda w: 1.0 + 0.0 * w.x[0]).assemble(fb)
+    return float(integral / area)
+
+
+def quadrature(basis) -> tuple[np.ndarray, np.ndarray]:
+    """The quadrature points ``(q, 3)`` [m] of ``basis`` and their weights ``(q,)`` [m^3]: volume integrals as
+    weighted sums (region means, fits over a slab)."""
+    x = basis.mapping.F(basis.X).reshape(3, -1).T
+    return x, np.asarray(basis.dx).ravel()
+
+
+def region_mean(basis, u: np.ndarray, inside) -> tuple[float, float]:
+    """Volume mean of the field ``u`` over the points where ``inside(x (q, 3)) -> (q,) bool`` holds, from the
+    quadrature points: ``(mean, volume [m^3])``.  A region whose boundary cuts cells is integrated to the
+    resolution of the quadrature (first order in h at the region's edge)."""
+    x, w = quadrature(basis)
+    m = np.asarray(inside(x), dtype=bool)
+    if not m.any():
+        raise ValueError("the region holds no quadrature point of the mesh: is it inside the solid?")
+    v = np.asarray(basis.interpolate(u)).ravel()
+    return float(np.sum(w[m] * v[m]) / np.sum(w[m])), float(np.sum(w[m]))

@@ -122,3 +122,30 @@ def test_bad_order_and_probe_outside(small_rod):
     res = solve_conduction(small_rod, 1e-6, ROD_BC)
     with pytest.raises(ValueError, match="points outside the mesh"):
         res.probe([[0, 0, 6 * MM]])
+
+
+def test_current_drive_and_face_means(tmp_path):
+    """A current I into the top face (an equipotential), the bottom grounded: V_top = I R, the field that of
+    the voltage drive; the side's mean potential is V_top / 2 (linear field); P1 is exact for it on a box."""
+    from fem_reference import region_mean
+
+    box = Solid("bar", base=Box([0, 0, 0], [4 * MM, 1 * MM, 1 * MM]), faces=dict.fromkeys(("xmin", "xmax", "ymin")))
+    path = box.mesh(0.4 * MM, order=1, path=tmp_path / "bar.msh")
+    r = RHO_E * 4 * MM / (1 * MM) ** 2
+    res = solve_conduction(path, RHO_E, {"g": ("xmin", 0.0)}, currents={"in": ("xmax", 0.3)}, order=1, method="direct")
+    assert res.potentials["in"] == pytest.approx(0.3 * r, rel=1e-12) and res.driven == ("in",)
+    assert res.electrode_current_A["in"] == pytest.approx(0.3, rel=1e-12)
+    assert res.resistance_ohm == pytest.approx(r, rel=1e-12)
+    assert res.face_mean("ymin") == pytest.approx(0.15 * r, rel=1e-12)
+    mean, vol = region_mean(res.basis, res.potential_V, lambda x: x[:, 1] < 2 * MM)  # the whole bar
+    assert mean == pytest.approx(0.15 * r, rel=1e-12) and vol == pytest.approx(4 * MM**3, rel=1e-12)
+    volt = solve_conduction(path, RHO_E, {"g": ("xmin", 0.0), "in": ("xmax", res.potentials["in"])}, order=1,
+                            method="direct")
+    np.testing.assert_allclose(res.potential_V, volt.potential_V, rtol=1e-10)
+    # a curved P2 face mean: the rod's top face at 1 V, its side at the mean of z / l
+    p2 = _rod(0.5 * MM, 2, tmp_path)
+    assert p2.face_mean("top") == pytest.approx(1.0, rel=1e-12)
+    # (the curved P2 field is z / l to the quadrature's variational crime, 5e-6 here; the side mean: -4.4e-7)
+    assert p2.face_mean("side") == pytest.approx(0.5, abs=2e-6)
+    with pytest.raises(ValueError, match="nowhere|both a potential and a current"):
+        solve_conduction(path, RHO_E, {"g": ("xmin", 0.0)}, currents={"g": ("xmax", 1.0)})

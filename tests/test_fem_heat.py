@@ -74,3 +74,18 @@ def test_bad_input(rod_p2, kw, match):
     args = {"material": MAT, "t_end_s": 0.01, "dt_s": 1e-3} | kw
     with pytest.raises((ValueError, KeyError), match=match):
         solve_heat(rod_p2, **args)
+
+
+def test_without_conduction_the_rise_is_exact_at_any_step(rod_p2):
+    """conduction=False: no lam needed, the uniform rise of the rod for one step as for ten; held faces are
+    refused (they exchange heat by conduction only)."""
+    expected = (1.0 / ROD_R) * 0.01 / (RHO_C * C * ROD_VOL)
+    mat = Material("no lam", rho_e=RHO_E, rho_c=RHO_C, c=C)
+    one, ten = (solve_heat(rod_p2, mat, t_end_s=0.01, dt_s=dt, T0_K=T0, conduction=False) for dt in (0.01, 1e-3))
+    for heat in (one, ten):
+        assert heat.mean_rise_K[-1] == pytest.approx(expected, rel=1e-9)
+    np.testing.assert_allclose(one.rise_K, ten.rise_K, rtol=1e-9)
+    heat = ten
+    assert heat.face_mean("top") == pytest.approx(expected, rel=1e-4)
+    with pytest.raises(ValueError, match="conduction"):
+        solve_heat(rod_p2, mat, t_end_s=0.01, dt_s=1e-3, conduction=False, fixed=ENDS)

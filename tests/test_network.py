@@ -186,3 +186,65 @@ def test_reuse_gives_the_fresh_answer(rod, loose):
     assert (again.n_floating > first.n_floating) == loose
     assert again.resistance_ohm == pytest.approx(fresh.resistance_ohm, rel=1e-12)
     np.testing.assert_allclose(again.potential_V[again.free], fresh.potential_V[fresh.free], rtol=0, atol=1e-8)
+
+
+def test_current_drive_on_a_chain_is_ohms_law():
+    """A current I into node 10 of a chain of equal resistors, node 0 grounded: V = I R, linear in between,
+    and the electrode's current is I; one solve."""
+    g = chain(11, shape=2e-3)
+    r = 10 * RHO / 2e-3
+    sol = solve_network(g, RHO, {"ground": ([0], 0.0)}, currents={"drive": ([10], 0.25)}, method="direct")
+    assert sol.electrode_potential_V["drive"] == pytest.approx(0.25 * r, rel=1e-12)
+    np.testing.assert_allclose(sol.potential_V, np.linspace(0, 0.25 * r, 11), rtol=1e-12)
+    assert sol.electrode_current_A["drive"] == pytest.approx(0.25, rel=1e-12)
+    assert sol.electrode_current_A["ground"] == pytest.approx(-0.25, rel=1e-12)
+    assert sol.resistance_ohm == pytest.approx(r, rel=1e-12) and sol.driven == ("drive",)
+    assert sol.kcl_residual < 1e-12
+
+
+def test_current_drive_equals_the_voltage_drive_that_gives_that_current(rod, laguerre_rod):
+    """An equipotential electrode carrying I is the voltage drive whose current is I: the same field, to the
+    solver's tolerance, for the elements touching a face (dem-paper) and for a face itself (dem-laguerre)."""
+    from dem import face_electrode
+
+    d, g, bot, top = rod
+    ld, lg = laguerre_rod
+    for graph, hi, lo in ((g, top, bot), (lg, face_electrode(lg, "top"), face_electrode(lg, "bottom"))):
+        volt = solve_network(graph, RHO, {"top": (hi, 1.0), "bottom": (lo, 0.0)}, rtol=1e-13)
+        amp = solve_network(graph, RHO, {"bottom": (lo, 0.0)}, currents={"top": (hi, volt.electrode_current_A["top"])},
+                            rtol=1e-13)
+        assert amp.electrode_potential_V["top"] == pytest.approx(1.0, rel=1e-9)
+        np.testing.assert_allclose(amp.potential_V, volt.potential_V, atol=1e-9)
+        assert amp.resistance_ohm == pytest.approx(volt.resistance_ohm, rel=1e-9)
+        assert amp.kcl_residual < 1e-8
+
+
+def test_two_current_electrodes_superpose(rod):
+    """Two driven electrodes and a ground: the field of both currents is the sum of the fields of each."""
+    d, g, bot, top = rod
+    mid = np.nonzero(np.abs(d.x[:, 2] - 2.5e-3) < 0.5 * d.rbar)[0]
+    both = solve_network(g, RHO, {"g": (bot, 0.0)}, currents={"t": (top, 2.0), "m": (mid, -0.5)}, rtol=1e-13)
+    one = solve_network(g, RHO, {"g": (bot, 0.0)}, currents={"t": (top, 2.0), "m": (mid, 0.0)}, rtol=1e-13)
+    two = solve_network(g, RHO, {"g": (bot, 0.0)}, currents={"t": (top, 0.0), "m": (mid, -0.5)}, rtol=1e-13)
+    scale = np.nanmax(np.abs(both.potential_V))
+    np.testing.assert_allclose(both.potential_V, one.potential_V + two.potential_V, atol=1e-9 * scale)
+    assert both.electrode_current_A["g"] == pytest.approx(-1.5, rel=1e-9)
+    # an electrode carrying no current is an equipotential patch at the field's local potential
+    assert np.ptp(one.potential_V[mid]) == 0.0
+
+
+def test_current_drive_needs_a_return_path_and_one_value_per_electrode(rod):
+    d, g, bot, top = rod
+    with pytest.raises(ValueError, match="nowhere to return"):
+        solve_network(g, RHO, {}, currents={"t": (top, 1.0), "b": (bot, -1.0)})
+    with pytest.raises(ValueError, match="both a potential and a current"):
+        solve_network(g, RHO, {"t": (top, 1.0), "b": (bot, 0.0)}, currents={"t": (top, 1.0)})
+    with pytest.raises(ValueError, match="current must be finite"):
+        solve_network(g, RHO, {"b": (bot, 0.0)}, currents={"t": (top, float("nan"))})
+
+
+def test_reuse_with_a_current_drive(rod):
+    d, g, bot, top = rod
+    a = solve_network(g, RHO, {"b": (bot, 0.0)}, currents={"t": (top, 1.0)})
+    b = solve_network(g, RHO, {"b": (bot, 0.0)}, currents={"t": (top, 3.0)}, reuse=a)
+    np.testing.assert_allclose(b.potential_V, 3 * a.potential_V, rtol=1e-8)

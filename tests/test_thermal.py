@@ -319,3 +319,39 @@ def test_bad_source_shape(rod):
         th.simulate(rod["g"], np.ones(3), MAT, t_end_s=0.01, dt_s=1e-3)
     with pytest.raises(ValueError, match="dt_s is required"):
         th.simulate(rod["g"], rod["sol"], MAT, t_end_s=0.01, scheme="backward-euler")
+
+
+# -- held faces (dem-laguerre: boundary branches lam a_i / h_i to the face's temperature) ---------------------
+def test_held_faces_give_the_parabola_of_a_heated_bar(laguerre_bar):
+    """The 4 x 1 x 1 mm bar, 1 V along x, both end faces held at 300 K: steady T = T0 + s x (L - x) / (2 lam),
+    s = sigma (V / L)^2.  With the end faces themselves held (dem-laguerre) the steady field is within 0.3 % of
+    the rise's maximum at N = 1000 (measured 0.28 %; 0.11 % at 4000), all the Joule power leaves through the
+    faces, and a long implicit run reaches that state with its energy balanced to round-off."""
+    import scipy.sparse.linalg as spla
+
+    from dem import Box, electrodes, face_electrode
+
+    bar = Box((0, 0, 0), (4e-3, 1e-3, 1e-3))
+    d, g = laguerre_bar
+    sol = solve_network(g, RHO_E, electrodes(g, d, bar, {"hi": ("xmax", 1.0), "lo": ("xmin", 0.0)}), rtol=1e-13)
+    q = th.joule_sources(g, sol)
+    held = {"a": (face_electrode(g, "xmin"), 300.0), "b": (face_electrode(g, "xmax"), 300.0)}
+    s = th.thermal_system(g, MAT, q, fixed=held)
+    fi, Gff, _ = s.reduced()
+    assert len(fi) == d.n and len(s.face_i) > 0  # the elements stay free
+    T = np.full(d.n, 300.0)
+    T += spla.spsolve(Gff.tocsc(), s.rate(T))
+    L, src = 4e-3, (1.0 / 4e-3) ** 2 / RHO_E
+    exact = 300.0 + src * d.x[:, 0] * (L - d.x[:, 0]) / (2 * MAT.lam)
+    top = src * L**2 / (8 * MAT.lam)
+    assert np.abs(T - exact).max() < 3e-3 * top
+    assert s.face_heat_W(T) == pytest.approx(q.sum(), rel=1e-10)
+    res = th.integrate(s, t_end_s=5.0, dt_s=0.05, scheme="backward-euler", T0_K=300.0)
+    assert res.energy_error < 1e-12
+    assert np.abs(res.temperature_K - T).max() < 1e-4 * top
+    explicit = th.integrate(s, t_end_s=0.05, scheme="explicit", T0_K=300.0)  # dt_monotone
+    assert explicit.energy_error < 1e-12 and explicit.boundary_J[-1] > 0
+    # the faces' boundary branches tighten the explicit bound, and need conduction
+    assert th.step_bounds(s).dt_eigen_s < th.step_bounds(th.thermal_system(g, MAT, q)).dt_eigen_s
+    with pytest.raises(ValueError, match="held face exchanges heat by conduction"):
+        th.thermal_system(g, MAT, q, fixed=held, conduction=False)

@@ -24,7 +24,7 @@ def modal_rise(system: ThermalSystem, T0: np.ndarray, max_free: int):
     s = 1.0 / np.sqrt(Cf)
     lam, V = np.linalg.eigh((sp.diags(s) @ Gff @ sp.diags(s)).toarray())
     lam = np.clip(lam, 0.0, None)
-    coef = V.T @ (s * (system.q - system.G @ T0)[fi])
+    coef = V.T @ (s * system.rate(T0)[fi])
 
     def rise(t: float) -> np.ndarray:
         lt = lam * t
@@ -41,7 +41,7 @@ def exact_rise(system: ThermalSystem, T0_K, times_s, *, method: str = "expm", ma
     ``(len(times_s), n)``; ``T0_K`` the initial temperature [K] (scalar or (n,)).
 
     ``method="expm"``: ``scipy.sparse.linalg.expm_multiply`` on the affine system augmented by one row
-    (``y' = [[-C^-1 G_ff, C^-1 b], [0, 0]] y``, ``b = q - G T0``); sparse, any size, cost ~ ``lambda_max t``
+    (``y' = [[-C^-1 G_ff, C^-1 b], [0, 0]] y``, ``b = q - G T0`` plus the held faces' pull); sparse, any size, cost ~ ``lambda_max t``
     matrix-vector products.  ``method="modal"``: with ``A = C^-1/2 G_ff C^-1/2 = V diag(lam) V^T``,
     ``C^1/2 (T - T0)_f = V diag((1 - exp(-lam t)) / lam) V^T C^-1/2 b_f``; dense, up to ``max_free`` free
     elements, any horizon.
@@ -56,7 +56,7 @@ def exact_rise(system: ThermalSystem, T0_K, times_s, *, method: str = "expm", ma
     if method != "expm":
         raise ValueError(f"method must be 'expm' or 'modal', got {method!r}")
     fi, Gff, Cf = system.reduced()
-    b = (system.q - system.G @ T0)[fi] / Cf
+    b = system.rate(T0)[fi] / Cf
     M = sp.bmat([[-(sp.diags(1.0 / Cf) @ Gff), sp.csr_matrix(b[:, None])],
                  [None, sp.csr_matrix((1, 1))]]).tocsr()
     out = np.zeros((len(times), system.n))

@@ -119,7 +119,8 @@ class Stepper:
                  rtol: float):
         self.s, self.dt, self.theta = system, dt_s, theta
         self.fi = np.nonzero(system.free)[0]
-        self.b = system.q - system.G @ T0  # rate at D = 0, all elements [W]
+        self.T0 = T0
+        self.b = system.rate(T0)  # rate at D = 0, all elements [W]
         self.solver = None
         if theta > 0 and system.conduction:
             Gff = system.G[self.fi][:, self.fi]
@@ -129,7 +130,8 @@ class Stepper:
         self._last = None  # the previous increment: the iterative solvers' initial guess (increments vary slowly)
 
     def step(self, D: np.ndarray) -> tuple[np.ndarray, float]:
-        """``D^{k+1}`` and the heat passed on to the fixed elements in this step, ``dt sum_d r_d`` [J]."""
+        """``D^{k+1}`` and the heat that left in this step [J]: passed on to the fixed elements,
+        ``dt sum_d r_d``, and through the held faces, ``dt sum_b g_b (T^theta_i - T_face)``."""
         s, fi, dt = self.s, self.fi, self.dt
         r = self.b - s.G @ D
         dD = np.zeros_like(D)
@@ -142,7 +144,8 @@ class Stepper:
             self.max_residual = max(self.max_residual, res.residual)
             dD[fi] = res.x
             r = r - self.theta * (s.G @ dD)
-        return D + dD, dt * float(np.sum(r[s.fixed]))
+        faces = s.face_heat_W(self.T0 + D + self.theta * dD) if len(s.face_i) else 0.0
+        return D + dD, dt * (float(np.sum(r[s.fixed])) + faces)
 
 
 def _check_time(t_end_s, dt_s, record_every):
