@@ -41,8 +41,9 @@ def exact_rise(system: ThermalSystem, T0_K, times_s, *, method: str = "expm", ma
     ``(len(times_s), n)``; ``T0_K`` the initial temperature [K] (scalar or (n,)).
 
     ``method="expm"``: ``scipy.sparse.linalg.expm_multiply`` on the affine system augmented by one row
-    (``y' = [[-C^-1 G_ff, C^-1 b], [0, 0]] y``, ``b = q - G T0`` plus the held faces' pull); sparse, any size, cost ~ ``lambda_max t``
-    matrix-vector products.  ``method="modal"``: with ``A = C^-1/2 G_ff C^-1/2 = V diag(lam) V^T``,
+    (``y' = [[-C^-1 G_ff, C^-1 b], [0, 0]] y``, ``b = q - G T0`` plus the held faces' pull); sparse, any size,
+    cost ~ ``lambda_max t`` matrix-vector products.  ``method="modal"``: with
+    ``A = C^-1/2 G_ff C^-1/2 = V diag(lam) V^T``,
     ``C^1/2 (T - T0)_f = V diag((1 - exp(-lam t)) / lam) V^T C^-1/2 b_f``; dense, up to ``max_free`` free
     elements, any horizon.
     """
