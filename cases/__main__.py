@@ -43,9 +43,10 @@ def main(argv=None) -> int:
     sub = ap.add_subparsers(dest="command", required=True)
     sub.add_parser("list", help="list the built-in cases and their default sweeps")
     run = sub.add_parser("run", help="run (or resume) a case's sweep and write its report", description=(
-        "Run a case: a built-in name (see 'list') or a path to your own .py file defining CASE. Finished "
-        "sweep points are cached in <out>/cache and reused; --force recomputes them."))
-    run.add_argument("case", help="built-in case name or path to a .py file defining CASE")
+        "Run a case: a built-in name (see 'list'), a scene file (.toml: a solid, its electrodes, physics and "
+        "measurements; both DEM models and the FEM reference run on it, see cases/scene_file.py) or your own .py "
+        "file defining CASE. Finished sweep points are cached in <out>/cache and reused; --force recomputes them."))
+    run.add_argument("case", help="built-in case name, a scene file (.toml) or a .py file defining CASE")
     run.add_argument("--sizes", type=_ints, help="element counts, e.g. 1000,2000,5000 (default: the case's)")
     run.add_argument("--seeds", type=_ints, help="packing seeds, e.g. 1,2,3 (default: the case's)")
     run.add_argument("--models", type=_names, help="conductance models, e.g. dem-paper (default: the case's)")
@@ -90,15 +91,25 @@ def main(argv=None) -> int:
     try:
         if args.command == "run":
             try:
-                runner.load_case(args.case)
+                case = runner.load_case(args.case)
             except (ValueError, FileNotFoundError):
                 raise
             except Exception as exc:  # the user's file failed to import: say so, without its traceback
                 raise ValueError(f"case file {args.case!r} could not be loaded: {type(exc).__name__}: {exc}") \
                     from exc
-            df = runner.run_sweep(args.case, args.sizes, args.seeds, args.models, args.out, args.jobs,
-                                  progress=not args.quiet, force=args.force, scheduler=args.scheduler)
-            case = runner.load_case(args.case)
+            if hasattr(case, "check"):  # a scene: what needs the CAD kernel, checked before any work
+                try:
+                    case.check()
+                except ValueError as exc:
+                    if args.case.endswith(".toml") and getattr(exc, "key", None) is not None:
+                        from .scene_file import SceneFileError, locate
+
+                        raise SceneFileError(args.case, locate(Path(args.case).read_text(), exc.key), exc.key,
+                                             exc.message) from None
+                    raise
+            df = runner.run_sweep(case if args.case.endswith(".toml") else args.case, args.sizes, args.seeds,
+                                  args.models, args.out, args.jobs, progress=not args.quiet, force=args.force,
+                                  scheduler=args.scheduler)
             out = args.out or runner.REPORTS / case.name
             print(f"wrote {write_case_report(case, df, out)} and {out / 'results.csv'} ({len(df)} rows)")
         elif args.command == "report":

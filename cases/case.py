@@ -17,7 +17,12 @@ A case is an object with
   ``n_elements`` = degrees of freedom), and ``reference_values(ref_df) -> {quantity: value}``, the value each
   DEM (and FEM) row of that quantity is compared with.  The default takes, per scalar quantity
   (:mod:`cases.quantities`), the Richardson extrapolation of the finest three meshes of the last model listed
-  (its estimated error is recorded as the quantity ``<quantity>:reference_error``).  DEM points never wait
+  (its estimated error is recorded as the quantity ``<quantity>:reference_error``); where the last two
+  differences do not shrink (not yet asymptotic: a singular edge the meshes do not resolve, a value that
+  depends on how a region cuts the cells) or vanish (a value imposed by a boundary condition), the finest value
+  itself, its estimated error the largest of those differences;
+- optionally ``assemble(df, out) -> df``: what needs every point at once, after the references are filled
+  (a scene's whole-field comparison).  DEM points never wait
   for the FEM: the runner fills ``reference`` and ``rel_error`` when it assembles ``results.csv``.
 
 Built-in cases subclass :class:`Case`; a user's own case is any ``.py`` file defining ``CASE`` with these
@@ -27,6 +32,8 @@ attributes, run by ``python -m cases run path/to/file.py`` through the same runn
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 from materials import STEEL_304L, Material
 
@@ -75,13 +82,23 @@ class Case:
         model = self.references[-1][0]
         d = quantities.scalar(ref_df[ref_df.model == model])
         for quantity, g in d.groupby("quantity"):
-            g = g.sort_values("h_m", ascending=False)
-            if len(g) >= 3:
-                study = refinement_study(g.h_m.to_numpy()[-3:], g.value.to_numpy()[-3:])
+            g = g[np.isfinite(g.value)].sort_values("h_m", ascending=False)
+            if g.empty:
+                continue
+            h, v = g.h_m.to_numpy()[-3:], g.value.to_numpy()[-3:]
+            try:
+                study = refinement_study(h, v) if len(g) >= 3 else None
+            except ValueError:  # two meshes agree exactly (a value the boundary condition imposes): no rate
+                study = None
+            if study is not None and abs(v[2] - v[1]) >= abs(v[1] - v[0]):
+                study = None  # the differences do not shrink: not yet asymptotic, no extrapolation
+            if study is not None:
                 out[quantity] = float(study.extrapolated)
                 out[quantities.reference_error(quantity)] = float(study.error_estimate)
             else:
-                out[quantity] = float(g.value.to_numpy()[-1])
+                out[quantity] = float(v[-1])
+                if len(v) >= 2:
+                    out[quantities.reference_error(quantity)] = float(np.max(np.abs(np.diff(v))))
         return out
 
     def report_sections(self, df, outdir) -> str:

@@ -47,9 +47,10 @@ class ElectricalPoint:
 
 
 def electrical(solid, model: str, n: int, seed: int, rho_e: float, spec: dict, *, gap: float = dem.DEFAULT_GAP,
-               method: str = "amg-cg", container=None) -> ElectricalPoint:
+               method: str = "amg-cg", container=None, currents: dict | None = None) -> ElectricalPoint:
     """Pack ``solid`` with ``n`` elements (``seed``), bond the contacts (``gap``), build ``model`` and solve the
-    network at resistivity ``rho_e`` [ohm m] with the electrodes ``spec`` ``{name: (face, volts)}``.
+    network at resistivity ``rho_e`` [ohm m] with the electrodes ``spec`` ``{name: (face, volts)}`` and the
+    current-driven ones ``currents`` ``{name: (face, amperes)}``.
     ``container``: the solid's container if already made (a CAD solid's triangulated surface at a chosen size);
     default ``solid.container()``.
 
@@ -59,7 +60,9 @@ def electrical(solid, model: str, n: int, seed: int, rho_e: float, spec: dict, *
     domain = dem.pack(container, n=n, seed=seed).with_contacts(gap)
     t1 = time.perf_counter()
     graph = dem.build(domain, model, container)
-    solution = dem.solve_network(graph, rho_e, dem.electrodes(graph, domain, container, spec), method=method)
+    driven = dem.electrodes(graph, domain, container, currents) if currents else None
+    solution = dem.solve_network(graph, rho_e, dem.electrodes(graph, domain, container, spec) if spec else {},
+                                 currents=driven, method=method)
     t2 = time.perf_counter()
     return ElectricalPoint(container, domain, graph, solution, spec, {"pack": t1 - t0, "network": t2 - t1}, t0)
 

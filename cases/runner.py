@@ -49,11 +49,21 @@ BUILTIN = {"rod": "cases.rod", "plate": "cases.plate", "joule-rod": "cases.joule
 REPORTS = Path(__file__).resolve().parent.parent / "reports"
 
 
-def load_case(spec: str):
-    """A built-in case by name, or a user's ``.py`` file defining ``CASE``."""
+def load_case(spec):
+    """A built-in case by name, a scene file (``.toml``), a user's ``.py`` file defining ``CASE``, or a case
+    object itself (a :class:`cases.scene.Scene` made in Python)."""
+    if not isinstance(spec, (str, Path)):
+        if not hasattr(spec, "run_point"):
+            raise ValueError(f"expected a case name, a .toml or .py file, or a case object; got {type(spec).__name__}")
+        return spec
+    spec = str(spec)
     if spec in BUILTIN:
         return importlib.import_module(BUILTIN[spec]).CASE
     path = Path(spec)
+    if path.suffix == ".toml":
+        from .scene_file import read
+
+        return read(path)
     if path.suffix == ".py":
         if not path.is_file():
             raise FileNotFoundError(f"case file {spec!r} does not exist")
@@ -65,7 +75,8 @@ def load_case(spec: str):
         if not hasattr(module, "CASE"):
             raise ValueError(f"case file {spec!r} defines no CASE object")
         return module.CASE
-    raise ValueError(f"unknown case {spec!r}; built-in cases: {', '.join(BUILTIN)}; or give a path to a .py file")
+    raise ValueError(f"unknown case {spec!r}; built-in cases: {', '.join(BUILTIN)}; or give a scene file (.toml) or a "
+                     "case file (.py)")
 
 
 @dataclass(frozen=True)
@@ -103,7 +114,12 @@ def _single_threaded_children():
 
 
 def run_point(point: Point, artifacts: str | None = None, case=None) -> pd.DataFrame:
-    """Compute one sweep point; return its rows as a DataFrame in the output-contract columns."""
+    """Compute one sweep point; return its rows as a DataFrame in the output-contract columns.
+
+    ``case``: the case object, or the bytes of one (``cloudpickle``: a case made in Python, sent to a worker
+    process); default: ``load_case(point.case)``."""
+    if isinstance(case, bytes):
+        case = _case_from_bytes(case)
     case = load_case(point.case) if case is None else case
     art = Path(artifacts) if artifacts else None
     if point.h:
@@ -154,9 +170,32 @@ def _environment_fingerprint() -> dict:
     return fp
 
 
-def _user_case_source(spec: str) -> str | None:
-    """The source text of a user's case file (sent with each task), None for a built-in case."""
-    return None if spec in BUILTIN else Path(spec).read_text()
+def _user_case_source(spec) -> str | None:
+    """The source text of a user's case file (sent with each task), None for a built-in case or an object."""
+    return None if not isinstance(spec, str) or spec in BUILTIN or spec.endswith(".toml") else Path(spec).read_text()
+
+
+_PICKLED_CASES: dict = {}  # sha256 of a case object's bytes -> the case, per worker process
+
+
+def _case_bytes(case) -> bytes:
+    """A case object as bytes for a worker process (cloudpickle: a scene's face predicates may be lambdas)."""
+    import cloudpickle
+
+    try:
+        return cloudpickle.dumps(case)
+    except Exception as exc:
+        raise ValueError(f"case {getattr(case, 'name', '?')!r} cannot be sent to worker processes ({exc}): run it "
+                         "with jobs=1, or declare it in a scene file") from exc
+
+
+def _case_from_bytes(data: bytes):
+    import cloudpickle
+
+    digest = hashlib.sha256(data).hexdigest()
+    if digest not in _PICKLED_CASES:
+        _PICKLED_CASES[digest] = cloudpickle.loads(data)
+    return _PICKLED_CASES[digest]
 
 
 def _case_from_source(spec: str, source: str):
@@ -187,7 +226,7 @@ def _numba_threads(n: int):
         numba.set_num_threads(old)
 
 
-def _run_point_on_worker(point: Point, want_fields: bool, source: str | None, expected: dict):
+def _run_point_on_worker(point: Point, want_fields: bool, source: str | None, expected: dict, obj=None):
     """The task a Dask worker runs: one point, single-threaded, in this worker's copy of the project.
 
     Returns ``(rows, files)``: the point's DataFrame and, when ``want_fields``, the field files it wrote
@@ -203,7 +242,10 @@ def _run_point_on_worker(point: Point, want_fields: bool, source: str | None, ex
         raise RuntimeError(f"this Dask worker runs another version of demfem or its dependencies than the client "
                            f"({diff}); install the same commit (pip install -e .) and the same packages on every "
                            "worker and restart it")
-    case = _case_from_source(point.case, source) if source is not None else load_case(point.case)
+    if obj is not None:
+        case = obj
+    else:
+        case = _case_from_source(point.case, source) if source is not None else load_case(point.case)
     with _WORKER_LOCK, _single_threaded_children(), threadpool_limits(limits=1), _numba_threads(1):
         if not want_fields:
             return run_point(point, None, case=case), {}
@@ -240,14 +282,16 @@ def _connect(address: str, timeout: float):
         raise RuntimeError(f"{hint} ({type(exc).__name__}: {exc})") from exc
 
 
-def _run_on_scheduler(address: str, timeout: float, spec: str, case_name: str, todo, want_fields, done) -> None:
+def _run_on_scheduler(address: str, timeout: float, spec, case, todo, want_fields, done) -> None:
     """Run ``todo`` on the Dask scheduler at ``address``; ``done(point, rows, files)`` as each one finishes."""
     import uuid
     import warnings
 
     from distributed import as_completed as completed
 
+    case_name = case.name
     source = _user_case_source(spec)
+    obj = case if (not isinstance(spec, str) or spec.endswith(".toml")) else None
     expected = _environment_fingerprint()
     with _connect(address, timeout) as client:
         workers = client.scheduler_info().get("workers", {})
@@ -257,7 +301,7 @@ def _run_on_scheduler(address: str, timeout: float, spec: str, case_name: str, t
             warnings.warn(f"workers of {address} have several threads: each worker process runs one point at a "
                           "time; start them with --nthreads 1 and --nworkers N instead", stacklevel=3)
         run = uuid.uuid4().hex[:8]
-        futures = {client.submit(_run_point_on_worker, p, want_fields(p), source, expected, pure=False,
+        futures = {client.submit(_run_point_on_worker, p, want_fields(p), source, expected, obj, pure=False,
                                  key=f"demfem-{case_name}-{p.key}-{run}"): p for p in todo}
         try:
             for fut in completed(list(futures), loop=client.loop):
@@ -314,14 +358,16 @@ def _check_sweep(sizes, seeds, models):
             raise ValueError(f"unknown model {m!r}; valid: {', '.join(MODELS)}")
 
 
-def run_sweep(spec: str, sizes=None, seeds=None, models=None, out=None, jobs: int = 1, progress: bool = True,
+def run_sweep(spec, sizes=None, seeds=None, models=None, out=None, jobs: int = 1, progress: bool = True,
               force: bool = False, scheduler: str | None = None, scheduler_timeout: float | None = None
               ) -> pd.DataFrame:
     """Run (or resume) a case's sweep; write ``results.csv`` and return it as a DataFrame.
 
+    ``spec``: what :func:`load_case` takes (a name, a ``.toml`` or ``.py`` file, or a case object).
     ``scheduler``: the address of a running Dask scheduler (``tcp://HOST:8786``); the points run on its
     workers (``jobs`` is then ignored) and the client writes the cache and results as here.  Same numbers."""
     case = load_case(spec)
+    spec = str(spec) if isinstance(spec, (str, Path)) else ""
     sizes = _integers(case.sizes if sizes is None else sizes, "sizes", 1)
     seeds = _integers(case.seeds if seeds is None else seeds, "seeds", 0)
     models = tuple(case.models if models is None else models)
@@ -343,6 +389,8 @@ def run_sweep(spec: str, sizes=None, seeds=None, models=None, out=None, jobs: in
         field = case.field_point
 
         def artifacts_for(p):
+            if getattr(case, "every_point_fields", False):  # a scene: every point's arrays feed its field comparison
+                return str(out / "fields")
             return str(out / "fields") if field and (p.model, p.n, p.seed) == tuple(field) else None
 
         bar = None
@@ -361,18 +409,19 @@ def run_sweep(spec: str, sizes=None, seeds=None, models=None, out=None, jobs: in
                     bar.update()
 
             _run_on_scheduler(scheduler, SCHEDULER_TIMEOUT_S if scheduler_timeout is None else scheduler_timeout,
-                              spec, case.name, todo, lambda p: artifacts_for(p) is not None, done)
+                              spec or case, case, todo, lambda p: artifacts_for(p) is not None, done)
         elif jobs == 1 or len(todo) <= 1:
             for p in todo:
-                _write_csv(out / "cache" / f"{p.key}.csv", run_point(p, artifacts_for(p)))
+                _write_csv(out / "cache" / f"{p.key}.csv", run_point(p, artifacts_for(p), case=case))
                 if bar:
                     bar.update()
         elif todo:
             import multiprocessing as mp
 
+            payload = None if spec and not spec.endswith(".toml") else _case_bytes(case)  # scenes travel whole
             with _single_threaded_children(), ProcessPoolExecutor(max_workers=jobs,
                                                                   mp_context=mp.get_context("spawn")) as pool:
-                futures = {pool.submit(run_point, p, artifacts_for(p)): p for p in todo}
+                futures = {pool.submit(run_point, p, artifacts_for(p), payload): p for p in todo}
                 for fut in as_completed(futures):
                     _write_csv(out / "cache" / f"{futures[fut].key}.csv", fut.result())
                     if bar:
@@ -381,6 +430,8 @@ def run_sweep(spec: str, sizes=None, seeds=None, models=None, out=None, jobs: in
             bar.close()
         frames = [pd.read_csv(out / "cache" / f"{p.key}.csv") for p in points]
         df = _fill_references(case, pd.concat(frames, ignore_index=True))
+        if hasattr(case, "assemble"):  # what needs every point at once (a scene's field comparison)
+            df = case.assemble(df, out)
         _write_csv(out / "results.csv", df)
     return df
 

@@ -135,25 +135,45 @@ def line_points(p0, p1, n: int) -> np.ndarray:
     return p0 + np.linspace(0.0, 1.0, int(n))[:, None] * (p1 - p0)
 
 
-def probe_matrix(basis, points) -> coo_matrix:
-    """Sparse ``P`` such that ``P @ u`` is the field ``u`` of ``basis`` at ``points (k, 3)`` [m]."""
+def probe_matrix(basis, points, outside: str = "raise") -> coo_matrix:
+    """Sparse ``P`` such that ``P @ u`` is the field ``u`` of ``basis`` at ``points (k, 3)`` [m].
+
+    ``outside``: ``"raise"`` (default) refuses points outside the mesh; ``"zero"`` gives them an empty row."""
+    if outside not in ("raise", "zero"):
+        raise ValueError(f"outside must be 'raise' or 'zero', got {outside!r}")
+    return _probe(basis, points, strict=outside == "raise")[0]
+
+
+def _probe(basis, points, strict: bool):
+    """``(P, outside (k,) bool)``: the probe matrix (empty rows at points outside the mesh) and those points."""
     x = np.atleast_2d(np.asarray(points, dtype=float))
     mesh = basis.mesh
-    cells, X = _locate(mesh, basis.mapping, x)
+    cells, X, bad = _locate(mesh, basis.mapping, x, strict=strict)
+    X[:, bad] = 0.25  # any reference point: their rows are emptied below
     phis = np.array([np.asarray(basis.elem.gbasis(basis.mapping, X[:, :, None], k, tind=cells)[0]).ravel()
                      for k in range(basis.Nbfun)])
+    phis[:, bad] = 0.0
     rows = np.tile(np.arange(len(x)), basis.Nbfun)
     cols = basis.element_dofs[:, cells].ravel()
-    return coo_matrix((phis.ravel(), (rows, cols)), shape=(len(x), basis.N))
+    return coo_matrix((phis.ravel(), (rows, cols)), shape=(len(x), basis.N)), bad
 
 
-def point_values(basis, u: np.ndarray, points) -> np.ndarray:
-    """Values of the finite-element field ``u`` (of ``basis``) at ``points (k, 3)`` [m]."""
-    return probe_matrix(basis, points) @ u
+def point_values(basis, u: np.ndarray, points, outside: str = "raise") -> np.ndarray:
+    """Values of the finite-element field ``u`` (of ``basis``) at ``points (k, 3)`` [m].
+
+    ``outside``: ``"raise"`` (default) refuses points outside the mesh, ``"nan"`` gives them NaN (a DEM element
+    centre beyond a faceted surface, a probe on a curved face of a straight-sided mesh)."""
+    if outside not in ("raise", "nan"):
+        raise ValueError(f"outside must be 'raise' or 'nan', got {outside!r}")
+    P, bad = _probe(basis, points, strict=outside == "raise")
+    v = P @ u
+    v[bad] = np.nan
+    return v
 
 
-def _affine_candidates(mesh, x: np.ndarray, k: int):
-    """Best of the ``k`` cells with the nearest centroids: (cell, barycentric lam (npts, 3), worst coord)."""
+def _affine_candidates(mesh, x: np.ndarray, k: int, every: bool = False):
+    """Best of the ``k`` cells with the nearest centroids: (cell, barycentric lam (npts, 3), worst coord);
+    with ``every``, all ``k`` of them: (cells (npts, k), lam (npts, k, 3), worst (npts, k))."""
     p, t = mesh.p, mesh.t[:4]
     _, cand = mesh._demfem_tree.query(x, min(k, t.shape[1]))
     cand = cand.reshape(len(x), -1)
@@ -161,13 +181,31 @@ def _affine_candidates(mesh, x: np.ndarray, k: int):
     J = np.stack([p[:, t[i, cand]] - v0 for i in (1, 2, 3)], axis=-1)  # (3, npts, k, 3)
     lam = np.linalg.solve(np.moveaxis(J, 0, -2), np.moveaxis(x.T[:, :, None] - v0, 0, -1)[..., None])[..., 0]
     bary = np.concatenate([1 - lam.sum(axis=-1, keepdims=True), lam], axis=-1)
+    if every:
+        return cand, lam, bary.min(axis=-1)
     best = np.argmax(bary.min(axis=-1), axis=1)
     rows = np.arange(len(x))
     return cand[rows, best], lam[rows, best], bary.min(axis=-1)[rows, best]
 
 
-def _locate(mesh, mapping, x: np.ndarray, k: int = 24, tol: float = 1e-9):
-    """Containing element and reference coordinates ``(3, npts)`` of each point.
+def _newton(mapping, x: np.ndarray, cells: np.ndarray, X: np.ndarray, iterations: int = 30) -> np.ndarray:
+    """Reference coordinates ``(3, npts)`` of the points ``x`` in ``cells`` (isoparametric map), from ``X``."""
+    for _ in range(iterations):
+        F = mapping.F(X[:, :, None], tind=cells)[:, :, 0]
+        dX = np.einsum("ijk,jk->ik", mapping.invDF(X[:, :, None], tind=cells)[:, :, :, 0], x.T - F)
+        X = X + dX
+        if np.max(np.abs(dX)) < 1e-13:
+            break
+    return X
+
+
+def _outside(X: np.ndarray) -> np.ndarray:
+    return ~(np.minimum(X.min(axis=0), 1 - X.sum(axis=0)) >= -1e-6)  # NaN (a diverged Newton) is outside
+
+
+def _locate(mesh, mapping, x: np.ndarray, k: int = 24, tol: float = 1e-9, strict: bool = True):
+    """Containing element, reference coordinates ``(3, npts)`` of each point, and which points lie outside
+    (refused when ``strict``).
 
     Candidates are the cells with the nearest centroids; where none of them contains a point (graded meshes
     have long thin cells whose centroids lie far from points they contain), the search widens (k x 8) until
@@ -189,16 +227,20 @@ def _locate(mesh, mapping, x: np.ndarray, k: int = 24, tol: float = 1e-9):
     if mesh.affine:
         bad = worst < -tol
     else:  # Newton on the isoparametric map, from the affine guess
-        for _ in range(30):
-            F = mapping.F(X[:, :, None], tind=cells)[:, :, 0]
-            dX = np.einsum("ijk,jk->ik", mapping.invDF(X[:, :, None], tind=cells)[:, :, :, 0], x.T - F)
-            X += dX
-            if np.max(np.abs(dX)) < 1e-13:
-                break
-        bad = np.minimum(X.min(axis=0), 1 - X.sum(axis=0)) < -1e-6
-    if np.any(bad):
+        X = _newton(mapping, x, cells, X)
+        bad = _outside(X)
+        # a point near a curved face may lie in the curved neighbour of the straight cell that holds it: try
+        # the other nearby cells, best affine guess first
+        for i in np.nonzero(bad)[0]:
+            c2, l2, w2 = _affine_candidates(mesh, x[i:i + 1], min(k, ncell), every=True)
+            for j in np.argsort(-w2[0]):
+                Xi = _newton(mapping, x[i:i + 1], c2[0, j:j + 1], l2[0, j][:, None].copy())
+                if not _outside(Xi)[0]:
+                    cells[i], X[:, i], bad[i] = c2[0, j], Xi[:, 0], False
+                    break
+    if strict and np.any(bad):
         raise ValueError(f"points outside the mesh (coordinates in m): {x[bad][:5].tolist()}")
-    return cells, X
+    return cells, X, bad
 
 
 def face_mean(fem: FemMesh, basis, u: np.ndarray, face) -> float:
@@ -230,3 +272,29 @@ def region_mean(basis, u: np.ndarray, inside) -> tuple[float, float]:
         raise ValueError("the region holds no quadrature point of the mesh: is it inside the solid?")
     v = np.asarray(basis.interpolate(u)).ravel()
     return float(np.sum(w[m] * v[m]) / np.sum(w[m])), float(np.sum(w[m]))
+
+
+def write_vtu(fem: FemMesh, basis, path, point_data: dict) -> Path:
+    """The mesh for ParaView (``.vtu``): its vertices and (straight) tetrahedra, each field of ``point_data``
+    (degrees of freedom of ``basis``) at the vertices; written to a temporary name, then renamed."""
+    import os
+
+    path = Path(path)
+    vert = basis.nodal_dofs[0]  # the vertices come first in mesh.p (a MeshTet2 keeps its edge nodes after them)
+    data = {k: np.asarray(v)[vert] for k, v in point_data.items()}
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.part")
+    mesh = meshio.Mesh(fem.mesh.p[:, :len(vert)].T, [("tetra", fem.mesh.t[:4].T)], point_data=data)
+    meshio.write(tmp, mesh, file_format="vtu")
+    tmp.replace(path)
+    return path
+
+
+def load_field(path, order: int):
+    """A mesh file and the Lagrange basis of ``order`` on it, ``(FemMesh, basis)``: a field written as degrees
+    of freedom (e.g. a finished reference's) evaluated again, anywhere (:func:`point_values`)."""
+    from skfem import Basis, ElementTetP1, ElementTetP2
+
+    if order not in (1, 2):
+        raise ValueError(f"order must be 1 or 2, got {order!r}")
+    fem = load_mesh(path)
+    return fem, Basis(fem.mesh, ElementTetP2() if order == 2 else ElementTetP1())

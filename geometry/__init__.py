@@ -12,10 +12,11 @@ gmsh is imported in this package only.  ``geometry`` sits below ``cases`` and be
 
 from .paper import MM, coax, notch, plate, rod
 from .parts import bus_bar, ring, ring_resistance
+from .select import SHAPES, Select, Shape, from_shapes
 from .solid import Solid, from_occ, from_step, surface_triangulation, write_step
 
 #: the built-in solids by name
 SOLIDS = {"rod": rod, "plate": plate, "notch": notch, "coax": coax, "bus-bar": bus_bar, "ring": ring}
 
-__all__ = ["MM", "SOLIDS", "Solid", "bus_bar", "coax", "from_occ", "from_step", "notch", "plate", "ring",
-           "ring_resistance", "rod", "surface_triangulation", "write_step"]
+__all__ = ["MM", "SHAPES", "SOLIDS", "Select", "Shape", "Solid", "bus_bar", "coax", "from_occ", "from_shapes",
+           "from_step", "notch", "plate", "ring", "ring_resistance", "rod", "surface_triangulation", "write_step"]

@@ -214,7 +214,7 @@ class Solid:
                 occ.cut(base, [(3, _add_primitive(c)) for c in self.cutters])
         occ.synchronize()
 
-    def _surface_names(self) -> dict[int, str]:
+    def _surface_names(self, strict: bool = True) -> dict[int, str]:
         """Map gmsh surface tags to face names, requiring each named face to own >= 1 surface.
 
         A face is given by a predicate (true at every sample point of its surfaces) or by the CAD model's own
@@ -249,7 +249,7 @@ class Solid:
             if hits:
                 names[s] = hits[0]
         missing = set(self.faces) - set(names.values())
-        if missing:
+        if missing and strict:
             raise ValueError(f"solid {self.name!r}: faces {sorted(missing)} select no surface of the model")
         return names
 
@@ -263,6 +263,27 @@ class Solid:
                      "centre_m": np.array(gmsh.model.occ.getCenterOfMass(2, s)), "name": names.get(s)}
                     for _, s in gmsh.model.getEntities(2)]
 
+    def inspect(self) -> dict:
+        """One look at the CAD model, for checking a declaration before any work: ``{"surfaces": [...],
+        "missing": [...], "touching": [...], "reentrant": [...]}``: every surface (as :meth:`surfaces`, ``name``
+        None where no face claims it), the named faces that select no surface, the pairs of named faces that share
+        an edge (electrodes there would meet at different potentials), and the re-entrant edges
+        ``(curve tag, interior angle [deg], midpoint [m])`` (where a field is singular)."""
+        with _session(self.name):
+            self._build()
+            names = self._surface_names(strict=False)
+            edges: dict[int, set] = {}
+            for s, n in names.items():
+                for _, c in gmsh.model.getBoundary([(2, s)], oriented=False):
+                    edges.setdefault(abs(c), set()).add(n)
+            touching = sorted({tuple(sorted((a, b))) for ns in edges.values() for a in ns for b in ns if a != b})
+            reentrant = _reentrant_curves()
+            surfaces = [{"tag": s, "area_m2": float(gmsh.model.occ.getMass(2, s)),
+                         "centre_m": np.array(gmsh.model.occ.getCenterOfMass(2, s)), "name": names.get(s)}
+                        for _, s in gmsh.model.getEntities(2)]
+        return {"surfaces": surfaces, "missing": sorted(set(self.faces) - set(names.values())), "touching": touching,
+                "reentrant": reentrant}
+
     def _physical_groups(self) -> dict[int, str]:
         vols = [t for _, t in gmsh.model.getEntities(3)]
         gmsh.model.addPhysicalGroup(3, vols, name="domain")
@@ -275,13 +296,14 @@ class Solid:
         h_min = _positive(grading["h_min"], "grading['h_min']", "m")
         d_min = float(grading.get("dist_min", 0.0))
         d_max = _positive(grading.get("dist_max", 10 * h_min), "grading['dist_max']", "m")
-        curves = _curves_on_segments(self.reentrant_edges)
+        curves = _curves_on_segments(self.reentrant_edges) if self.reentrant_edges else \
+            [c for c, _, _ in _reentrant_curves()]
         if not curves:
             raise ValueError(f"solid {self.name!r} has no re-entrant edges to grade the mesh towards")
         f = gmsh.model.mesh.field
         dist = f.add("Distance")
         f.setNumbers(dist, "CurvesList", curves)
-        length = max(np.linalg.norm(np.subtract(b, a)) for a, b in self.reentrant_edges)
+        length = max(gmsh.model.occ.getMass(1, c) for c in curves)
         f.setNumber(dist, "Sampling", int(max(20, 4 * length / h_min)))
         thr = f.add("Threshold")
         f.setNumber(thr, "InField", dist)
@@ -322,6 +344,34 @@ def _surface_samples(tag: int, n: int = 7) -> np.ndarray:
         (u0,), (u1,) = gmsh.model.getParametrizationBounds(1, abs(c))
         pts.append(gmsh.model.getValue(1, abs(c), np.linspace(u0, u1, n)))
     return np.concatenate([np.reshape(p, (-1, 3)) for p in pts])
+
+
+def _reentrant_curves(samples: int = 36) -> list[tuple[int, float, np.ndarray]]:
+    """The model's re-entrant edges: ``(curve tag, interior angle [deg], midpoint [m])`` of each curve whose
+    interior angle exceeds 200 deg, measured by the OCC kernel (``gmsh.model.isInside``) on a small circle about
+    the curve's midpoint (radius 1e-4 of the model's size, ``samples`` points: the angle to 10 deg)."""
+    lo, hi = np.array(gmsh.model.getBoundingBox(-1, -1)).reshape(2, 3)
+    eps = 1e-4 * float(np.linalg.norm(hi - lo))
+    vols = [t for _, t in gmsh.model.getEntities(3)]
+    ang = np.linspace(0.0, 2 * np.pi, samples, endpoint=False)
+    out = []
+    for _, c in gmsh.model.getEntities(1):
+        (u0,), (u1,) = gmsh.model.getParametrizationBounds(1, c)
+        um = 0.5 * (u0 + u1)
+        m = np.array(gmsh.model.getValue(1, c, [um]))
+        d = np.array(gmsh.model.getDerivative(1, c, [um]))
+        if np.linalg.norm(d) == 0:
+            continue
+        d /= np.linalg.norm(d)
+        e1 = np.cross(d, [1.0, 0, 0] if abs(d[0]) < 0.9 else [0, 1.0, 0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(d, e1)
+        pts = m + eps * (np.outer(np.cos(ang), e1) + np.outer(np.sin(ang), e2))
+        inside = sum(any(gmsh.model.isInside(3, v, list(p)) for v in vols) for p in pts)
+        angle = 360.0 * inside / samples
+        if angle > 200.0:
+            out.append((c, angle, m))
+    return out
 
 
 def _curves_on_segments(segments) -> list[int]:

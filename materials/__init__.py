@@ -104,4 +104,7 @@ STEEL_304L = Material("AISI 304L", rho_e=0.73e-6, rho_c=7900.0, c=500.0, lam=15.
 #: ASTM 40 grey cast iron, the paper's table IV
 CAST_IRON_40 = Material("ASTM 40 grey cast iron", rho_e=0.11e-6, rho_c=7060.0, G=48.062e9, tau_y=400e6)
 
-__all__ = ["CAST_IRON_40", "Material", "PROPERTIES", "STEEL_304L", "as_material"]
+#: the built-in materials by the name a scene file gives them
+MATERIALS = {"STEEL_304L": STEEL_304L, "CAST_IRON_40": CAST_IRON_40}
+
+__all__ = ["CAST_IRON_40", "MATERIALS", "Material", "PROPERTIES", "STEEL_304L", "as_material"]

@@ -1,0 +1,156 @@
+"""The whole field, DEM against FEM: what a scene adds to ``results.csv`` once every point is done.
+
+For each DEM point, the element values (potential, temperature rise) are compared with the FEM's field
+reference (the finest mesh of the highest order, ``cases.scene_points.field_reference``) evaluated at the
+element centres:
+
+- ``<field>@field_L2``: ``sqrt(sum_i w_i e_i^2 / sum_i w_i) / scale``, ``w_i`` the element volumes of the model
+  (``graph.volume_m3``), ``e_i = u_i - u_FEM(x_i)``;
+- ``<field>@field_max``: ``max_i |e_i| / scale``;
+
+with ``scale`` the FEM's potential range (the applied voltage) for the potential, and the FEM's maximum rise for
+the temperature rise.  Both are errors themselves: ``value`` and ``rel_error`` are the norm, ``reference``
+is empty.  ``<field>@field_L2:reference_error`` (model ``reference``) is the same norm between the two finest
+FEM meshes at the same centres: the reference's own error, an upper estimate.  Element centres the FEM mesh
+does not hold (beyond a faceted surface) are left out and counted (``field_points_outside``).  At the
+scene's field points ``fields/<point>_error.vtp`` holds the DEM values, the FEM values and their difference
+for ParaView.
+
+Series get their references here too: ``profile:`` rows from the FEM along the line (interpolated at the
+bin centres), ``history:`` rows from the FEM's history (at the same times), where a row has none of its own.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from dem.io import atomic_write_text, load_arrays, write_vtp
+
+from . import quantities
+from .case import COLUMNS
+from .scene_points import dem_stem, fem_stem, field_reference
+
+NORMS = ("field_L2", "field_max")
+
+
+def _fem_field(scene, folder: Path, model: str, h: float):
+    """``(basis, {field: dofs})`` of a FEM point that wrote its field, or None."""
+    from fem_reference import load_field
+
+    stem = fem_stem(scene, model, h)
+    mesh, arrays = folder / f"{stem}.msh", folder / f"{stem}_fem.npz"
+    if not (mesh.is_file() and arrays.is_file()):
+        return None
+    meta, dofs = load_arrays(arrays)
+    _, basis = load_field(mesh, int(meta["order"]))
+    return basis, dofs
+
+
+def norms(u: np.ndarray, ref: np.ndarray, w: np.ndarray, scale: float) -> tuple[float, float, int]:
+    """``(L2, max, points left out)`` of ``u - ref`` over the finite pairs, weights ``w``, relative to ``scale``."""
+    ok = np.isfinite(u) & np.isfinite(ref)
+    if not ok.any():
+        return float("nan"), float("nan"), int(len(u))
+    e = u[ok] - ref[ok]
+    return (float(np.sqrt(np.sum(w[ok] * e * e) / np.sum(w[ok])) / scale), float(np.max(np.abs(e)) / scale),
+            int(np.sum(~ok)))
+
+
+def assemble(scene, df: pd.DataFrame, out) -> pd.DataFrame:
+    from fem_reference import point_values
+
+    out = Path(out)
+    folder = out / "fields"
+    df = _series_references(scene, df)
+    ref = field_reference(scene)
+    if ref is None:
+        return df
+    field = _fem_field(scene, folder, *ref)
+    if field is None:
+        return df
+    basis, dofs = field
+    same = sorted(h for m, h in scene.references if m == ref[0])
+    check = _fem_field(scene, folder, ref[0], same[1]) if len(same) > 1 else None
+    scale = {"potential_V": float(np.nanmax(dofs["potential_V"]) - np.nanmin(dofs["potential_V"]))}
+    if "temperature_rise_K" in dofs:
+        scale["temperature_rise_K"] = float(np.nanmax(np.abs(dofs["temperature_rise_K"])))
+    fields = [f for f in scene.fields if f in dofs and scale.get(f, 0) > 0]
+    rows, estimate = [], {}
+    points = df[df.model.astype(str).str.startswith("dem")][["model", "n_target", "seed", "n_elements"]] \
+        .drop_duplicates(["model", "n_target", "seed"])
+    ref_mtime = (folder / f"{fem_stem(scene, *ref)}_fem.npz").stat().st_mtime
+    for p in points.itertuples():
+        stem = dem_stem(scene, p.model, p.n_target, p.seed)
+        arrays = folder / f"{stem}.npz"
+        cached = out / "cache" / f"field_{stem}.csv"
+        if cached.is_file() and (not arrays.is_file() or cached.stat().st_mtime >= max(arrays.stat().st_mtime,
+                                                                                          ref_mtime)):
+            rows.append(pd.read_csv(cached))
+            continue
+        if not arrays.is_file():
+            continue  # a point cached before its arrays were kept: rerun it with --force for its field norms
+        _, a = load_arrays(arrays)
+        wall = df[(df.model == p.model) & (df.n_target == p.n_target) & (df.seed == p.seed)].wall_s.max()
+        recs, err_fields, outside = [], {}, 0
+        for f in fields:
+            if f not in a:
+                continue
+            v = point_values(basis, dofs[f], a["x"], outside="nan")
+            l2, mx, _ = norms(a[f], v, a["volume_m3"], scale[f])  # (floating elements, NaN, are left out too)
+            outside = max(outside, int(np.sum(~np.isfinite(v))))
+            recs += [{"quantity": quantities.name(f, at="field_L2"), "value": l2, "rel_error": l2},
+                     {"quantity": quantities.name(f, at="field_max"), "value": mx, "rel_error": mx}]
+            err_fields[f] = v
+            if check is not None:
+                cb, cd = check
+                w = point_values(cb, cd[f], a["x"], outside="nan")
+                estimate[f] = max(estimate.get(f, 0.0), norms(w, v, a["volume_m3"], scale[f])[0])
+        recs.append({"quantity": "field_points_outside", "value": float(outside)})
+        frame = pd.DataFrame(recs).assign(case=scene.name, model=p.model, n_target=p.n_target, seed=p.seed,
+                                          n_elements=p.n_elements, reference=np.nan)
+        frame["wall_s"] = np.where(frame.quantity.str.contains("@field_"), wall, np.nan)
+        frame = frame.reindex(columns=COLUMNS)
+        buf = frame.to_csv(index=False, float_format="%.12g")
+        atomic_write_text(cached, buf)
+        rows.append(frame)
+        if (p.model, p.n_target, p.seed) in scene.field_points():
+            data = {"radius": a["r"]}
+            for f, v in err_fields.items():
+                data.update({f: a[f], f"{f}_fem": v, f"{f}_error": a[f] - v})
+            write_vtp(folder / f"{stem}_error.vtp", a["x"], point_data=data)
+    extra = [pd.DataFrame([{"case": scene.name, "model": "reference", "n_target": 0, "n_elements": 0, "seed": 0,
+                            "quantity": quantities.reference_error(quantities.name(f, at="field_L2")), "value": e}
+                           for f, e in estimate.items()])] if estimate else []
+    if rows or extra:
+        df = pd.concat([df, *rows, *extra], ignore_index=True)
+    return df
+
+
+def _series_references(scene, df: pd.DataFrame) -> pd.DataFrame:
+    """Reference values of ``profile:`` rows (the FEM along the line) and ``history:`` rows (the FEM's history
+    of the same quantity), where a row has none of its own."""
+    ref = field_reference(scene) if scene.references else None
+    if not scene.references:
+        return df
+    model = scene.references[-1][0]
+    h = ref[1] if ref else min(hh for m, hh in scene.references if m == model)
+    fem = df[(df.model == model) & (df.get("h_m", pd.Series(np.nan, index=df.index)) == h)]
+    df = df.copy()
+    for coord, family in (("s_m", "profile"), ("t_s", "history")):
+        if coord not in df:
+            continue
+        fam = quantities.parsed(df.quantity).family == (family,)
+        for q in df[fam].quantity.unique():
+            f = fem[fem.quantity == q].dropna(subset=[coord, "value"]).sort_values(coord)
+            if len(f) < 2:
+                continue
+            sel = fam & (df.quantity == q) & df.model.astype(str).str.startswith("dem") & df.reference.isna()
+            r = np.interp(df.loc[sel, coord].to_numpy(float), f[coord].to_numpy(float), f.value.to_numpy(float),
+                          left=np.nan, right=np.nan)
+            df.loc[sel, "reference"] = r
+            with np.errstate(divide="ignore", invalid="ignore"):
+                df.loc[sel, "rel_error"] = np.where(r != 0, (df.loc[sel, "value"].to_numpy(float) - r) / r, np.nan)
+    return df

@@ -1,0 +1,250 @@
+"""Scene files: a :class:`~cases.scene.Scene` as TOML, read with Python's own ``tomllib``.
+
+A scene file, every key in SI units (the unit in the key's name), defaults in brackets::
+
+    name = "bracket"                       # the report folder: reports/<name>
+    title = "An L-shaped bracket"          # [Scene <name>]
+    material = "STEEL_304L"                # a materials.MATERIALS name, or a [material] table:
+                                           #   name, rho_e [ohm m], rho_c [kg/m^3], c [J/(kg K)], lam [W/(m K)]
+
+    [solid]                                # exactly one of builtin, step, add
+    step = "bracket.step"                  # relative to this file; or builtin = "rod" (+ params = {...});
+                                           # or add = [{box = {corner_m = [...], size_m = [...]}}, ...], cut = [...]
+    surface_h_m = 1e-4                     # the DEM's triangulation of a CAD surface [cube root of volume / 20]
+    [solid.faces]                          # CAD solids: each face by surface tag(s) or a selector
+    in = 12                                #   a surface tag (geometry.Solid.surfaces() lists them), or [12, 13]
+    out = {x_m = 4e-3}                     #   the plane x = 4 mm; also y_m, z_m, point_m + normal, box_m
+
+    [electrodes]                           # at least one at a potential (the current's return path)
+    in = {face = "in", potential_V = 1.0}  # or current_A = ... (an equipotential face carrying that current)
+    out = {face = "out", potential_V = 0.0}
+
+    [joule]                                # Joule heating (leave the table out: electrical only)
+    t_end_s = 0.01
+    T0_K = 293.15                          # [293.15]
+    eta = 1.0                              # [1.0] share of the electrical power turned into heat
+    conduction = true                      # [true]
+    fixed_K = {out = 293.15}               # held faces [none: every face insulated]
+    scheme = "explicit"                    # DEM scheme [explicit; backward-euler, crank-nicolson]; dt_s [dt_monotone]
+    fem_scheme = "crank-nicolson"          # FEM scheme [crank-nicolson; backward-euler]; fem_steps [20]
+
+    [measure]                              # besides each electrode's current and the whole-field norms
+    resistance = true                      # [true with two electrodes]
+    fields = ["potential_V", "temperature_rise_K"]   # [every field the physics gives]
+    points = {mid = [2e-3, 0.5e-3, 0.5e-3]}
+    lines = {axis = {start_m = [0, 0.5e-3, 0.5e-3], end_m = [4e-3, 0.5e-3, 0.5e-3], bins = 16}}  # band_m [2 rbar]
+    faces = {hot = "in"}                   # face means
+    regions = {core = {sphere = {centre_m = [2e-3, 0.5e-3, 0.5e-3], radius_m = 2e-4}}}  # or box_m = [[...], [...]]
+    field = true                           # [true] compare the whole field with the FEM's
+
+    [sweep]
+    sizes = [2000, 5000]                   # [2000, 5000]
+    seeds = [1, 2, 3]                      # [1, 2, 3]
+    models = ["dem-paper", "dem-laguerre"] # [both]
+
+    [fem]
+    orders = [1, 2]                        # [1, 2]
+    h_m = [4e-4, 2.8e-4, 2e-4]             # [levels = 4 sizes from V / A down by sqrt 2, the finest P2 under
+                                           #  max_dofs = 150000]; or {p1 = [...], p2 = [...]}
+
+An error names the file, the line and the key, says what is valid there, and stops before any work.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+from dem.io import atomic_write_text
+
+from .scene import Scene, SceneError
+
+
+class SceneFileError(SceneError):
+    """A scene file that cannot be run: ``path``, ``line`` (or None), ``key`` and ``message``."""
+
+    def __init__(self, path, line, key: str, message: str):
+        self.path, self.line = Path(path), line
+        super().__init__(key, message)
+        where = f"{self.path}" + (f", line {line}" if line else "")
+        self.args = (f"{where}: {key}: {message}" if key else f"{where}: {message}",)
+
+    def __str__(self) -> str:
+        return self.args[0]
+
+
+def read(path) -> Scene:
+    """The scene of a scene file; a :class:`SceneFileError` (with the line) for anything wrong in it."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"scene file {str(path)!r} does not exist")
+    source = path.read_text()
+    try:
+        data = tomllib.loads(source)
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneFileError(path, None, "", f"not a valid TOML file: {exc}") from None
+    try:
+        return Scene.from_dict(data, folder=path.resolve().parent)
+    except SceneError as exc:
+        raise SceneFileError(path, locate(source, exc.key), exc.key, exc.message) from None
+    except ValueError as exc:  # a check below the scene's own (a material, a selector)
+        raise SceneFileError(path, None, "", str(exc)) from None
+
+
+def write(scene: Scene, path) -> Path:
+    """Write ``scene`` as a scene file (atomically); what :func:`read` reads back to the same scene."""
+    import tomli_w
+
+    path = Path(path)
+    head = f"# demfem scene: python -m cases run {path.name}\n"
+    atomic_write_text(path, head + tomli_w.dumps(scene.to_dict()))
+    return path
+
+
+# -- where a key stands in the file ---------------------------------------------------------------------------
+def _parts(key: str) -> tuple:
+    """``"solid.add[0].box"`` -> ``("solid", "add", 0, "box")``."""
+    out = []
+    for piece in key.split("."):
+        while "[" in piece and piece.endswith("]"):
+            head, idx = piece[:-1].split("[", 1)
+            if head:
+                out.append(head)
+            piece = ""
+            out.append(int(idx) if idx.isdigit() else idx)
+        if piece:
+            out.append(piece)
+    return tuple(out)
+
+
+def key_lines(source: str) -> dict:
+    """Every key path of a TOML text -> the line (1-based) where it is written: table headers, keys, the keys
+    of inline tables and the items of arrays, across lines."""
+    lines: dict = {}
+    i, n, line = 0, len(source), 1
+    header: tuple = ()
+    counts: dict = {}
+    stack: list = []  # frames inside a value: ["table", path] or ["array", path, index]
+    expect_value = None  # the path whose value starts next
+
+    def skip_string(i, line):
+        q = source[i]
+        triple = source.startswith(q * 3, i)
+        end = q * 3 if triple else q
+        j = i + len(end)
+        while j < n:
+            if source[j] == "\\" and q == '"':
+                j += 2
+                continue
+            if source[j] == "\n":
+                line += 1
+            if source.startswith(end, j):
+                return j + len(end), line
+            j += 1
+        return j, line
+
+    def read_key(i):
+        parts = []
+        while i < n:
+            if source[i] in "\"'":
+                j, _ = skip_string(i, 0)
+                parts.append(source[i + 1:j - 1])
+                i = j
+            else:
+                j = i
+                while j < n and (source[j].isalnum() or source[j] in "_-"):
+                    j += 1
+                parts.append(source[i:j])
+                i = j
+            while i < n and source[i] in " \t":
+                i += 1
+            if i < n and source[i] == ".":
+                i += 1
+                while i < n and source[i] in " \t":
+                    i += 1
+                continue
+            return tuple(parts), i
+        return tuple(parts), i
+
+    while i < n:
+        ch = source[i]
+        if ch == "\n":
+            line += 1
+            i += 1
+            continue
+        if ch in " \t\r,":
+            if ch == "," and stack and stack[-1][0] == "array":
+                stack[-1][2] += 1
+            i += 1
+            continue
+        if ch == "#":
+            while i < n and source[i] != "\n":
+                i += 1
+            continue
+        if expect_value is not None:
+            path, expect_value = expect_value, None
+            if ch == "{":
+                stack.append(["table", path])
+                i += 1
+            elif ch == "[":
+                stack.append(["array", path, 0])
+                i += 1
+            elif ch in "\"'":
+                i, line = skip_string(i, line)
+            else:
+                while i < n and source[i] not in ",}]\n#":
+                    i += 1
+            continue
+        if stack:
+            top = stack[-1]
+            if ch in "}]":
+                stack.pop()
+                i += 1
+                continue
+            if top[0] == "array":
+                lines.setdefault(top[1] + (top[2],), line)
+                expect_value = top[1] + (top[2],)
+                continue
+            key, i = read_key(i)
+            path = top[1] + key
+            lines.setdefault(path, line)
+            while i < n and source[i] in " \t=":
+                i += 1
+            expect_value = path
+            continue
+        if ch == "[":  # a table header at the top level
+            double = source.startswith("[[", i)
+            start = i + (2 if double else 1)
+            j = source.index("]", start)
+            key = tuple(p.strip().strip("\"'") for p in source[start:j].split("."))
+            if double:
+                counts[key] = counts.get(key, -1) + 1
+                header = key + (counts[key],)
+            else:
+                header = key
+            lines.setdefault(header, line)
+            while i < n and source[i] != "\n":
+                i += 1
+            continue
+        key, i = read_key(i)
+        path = header + key
+        lines.setdefault(path, line)
+        while i < n and source[i] in " \t=":
+            i += 1
+        expect_value = path
+    return lines
+
+
+def locate(source: str, key: str) -> int | None:
+    """The line of ``key`` (a SceneError's), or of the nearest table above it that the file writes."""
+    if not key:
+        return None
+    try:
+        lines = key_lines(source)
+    except (ValueError, IndexError):  # a file tomllib read but this scanner does not follow: no line
+        return None
+    parts = _parts(key)
+    for k in range(len(parts), 0, -1):
+        if parts[:k] in lines:
+            return lines[parts[:k]]
+    return None

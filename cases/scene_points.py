@@ -1,0 +1,348 @@
+"""One point of a scene: a DEM model at (N, seed), or the FEM at (order, h); rows, and the arrays the field
+comparison reads.
+
+DEM (:func:`solve_dem`, :func:`dem_rows`): the pipeline of every case (``cases.pipeline.electrical``: pack,
+bond, build, each model's own electrodes, one network solve), current-driven electrodes included; with Joule
+heating, the sources of that one solution heat the network (``dem.thermal``), the held faces held the model's
+own way (``dem-laguerre``: the faces themselves, boundary branches ``lam a_i / h_i``; ``dem-paper``: the
+elements touching them, the paper's rule).  A DEM value
+
+- at a point: the least-squares linear fit over the elements within 2.5 rbar (:func:`cases.fields.point_value`,
+  at least the 10 nearest), evaluated at the point;
+- over a face: the elements touching the face (``dem.on_face``), weighted by their cell's area on the face where
+  the model knows it, by their volume otherwise (a cell-centre value: the face's own where the field's normal
+  gradient vanishes, as on an insulated face, an offset of order rbar times that gradient otherwise);
+- over a region: the volume-weighted mean over the elements whose centres lie in it;
+- along a line: volume-weighted bin means of the elements within ``band_m`` (2 rbar by default) of the segment.
+
+FEM (:func:`solve_fem`, :func:`fem_rows`): the solid meshed by gmsh at h (curved 10-node tetrahedra for P2),
+``fem_reference.solve_conduction`` with the same electrodes (current-driven ones as equipotentials with their
+total current), ``solve_heat`` for Joule heating (held faces as Dirichlet surfaces); values at points, face
+means over the facets, region means over the quadrature points, lines at points along them.  The finest mesh
+of the highest order also writes its field (mesh and degrees of freedom) for the field comparison.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+import dem
+from dem import thermal as th
+from dem.io import atomic_path, save_arrays
+
+from . import pipeline, quantities
+from .case import row
+from .fields import binned, point_value
+
+FIT_RADIUS = 2.5  # rbar: the elements of a point value
+BAND = 2.0  # rbar: the default half-width of a line's band
+RECORDS = 10  # samples of the mean rise in time
+DOFS_PER_VOLUME = 8.0  # P2 degrees of freedom per h^3 of volume, measured on the plate and the bus bar
+
+
+# -- the FEM meshes a scene needs --------------------------------------------------------------------------
+def fem_meshes(scene) -> dict:
+    """``{order: (h [m], ...)}`` coarse to fine (:class:`cases.scene.FemPlan`)."""
+    plan = scene.fem
+    if plan.h_m is not None:
+        return {o: tuple(sorted(plan.h_m[o], reverse=True)) for o in plan.orders}
+    h0 = half_thickness(scene)
+    hs = h0 * 2.0 ** (-0.5 * np.arange(plan.levels))
+    vol = scene.solid_object().volume
+    h_min = (DOFS_PER_VOLUME * vol / plan.max_dofs) ** (1 / 3)
+    if hs[-1] < h_min:
+        hs = hs * (h_min / hs[-1])
+    return {o: tuple(float(f"{h:.4g}") for h in hs) for o in plan.orders}
+
+
+def _inspect(scene) -> dict:
+    if "inspect" not in scene._cache:
+        scene._cache["inspect"] = scene.solid_object().inspect()
+    return scene._cache["inspect"]
+
+
+def half_thickness(scene) -> float:
+    """``V / A`` [m]: half the thickness of a plate, half the radius of a rod (the coarsest FEM mesh size)."""
+    area = sum(s["area_m2"] for s in _inspect(scene)["surfaces"])
+    return float(scene.solid_object().volume / area)
+
+
+def reentrant(scene) -> list:
+    """The solid's re-entrant edges found by the CAD kernel (``geometry.Solid.inspect``)."""
+    return _inspect(scene)["reentrant"]
+
+
+# -- DEM ------------------------------------------------------------------------------------------------------
+@dataclass
+class DemPoint:
+    """A solved DEM point: the electrical point (``pipeline.ElectricalPoint``), the thermal result (or None)
+    and the rise field [K]."""
+
+    p: pipeline.ElectricalPoint
+    thermal: th.ThermalResult | None = None
+    rise_K: np.ndarray | None = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def fields(self) -> dict:
+        out = {"potential_V": self.p.solution.potential_V}
+        if self.rise_K is not None:
+            out["temperature_rise_K"] = self.rise_K
+        return out
+
+
+def solve_dem(scene, model: str, n: int, seed: int) -> DemPoint:
+    """Pack, build, solve the network once; heat it when the scene declares Joule heating."""
+    pot = {k: (e.face, e.potential_V) for k, e in scene.electrodes.items() if not e.driven}
+    cur = {k: (e.face, e.current_A) for k, e in scene.electrodes.items() if e.driven}
+    p = pipeline.electrical(scene.solid_object(), model, n, seed, scene.material.rho_e, pot, gap=scene.gap,
+                            method=scene.solver, container=scene.container(), currents=cur)
+    out = DemPoint(p)
+    j = scene.joule
+    if j is None:
+        return out
+    t0 = time.perf_counter()
+    graph, domain = p.graph, p.domain
+    fixed = {}
+    for face, T in j.fixed_K.items():
+        on_cells = bool(getattr(graph, "faces", None)) and face in graph.faces
+        fixed[face] = (dem.face_electrode(graph, face) if on_cells else dem.on_face(domain, p.container, face), T)
+    system = th.thermal_system(graph, scene.material, th.joule_sources(graph, p.solution, j.eta), fixed=fixed,
+                               conduction=j.conduction)
+    l_min = float(domain.bond_length().min()) if len(domain.bonds) else None
+    bounds = th.step_bounds(system, l_min=l_min, material=scene.material)
+    if not j.conduction:
+        dt, every = j.t_end_s / RECORDS, 1  # exact in time: the step only samples
+    else:
+        dt = j.dt_s if j.dt_s is not None else (None if j.scheme == "explicit" else j.t_end_s / 20)
+        steps = math.ceil(j.t_end_s / (dt if dt is not None else bounds.dt_monotone_s) - 1e-9)
+        every = max(1, steps // RECORDS)
+    out.thermal = th.integrate(system, t_end_s=j.t_end_s, dt_s=dt, scheme=j.scheme, T0_K=j.T0_K, bounds=bounds,
+                               record_every=every)
+    out.rise_K = out.thermal.temperature_K - j.T0_K
+    out.extra["system"] = system
+    p.stages_s["thermal"] = time.perf_counter() - t0
+    return out
+
+
+def face_weights(point: DemPoint, face: str) -> tuple[np.ndarray, np.ndarray]:
+    """The elements of a face mean and their weights: cell areas on the face, or volumes."""
+    graph, domain = point.p.graph, point.p.domain
+    faces = getattr(graph, "faces", None)
+    if faces and face in faces and len(faces[face][0]):
+        idx, area, _ = faces[face]
+        return np.asarray(idx), np.asarray(area, float)
+    idx = dem.on_face(domain, point.p.container, face)
+    return idx, np.asarray(graph.volume_m3, float)[idx]
+
+
+def line_bins(x: np.ndarray, line, band: float):
+    """``(s [m] of each element in the band, its mask, bin edges [m])`` of a :class:`cases.scene.Line`."""
+    a, b = np.asarray(line.start_m), np.asarray(line.end_m)
+    length = float(np.linalg.norm(b - a))
+    t = (x - a) @ (b - a) / length
+    perp = np.linalg.norm(x - a - np.outer(t / length, b - a), axis=1)
+    mask = (perp <= band) & (t >= 0) & (t <= length)
+    return t[mask], mask, np.linspace(0.0, length, line.bins + 1)
+
+
+def dem_rows(scene, point: DemPoint) -> list[dict]:
+    """The scene's rows of one DEM point (references left to the runner: the FEM's)."""
+    p = point.p
+    domain, graph, sol = p.domain, p.graph, p.solution
+    rows = []
+    if scene.measures_resistance:
+        rows.append(row("resistance_ohm", sol.resistance_ohm))
+    for k, e in scene.electrodes.items():
+        if e.driven:
+            rows.append(row(quantities.name("potential_V", at=k), sol.electrode_potential_V[k]))
+        else:
+            rows.append(row(quantities.name("current_A", at=k), sol.electrode_current_A[k]))
+    w = np.asarray(graph.volume_m3, float)
+    rbar = domain.rbar
+    m = scene.measure
+    for f, u in point.fields.items():
+        if f not in scene.fields:
+            continue
+        for k, x in m.points.items():
+            rows.append(row(quantities.name(f, at=k), point_value(domain.x, u, x, FIT_RADIUS * rbar)["fit"]))
+        for k, face in m.faces.items():
+            idx, wf = face_weights(point, face)
+            ok = np.isfinite(u[idx])
+            rows.append(row(quantities.name(f, at=k), float(np.sum(wf[ok] * u[idx][ok]) / np.sum(wf[ok]))))
+        for k, reg in m.regions.items():
+            inside = reg.inside(domain.x) & np.isfinite(u)
+            if not inside.any():
+                raise ValueError(f"measure.regions.{k}: no element centre lies in the region at N = {domain.n}; "
+                                 "make it larger than an element (rbar = {:.3g} mm)".format(1e3 * rbar))
+            rows.append(row(quantities.name(f, at=k), float(np.sum(w[inside] * u[inside]) / np.sum(w[inside]))))
+        for k, ln in m.lines.items():
+            s, mask, edges = line_bins(domain.x, ln, ln.band_m if ln.band_m is not None else BAND * rbar)
+            centres, means, counts = binned(s, u[mask], edges, w[mask])
+            rows += [row(quantities.name(f, at=k, family="profile"), float(v), s_m=float(c))
+                     for c, v, cnt in zip(centres, means, counts, strict=True) if cnt > 0]
+    if point.thermal is not None:
+        res, T0 = point.thermal, scene.joule.T0_K
+        rows.append(row("temperature_rise_K@mean_weighted", float(res.mean_weighted_K[-1] - T0)))
+        rows += [row(quantities.history("temperature_rise_K", at="mean_weighted"), float(v - T0), t_s=float(t))
+                 for t, v in zip(res.times_s, res.mean_weighted_K, strict=True)]
+        rows += [row("heat_stored_J", float(res.stored_J[-1])), row("heat_out_J", float(res.boundary_J[-1])),
+                 row("energy_error", res.energy_error), row("dt_s", res.dt_s), row("steps", res.n_steps),
+                 row("dt_eigen_s", res.bounds.dt_eigen_s)]
+    rows += [row("floating_elements", sol.n_floating), row("kcl_residual", sol.kcl_residual), row("rbar_m", rbar),
+             *p.stage_rows()]
+    return rows
+
+
+def dem_point(scene, model: str, n: int, seed: int, artifacts=None) -> list[dict]:
+    """``run_point`` of a scene: solve, rows, and (with ``artifacts``) the arrays of the field comparison
+    (``<scene>_<model>_n<N>_s<seed>.npz``) and, at the scene's field points, the ``.vtp`` for ParaView."""
+    point = solve_dem(scene, model, n, seed)
+    wall = point.p.elapsed_s()
+    rows = dem_rows(scene, point)
+    if artifacts is not None:
+        write_dem_arrays(scene, point, artifacts, model, n, seed)
+    return pipeline.finish(rows, point.p.domain.n, wall, headline=scene.headline)
+
+
+def dem_stem(scene, model: str, n: int, seed: int) -> str:
+    return f"{scene.name}_{model}_n{n}_s{seed}"
+
+
+def write_dem_arrays(scene, point: DemPoint, artifacts, model, n, seed) -> None:
+    d, g = point.p.domain, point.p.graph
+    stem = dem_stem(scene, model, n, seed)
+    save_arrays(Path(artifacts) / f"{stem}.npz", {"model": model, "n": int(n), "seed": int(seed)}, x=d.x, r=d.r,
+                volume_m3=np.asarray(g.volume_m3, float), **point.fields)
+    if (model, n, seed) in scene.field_points():
+        d.export_vtp(Path(artifacts) / f"{stem}.vtp", point_data=dict(point.fields))
+
+
+# -- FEM ------------------------------------------------------------------------------------------------------
+@dataclass
+class FemPoint:
+    cond: object
+    heat: object | None
+    wall_s: float
+    path: Path
+
+
+def solve_fem(scene, order: int, h: float) -> FemPoint:
+    from fem_reference import solve_conduction, solve_heat
+
+    t0 = time.perf_counter()
+    solid = scene.solid_object()
+    grading = None
+    if scene.fem.grading and (solid.reentrant_edges or reentrant(scene)):
+        grading = {"h_min": h / 4, "dist_max": 2 * half_thickness(scene)}
+    path = solid.mesh(h, order=order, grading=grading)
+    pot = {k: (e.face, e.potential_V) for k, e in scene.electrodes.items() if not e.driven}
+    cur = {k: (e.face, e.current_A) for k, e in scene.electrodes.items() if e.driven}
+    cond = solve_conduction(path, scene.material.rho_e, pot, order=order, currents=cur or None)
+    heat = None
+    j = scene.joule
+    if j is not None:
+        heat = solve_heat(cond, scene.material, t_end_s=j.t_end_s, dt_s=j.t_end_s / j.fem_steps, eta=j.eta,
+                          scheme=j.fem_scheme, T0_K=j.T0_K, conduction=j.conduction,
+                          fixed={k: (k, T) for k, T in j.fixed_K.items()} or None)
+    return FemPoint(cond, heat, time.perf_counter() - t0, Path(path))
+
+
+def _probe(basis, u, points) -> np.ndarray:
+    from fem_reference import point_values
+
+    return point_values(basis, u, points, outside="nan")
+
+
+def fem_rows(scene, fp: FemPoint, profiles: bool) -> list[dict]:
+    """The scene's rows of one FEM point; ``profiles``: also the lines (the field reference mesh only)."""
+    from fem_reference import region_mean
+
+    cond, heat, m = fp.cond, fp.heat, scene.measure
+    rows = []
+    if scene.measures_resistance:
+        rows.append(row("resistance_ohm", cond.resistance_ohm))
+    for k, e in scene.electrodes.items():
+        rows.append(row(quantities.name("potential_V", at=k), cond.potentials[k]) if e.driven
+                    else row(quantities.name("current_A", at=k), cond.electrode_current_A[k]))
+    fields = {"potential_V": cond.potential_V}
+    if heat is not None:
+        fields["temperature_rise_K"] = heat.rise_K
+    names = list(m.points)
+    for f, u in fields.items():
+        if f not in scene.fields:
+            continue
+        if names:
+            v = _probe(cond.basis, u, np.array([m.points[k] for k in names]))
+            rows += [row(quantities.name(f, at=k), float(x)) for k, x in zip(names, v, strict=True)]
+        for k, face in m.faces.items():
+            from fem_reference import face_mean
+
+            rows.append(row(quantities.name(f, at=k), face_mean(cond.fem, cond.basis, u, face)))
+        for k, reg in m.regions.items():
+            rows.append(row(quantities.name(f, at=k), region_mean(cond.basis, u, reg.inside)[0]))
+        if profiles:
+            for k, ln in m.lines.items():
+                a, b = np.asarray(ln.start_m), np.asarray(ln.end_m)
+                s = np.linspace(0.0, float(np.linalg.norm(b - a)), 4 * ln.bins + 1)
+                v = _probe(cond.basis, u, a + np.outer(s / s[-1], b - a))
+                rows += [row(quantities.name(f, at=k, family="profile"), float(x), s_m=float(t))
+                         for t, x in zip(s, v, strict=True) if np.isfinite(x)]
+    if heat is not None:
+        rows.append(row("temperature_rise_K@mean_weighted", float(heat.mean_rise_K[-1])))
+        rows += [row(quantities.history("temperature_rise_K", at="mean_weighted"), float(v), t_s=float(t))
+                 for t, v in zip(heat.times_s, heat.mean_rise_K, strict=True)]
+        rows += [row("heat_stored_J", heat.stored_J), row("heat_out_J", heat.boundary_J),
+                 row("energy_error", abs(heat.energy_imbalance))]
+    for r in rows:
+        r.update(n_elements=cond.ndofs, wall_s=fp.wall_s)
+    return rows
+
+
+def field_reference(scene) -> tuple[str, float] | None:
+    """The FEM point whose field the DEM fields are compared with: the finest mesh of the highest order."""
+    refs = scene.references
+    if not refs or not scene.measure.field:
+        return None
+    model = refs[-1][0]
+    return model, min(h for m, h in refs if m == model)
+
+
+def fem_stem(scene, model: str, h: float) -> str:
+    return f"{scene.name}_{model}_h{1e9 * h:.0f}nm"
+
+
+def fem_point(scene, model: str, h: float, artifacts=None) -> list[dict]:
+    """``run_reference`` of a scene: rows, and, for the field reference and the mesh before it, the field
+    (``<stem>.msh`` and ``<stem>_fem.npz``: degrees of freedom; ``<stem>.vtu`` for ParaView)."""
+    if not (model.startswith("fem-p") and model[5:] in ("1", "2")):
+        raise ValueError(f"scene {scene.name!r}: unknown reference model {model!r} (fem-p1, fem-p2)")
+    order = int(model[-1])
+    fp = solve_fem(scene, order, h)
+    ref = field_reference(scene)
+    rows = fem_rows(scene, fp, profiles=ref is not None and (model, h) == ref)
+    same = sorted((hh for m, hh in scene.references if m == model))
+    keep = ref is not None and model == ref[0] and h in same[:2]  # the finest two: the field and its check
+    if artifacts is not None and keep:
+        write_fem_field(scene, fp, Path(artifacts), fem_stem(scene, model, h))
+    return rows
+
+
+def write_fem_field(scene, fp: FemPoint, folder: Path, stem: str) -> None:
+    from fem_reference import write_vtu
+
+    cond, heat = fp.cond, fp.heat
+    with atomic_path(folder / f"{stem}.msh") as tmp:
+        shutil.copyfile(fp.path, tmp)
+    arrays = {"potential_V": cond.potential_V}
+    if heat is not None:
+        arrays["temperature_rise_K"] = heat.rise_K
+    order = 2 if cond.basis.elem.maxdeg == 2 else 1
+    save_arrays(folder / f"{stem}_fem.npz", {"order": order}, **arrays)
+    write_vtu(cond.fem, cond.basis, folder / f"{stem}.vtu", arrays)

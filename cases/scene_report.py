@@ -1,0 +1,181 @@
+"""The sections a scene adds to its ``report.md``: the FEM reference, the error of every measured quantity per
+model and size, the whole-field norms, the lines, the heat history, and what was written for ParaView."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import quantities
+from .scene_points import dem_stem, field_reference
+
+
+def _fmt(v: float) -> str:
+    return "" if not np.isfinite(v) else f"{v:.6g}"
+
+
+def sections(scene, df: pd.DataFrame, outdir) -> str:
+    outdir = Path(outdir)
+    out = [_declaration(scene), *_fem(scene, df), *_errors(scene, df), *_field(scene, df), *_lines(scene, df, outdir),
+           *_history(scene, df, outdir), *_pictures(scene, outdir), *_files(scene, outdir)]
+    return "\n".join(out) + "\n"
+
+
+def _declaration(scene) -> str:
+    e = ", ".join(f"{k} on face {v.face!r} at " + (f"{v.current_A:g} A" if v.driven else f"{v.potential_V:g} V")
+                  for k, v in scene.electrodes.items())
+    j = scene.joule
+    physics = "electrical only (one network solve per point)" if j is None else (
+        f"Joule heating for {j.t_end_s:g} s from {j.T0_K:g} K (eta {j.eta:g}), conduction "
+        f"{'on' if j.conduction else 'off'}, held faces " + (", ".join(f"{k} at {v:g} K" for k, v in j.fixed_K.items())
+                                                             or "none (every face insulated)")
+        + f"; DEM scheme {j.scheme}, FEM {j.fem_scheme} in {j.fem_steps} steps")
+    refs = ", ".join(f"{m} h = {1e3 * h:.3g} mm" for m, h in scene.references)
+    return "\n".join(["## The scene", "", f"- material: {scene.material.name}", f"- electrodes: {e}",
+                      f"- physics: {physics}", f"- models: {', '.join(scene.models)}; sizes {list(scene.sizes)}; "
+                      f"seeds {list(scene.seeds)}", f"- FEM reference meshes: {refs}", ""])
+
+
+def _fem(scene, df) -> list[str]:
+    fem = quantities.scalar(df[df.model.astype(str).str.startswith("fem")])
+    if fem.empty:
+        return []
+    qs = [q for q in scene.headline if "@field_" not in q and q in set(fem.quantity)]
+    out = ["## The FEM reference", "", "| model | h (mm) | DOFs | " + " | ".join(f"`{q}`" for q in qs) + " | wall (s) |",
+           "|---" * (4 + len(qs)) + "|"]
+    for (model, h), g in fem.groupby(["model", "h_m"], sort=False):
+        v = g.set_index("quantity").value
+        out.append(f"| {model} | {1e3 * h:.3g} | {int(g.n_elements.iloc[0])} | "
+                   + " | ".join(_fmt(v.get(q, np.nan)) for q in qs) + f" | {g.wall_s.iloc[0]:.2f} |")
+    ref = df[df.model == "reference"].set_index("quantity").value
+    if len(ref):
+        out += ["", "Reference values (Richardson over the three finest meshes of the highest order; the finest value "
+                "itself where the last differences do not shrink or vanish) and their estimated errors:", ""]
+        out += [f"- `{q}` = {ref[q]:.8g} (estimated error {ref.get(quantities.reference_error(q), np.nan):.2g})"
+                for q in qs if q in ref]
+    return out + [""]
+
+
+def _errors(scene, df) -> list[str]:
+    d = df[df.model.astype(str).str.startswith("dem") & df.quantity.isin(scene.headline)]
+    d = d[~d.quantity.str.contains("@field_")]
+    if d.empty:
+        return []
+    t = d.groupby(["quantity", "model", "n_target"]).rel_error.mean().unstack("n_target")
+    sizes = list(t.columns)
+    out = ["## Error of every measured quantity against the reference", "",
+           "Signed relative error, mean over seeds (%):", "",
+           "| quantity | model | " + " | ".join(f"N = {n}" for n in sizes) + " |", "|---" * (2 + len(sizes)) + "|"]
+    for (q, m), r in t.iterrows():
+        out.append(f"| `{q}` | {m} | " + " | ".join(f"{100 * v:+.3f}" if np.isfinite(v) else "" for v in r) + " |")
+    return out + [""]
+
+
+def _field(scene, df) -> list[str]:
+    d = df[df.quantity.str.contains("@field_", regex=False) & df.model.astype(str).str.startswith("dem")]
+    if d.empty:
+        return []
+    ref = field_reference(scene)
+    est = df[df.model == "reference"].set_index("quantity").value
+    t = d.groupby(["model", "n_target", "quantity"]).value.mean().unstack("quantity")
+    out = ["## The whole field against the FEM", "",
+           f"DEM element values against the FEM ({ref[0]}, h = {1e3 * ref[1]:.3g} mm) at the element centres, mean "
+           "over seeds, in % of the applied voltage (potential) or of the FEM's maximum rise (temperature): the "
+           "volume-weighted L2 norm and the largest difference.", "",
+           "| model | N | " + " | ".join(f"`{c}`" for c in t.columns) + " |", "|---" * (2 + len(t.columns)) + "|"]
+    for (m, n), r in t.iterrows():
+        out.append(f"| {m} | {n} | " + " | ".join(f"{100 * v:.3f}" for v in r) + " |")
+    notes = [f"`{q}` {100 * est[quantities.reference_error(q)]:.2g} %" for q in t.columns
+             if quantities.reference_error(q) in est]
+    if notes:
+        out += ["", "The FEM's own field error (the same L2 norm between its two finest meshes, at the same centres): "
+                + ", ".join(notes) + "."]
+    outside = df[df.quantity == "field_points_outside"].value
+    if len(outside) and outside.max() > 0:
+        out += ["", f"Element centres outside the FEM mesh (left out): up to {int(outside.max())} per point."]
+    return out + [""]
+
+
+def _lines(scene, df, outdir) -> list[str]:
+    from .plots import profile_plot
+
+    out = []
+    ref = field_reference(scene)
+    for name in scene.measure.lines:
+        for f in scene.fields:
+            q = quantities.name(f, at=name, family="profile")
+            d = df[(df.quantity == q) & df.model.astype(str).str.startswith("dem")]
+            if d.empty:
+                continue
+            n = d.n_target.max()
+            dem = []
+            for k, (m, g) in enumerate(d[d.n_target == n].groupby("model")):
+                mean = g.groupby("s_m").value.mean()
+                dem.append((f"{m}, N = {n} (bins, mean of seeds)", mean.index, mean.values, {"color": f"C{k}"}))
+            fem = []
+            if ref is not None:
+                fp = df[(df.quantity == q) & (df.model == ref[0]) & (df.h_m == ref[1])].sort_values("s_m")
+                fem = [(f"FEM {ref[0]}, h = {1e3 * ref[1]:.3g} mm", fp.s_m, fp.value, {})] if len(fp) else []
+            png = f"profile_{name}_{f}.png"
+            profile_plot(outdir / png, dem, fem, f"distance along {name} (mm)", f, title=f"{scene.title}: {f} along "
+                         f"{name}")
+            out += [f"![{f} along {name}]({png})", ""]
+    return (["## Along the lines", ""] + out) if out else []
+
+
+def _history(scene, df, outdir) -> list[str]:
+    from .plots import history_plot
+
+    q = quantities.history("temperature_rise_K", at="mean_weighted")
+    d = df[df.quantity == q]
+    if d.empty:
+        return []
+    curves = []
+    dem = d[d.model.astype(str).str.startswith("dem")]
+    n = dem.n_target.max() if len(dem) else 0
+    for k, (m, g) in enumerate(dem[dem.n_target == n].groupby("model")):
+        mean = g.groupby("t_s").value.mean()
+        curves.append((f"{m}, N = {n} (mean of seeds)", mean.index, mean.values, {"color": f"C{k}", "marker": "o",
+                                                                                   "ms": 3}))
+    if scene.references:
+        model = scene.references[-1][0]
+        h = min(hh for mm, hh in scene.references if mm == model)
+        f = d[(d.model == model) & (d.h_m == h)].sort_values("t_s")
+        curves.append((f"FEM {model}, h = {1e3 * h:.3g} mm", f.t_s, f.value, {"color": "k"}))
+    history_plot(outdir / "history_mean_rise.png", curves, "time (ms)", "mean temperature rise (K)",
+                 title=f"{scene.title}: heat-capacity-weighted mean rise")
+    return ["## The mean temperature rise against time", "", "![mean rise](history_mean_rise.png)", ""]
+
+
+def _pictures(scene, outdir) -> list[str]:
+    from dem.io import load_arrays
+
+    from .plots import field_picture
+
+    out = []
+    for m, n, s in sorted(scene.field_points()):
+        f = outdir / "fields" / f"{dem_stem(scene, m, n, s)}.npz"
+        if not f.is_file():
+            continue
+        _, a = load_arrays(f)
+        png = f"field_potential_{m}.png"
+        field_picture(outdir / png, a["x"], a["r"], a["potential_V"], "potential (V)",
+                      title=f"{scene.title}: element potentials, {m}, N {n}, seed {s}")
+        out += [f"![potential, {m}]({png})", ""]
+    return (["## Fields", ""] + out) if out else []
+
+
+def _files(scene, outdir) -> list[str]:
+    folder = outdir / "fields"
+    if not folder.is_dir():
+        return []
+    files = sorted(p.name for p in folder.iterdir() if p.suffix in (".vtu", ".msh") or p.name.endswith("_error.vtp"))
+    if not files:
+        return []
+    return ["## The FEM field and the error fields", "",
+            "For ParaView (not committed; regenerate with the command above): `*_error.vtp` holds each DEM element's "
+            "value, the FEM's at its centre and their difference (Glyph -> Sphere, scale by `radius`); the `.vtu` the "
+            "FEM field on its mesh (vertex values), the `.msh` the mesh itself.", ""] \
+        + [f"- `fields/{f}`" for f in files] + [""]
