@@ -50,6 +50,15 @@ def row(quantity: str, value: float, reference: float | None = None, **extra) ->
     return {"quantity": quantity, "value": float(value), "reference": ref, "rel_error": rel, **extra}
 
 
+def refer(rows: list[dict], references: dict) -> list[dict]:
+    """Give the rows of each quantity in ``references`` that reference (and its ``rel_error``)."""
+    for r in rows:
+        if r["quantity"] in references:
+            r.update(row(r["quantity"], r["value"], references[r["quantity"]],
+                         **{k: v for k, v in r.items() if k not in ("quantity", "value", "reference", "rel_error")}))
+    return rows
+
+
 class Case:
     """Base class of the built-in cases (attributes documented in the module docstring)."""
 

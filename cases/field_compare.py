@@ -2,7 +2,7 @@
 
 For each DEM point, the element values (potential, temperature rise) are compared with the FEM's field
 reference (the finest mesh of the highest order, ``cases.scene_points.field_reference``) evaluated at the
-element centres:
+element centres, or with the exact field where a scene knows it (``Scene.exact_fields``: the built-in rods):
 
 - ``<field>@field_L2``: ``sqrt(sum_i w_i e_i^2 / sum_i w_i) / scale``, ``w_i`` the element volumes of the model
   (``graph.volume_m3``), ``e_i = u_i - u_FEM(x_i)``;
@@ -59,29 +59,50 @@ def norms(u: np.ndarray, ref: np.ndarray, w: np.ndarray, scale: float) -> tuple[
             int(np.sum(~ok)))
 
 
-def assemble(scene, df: pd.DataFrame, out) -> pd.DataFrame:
+def _reference_field(scene, folder: Path):
+    """What the DEM fields are compared with: ``(evaluate, check, scale, stamp)``, ``evaluate(x) -> {field: values
+    at x}``, ``check`` the same for the second finest mesh (or None), ``scale`` per field, ``stamp`` the time the
+    reference was written (a cached comparison older than it is redone); None when there is none yet."""
     from fem_reference import point_values
 
-    out = Path(out)
-    folder = out / "fields"
-    df = _series_references(scene, df)
+    probe = np.zeros((1, 3))
+    exact = scene.exact_fields(probe)
+    if exact is not None:
+        scale = {"potential_V": float(np.ptp([e.potential_V for e in scene.electrodes.values() if not e.driven]))}
+        scale.update({f: float(abs(v)) for f, v in scene.exact_scales().items()})
+        return scene.exact_fields, None, scale, 0.0
     ref = field_reference(scene)
     if ref is None:
-        return df
+        return None
     field = _fem_field(scene, folder, *ref)
     if field is None:
-        return df
+        return None
     basis, dofs = field
     same = sorted(h for m, h in scene.references if m == ref[0])
     check = _fem_field(scene, folder, ref[0], same[1]) if len(same) > 1 else None
+
+    def evaluate(x, basis=basis, dofs=dofs):
+        return {f: point_values(basis, v, x, outside="nan") for f, v in dofs.items()}
+
     scale = {"potential_V": float(np.nanmax(dofs["potential_V"]) - np.nanmin(dofs["potential_V"]))}
     if "temperature_rise_K" in dofs:
         scale["temperature_rise_K"] = float(np.nanmax(np.abs(dofs["temperature_rise_K"])))
-    fields = [f for f in scene.fields if f in dofs and scale.get(f, 0) > 0]
+    return (evaluate, None if check is None else (lambda x, c=check: evaluate(x, *c)), scale,
+            (folder / f"{fem_stem(scene, *ref)}_fem.npz").stat().st_mtime)
+
+
+def assemble(scene, df: pd.DataFrame, out) -> pd.DataFrame:
+    out = Path(out)
+    folder = out / "fields"
+    df = _series_references(scene, df)
+    source = _reference_field(scene, folder)
+    if source is None:
+        return df
+    evaluate, check, scale, ref_mtime = source
+    fields = [f for f in scene.fields if scale.get(f, 0) > 0]
     rows, estimate = [], {}
     points = df[df.model.astype(str).str.startswith("dem")][["model", "n_target", "seed", "n_elements"]] \
         .drop_duplicates(["model", "n_target", "seed"])
-    ref_mtime = (folder / f"{fem_stem(scene, *ref)}_fem.npz").stat().st_mtime
     for p in points.itertuples():
         stem = dem_stem(scene, p.model, p.n_target, p.seed)
         arrays = folder / f"{stem}.npz"
@@ -95,19 +116,19 @@ def assemble(scene, df: pd.DataFrame, out) -> pd.DataFrame:
         _, a = load_arrays(arrays)
         wall = df[(df.model == p.model) & (df.n_target == p.n_target) & (df.seed == p.seed)].wall_s.max()
         recs, err_fields, outside = [], {}, 0
+        values = evaluate(a["x"])
+        checks = check(a["x"]) if check is not None else {}
         for f in fields:
             if f not in a:
                 continue
-            v = point_values(basis, dofs[f], a["x"], outside="nan")
+            v = values[f]
             l2, mx, _ = norms(a[f], v, a["volume_m3"], scale[f])  # (floating elements, NaN, are left out too)
             outside = max(outside, int(np.sum(~np.isfinite(v))))
             recs += [{"quantity": quantities.name(f, at="field_L2"), "value": l2, "rel_error": l2},
                      {"quantity": quantities.name(f, at="field_max"), "value": mx, "rel_error": mx}]
             err_fields[f] = v
-            if check is not None:
-                cb, cd = check
-                w = point_values(cb, cd[f], a["x"], outside="nan")
-                estimate[f] = max(estimate.get(f, 0.0), norms(w, v, a["volume_m3"], scale[f])[0])
+            if f in checks:
+                estimate[f] = max(estimate.get(f, 0.0), norms(checks[f], v, a["volume_m3"], scale[f])[0])
         recs.append({"quantity": "field_points_outside", "value": float(outside)})
         frame = pd.DataFrame(recs).assign(case=scene.name, model=p.model, n_target=p.n_target, seed=p.seed,
                                           n_elements=p.n_elements, reference=np.nan)

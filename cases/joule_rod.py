@@ -42,92 +42,86 @@ volume), both listed per point.  Also reported:
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from dem import thermal as th
-from geometry import rod
 from materials import STEEL_304L
 
-from . import pipeline, quantities
-from .case import Case, row
+from . import quantities
+from .case import refer, row
+from .scene import BuiltinSolid, Electrode, FemPlan, Joule, Scene, Sweep
 
 T0 = 293.15  # initial temperature [K]
 
 
-class JouleRodCase(Case):
-    name = "joule-rod"
-    title = "Joule heating in a uniform field: the rod at 1 V (paper 3.3, fig. 11)"
-    description = __doc__
-    physics = frozenset({"electrical", "thermal"})
-    conduction = False  # declared: the uniform field needs none (see the docstring)
-    material = STEEL_304L
-    sizes = (5000,)
-    seeds = (1, 2, 3)
-    models = ("dem-paper", "dem-laguerre")
+class JouleRodCase(Scene):
+    """The heated rod as a scene (electrodes, Joule heating without conduction, the FEM reference, the field
+    comparison) plus the readings of the paper's 1.4 % of the module docstring."""
+
     paper = {"temperature_rise_K@mean_weighted": {5000: [0.014]}}
     paper_note = ("Paper fig. 11: 'about 1.4 %' between DEM and theory, one 5000-element domain; which DEM "
                   "temperature (and whether the error is of the rise or of the absolute temperature) is not "
                   "said: see the table of candidate readings below.")
     field_point = ("dem-paper", 5000, 1)
-    radius_m, length_m, voltage_V, t_end_s, eta, record_dt_s = 1e-3, 5e-3, 1.0, 0.01, 1.0, 1e-3
+    radius_m, length_m, voltage_V = 1e-3, 5e-3, 1.0
+
+    @property
+    def t_end_s(self) -> float:
+        return self.joule.t_end_s
 
     def theory_rise(self, t):
         """``t V^2 / (rho_e rho_c c l^2)`` [K] (eq. 13, f_v = 1, whole rod)."""
         m = self.material
-        return self.eta * np.asarray(t) * self.voltage_V**2 / (m.rho_e * m.rho_c * m.c * self.length_m**2)
+        return self.joule.eta * np.asarray(t) * self.voltage_V**2 / (m.rho_e * m.rho_c * m.c * self.length_m**2)
 
-    def run_point(self, model, n, seed, artifacts=None):
-        ends = {"top": ("top", self.voltage_V), "bottom": ("bottom", 0.0)}
-        p = pipeline.electrical(rod(self.radius_m, self.length_m), model, n, seed, self.material.rho_e, ends,
-                                method="direct")
-        domain, graph, sol = p.domain, p.graph, p.solution
-        t2 = time.perf_counter()
+    def exact_fields(self, x):
+        """The continuum's fields: ``V z / l`` and the uniform rise of eq. 13 (no FEM is needed)."""
+        x = np.asarray(x)
+        return {"potential_V": self.voltage_V * x[:, 2] / self.length_m,
+                "temperature_rise_K": np.full(len(x), float(self.theory_rise(self.t_end_s)))}
+
+    def exact_scales(self) -> dict:
+        return {"temperature_rise_K": float(self.theory_rise(self.t_end_s))}
+
+    def diagnostics(self, point, rows):
+        p, res = point.p, point.thermal
+        graph, sol = p.graph, p.solution
         mat = self.material
-        res = th.simulate(graph, sol, mat, t_end_s=self.t_end_s, dt_s=self.record_dt_s, eta=self.eta,
-                          conduction=self.conduction, T0_K=T0)
-        p.stages_s["thermal"] = time.perf_counter() - t2
-        wall = p.elapsed_s()
-
         vol = np.pi * self.radius_m**2 * self.length_m
         r_th = self.material.rho_e * self.length_m / (np.pi * self.radius_m**2)
-        power = self.eta * self.voltage_V * sol.electrode_current_A["top"]  # V I [W]
+        power = self.joule.eta * self.voltage_V * sol.electrode_current_A["top"]  # V I [W]
         cap = float(np.sum(th.heat_capacity(graph, mat)))
         rise = res.temperature_K - T0
         wmean, amean = res.mean_weighted_K[-1] - T0, res.mean_K[-1] - T0
         d_th = float(self.theory_rise(self.t_end_s))
         d_dem_power = power * self.t_end_s / (mat.rho_c * mat.c * vol)
-        rows = [row("temperature_rise_K@mean_weighted", wmean, d_th),
-                row("temperature_rise_K@mean_arithmetic", amean, d_th),
-                row("temperature_rise_K@mean_weighted_vs_dem_power", wmean, d_dem_power),
-                row("temperature_K@mean_arithmetic_absolute", amean + T0, d_th + T0),
-                row("temperature_K@mean_weighted_absolute", wmean + T0, d_th + T0),
-                row("resistance_ohm", sol.resistance_ohm, r_th),
-                row("heat_capacity_J_per_K", cap, mat.rho_c * mat.c * vol),
-                row("heat_stored_J", res.stored_J[-1], power * self.t_end_s),
-                row("energy_error", res.energy_error),
-                row("temperature_rise_spread", float(rise.std() / rise.mean())),
-                row("temperature_rise_K@min", float(rise.min()), d_th),
-                row("temperature_rise_K@max", float(rise.max()), d_th),
-                row("floating_elements", sol.n_floating),
-                row("rbar_m", domain.rbar), *p.stage_rows()]
-        for k, t in enumerate(res.times_s):
-            ref = float(self.theory_rise(t))
-            for q, v in (("mean_weighted", res.mean_weighted_K[k]), ("mean_arithmetic", res.mean_K[k])):
-                rows.append(row(quantities.history("temperature_rise_K", at=q), v - T0, ref if t > 0 else None,
-                                t_s=float(t)))
-        if artifacts is not None:
-            pdata = {"potential_V": sol.potential_V, "temperature_K": res.temperature_K,
-                     "heat_source_W": th.joule_sources(graph, sol, self.eta)}
-            pipeline.write_fields(artifacts, f"joule-rod_{model}_n{n}_s{seed}", domain, pdata,
-                                  arrays={"potential_V": sol.potential_V, "temperature_K": res.temperature_K})
-        return pipeline.finish(rows, domain.n, wall, headline=("temperature_rise_K@mean_weighted",))
+        refer(rows, {"temperature_rise_K@mean_weighted": d_th, "resistance_ohm": r_th,
+                     "heat_stored_J": power * self.t_end_s})
+        rows += [row("temperature_rise_K@mean_arithmetic", amean, d_th),
+                 row("temperature_rise_K@mean_weighted_vs_dem_power", wmean, d_dem_power),
+                 row("temperature_K@mean_arithmetic_absolute", amean + T0, d_th + T0),
+                 row("temperature_K@mean_weighted_absolute", wmean + T0, d_th + T0),
+                 row("heat_capacity_J_per_K", cap, mat.rho_c * mat.c * vol),
+                 row("temperature_rise_spread", float(rise.std() / rise.mean())),
+                 row("temperature_rise_K@min", float(rise.min()), d_th),
+                 row("temperature_rise_K@max", float(rise.max()), d_th)]
+        for r in rows:  # the history of the weighted mean: the theory is its reference (t > 0)
+            if r["quantity"] == quantities.history("temperature_rise_K", at="mean_weighted") and r["t_s"] > 0:
+                refer([r], {r["quantity"]: float(self.theory_rise(r["t_s"]))})
+        rows += [row(quantities.history("temperature_rise_K", at="mean_arithmetic"), v - T0,
+                     float(self.theory_rise(t)) if t > 0 else None, t_s=float(t))
+                 for t, v in zip(res.times_s, res.mean_K, strict=True)]
+        return rows
 
     def report_sections(self, df, outdir) -> str:
+        from .scene_report import sections
+
+        return self._own_sections(df, outdir) + sections(self, df, outdir, parts=("field", "files"))
+
+    def _own_sections(self, df, outdir) -> str:
         from .plots import field_picture, history_plot
 
-        d = df[df.model.str.startswith("dem")]
+        d = df[df.model == "dem-paper"]
         if d.empty:
             return ""
 
@@ -179,7 +173,7 @@ class JouleRodCase(Case):
         f = outdir / "fields" / "joule-rod_{}_n{}_s{}.npz".format(*self.field_point)
         if f.exists():
             z = np.load(f)
-            field_picture(outdir / "field_temperature.png", z["x"], z["r"], z["temperature_K"],
+            field_picture(outdir / "field_temperature.png", z["x"], z["r"], z["temperature_rise_K"] + T0,
                           "temperature (K)", cut=(1, 0.0), cmap="inferno", view=(10, 90),
                           title=f"element temperatures at {self.t_end_s:g} s, no conduction "
                                 f"(half rod y <= 0), N {self.field_point[1]} seed {self.field_point[2]}")
@@ -194,4 +188,11 @@ class JouleRodCase(Case):
         return "\n".join(out) + "\n"
 
 
-CASE = JouleRodCase()
+CASE = JouleRodCase(
+    name="joule-rod", title="Joule heating in a uniform field: the rod at 1 V (paper 3.3, fig. 11)",
+    description=__doc__, solid=BuiltinSolid("rod"), material=STEEL_304L,
+    electrodes={"top": Electrode("top", potential_V=1.0), "bottom": Electrode("bottom", potential_V=0.0)},
+    # conduction off: the uniform field needs none (see the docstring)
+    joule=Joule(t_end_s=0.01, T0_K=T0, eta=1.0, conduction=False),
+    sweep=Sweep(sizes=(5000,), seeds=(1, 2, 3), models=("dem-paper", "dem-laguerre")), solver="direct",
+    fem=FemPlan(orders=()))  # the references are the theory's: no FEM

@@ -30,8 +30,6 @@ included), the FEM's boundary condition.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from dem import on_face
@@ -39,86 +37,51 @@ from geometry import MM, plate
 from materials import STEEL_304L
 
 from . import pipeline, quantities
-from .case import Case, row
+from .case import row
 from .fields import binned, point_value
+from .scene import BuiltinSolid, Electrode, FemPlan, Measure, Scene, Sweep
 
 FIT_RADIUS = 2.5  # rbar: elements used for the DEM value at a point
 PROFILE_EDGES = np.linspace(0.0, 8.0e-3, 33)  # y bins [m] of the ground -> source profile through P1
 PROFILE_BAND = 1.0e-3  # |x - 11 mm| <= this for the profile's elements [m]
 
 
-class PlateCase(Case):
-    name = "plate"
-    title = "Non-uniform field: potential at two control points of a plate (paper 3.2, fig. 9)"
-    description = __doc__
-    physics = frozenset({"electrical"})
-    material = STEEL_304L
-    sizes = (5000, 10000, 20000)
-    seeds = (1, 2, 3)
-    models = ("dem-paper", "dem-laguerre")
+class PlateCase(Scene):
+    """The plate as a scene (the two probes, the resistance, the FEM reference, the field comparison) plus the
+    diagnostics of the module docstring."""
+
     paper = {"potential_V@P1": {}, "potential_V@P2": {}, "resistance_ohm": {}}
     paper_note = ("Paper fig. 9 gives its errors only graphically: all <= 4.2 %, mostly about 2 %, at both "
                   "control points for N = 5000 / 10000 / 20000 (rbar 408 / 323 / 257 um); no resistance.")
-    field_point = ("dem-paper", 10000, 1)
-    # P1 and P2 mesh sweeps (the trade plot sets both beside the DEM); the reference value is P2's
-    references = (tuple(("fem-p1", h * MM) for h in (1.6, 1.13, 0.8, 0.57, 0.4))
-                  + tuple(("fem-p2", h * MM) for h in (1.6, 1.13, 0.8, 0.57)))
+    field_point = ("dem-paper", 10000, 1)  # the field picture
     voltage_V = 1.0
     methods = ("nearest", "idw")
 
-    @property
-    def electrodes(self) -> dict:
-        """``{name: (face, volts)}``, for both engines."""
-        return {"source": ("source", self.voltage_V), "ground": ("ground", 0.0)}
-
-    def run_point(self, model, n, seed, artifacts=None):
-        solid = plate()
-        p = pipeline.electrical(solid, model, n, seed, self.material.rho_e, self.electrodes)
-        container, domain, graph, sol = p.container, p.domain, p.graph, p.solution
+    def diagnostics(self, point, rows):
+        p = point.p
+        solid, container, domain, graph, sol = plate(), p.container, p.domain, p.graph, p.solution
         ground, source = on_face(domain, container, "ground"), on_face(domain, container, "source")
         rbar = domain.rbar
-        rows = []
         for probe in ("P1", "P2"):
             pv = point_value(domain.x, sol.potential_V, solid.probes[probe], FIT_RADIUS * rbar)
-            rows.append(row(quantities.name("potential_V", at=probe), pv["fit"]))
             rows += [row(quantities.name("potential_V", at=probe, variant=m), pv[m]) for m in self.methods]
             rows += [row(quantities.name("fit_elements", at=probe), pv["elements"]),
                      row(quantities.name("nearest_distance_rbar", at=probe), pv["distance_m"] / rbar)]
-        wall = p.elapsed_s()
-        rows.append(row("resistance_ohm", sol.resistance_ohm))
         gap_g = float(np.mean(container.face_distance("ground", domain.x[ground])))
         gap_s = float(np.mean(container.face_distance("source", domain.x[source])))
         rows += [row("electrode_gap_rbar@ground", gap_g / rbar), row("electrode_gap_rbar@source", gap_s / rbar),
-                 row("electrode_elements", len(ground) + len(source)), row("floating_elements", sol.n_floating),
-                 row("kcl_residual", sol.kcl_residual), row("rbar_m", rbar), *p.stage_rows()]
+                 row("electrode_elements", len(ground) + len(source))]
         band = np.abs(domain.x[:, 0] - solid.probes["P1"][0]) <= PROFILE_BAND
         rows += pipeline.binned_rows("potential_V", "y_m", *binned(domain.x[band, 1], sol.potential_V[band],
                                                                    PROFILE_EDGES, graph.volume_m3[band]))
-        if artifacts is not None:
-            pipeline.write_fields(artifacts, f"plate_{model}_n{n}_s{seed}", domain,
-                                  {"potential_V": sol.potential_V}, arrays={"potential_V": sol.potential_V})
-        return pipeline.finish(rows, domain.n, wall, headline=("potential_V@P1", "potential_V@P2", "resistance_ohm"))
+        return rows
 
-    def run_reference(self, model, h, artifacts=None):
-        from fem_reference import solve_conduction
-
-        if model not in ("fem-p1", "fem-p2"):
-            raise ValueError(f"plate: unknown reference model {model!r} (fem-p1, fem-p2)")
-        order = int(model[-1])
-        t0 = time.perf_counter()
-        solid = plate()
-        path = solid.mesh(h, order=order)
-        cond = solve_conduction(path, self.material.rho_e, self.electrodes, order=order)
-        v = cond.probe([solid.probes["P1"], solid.probes["P2"]])
-        wall = time.perf_counter() - t0
-        rows = [row("potential_V@P1", v[0]), row("potential_V@P2", v[1]), row("resistance_ohm", cond.resistance_ohm)]
+    def fem_diagnostics(self, fp, model, h, rows):
         if model == self.references[-1][0] and h == min(hh for _, hh in self.references):
-            x0 = solid.probes["P1"].copy()
-            ys, vs = cond.line(x0 * [1, 0, 1], x0 * [1, 0, 1] + [0, PROFILE_EDGES[-1], 0], 161)
-            rows += [row(quantities.profile("potential_V"), float(vv), y_m=float(yy)) for yy, vv in zip(ys, vs,
-                                                                                                   strict=True)]
-        for r in rows:
-            r.update(n_elements=cond.ndofs, wall_s=wall)
+            x0 = plate().probes["P1"].copy()
+            ys, vs = fp.cond.line(x0 * [1, 0, 1], x0 * [1, 0, 1] + [0, PROFILE_EDGES[-1], 0], 161)
+            rows += [row(quantities.profile("potential_V"), float(vv), y_m=float(yy), n_elements=fp.cond.ndofs,
+                         wall_s=fp.wall_s) for yy, vv in zip(ys, vs, strict=True)]
         return rows
 
     def reference_values(self, ref_df) -> dict:
@@ -130,9 +93,14 @@ class PlateCase(Case):
         return values
 
     def report_sections(self, df, outdir) -> str:
+        from .scene_report import sections
+
+        return self._own_sections(df, outdir) + sections(self, df, outdir, parts=("field", "files"))
+
+    def _own_sections(self, df, outdir) -> str:
         from .plots import field_picture, profile_plot
 
-        d = df[df.model.str.startswith("dem")]
+        d = df[df.model == "dem-paper"]
         fem = df[df.model == "fem-p2"]
         out = ["## The FEM reference", "", "| h (mm) | DOFs | V(P1) (V) | V(P2) (V) | R (ohm) | wall (s) |",
                "|---|---|---|---|---|---|"]
@@ -144,7 +112,7 @@ class PlateCase(Case):
         out += ["", "Reference values (Richardson over the finest three): " + ", ".join(
             f"{q} = {ref[q]:.7g} (estimated error {ref.get(quantities.reference_error(q), np.nan):.1g})"
             for q in ("potential_V@P1", "potential_V@P2", "resistance_ohm") if q in ref), ""]
-        out += ["## How the DEM value at a point is taken, and what else explains the error", "",
+        out += ["## How the DEM value at a point is taken, and what else explains dem-paper's error", "",
                 "Mean over seeds of the signed error (%); electrode gaps in rbar.", "",
                 "| N | P1 fit | P1 nearest | P1 idw | P2 fit | P2 nearest | P2 idw | elements in fit P1 / P2 "
                 "| nearest centre P2 (rbar) | R | gap ground | gap source |", "|---" * 12 + "|"]
@@ -171,7 +139,7 @@ class PlateCase(Case):
                          shade=(3.9e-3, 4.1e-3))
             out += ["", "## Potential from ground to source through P1", "",
                     "![profile](profile_potential.png)", ""]
-        f = outdir / "fields" / "plate_{}_n{}_s{}.npz".format(*self.field_point)
+        f = outdir / "fields" / "plate_{}_n{}_s{}.npz".format(*self.field_point)  # (every point's arrays)
         if f.exists():
             z = np.load(f)
             field_picture(outdir / "field_potential.png", z["x"], z["r"], z["potential_V"], "potential (V)",
@@ -186,4 +154,12 @@ class PlateCase(Case):
         return "\n".join(out) + "\n"
 
 
-CASE = PlateCase()
+CASE = PlateCase(
+    name="plate", title="Non-uniform field: potential at two control points of a plate (paper 3.2, fig. 9)",
+    description=__doc__, solid=BuiltinSolid("plate"), material=STEEL_304L,
+    electrodes={"source": Electrode("source", potential_V=1.0), "ground": Electrode("ground", potential_V=0.0)},
+    measure=Measure(points={"P1": tuple(plate().probes["P1"]), "P2": tuple(plate().probes["P2"])}),
+    sweep=Sweep(sizes=(5000, 10000, 20000), seeds=(1, 2, 3), models=("dem-paper", "dem-laguerre")),
+    # P1 and P2 mesh sweeps (the trade plot sets both beside the DEM); the reference value is P2's
+    fem=FemPlan(h_m={1: tuple(h * MM for h in (1.6, 1.13, 0.8, 0.57, 0.4)),
+                     2: tuple(h * MM for h in (1.6, 1.13, 0.8, 0.57))}))

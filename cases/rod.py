@@ -32,42 +32,40 @@ from __future__ import annotations
 import numpy as np
 
 from dem import build, electrodes, on_face, quality, solve_network
-from geometry import rod
 from materials import STEEL_304L
 
-from . import pipeline, quantities
-from .case import Case, row
+from . import quantities
+from .case import refer, row
+from .scene import BuiltinSolid, Electrode, FemPlan, Scene, Sweep
 
 
-class RodCase(Case):
-    name = "rod"
-    title = "Uniform field: equivalent resistance of a rod (paper 3.1, table III)"
-    description = __doc__
-    physics = frozenset({"electrical"})
-    material = STEEL_304L
-    sizes = (1000, 2000, 5000, 10000, 20000)
-    seeds = (1, 2, 3)
-    models = ("dem-paper", "dem-laguerre")
+class RodCase(Scene):
+    """The rod as a scene (solid, material, electrodes, sweep, FEM reference, field comparison) plus the
+    diagnostics of the module docstring."""
+
     paper = {"resistance_ohm": {1000: [0.0608, 0.1051, 0.0919], 2000: [0.1228, 0.1257, 0.1556],
                                 5000: [0.0411, 0.0580, 0.0404], 10000: [0.0441, 0.0360, 0.0331],
                                 20000: [0.0260, 0.0292, 0.0304]}}
     paper_note = "Paper table III: errors against rho_e (l - 2 rbar) / (pi r^2); their sign is not given."
-    field_point = ("dem-paper", 5000, 1)
     radius_m, length_m, voltage_V = 1e-3, 5e-3, 1.0
 
-    def run_point(self, model, n, seed, artifacts=None):
+    def exact_fields(self, x):
+        """The continuum's field: ``V z / l`` (no FEM is needed for the rod)."""
+        return {"potential_V": self.voltage_V * np.asarray(x)[:, 2] / self.length_m}
+
+    def diagnostics(self, point, rows):
         rho = self.material.rho_e
         area = np.pi * self.radius_m**2
         ends = {"top": ("top", self.voltage_V), "bottom": ("bottom", 0.0)}
-        p = pipeline.electrical(rod(self.radius_m, self.length_m), model, n, seed, rho, ends)
-        wall = p.elapsed_s()
+        p = point.p
         container, domain, graph, sol = p.container, p.domain, p.graph, p.solution
+        model = graph.model
         rbar = domain.rbar
         r_th = rho * (self.length_m - 2 * rbar) / area
         # the model's own electrodes: the end faces themselves where it knows their areas (reference: the
         # whole rod), the touching elements otherwise (reference: the paper's, between their mean planes)
         faces = bool(getattr(graph, "faces", None))
-        r_ref = rho * self.length_m / area if faces else r_th
+        refer(rows, {"resistance_ohm": rho * self.length_m / area if faces else r_th})
         bot, top = on_face(domain, container, "bottom"), on_face(domain, container, "top")
         touching = solve_network(graph, rho, electrodes(graph, domain, container, ends, "touching")) if faces else sol
         gap_bot = float(np.mean(domain.x[bot, 2]))
@@ -85,14 +83,10 @@ class RodCase(Case):
         area_share = 1.0 - ((self.radius_m - 2 * rbar) / self.radius_m) ** 2
         j_core = float(flux[~ring].sum()) / (np.pi * (self.radius_m - 2 * rbar) ** 2)
         j_theory = self.voltage_V / (rho * (self.length_m - 2 * rbar))
-        rows = [row("resistance_ohm", sol.resistance_ohm, r_ref),
-                row("resistance_ohm[touching]", touching.resistance_ohm, r_th),
+        rows += [row("resistance_ohm[touching]", touching.resistance_ohm, r_th),
                 row("resistance_ohm@offset", touching.resistance_ohm, rho * l_eff / area),
                 row("electrode_gap_m", 0.5 * (gap_bot + gap_top), rbar),
                 row("electrode_elements", len(bot) + len(top)),
-                row("floating_elements", sol.n_floating),
-                row("kcl_residual", sol.kcl_residual),
-                row("rbar_m", rbar),
                 row("coordination_mean", q["coordination_mean"]),
                 row("fraction", q["fraction"]),
                 row("fraction_core", q["fraction_core"]),
@@ -103,13 +97,18 @@ class RodCase(Case):
             g = build(d, model, container)
             r_gap = solve_network(g, rho, electrodes(g, d, container, ends, "touching")).resistance_ohm
             rows.append(row(quantities.name("resistance_ohm", at=f"gap={gap:g}"), r_gap, r_th))
-        if artifacts is not None:
-            pipeline.write_fields(artifacts, f"rod_{model}_n{n}_s{seed}", domain, {"potential_V": sol.potential_V})
-        return pipeline.finish(rows, domain.n, wall, headline=("resistance_ohm",))
+        return rows
 
     def report_sections(self, df, outdir) -> str:
-        d = df[df.model.str.startswith("dem")]
-        out = ["## What the error is made of", "",
+        from .scene_report import sections
+
+        return self._error_parts(df) + sections(self, df, outdir, parts=("field", "files"))
+
+    def _error_parts(self, df) -> str:
+        d = df[df.model == "dem-paper"]
+        if d.empty:
+            return ""
+        out = ["## What dem-paper's error is made of", "",
                "Mean over seeds, signed errors in % (value / reference - 1):", "",
                "| N | vs paper's R_th | vs R with measured electrode planes | mean electrode gap / rbar "
                "| R, gap = 0.01 | R, gap = 0.02 | coordination | fraction (core) | wall ring: current / area share "
@@ -129,4 +128,9 @@ class RodCase(Case):
         return "\n".join(out) + "\n"
 
 
-CASE = RodCase()
+CASE = RodCase(name="rod", title="Uniform field: equivalent resistance of a rod (paper 3.1, table III)",
+               description=__doc__, solid=BuiltinSolid("rod"), material=STEEL_304L,
+               electrodes={"top": Electrode("top", potential_V=1.0), "bottom": Electrode("bottom", potential_V=0.0)},
+               sweep=Sweep(sizes=(1000, 2000, 5000, 10000, 20000), seeds=(1, 2, 3),
+                           models=("dem-paper", "dem-laguerre")),
+               fem=FemPlan(orders=()))  # the references are exact: no FEM

@@ -80,7 +80,8 @@ def _join(key: str, k) -> str:
     return f"{key}.{k}" if key else str(k)
 
 
-def number(v, key: str, unit: str, low: float | None = None, open_low: bool = False, high: float | None = None) -> float:
+def number(v, key: str, unit: str, low: float | None = None, open_low: bool = False,
+           high: float | None = None) -> float:
     """A finite number in ``[low, high]`` (``(low, ...`` with ``open_low``), or a SceneError saying the unit."""
     rng = ""
     if low is not None:
@@ -211,7 +212,8 @@ def _face_spec(v, key: str):
         except (TypeError, ValueError) as exc:
             raise SceneError(key, f"{exc} (a selector: x_m, y_m or z_m, point_m and normal, box_m, tol_m)") from None
     raise SceneError(key, "expected a CAD surface tag (int), a list of tags, or a selector table "
-                          f"{{x_m = ...}} / {{box_m = [[...], [...]]}} / {{point_m = [...], normal = [...]}}; got {v!r:.60}")
+                          "{x_m = ...} / {box_m = [[...], [...]]} / {point_m = [...], normal = [...]}; "
+                          f"got {v!r:.60}")
 
 
 def _faces_to_dict(faces: dict, key: str) -> dict:
@@ -508,7 +510,8 @@ def _material(v) -> Material:
     if isinstance(v, str):
         if v not in MATERIALS:
             raise SceneError("material", f"unknown material {v!r}; built-in: {', '.join(MATERIALS)}, or a table "
-                                         "[material] with name and " + ", ".join(f"{k} [{u}]" for k, (_, u) in PROPERTIES.items()))
+                                         "[material] with name and "
+                                         + ", ".join(f"{k} [{u}]" for k, (_, u) in PROPERTIES.items()))
         return MATERIALS[v]
     table(v, "material", ("name", *PROPERTIES), required=("name",))
     for k, val in v.items():
@@ -712,6 +715,8 @@ class Scene(Case):
 
     @property
     def references(self) -> tuple:
+        if not self.fem.orders:
+            return ()
         if "references" not in self._cache:
             from .scene_points import fem_meshes
 
@@ -730,7 +735,8 @@ class Scene(Case):
         process)."""
         if "container" not in self._cache:
             solid = self.solid_object()
-            self._cache["container"] = solid.container() if solid.base is not None else solid.container(self.surface_h_m)
+            exact = solid.base is not None  # a primitive, or a difference of them: no triangulation
+            self._cache["container"] = solid.container() if exact else solid.container(self.surface_h_m)
         return self._cache["container"]
 
     def __getstate__(self):  # worker processes rebuild the solid and its container themselves
@@ -779,6 +785,25 @@ class Scene(Case):
         from .scene_points import fem_point
 
         return fem_point(self, model, h, artifacts)
+
+    # hooks of a built-in case that is a scene plus diagnostics of its own
+    def exact_fields(self, x: np.ndarray) -> dict | None:
+        """The exact fields at the points ``x (k, 3)`` [m], ``{field: (k,)}``, where the case knows them (the
+        whole-field comparison then needs no FEM); None (default): compare with the FEM's."""
+        return None
+
+    def exact_scales(self) -> dict:
+        """With :meth:`exact_fields`: the scale of each field but the potential (the maximum rise)."""
+        return {}
+
+    def diagnostics(self, point, rows: list[dict]) -> list[dict]:
+        """The rows of a DEM point (``cases.scene_points.DemPoint``), given the scene's own: add to them, or give
+        them references of the case's (an analytic value).  Default: as they are."""
+        return rows
+
+    def fem_diagnostics(self, fp, model: str, h: float, rows: list[dict]) -> list[dict]:
+        """The same for a FEM point (``cases.scene_points.FemPoint``)."""
+        return rows
 
     def assemble(self, df, out):
         """After the sweep: the field comparison and the profiles' references (:mod:`cases.field_compare`)."""

@@ -205,7 +205,7 @@ def dem_point(scene, model: str, n: int, seed: int, artifacts=None) -> list[dict
     (``<scene>_<model>_n<N>_s<seed>.npz``) and, at the scene's field points, the ``.vtp`` for ParaView."""
     point = solve_dem(scene, model, n, seed)
     wall = point.p.elapsed_s()
-    rows = dem_rows(scene, point)
+    rows = scene.diagnostics(point, dem_rows(scene, point))
     if artifacts is not None:
         write_dem_arrays(scene, point, artifacts, model, n, seed)
     return pipeline.finish(rows, point.p.domain.n, wall, headline=scene.headline)
@@ -326,7 +326,7 @@ def fem_point(scene, model: str, h: float, artifacts=None) -> list[dict]:
     order = int(model[-1])
     fp = solve_fem(scene, order, h)
     ref = field_reference(scene)
-    rows = fem_rows(scene, fp, profiles=ref is not None and (model, h) == ref)
+    rows = scene.fem_diagnostics(fp, model, h, fem_rows(scene, fp, profiles=ref is not None and (model, h) == ref))
     same = sorted((hh for m, hh in scene.references if m == model))
     keep = ref is not None and model == ref[0] and h in same[:2]  # the finest two: the field and its check
     if artifacts is not None and keep:

@@ -16,10 +16,18 @@ def _fmt(v: float) -> str:
     return "" if not np.isfinite(v) else f"{v:.6g}"
 
 
-def sections(scene, df: pd.DataFrame, outdir) -> str:
+#: the sections, in order
+PARTS = ("declaration", "fem", "errors", "field", "lines", "history", "pictures", "files")
+
+
+def sections(scene, df: pd.DataFrame, outdir, parts=PARTS) -> str:
+    """The Markdown of the ``parts`` asked for (a built-in case that is a scene keeps its own for the others)."""
     outdir = Path(outdir)
-    out = [_declaration(scene), *_fem(scene, df), *_errors(scene, df), *_field(scene, df), *_lines(scene, df, outdir),
-           *_history(scene, df, outdir), *_pictures(scene, outdir), *_files(scene, outdir)]
+    make = {"declaration": lambda: [_declaration(scene)], "fem": lambda: _fem(scene, df),
+            "errors": lambda: _errors(scene, df), "field": lambda: _field(scene, df),
+            "lines": lambda: _lines(scene, df, outdir), "history": lambda: _history(scene, df, outdir),
+            "pictures": lambda: _pictures(scene, outdir), "files": lambda: _files(scene, outdir)}
+    out = [line for part in parts for line in make[part]()]
     return "\n".join(out) + "\n"
 
 
@@ -43,7 +51,8 @@ def _fem(scene, df) -> list[str]:
     if fem.empty:
         return []
     qs = [q for q in scene.headline if "@field_" not in q and q in set(fem.quantity)]
-    out = ["## The FEM reference", "", "| model | h (mm) | DOFs | " + " | ".join(f"`{q}`" for q in qs) + " | wall (s) |",
+    out = ["## The FEM reference", "",
+           "| model | h (mm) | DOFs | " + " | ".join(f"`{q}`" for q in qs) + " | wall (s) |",
            "|---" * (4 + len(qs)) + "|"]
     for (model, h), g in fem.groupby(["model", "h_m"], sort=False):
         v = g.set_index("quantity").value
@@ -78,12 +87,13 @@ def _field(scene, df) -> list[str]:
     if d.empty:
         return []
     ref = field_reference(scene)
+    what = f"the FEM ({ref[0]}, h = {1e3 * ref[1]:.3g} mm)" if ref else "the exact field"
     est = df[df.model == "reference"].set_index("quantity").value
     t = d.groupby(["model", "n_target", "quantity"]).value.mean().unstack("quantity")
-    out = ["## The whole field against the FEM", "",
-           f"DEM element values against the FEM ({ref[0]}, h = {1e3 * ref[1]:.3g} mm) at the element centres, mean "
-           "over seeds, in % of the applied voltage (potential) or of the FEM's maximum rise (temperature): the "
-           "volume-weighted L2 norm and the largest difference.", "",
+    out = [f"## The whole field against {'the FEM' if ref else 'the exact field'}", "",
+           f"DEM element values against {what} at the element centres, mean over seeds, in % of the applied "
+           "voltage (potential) or of the reference's maximum rise (temperature): the volume-weighted L2 norm and "
+           "the largest difference.", "",
            "| model | N | " + " | ".join(f"`{c}`" for c in t.columns) + " |", "|---" * (2 + len(t.columns)) + "|"]
     for (m, n), r in t.iterrows():
         out.append(f"| {m} | {n} | " + " | ".join(f"{100 * v:.3f}" for v in r) + " |")

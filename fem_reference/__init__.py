@@ -18,10 +18,20 @@ Richardson extrapolation).
 
 from .conduction import ConductionResult, solve_conduction
 from .heat import HeatResult, solve_heat
-from .mesh import (FemMesh, face_mean, line_points, load_field, load_mesh, point_values, quadrature, region_mean,
-                   write_vtu)
+from .mesh import (
+                   FemMesh,
+                   face_mean,
+                   line_points,
+                   load_field,
+                   load_mesh,
+                   point_values,
+                   quadrature,
+                   region_mean,
+                   write_vtu,
+)
 from .refinement import Refinement, fit_order, refinement_study
 
 __all__ = ["ConductionResult", "FemMesh", "HeatResult", "Refinement", "face_mean", "fit_order", "line_points",
-           "load_field", "load_mesh", "point_values", "quadrature", "refinement_study", "region_mean", "solve_conduction",
+           "load_field", "load_mesh", "point_values", "quadrature", "refinement_study", "region_mean",
+           "solve_conduction",
            "solve_heat", "write_vtu"]

@@ -152,8 +152,8 @@ class Shape:
             given.setdefault("angle_rad", 2 * np.pi)
         unknown, missing = sorted(set(given) - set(names)), [n for n in names if n not in given]
         if unknown or missing:
-            raise ValueError(f"shape {self.kind!r} takes {', '.join(names)}"
-                             + (f"; unknown: {unknown}" if unknown else "") + (f"; missing: {missing}" if missing else ""))
+            extra = (f"; unknown: {unknown}" if unknown else "") + (f"; missing: {missing}" if missing else "")
+            raise ValueError(f"shape {self.kind!r} takes {', '.join(names)}{extra}")
         clean = {}
         for n in names:
             if n in _VECTORS:

@@ -438,7 +438,8 @@ CASES_CLI = [  # python -m cases run ... --out <tmp>/out
     ("run-cli-size-cannot-fit", ["run", "{case}", "--sizes", "1"], r"elements are larger than the container"),
     ("run-cli-case-syntax-error", ["run", "{tmp}/broken_case.py"],
      r"case file .*broken_case.py' could not be loaded: SyntaxError"),
-    ("run-cli-case-not-py", ["run", "{tmp}/case.txt"], r"unknown case .*case.txt'.*or give a path to a .py file"),
+    ("run-cli-case-not-py", ["run", "{tmp}/case.txt"],
+     r"unknown case .*case.txt'.*or give a scene file \(.toml\) or a case file \(.py\)"),
     ("run-cli-out-under-a-file", ["run", "{case}", "--out", "{tmp}/a_file/out"],
      r"cannot create the output folder .*a_file"),
 ]

@@ -71,8 +71,10 @@ CASE = Probe()
 
 
 def values(df):
-    """Everything but the timing, in a fixed order."""
-    return df.drop(columns=["wall_s"]).sort_values(["model", "n_target", "seed", "quantity"]).reset_index(drop=True)
+    """Everything but the timing (the wall times, the stage rows), in a fixed order."""
+    df = df[~df.quantity.str.startswith("stage_s@")]
+    key = ["model", "n_target", "seed", "quantity"] + [c for c in ("h_m", "s_m", "t_s") if c in df]
+    return df.drop(columns=["wall_s"]).sort_values(key).reset_index(drop=True)
 
 
 @pytest.fixture(scope="module")

@@ -18,6 +18,8 @@ USER_CASE = str(ROOT / "examples" / "my_case.py")
 
 
 def numbers(df):
+    """Everything but the timing (the wall times, the stage rows), in a fixed order."""
+    df = df[~df.quantity.str.startswith("stage_s@")]
     return df.drop(columns=["wall_s"]).sort_values(["model", "n_target", "seed", "quantity"]).reset_index(drop=True)
 
 
