@@ -628,8 +628,14 @@ class Scene(Case):
             if FIELDS[f] == "joule" and self.joule is None:
                 raise SceneError("measure.fields", f"{f} needs Joule heating: add a [joule] table (t_end_s, ...)")
         names = dict.fromkeys(self.electrodes, "electrodes")
+        types = {"points": None, "lines": Line, "faces": str, "regions": Region}
         for kind in ("points", "lines", "faces", "regions"):
-            for k in getattr(m, kind):
+            for k, v in getattr(m, kind).items():
+                name_of(k, f"measure.{kind}.{k}", kind[:-1])
+                if kind == "points":
+                    vector(v, f"measure.points.{k}")
+                elif not isinstance(v, types[kind]):
+                    raise SceneError(f"measure.{kind}.{k}", f"expected a {types[kind].__name__}, got {v!r:.60}")
                 if k in names:
                     raise SceneError(f"measure.{kind}.{k}", f"the name {k!r} is already used in {names[k]}: names of "
                                                             "electrodes and measurements must differ")
