@@ -114,6 +114,8 @@ def assemble(scene, df: pd.DataFrame, out) -> pd.DataFrame:
         if not arrays.is_file():
             continue  # a point cached before its arrays were kept: rerun it with --force for its field norms
         _, a = load_arrays(arrays)
+        if not {"x", "r", "volume_m3"} <= set(a):
+            continue  # written by another version of the point: rerun it with --force for its field norms
         wall = df[(df.model == p.model) & (df.n_target == p.n_target) & (df.seed == p.seed)].wall_s.max()
         recs, err_fields, outside = [], {}, 0
         values = evaluate(a["x"])

@@ -160,16 +160,31 @@ class BuiltinSolid:
 @dataclass(frozen=True)
 class StepSolid:
     """A STEP file (its path relative to the scene file's folder) and its named faces: CAD surface tags or
-    :class:`geometry.Select` predicates."""
+    :class:`geometry.Select` predicates.  ``data``: the file's bytes, carried when the scene travels to a
+    worker on another machine (:meth:`Scene.__getstate__`), where the path may not exist."""
 
     path: str
     faces: dict
+    data: bytes | None = field(default=None, compare=False, repr=False)
+
+    def resolve(self, folder=None) -> Path:
+        path = Path(self.path)
+        return path if path.is_absolute() or folder is None else Path(folder) / path
 
     def build(self, folder=None):
         import geometry
 
-        path = Path(self.path)
-        path = path if path.is_absolute() or folder is None else Path(folder) / path
+        path = self.resolve(folder)
+        if not path.is_file() and self.data is not None:  # a worker without the file: the bytes it came with
+            import hashlib
+            import tempfile
+
+            path = Path(tempfile.gettempdir()) / "demfem_step" / f"{hashlib.sha1(self.data).hexdigest()[:12]}.step"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            if not path.is_file():
+                tmp = path.with_suffix(".part")
+                tmp.write_bytes(self.data)
+                tmp.replace(path)
         if not path.is_file():
             raise SceneError("solid.step", f"STEP file {str(path)!r} does not exist")
         try:
@@ -748,6 +763,9 @@ class Scene(Case):
     def __getstate__(self):  # worker processes rebuild the solid and its container themselves
         state = dict(self.__dict__)
         state["_cache"] = {k: v for k, v in self._cache.items() if k == "references"}
+        s = self.solid
+        if isinstance(s, StepSolid) and s.data is None and s.resolve(self.folder).is_file():
+            state["solid"] = replace(s, data=s.resolve(self.folder).read_bytes())  # for a worker elsewhere
         return state
 
     # -- a checked look at the CAD model, before any work ----------------------------------------------------

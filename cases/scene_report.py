@@ -96,7 +96,7 @@ def _field(scene, df) -> list[str]:
            "the largest difference.", "",
            "| model | N | " + " | ".join(f"`{c}`" for c in t.columns) + " |", "|---" * (2 + len(t.columns)) + "|"]
     for (m, n), r in t.iterrows():
-        out.append(f"| {m} | {n} | " + " | ".join(f"{100 * v:.3f}" for v in r) + " |")
+        out.append(f"| {m} | {n} | " + " | ".join(f"{100 * v:.3g}" for v in r) + " |")
     notes = [f"`{q}` {100 * est[quantities.reference_error(q)]:.2g} %" for q in t.columns
              if quantities.reference_error(q) in est]
     if notes:

@@ -115,3 +115,24 @@ def test_face_electrodes_on_a_cad_solid():
     assert g.faces["x0"][1].sum() == pytest.approx(1e-6, rel=1e-10)
     sol = solve_network(g, 0.73e-6, electrodes(g, d, c, {"a": ("x1", 1.0), "b": ("x0", 0.0)}))
     assert sol.resistance_ohm == pytest.approx(0.73e-6 * 3e-3 / 1e-6, rel=1e-10)
+
+
+def test_the_example_scene_file_and_its_python_twin(tmp_path):
+    """examples/bracket.toml reads, passes its CAD checks, and declares what examples/scene.py declares; the
+    Python twin runs (small sizes, a coarse FEM) and writes its report."""
+    from cases.scene import FemPlan
+    from cases.scene_file import read
+
+    import scene as example
+
+    toml = read(Path(__file__).resolve().parent.parent / "examples" / "bracket.toml")
+    toml.check()
+    py = example.bracket()
+    for key in ("material", "electrodes", "joule", "measure", "sweep"):
+        if key != "measure":
+            assert getattr(toml, key) == getattr(py, key), key
+    assert toml.measure.points == py.measure.points and toml.measure.faces == py.measure.faces
+    df = example.main(out=tmp_path / "out", sizes=(400,), seeds=(1,),
+                      fem=FemPlan(orders=(1,), h_m={1: (5e-4, 3.5e-4)}))
+    assert {"dem-paper", "dem-laguerre", "fem-p1"} <= set(df.model)
+    assert (tmp_path / "out" / "report.md").is_file()

@@ -364,3 +364,25 @@ def test_a_python_scene_with_lambdas_runs_in_worker_processes(tmp_path):
     key = ["model", "n_target", "seed", "quantity"]
     a, b = (d[~d.quantity.str.startswith("stage_s")].sort_values(key).reset_index(drop=True) for d in (one, two))
     pd.testing.assert_series_equal(a.value, b.value)
+
+
+def test_a_step_scene_travels_with_its_file(tmp_path):
+    """Sent to a worker elsewhere (pickled), a scene of a STEP file carries the file's bytes and builds there
+    without the path."""
+    import pickle
+
+    write_step(lambda: __import__("gmsh").model.occ.addBox(0, 0, 0, 2e-3, 1e-3, 1e-3), tmp_path / "blk.step")
+    path = scene_file(tmp_path, """\
+        name = "blk"
+        [solid]
+        step = "blk.step"
+        faces = {lo = {x_m = 0.0}, hi = {x_m = 2e-3}}
+        [electrodes]
+        lo = {face = "lo", potential_V = 0.0}
+        hi = {face = "hi", potential_V = 1.0}
+        """)
+    data = pickle.dumps(read(path))
+    (tmp_path / "blk.step").unlink()
+    there = pickle.loads(data)
+    assert there.solid_object().volume == pytest.approx(2e-9, rel=1e-9)
+    assert there.to_dict()["solid"] == {"step": "blk.step", "faces": {"lo": {"x_m": 0.0}, "hi": {"x_m": 2e-3}}}
