@@ -160,7 +160,7 @@ def _series_references(scene, df: pd.DataFrame) -> pd.DataFrame:
         return df
     model = scene.references[-1][0]
     h = ref[1] if ref else min(hh for m, hh in scene.references if m == model)
-    fem = df[(df.model == model) & (df.get("h_m", pd.Series(np.nan, index=df.index)) == h)]
+    fem = df[(df.model == model) & np.isclose(df.get("h_m", pd.Series(np.nan, index=df.index)), h, rtol=1e-9, atol=0)]
     df = df.copy()
     for coord, family in (("s_m", "profile"), ("t_s", "history")):
         if coord not in df:

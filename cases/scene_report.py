@@ -12,6 +12,11 @@ from . import quantities
 from .scene_points import dem_stem, field_reference
 
 
+def _at(df, h: float):
+    """The rows of the mesh of size ``h`` [m] (sizes come back from results.csv rounded to 12 digits)."""
+    return np.isclose(df.h_m, h, rtol=1e-9, atol=0) if "h_m" in df else np.zeros(len(df), bool)
+
+
 def _fmt(v: float) -> str:
     return "" if not np.isfinite(v) else f"{v:.6g}"
 
@@ -126,7 +131,7 @@ def _lines(scene, df, outdir) -> list[str]:
                 dem.append((f"{m}, N = {n} (bins, mean of seeds)", mean.index, mean.values, {"color": f"C{k}"}))
             fem = []
             if ref is not None:
-                fp = df[(df.quantity == q) & (df.model == ref[0]) & (df.h_m == ref[1])].sort_values("s_m")
+                fp = df[(df.quantity == q) & (df.model == ref[0]) & _at(df, ref[1])].sort_values("s_m")
                 fem = [(f"FEM {ref[0]}, h = {1e3 * ref[1]:.3g} mm", fp.s_m, fp.value, {})] if len(fp) else []
             png = f"profile_{name}_{f}.png"
             profile_plot(outdir / png, dem, fem, f"distance along {name} (mm)", f, title=f"{scene.title}: {f} along "
@@ -152,7 +157,7 @@ def _history(scene, df, outdir) -> list[str]:
     if scene.references:
         model = scene.references[-1][0]
         h = min(hh for mm, hh in scene.references if mm == model)
-        f = d[(d.model == model) & (d.h_m == h)].sort_values("t_s")
+        f = d[(d.model == model) & _at(d, h)].sort_values("t_s")
         curves.append((f"FEM {model}, h = {1e3 * h:.3g} mm", f.t_s, f.value, {"color": "k"}))
     history_plot(outdir / "history_mean_rise.png", curves, "time (ms)", "mean temperature rise (K)",
                  title=f"{scene.title}: heat-capacity-weighted mean rise")

@@ -120,10 +120,10 @@ def test_face_electrodes_on_a_cad_solid():
 def test_the_example_scene_file_and_its_python_twin(tmp_path):
     """examples/bracket.toml reads, passes its CAD checks, and declares what examples/scene.py declares; the
     Python twin runs (small sizes, a coarse FEM) and writes its report."""
+    import scene as example
+
     from cases.scene import FemPlan
     from cases.scene_file import read
-
-    import scene as example
 
     toml = read(Path(__file__).resolve().parent.parent / "examples" / "bracket.toml")
     toml.check()

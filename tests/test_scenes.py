@@ -61,7 +61,9 @@ FULL = """\
            {cylinder = {base_m = [0, 0, 0], axis_m = [0, 0, 1e-3], radius_m = 1e-3}}]
     cut = [{sphere = {centre_m = [2e-3, 0.5e-3, 1e-3], radius_m = 3e-4}}]
     surface_h_m = 2e-4
-    faces = {a = {x_m = 4e-3}, b = {point_m = [0, 0, 0], normal = [0, 0, 1], box_m = [[-2e-3, -2e-3, -1e-3], [0, 2e-3, 1e-3]]}}
+    [solid.faces]
+    a = {x_m = 4e-3}
+    b = {point_m = [0, 0, 0], normal = [0, 0, 1], box_m = [[-2e-3, -2e-3, -1e-3], [0, 2e-3, 1e-3]]}
     [electrodes]
     a = {face = "a", current_A = 20.0}
     b = {face = "b", potential_V = 0.0}
@@ -80,8 +82,10 @@ FULL = """\
     points = {p = [2e-3, 0.5e-3, 0.5e-3]}
     lines = {l = {start_m = [1e-3, 0.5e-3, 0.5e-3], end_m = [4e-3, 0.5e-3, 0.5e-3], bins = 8, band_m = 2e-4}}
     faces = {hot = "a"}
-    regions = {cube = {box_m = [[1e-3, 0, 0], [2e-3, 1e-3, 1e-3]]}, ball = {sphere = {centre_m = [3e-3, 5e-4, 5e-4], radius_m = 2e-4}}}
     field = false
+    [measure.regions]
+    cube = {box_m = [[1e-3, 0, 0], [2e-3, 1e-3, 1e-3]]}
+    ball = {sphere = {centre_m = [3e-3, 5e-4, 5e-4], radius_m = 2e-4}}
     [sweep]
     sizes = [300, 600]
     seeds = [4]
