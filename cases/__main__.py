@@ -67,6 +67,8 @@ def main(argv=None) -> int:
     cmp_.add_argument("old", type=Path)
     cmp_.add_argument("new", type=Path)
     cmp_.add_argument("--rtol", type=float, default=1e-9, help="largest difference allowed (default 1e-9)")
+    cmp_.add_argument("--allow-new", action="store_true",
+                      help="rows and cases only NEW has are listed but allowed (a change that adds quantities)")
     args = ap.parse_args(argv)
 
     if args.command == "pack":
@@ -75,7 +77,7 @@ def main(argv=None) -> int:
         from .compare import compare
 
         try:
-            ok, table = compare(args.old, args.new, args.rtol)
+            ok, table = compare(args.old, args.new, args.rtol, allow_new=args.allow_new)
         except FileNotFoundError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2

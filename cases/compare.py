@@ -94,8 +94,11 @@ def compare_case(old: Path, new: Path) -> dict:
             "common": len(common), "max_rel": max_rel, "worst": worst}
 
 
-def compare(old_dir, new_dir, rtol: float = 1e-9) -> tuple[bool, str]:
-    """Compare every ``<case>/results.csv`` under two report folders; ``(all within rtol, text table)``."""
+def compare(old_dir, new_dir, rtol: float = 1e-9, allow_new: bool = False) -> tuple[bool, str]:
+    """Compare every ``<case>/results.csv`` under two report folders; ``(all within rtol, text table)``.
+
+    ``allow_new``: rows (and cases) only the new side has are listed but do not count against it (a change that
+    adds quantities and must keep the old ones)."""
     old_dir, new_dir = Path(old_dir), Path(new_dir)
     names = sorted({p.parent.name for d in (old_dir, new_dir) for p in d.glob("*/results.csv")})
     if not names:
@@ -108,12 +111,12 @@ def compare(old_dir, new_dir, rtol: float = 1e-9) -> tuple[bool, str]:
         if not (o.is_file() and n.is_file()):
             lines.append(f"| {name} | - | {'missing' if not o.is_file() else ''} | "
                          f"{'missing' if not n.is_file() else ''} | - | |")
-            ok = False
+            ok &= allow_new and not o.is_file()  # a case only the new side has
             continue
         r = compare_case(o, n)
         worst = "" if r["worst"] is None or r["max_rel"] == 0 else \
             f"{r['worst'][0]} of {r['worst'][1][:-1]}: {r['worst'][2]:.12g} vs {r['worst'][3]:.12g}"
         lines.append(f"| {name} | {r['common']} | {r['only_old']} | {r['only_new']} | {r['max_rel']:.1e} | "
                      f"{worst} |")
-        ok &= r["only_old"] == 0 and r["only_new"] == 0 and r["max_rel"] <= rtol
+        ok &= r["only_old"] == 0 and (allow_new or r["only_new"] == 0) and r["max_rel"] <= rtol
     return ok, "\n".join(lines)

@@ -152,4 +152,9 @@ def test_compare_tells_the_same_numbers_from_changed_ones(tmp_path, capsys):
     assert "8.1e-10" in capsys.readouterr().out
     assert cli(["compare", str(tmp_path / "old"), str(tmp_path / "changed")]) == 0
     assert cli(["compare", str(tmp_path / "old"), str(tmp_path / "fewer")]) == 1
+    # rows only the new side has: refused, or allowed with --allow-new (a change that adds quantities); rows
+    # the new side lost stay refused
+    assert cli(["compare", str(tmp_path / "fewer"), str(tmp_path / "old")]) == 1
+    assert cli(["compare", str(tmp_path / "fewer"), str(tmp_path / "old"), "--allow-new"]) == 0
+    assert cli(["compare", str(tmp_path / "old"), str(tmp_path / "fewer"), "--allow-new"]) == 1
     assert cli(["compare", str(tmp_path / "nowhere"), str(tmp_path / "nothing")]) == 2
