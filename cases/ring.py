@@ -18,83 +18,46 @@ P2 within 1e-4.
 
 from __future__ import annotations
 
-import functools
-import time
+import numpy as np
 
 from geometry import ring, ring_resistance
 from materials import STEEL_304L
 
-from . import cad, pipeline, quantities
-from .case import Case, row
-from .fields import point_value
-
-FIT_RADIUS = 2.5  # rbar
+from . import cad, quantities
+from .case import refer
+from .scene import BuiltinSolid, Electrode, FemPlan, Measure, Scene, Sweep
 
 
-@functools.lru_cache(maxsize=4)
-def _container(h: float):
-    """The ring's triangulated surface at size ``h`` [m], made once per process (gmsh: ~1 s at 0.05 mm)."""
-    return ring().container(h)
+class RingCase(Scene):
+    """The ring as a scene; every row, DEM and FEM, carries the closed form as its reference, and the whole
+    field is compared with the exact ``V0 (1 - phi / (pi / 2))``."""
 
-
-class RingCase(Case):
-    name = "ring"
-    title = "A curved CAD solid: resistance of a quarter torus against its closed form"
-    description = __doc__
-    physics = frozenset({"electrical"})
-    material = STEEL_304L
-    sizes = (2000, 5000, 10000)
-    seeds = (1, 2, 3)
-    models = ("dem-paper", "dem-laguerre")
-    report_all_models = True  # the sections below set the two models side by side
     paper = {"resistance_ohm": {}, "potential_V@middle": {}}
     paper_note = "Not a case of the paper: the reference is the closed form (module docstring)."
     voltage_V = 1.0
-    surface_h_m = 0.05e-3
-    references = tuple(("fem-p2", h * 1e-3) for h in (0.5, 0.35, 0.25))
-
-    @property
-    def electrodes(self) -> dict:
-        return {"a": ("end_a", self.voltage_V), "b": ("end_b", 0.0)}
 
     def exact_resistance(self) -> float:
         return ring_resistance(self.material.rho_e)
 
-    def run_point(self, model, n, seed, artifacts=None):
-        solid = ring()
-        p = pipeline.electrical(solid, model, n, seed, self.material.rho_e, self.electrodes,
-                                container=_container(self.surface_h_m))
-        d, sol = p.domain, p.solution
-        v = point_value(d.x, sol.potential_V, solid.probes["middle"], FIT_RADIUS * d.rbar)
-        wall = p.elapsed_s()
-        rows = [row("resistance_ohm", sol.resistance_ohm, self.exact_resistance()),
-                row("potential_V@middle", v["fit"], 0.5 * self.voltage_V),
-                row("floating_elements", sol.n_floating), row("kcl_residual", sol.kcl_residual),
-                row("rbar_m", d.rbar), *cad.geometry_rows(p.container), *p.stage_rows()]
-        if artifacts is not None:
-            pipeline.write_fields(artifacts, f"ring_{model}_n{n}_s{seed}", d, {"potential_V": sol.potential_V})
-        return pipeline.finish(rows, d.n, wall, headline=("resistance_ohm", "potential_V@middle"))
+    def exact_fields(self, x):
+        phi = np.arctan2(np.asarray(x)[:, 1], np.asarray(x)[:, 0])  # 0 on end_a (y = 0), pi / 2 on end_b (x = 0)
+        return {"potential_V": self.voltage_V * (1.0 - phi / (np.pi / 2))}
 
-    def run_reference(self, model, h, artifacts=None):
-        from fem_reference import solve_conduction
+    def _exact(self, rows):
+        return refer(rows, {"resistance_ohm": self.exact_resistance(), "potential_V@middle": 0.5 * self.voltage_V})
 
-        if model != "fem-p2":
-            raise ValueError(f"ring: unknown reference model {model!r} (fem-p2)")
-        t0 = time.perf_counter()
-        solid = ring()
-        cond = solve_conduction(solid.mesh(h, order=2), self.material.rho_e, self.electrodes, order=2)
-        v = float(cond.probe([solid.probes["middle"]])[0])
-        wall = time.perf_counter() - t0
-        rows = [row("resistance_ohm", cond.resistance_ohm, self.exact_resistance()),
-                row("potential_V@middle", v, 0.5 * self.voltage_V)]
-        for r in rows:
-            r.update(n_elements=cond.ndofs, wall_s=wall)
-        return rows
+    def diagnostics(self, point, rows):
+        return self._exact(rows)
+
+    def fem_diagnostics(self, fp, model, h, rows):
+        return self._exact(rows)
 
     def reference_values(self, ref_df) -> dict:
         return {}  # every row carries the closed form
 
     def report_sections(self, df, outdir) -> str:
+        from .scene_report import sections
+
         fem = quantities.scalar(df[df.model == "fem-p2"])
         out = [f"Closed form: R = {self.exact_resistance():.8e} ohm; V(middle) = {0.5 * self.voltage_V:g} V.", "",
                "## The FEM (curved P2) against the closed form", "",
@@ -105,7 +68,14 @@ class RingCase(Case):
                        f"{q['potential_V@middle']:+.2e} | {g.wall_s.iloc[0]:.2f} |")
         out += ["", "## Error per size", "", *cad.error_by_size(df, "resistance_ohm"),
                 *cad.error_by_size(df, "potential_V@middle"), *cad.geometry_section(df)]
-        return "\n".join(out) + "\n"
+        return "\n".join(out) + "\n" + sections(self, df, outdir, parts=("field", "files"))
 
 
-CASE = RingCase()
+CASE = RingCase(
+    name="ring", title="A curved CAD solid: resistance of a quarter torus against its closed form",
+    description=__doc__, solid=BuiltinSolid("ring"), material=STEEL_304L,
+    surface_h_m=0.05e-3,  # the DEM's triangulation of the torus (made once per process)
+    electrodes={"a": Electrode("end_a", potential_V=1.0), "b": Electrode("end_b", potential_V=0.0)},
+    measure=Measure(points={"middle": tuple(ring().probes["middle"])}),
+    sweep=Sweep(sizes=(2000, 5000, 10000), seeds=(1, 2, 3), models=("dem-paper", "dem-laguerre")),
+    fem=FemPlan(orders=(2,), h_m={2: tuple(h * 1e-3 for h in (0.5, 0.35, 0.25))}))

@@ -396,12 +396,13 @@ class Sweep:
 class FemPlan:
     """The FEM reference: Lagrange ``orders`` (1, 2) on the meshes ``h_m`` ``{order: (h [m], ...)}``.
 
-    ``h_m=None`` chooses them from the solid's size: ``levels`` sizes falling by sqrt 2 from the solid's
-    half-thickness ``h0 = 3 V / A`` (volume over surface: the thickness of a plate, the radius of a rod), the
-    finest P2 mesh kept under ``max_dofs`` degrees of freedom.  The reference value of each quantity is the
-    Richardson extrapolation of the finest three meshes of the highest order; the field reference is that
-    order's finest field.  ``grading``: refine towards the solid's re-entrant edges (when it declares some)
-    to a quarter of h within ``2 h0``.
+    ``h_m=None`` chooses them from the solid's size: ``levels`` sizes falling by sqrt 2 from ``h0 = V / A`` (volume
+    over surface: half the thickness of a plate, half the radius of a rod), the finest P2 mesh kept under
+    ``max_dofs`` degrees of freedom.  The reference value of each quantity is the Richardson extrapolation of
+    the finest three meshes of the highest order (the finest value where they are not yet asymptotic); the
+    field reference is that order's finest field.  ``grading``: refine towards the solid's re-entrant edges
+    (declared, or found by the CAD kernel) to a quarter of h there, growing back to h over ``grading_m`` [m]
+    (default ``2 h0``).  ``orders=()`` (Python only): no FEM, for a case whose references are exact.
     """
 
     orders: tuple = (1, 2)
@@ -409,6 +410,7 @@ class FemPlan:
     levels: int = 4
     max_dofs: int = 150_000
     grading: bool = True
+    grading_m: float | None = None
 
 
 def _electrode(d, key: str) -> Electrode:
@@ -508,9 +510,11 @@ def _fem(d) -> FemPlan:
             if o not in h:
                 raise SceneError("fem.h_m", f"no mesh sizes for order {o} (give p{o} = [...])")
         h = {o: _sizes(v, f"fem.h_m.p{o}") for o, v in h.items()}
+    g = d.get("grading_m")
     return FemPlan(orders=tuple(sorted(set(orders))), h_m=h, levels=integer(d.get("levels", 4), "fem.levels", 1),
                    max_dofs=integer(d.get("max_dofs", 150_000), "fem.max_dofs", 1000),
-                   grading=boolean(d.get("grading", True), "fem.grading"))
+                   grading=boolean(d.get("grading", True), "fem.grading"),
+                   grading_m=None if g is None else number(g, "fem.grading_m", "m", 0, open_low=True))
 
 
 def _sizes(v, key: str) -> tuple:

@@ -36,7 +36,7 @@ import dem
 from dem import thermal as th
 from dem.io import atomic_path, save_arrays
 
-from . import pipeline, quantities
+from . import cad, pipeline, quantities
 from .case import row
 from .fields import binned, point_value
 
@@ -196,7 +196,7 @@ def dem_rows(scene, point: DemPoint) -> list[dict]:
                  row("energy_error", res.energy_error), row("dt_s", res.dt_s), row("steps", res.n_steps),
                  row("dt_eigen_s", res.bounds.dt_eigen_s)]
     rows += [row("floating_elements", sol.n_floating), row("kcl_residual", sol.kcl_residual), row("rbar_m", rbar),
-             *p.stage_rows()]
+             *cad.geometry_rows(p.container), *p.stage_rows()]
     return rows
 
 
@@ -240,7 +240,8 @@ def solve_fem(scene, order: int, h: float) -> FemPoint:
     solid = scene.solid_object()
     grading = None
     if scene.fem.grading and (solid.reentrant_edges or reentrant(scene)):
-        grading = {"h_min": h / 4, "dist_max": 2 * half_thickness(scene)}
+        dist = scene.fem.grading_m if scene.fem.grading_m is not None else 2 * half_thickness(scene)
+        grading = {"h_min": h / 4, "dist_max": dist}
     path = solid.mesh(h, order=order, grading=grading)
     pot = {k: (e.face, e.potential_V) for k, e in scene.electrodes.items() if not e.driven}
     cur = {k: (e.face, e.current_A) for k, e in scene.electrodes.items() if e.driven}

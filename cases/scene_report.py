@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import quantities
+from . import cad, quantities
 from .scene_points import dem_stem, field_reference
 
 
@@ -22,7 +22,7 @@ def _fmt(v: float) -> str:
 
 
 #: the sections, in order
-PARTS = ("declaration", "fem", "errors", "field", "lines", "history", "pictures", "files")
+PARTS = ("declaration", "fem", "errors", "geometry", "field", "lines", "history", "pictures", "files")
 
 
 def sections(scene, df: pd.DataFrame, outdir, parts=PARTS) -> str:
@@ -30,6 +30,7 @@ def sections(scene, df: pd.DataFrame, outdir, parts=PARTS) -> str:
     outdir = Path(outdir)
     make = {"declaration": lambda: [_declaration(scene)], "fem": lambda: _fem(scene, df),
             "errors": lambda: _errors(scene, df), "field": lambda: _field(scene, df),
+            "geometry": lambda: cad.geometry_section(df),
             "lines": lambda: _lines(scene, df, outdir), "history": lambda: _history(scene, df, outdir),
             "pictures": lambda: _pictures(scene, outdir), "files": lambda: _files(scene, outdir)}
     out = [line for part in parts for line in make[part]()]
@@ -189,8 +190,8 @@ def _files(scene, outdir) -> list[str]:
     files = sorted(p.name for p in folder.iterdir() if p.suffix in (".vtu", ".msh") or p.name.endswith("_error.vtp"))
     if not files:
         return []
-    return ["## The FEM field and the error fields", "",
-            "For ParaView (not committed; regenerate with the command above): `*_error.vtp` holds each DEM element's "
-            "value, the FEM's at its centre and their difference (Glyph -> Sphere, scale by `radius`); the `.vtu` the "
-            "FEM field on its mesh (vertex values), the `.msh` the mesh itself.", ""] \
+    return ["## Error fields for ParaView", "",
+            "Not committed; regenerate with the command above.  `*_error.vtp` holds each DEM element's value, the "
+            "reference's at its centre and their difference (Glyph -> Sphere, scale by `radius`); a `.vtu` the FEM "
+            "field on its mesh (vertex values), a `.msh` that mesh.", ""] \
         + [f"- `fields/{f}`" for f in files] + [""]
