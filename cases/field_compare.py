@@ -65,9 +65,7 @@ def _reference_field(scene, folder: Path):
     reference was written (a cached comparison older than it is redone); None when there is none yet."""
     from fem_reference import point_values
 
-    probe = np.zeros((1, 3))
-    exact = scene.exact_fields(probe)
-    if exact is not None:
+    if scene.knows_exact_field:
         scale = {"potential_V": float(np.ptp([e.potential_V for e in scene.electrodes.values() if not e.driven]))}
         scale.update({f: float(abs(v)) for f, v in scene.exact_scales().items()})
         return scene.exact_fields, None, scale, 0.0

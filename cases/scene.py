@@ -680,6 +680,11 @@ class Scene(Case):
 
     # -- what the runner and the report read ------------------------------------------------------------------
     @property
+    def knows_exact_field(self) -> bool:
+        """Whether the whole field is compared with :meth:`exact_fields` rather than with the FEM's."""
+        return self.exact_fields(np.zeros((1, 3))) is not None
+
+    @property
     def fields(self) -> tuple:
         """The fields measured: the declared ones, or every one the physics gives."""
         if self.measure.fields is not None:
@@ -793,15 +798,16 @@ class Scene(Case):
                     raise SceneError(f"electrodes.{faces[b]}.face", f"faces {a!r} and {b!r} share an edge: electrodes "
                                                                     f"{faces[a]!r} and {faces[b]!r} would meet at "
                                                                     "different potentials (a singular field)")
-        c = self.container()
         pts = {f"measure.points.{k}": p for k, p in self.measure.points.items()}
         for k, ln in self.measure.lines.items():
             pts[f"measure.lines.{k}.start_m"], pts[f"measure.lines.{k}.end_m"] = ln.start_m, ln.end_m
-        for key, p in pts.items():
-            d = float(c.sdf(np.asarray([p], float))[0])  # > 0 outside
-            if d > 1e-6 * float(np.cbrt(solid.volume)):
-                raise SceneError(key, f"{np.round(np.asarray(p) * 1e3, 4).tolist()} mm lies {d * 1e3:.3g} mm outside "
-                                      "the solid")
+        if pts:
+            inside = solid.contains(list(pts.values()))
+            for (key, p), ok in zip(pts.items(), inside, strict=True):
+                if not ok:
+                    d = float(self.container().sdf(np.asarray([p], float))[0])
+                    raise SceneError(key, f"{np.round(np.asarray(p) * 1e3, 4).tolist()} mm lies {d * 1e3:.3g} mm "
+                                          "outside the solid")
 
     # -- the points ------------------------------------------------------------------------------------------
     def run_point(self, model, n, seed, artifacts=None):

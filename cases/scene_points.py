@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 import shutil
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -87,7 +87,6 @@ class DemPoint:
     p: pipeline.ElectricalPoint
     thermal: th.ThermalResult | None = None
     rise_K: np.ndarray | None = None
-    extra: dict = field(default_factory=dict)
 
     @property
     def fields(self) -> dict:
@@ -126,7 +125,6 @@ def solve_dem(scene, model: str, n: int, seed: int) -> DemPoint:
     out.thermal = th.integrate(system, t_end_s=j.t_end_s, dt_s=dt, scheme=j.scheme, T0_K=j.T0_K, bounds=bounds,
                                record_every=every)
     out.rise_K = out.thermal.temperature_K - j.T0_K
-    out.extra["system"] = system
     p.stages_s["thermal"] = time.perf_counter() - t0
     return out
 
@@ -263,7 +261,7 @@ def _probe(basis, u, points) -> np.ndarray:
 
 def fem_rows(scene, fp: FemPoint, profiles: bool) -> list[dict]:
     """The scene's rows of one FEM point; ``profiles``: also the lines (the field reference mesh only)."""
-    from fem_reference import region_mean
+    from fem_reference import face_mean, region_mean
 
     cond, heat, m = fp.cond, fp.heat, scene.measure
     rows = []
@@ -283,8 +281,6 @@ def fem_rows(scene, fp: FemPoint, profiles: bool) -> list[dict]:
             v = _probe(cond.basis, u, np.array([m.points[k] for k in names]))
             rows += [row(quantities.name(f, at=k), float(x)) for k, x in zip(names, v, strict=True)]
         for k, face in m.faces.items():
-            from fem_reference import face_mean
-
             rows.append(row(quantities.name(f, at=k), face_mean(cond.fem, cond.basis, u, face)))
         for k, reg in m.regions.items():
             rows.append(row(quantities.name(f, at=k), region_mean(cond.basis, u, reg.inside)[0]))

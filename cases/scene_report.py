@@ -92,7 +92,7 @@ def _field(scene, df) -> list[str]:
     d = df[df.quantity.str.contains("@field_", regex=False) & df.model.astype(str).str.startswith("dem")]
     if d.empty:
         return []
-    ref = None if scene.exact_fields(np.zeros((1, 3))) is not None else field_reference(scene)
+    ref = None if scene.knows_exact_field else field_reference(scene)
     what = f"the FEM ({ref[0]}, h = {1e3 * ref[1]:.3g} mm)" if ref else "the exact field"
     est = df[df.model == "reference"].set_index("quantity").value
     t = d.groupby(["model", "n_target", "quantity"]).value.mean().unstack("quantity")

@@ -263,6 +263,15 @@ class Solid:
                      "centre_m": np.array(gmsh.model.occ.getCenterOfMass(2, s)), "name": names.get(s)}
                     for _, s in gmsh.model.getEntities(2)]
 
+    def contains(self, points) -> np.ndarray:
+        """Whether each point ``(k, 3)`` [m] lies in the solid, its surface included, by the CAD kernel itself
+        (``gmsh.model.isInside``): exact on curved faces, where a triangulated surface is not."""
+        x = np.atleast_2d(np.asarray(points, dtype=float))
+        with _session(self.name):
+            self._build()
+            vols = [t for _, t in gmsh.model.getEntities(3)]
+            return np.array([any(gmsh.model.isInside(3, v, list(p)) for v in vols) for p in x], dtype=bool)
+
     def inspect(self) -> dict:
         """One look at the CAD model, for checking a declaration before any work: ``{"surfaces": [...],
         "missing": [...], "touching": [...], "reentrant": [...]}``: every surface (as :meth:`surfaces`, ``name``

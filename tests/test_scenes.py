@@ -199,6 +199,17 @@ def test_refusals_that_need_the_cad_kernel(tmp_path):
     with pytest.raises(SceneError, match=r"measure.points.p: \[5.0, 0.0, 0.0\] mm lies 1 mm outside the solid"):
         read(outside).check()
     assert not (tmp_path / "o1").exists()
+    # a point on a curved face is in the solid (the CAD kernel says so, not the faceted surface); beyond, not
+    # (this one, on the torus at phi = 0.3, theta = 1.1, lies 1.4 um outside the ring's triangulated surface)
+    def on_torus(a):
+        r = 3e-3 + a * np.cos(1.1)
+        return (r * np.cos(0.3), r * np.sin(0.3), a * np.sin(1.1))
+
+    ring = {"name": "ring", "solid": BuiltinSolid("ring"),
+            "electrodes": {"a": Electrode("end_a", potential_V=1.0), "b": Electrode("end_b", potential_V=0.0)}}
+    Scene(**ring, measure=Measure(points={"rim": on_torus(1e-3)})).check()
+    with pytest.raises(SceneError, match="measure.points.rim: .* outside the solid"):
+        Scene(**ring, measure=Measure(points={"rim": on_torus(1.01e-3)})).check()
 
 
 def test_python_scene_errors_name_the_parameter():
