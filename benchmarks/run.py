@@ -11,7 +11,9 @@ peak memory is per size, the stages a user waits for:
   fresh, and re-solved after 0.05 % of the bonds break with the previous solution reused
   (``solve_network(..., reuse=previous)``: the torsion increments' pattern);
 - one explicit heat step, and one implicit (backward Euler) heat step at 10x the explicit step bound: the
-  first (with setup) and the next ones (setup reused, previous increment as the initial guess).
+  first (with setup) and the next ones (setup reused, previous increment as the initial guess);
+- a Crank-Nicolson step with ``rho_e(T)`` (the network re-solved each step, ``dem.thermal.simulate_coupled``)
+  beside one with constant properties (the network solved once), both marginal costs per step.
 
 Times are medians of ``--repeats`` runs (packing: one run); peak memory is the process's resident-set
 high-water mark (VmHWM), reset before each stage.  Packings are cached in ``reports/bench/cache/`` with the
@@ -185,7 +187,47 @@ def one_size(n: int, repeats: int, direct_max: int, cache: Path, krylov_max: int
 
         step()  # the first step (no initial guess yet)
         _stage(rows, f"heat step, implicit ({method}, 10 dt_monotone): next steps", n, step, max(repeats, 3))
+    _coupled_steps(rows, n, g, el, ref, fixed, direct_max, repeats)
     return rows
+
+
+def _coupled_steps(rows, n, g, el, sol, fixed, direct_max, repeats):
+    """A Crank-Nicolson step with rho_e(T) (the network re-solved every step, ``dem.network.Resolver``) against
+    one with constant properties (the network solved once), both marginal: ``(t(2k steps) - t(k steps)) / k``,
+    so that neither setup counts."""
+    from dem.thermal import simulate, simulate_coupled
+    from materials import STEEL_304L, STEEL_304L_RHO_T
+
+    method = "direct" if n <= direct_max else "amg-cg"
+    k, t_end = 10, 0.01
+
+    def run(steps, coupled):
+        t0 = time.perf_counter()
+        kw = {"t_end_s": t_end * steps / k, "dt_s": t_end / k, "scheme": "crank-nicolson", "fixed": fixed,
+              "method": method, "rtol": 1e-10}
+        if coupled:
+            res = simulate_coupled(g, STEEL_304L_RHO_T, el, network_method=method, **kw)
+        else:
+            res = simulate(g, sol, STEEL_304L, **kw)
+        return time.perf_counter() - t0, res
+
+    per = {}
+    for coupled in (False, True):
+        marg = []
+        for _ in range(max(1, repeats)):
+            (t1, _), (t2, res) = run(k, coupled), run(2 * k, coupled)
+            marg.append(max(t2 - t1, 0.0) / k)
+        per[coupled] = float(np.median(marg))
+        label = "rho_e(T), network re-solved" if coupled else "constant properties, network solved once"
+        note = ""
+        if coupled:
+            c = res.coupling
+            note = (f"{c['network_solves'] / res.n_steps:.2f} network solves and {c['iterations'] / res.n_steps:.2f} "
+                    f"heat solves a step, {c['network_iterations'] / max(c['network_solves'], 1):.1f} PCG iterations "
+                    f"a network solve ({method}); coupled / constant = {per[True] / per[False]:.2f}")
+        rows.append(_row(n, f"heat step, Crank-Nicolson, {label} (marginal)", marg, note))
+        print(f"  n={n:>8d} {'coupled step' if coupled else 'uncoupled step':52s} {per[coupled]:9.4f} s",
+              file=sys.stderr, flush=True)
 
 
 def _exponents(df):
@@ -239,6 +281,11 @@ def _targets(df, openpnm_csv: Path) -> list[str]:
         t("heat step, implicit (amg-cg, 10 dt_monotone): next steps", 200000), 0.1)
     add("implicit heat step at 200000 after the first (jacobi-cg)",
         t("heat step, implicit (jacobi-cg, 10 dt_monotone): next steps", 200000), 0.1)
+    for n in sorted(df.n.unique()):
+        c = t("heat step, Crank-Nicolson, rho_e(T), network re-solved (marginal)", n)
+        u = t("heat step, Crank-Nicolson, constant properties, network solved once (marginal)", n)
+        if c is not None and u:
+            add(f"a coupled heat step at {n} against an uncoupled one (ratio)", c / u, 1.5, "x")
     add("1 000 000 elements packed", t("packing", 1000000), 300)
     add("1 000 000 elements solved (network solve, fresh, rtol 1e-6)",
         t("network solve, fresh (rtol 1e-06)", 1000000), 10)

@@ -36,6 +36,9 @@ class ElectricalPoint:
     spec: dict
     stages_s: dict = field(default_factory=dict)
     started: float = 0.0
+    #: the first network solution (at the initial temperature), where a coupled run has replaced ``solution``
+    #: by the one at its final temperature
+    initial_solution: dem.NetworkSolution | None = None
 
     def elapsed_s(self) -> float:
         """Wall time since the point started [s]: everything a user waits for so far."""

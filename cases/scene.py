@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 import dem
-from materials import MATERIALS, PROPERTIES, Material
+from materials import MATERIALS, OUTSIDE, PROPERTIES, TEMPERATURE_PROPERTIES, Linear, Material, Table
 
 from . import quantities
 from .case import Case
@@ -313,26 +313,46 @@ class Electrode:
 
 
 @dataclass(frozen=True)
+class Convection:
+    """A face cooled by convection, ``-lam dT/dn = h (T - T_inf)``: ``h_W_m2K`` [W/(m^2 K)] >= 0 (0: insulated)
+    and the ambient ``T_inf_K`` [K]."""
+
+    h_W_m2K: float
+    T_inf_K: float = 293.15
+
+
+@dataclass(frozen=True)
 class Joule:
-    """Joule heating from the scene's one electrical solution, over ``t_end_s`` [s] from ``T0_K`` [K].
+    """Joule heating over ``t_end_s`` [s] from ``T0_K`` [K], or its steady state (``steady``).
 
     eta : share of the electrical power turned into heat, in [0, 1].  conduction : heat conduction between
     elements (eq. 16) on or off (off: each element heats by its own source, exactly in time).  fixed_K :
-    ``{face: temperature [K]}`` held faces (need conduction); every other face is insulated.  scheme, dt_s :
-    the DEM's time scheme (``explicit``, ``backward-euler``, ``crank-nicolson``) and step [s] (``None``:
-    ``dt_monotone`` for the explicit scheme, ``t_end_s / 20`` for the implicit ones).  fem_scheme, fem_steps :
-    the FEM's (``crank-nicolson`` or ``backward-euler``) and its number of steps.
+    ``{face: temperature [K]}`` held faces; convection : ``{face: Convection}`` cooled faces (both need
+    conduction); every other face is insulated.  steady : solve the steady state once (``t_end_s`` is then
+    ignored; it needs a held or cooled face).  scheme, dt_s : the DEM's time scheme (``explicit``,
+    ``backward-euler``, ``crank-nicolson``) and step [s] (``None``: ``dt_monotone`` for the explicit scheme,
+    ``t_end_s / 20`` for the implicit ones).  fem_scheme, fem_steps : the FEM's (``crank-nicolson`` or
+    ``backward-euler``) and its number of steps.
+
+    With a material whose properties depend on temperature (a :mod:`materials` law) the network is re-solved
+    as the body heats (``dem.thermal.simulate_coupled``, ``fem_reference.solve_coupled``): coupling_rtol, the
+    fixed-point tolerance of a step; max_K [K], the temperature taken as a runaway (the run stops there and
+    the scene reports when, ``runaway_t_s``, and how hot, ``runaway_T_K``).
     """
 
-    t_end_s: float
+    t_end_s: float | None
     T0_K: float = 293.15
     eta: float = 1.0
     conduction: bool = True
     fixed_K: dict = field(default_factory=dict)
+    convection: dict = field(default_factory=dict)
+    steady: bool = False
     scheme: str = "explicit"
     dt_s: float | None = None
     fem_scheme: str = "crank-nicolson"
     fem_steps: int = 20
+    coupling_rtol: float = 1e-4
+    max_K: float = 3000.0
 
 
 @dataclass(frozen=True)
@@ -423,12 +443,29 @@ def _electrode(d, key: str) -> Electrode:
     return Electrode(face, current_A=number(d["current_A"], f"{key}.current_A", "A"))
 
 
+def _convection(d, key: str) -> Convection:
+    if isinstance(d, Convection):
+        return d
+    table(d, key, ("h_W_m2K", "T_inf_K"), required=("h_W_m2K",))
+    return Convection(number(d["h_W_m2K"], f"{key}.h_W_m2K", "W/(m^2 K)", 0),
+                      number(d.get("T_inf_K", 293.15), f"{key}.T_inf_K", "K", 0))
+
+
 def _joule(d) -> Joule:
     valid = tuple(f.name for f in fields(Joule))
-    table(d, "joule", valid, required=("t_end_s",))
+    steady = boolean(d.get("steady", False), "joule.steady") if isinstance(d, dict) else False
+    table(d, "joule", valid, required=() if steady else ("t_end_s",))
     fixed = table(d.get("fixed_K", {}), "joule.fixed_K", tuple(d.get("fixed_K", {})))
+    conv = table(d.get("convection", {}), "joule.convection", tuple(d.get("convection", {})))
     dt = d.get("dt_s")
-    return Joule(t_end_s=number(d["t_end_s"], "joule.t_end_s", "s", 0, open_low=True),
+    t_end = d.get("t_end_s")
+    return Joule(t_end_s=None if t_end is None else number(t_end, "joule.t_end_s", "s", 0, open_low=True),
+                 convection={text(k, f"joule.convection.{k}"): _convection(v, f"joule.convection.{k}")
+                             for k, v in conv.items()},
+                 steady=steady,
+                 coupling_rtol=number(d.get("coupling_rtol", 1e-4), "joule.coupling_rtol", "-", 0, open_low=True,
+                                      high=0.1),
+                 max_K=number(d.get("max_K", 3000.0), "joule.max_K", "K", 0, open_low=True),
                  T0_K=number(d.get("T0_K", 293.15), "joule.T0_K", "K", 0),
                  eta=number(d.get("eta", 1.0), "joule.eta", "-", 0, high=1),
                  conduction=boolean(d.get("conduction", True), "joule.conduction"),
@@ -533,20 +570,49 @@ def _material(v) -> Material:
                                          + ", ".join(f"{k} [{u}]" for k, (_, u) in PROPERTIES.items()))
         return MATERIALS[v]
     table(v, "material", ("name", *PROPERTIES), required=("name",))
+    props = {}
     for k, val in v.items():
-        if k != "name":
-            number(val, f"material.{k}", PROPERTIES[k][1], 0, open_low=True)
+        if k == "name":
+            continue
+        if isinstance(val, dict) and k in TEMPERATURE_PROPERTIES:
+            props[k] = _law(val, f"material.{k}", PROPERTIES[k][1])
+        else:
+            props[k] = number(val, f"material.{k}", PROPERTIES[k][1], 0, open_low=True)
     try:
-        return Material(**v)
+        return Material(v["name"], **props)
     except ValueError as exc:
         raise SceneError("material", str(exc)) from None
+
+
+def _law(d, key: str, unit: str):
+    """``{value, alpha_per_K, T_ref_K}`` (a :class:`materials.Linear`) or ``{T_K, values, outside}`` (a
+    :class:`materials.Table`)."""
+    if "T_K" in d or "values" in d:
+        table(d, key, ("T_K", "values", "outside"), required=("T_K", "values"))
+        try:
+            return Table(tuple(d["T_K"]), tuple(d["values"]), text(d.get("outside", "refuse"), f"{key}.outside",
+                                                                    OUTSIDE))
+        except (TypeError, ValueError) as exc:
+            raise SceneError(key, str(exc)) from None
+    table(d, key, ("value", "alpha_per_K", "T_ref_K"), required=("value", "alpha_per_K"))
+    return Linear(number(d["value"], f"{key}.value", unit, 0, open_low=True),
+                  number(d["alpha_per_K"], f"{key}.alpha_per_K", "1/K"),
+                  number(d.get("T_ref_K", 293.15), f"{key}.T_ref_K", "K", 0))
+
+
+def _law_to(v):
+    if isinstance(v, Linear):
+        return {"value": v.value, "alpha_per_K": v.alpha_per_K, "T_ref_K": v.T_ref_K}
+    if isinstance(v, Table):
+        return {"T_K": list(v.T_K), "values": list(v.values), "outside": v.outside}
+    return v
 
 
 def _material_to(m: Material):
     for k, v in MATERIALS.items():
         if v == m:
             return k
-    return {f.name: getattr(m, f.name) for f in fields(m) if getattr(m, f.name) is not None}
+    return {f.name: _law_to(getattr(m, f.name)) for f in fields(m) if getattr(m, f.name) is not None}
 
 
 # -- the scene ------------------------------------------------------------------------------------------------
@@ -664,11 +730,24 @@ class Scene(Case):
         j = self.joule
         if j is not None:
             self.material.require("rho_c", "c", *(("lam",) if j.conduction else ()), by=f"scene {self.name!r} (joule)")
-            for k in j.fixed_K:
-                face(k, f"joule.fixed_K.{k}")
-                if not j.conduction:
-                    raise SceneError(f"joule.fixed_K.{k}", "a held face exchanges heat by conduction: set "
-                                                           "conduction = true, or hold no face")
+            for kind, faces in (("fixed_K", j.fixed_K), ("convection", j.convection)):
+                for k in faces:
+                    face(k, f"joule.{kind}.{k}")
+                    if not j.conduction:
+                        raise SceneError(f"joule.{kind}.{k}", "a held or cooled face exchanges heat by conduction: "
+                                                              "set conduction = true, or give no such face")
+                    if kind == "convection":
+                        if k in j.fixed_K:
+                            raise SceneError(f"joule.convection.{k}", "the face is also held (joule.fixed_K): a "
+                                                                      "face is held or cooled, not both")
+                        if not isinstance(faces[k], Convection):
+                            raise SceneError(f"joule.convection.{k}", f"expected a Convection, got {faces[k]!r:.60}")
+            if j.steady:
+                if not j.fixed_K and not any(c.h_W_m2K > 0 for c in j.convection.values()):
+                    raise SceneError("joule.steady", "a steady state needs a held face (fixed_K) or a cooled one "
+                                                     "(convection with h_W_m2K > 0)")
+            elif j.t_end_s is None:
+                raise SceneError("joule.t_end_s", "expected the end time [s] > 0 (or steady = true)")
         self.material.require("rho_e", by=f"scene {self.name!r}")
         sw = self.sweep
         integers(sw.sizes, "sweep.sizes", 1)
@@ -690,6 +769,14 @@ class Scene(Case):
         if self.measure.fields is not None:
             return tuple(self.measure.fields)
         return ("potential_V",) + (("temperature_rise_K",) if self.joule is not None else ())
+
+    @property
+    def coupled(self) -> bool:
+        """Whether the DEM runs the coupled solve (``dem.thermal.simulate_coupled``): properties that depend on
+        temperature, cooled faces or the steady state; otherwise the network is solved once and heats the
+        body by ``dem.thermal.integrate``."""
+        j = self.joule
+        return j is not None and (self.material.temperature_dependent or bool(j.convection) or j.steady)
 
     @property
     def measures_resistance(self) -> bool:
@@ -879,7 +966,11 @@ class Scene(Case):
                            for k, e in self.electrodes.items()}
         if self.joule is not None:
             d["joule"] = _non_default(self.joule, Joule(self.joule.t_end_s))
-            d["joule"]["t_end_s"] = self.joule.t_end_s
+            if self.joule.t_end_s is not None:
+                d["joule"]["t_end_s"] = self.joule.t_end_s
+            if self.joule.convection:
+                d["joule"]["convection"] = {k: {"h_W_m2K": c.h_W_m2K, "T_inf_K": c.T_inf_K}
+                                            for k, c in self.joule.convection.items()}
         m = self.measure
         md = _non_default(m, Measure())
         md.pop("points", None), md.pop("lines", None), md.pop("regions", None)

@@ -5,7 +5,11 @@ A scene file, every key in SI units (the unit in the key's name), defaults in br
     name = "bracket"                       # the report folder: reports/<name>
     title = "An L-shaped bracket"          # [Scene <name>]
     material = "STEEL_304L"                # a materials.MATERIALS name, or a [material] table:
-                                           #   name, rho_e [ohm m], rho_c [kg/m^3], c [J/(kg K)], lam [W/(m K)]
+                                           #   name, rho_e [ohm m], rho_c [kg/m^3], c [J/(kg K)], lam [W/(m K)];
+                                           #   rho_e, rho_c, c, lam may depend on temperature:
+                                           #   rho_e = {value = 7.3e-7, alpha_per_K = 8.3e-4, T_ref_K = 293.15}
+                                           #   c = {T_K = [300, 800], values = [480, 560], outside = "refuse"}
+                                           #   (piecewise linear; outside [refuse; clamp, linear])
 
     [solid]                                # exactly one of builtin, step, add
     step = "bracket.step"                  # relative to this file; or builtin = "rod" (+ params = {...});
@@ -25,8 +29,12 @@ A scene file, every key in SI units (the unit in the key's name), defaults in br
     eta = 1.0                              # [1.0] share of the electrical power turned into heat
     conduction = true                      # [true]
     fixed_K = {out = 293.15}               # held faces [none: every face insulated]
+    convection = {in = {h_W_m2K = 50.0, T_inf_K = 293.15}}  # cooled faces, -lam dT/dn = h (T - T_inf) [none]
+    steady = false                         # [false] true: the steady state, solved once (t_end_s not needed)
     scheme = "explicit"                    # DEM scheme [explicit; backward-euler, crank-nicolson]; dt_s [dt_monotone]
     fem_scheme = "crank-nicolson"          # FEM scheme [crank-nicolson; backward-euler]; fem_steps [20]
+    coupling_rtol = 1e-4                   # [1e-4] temperature-dependent properties: a step's fixed-point tolerance
+    max_K = 3000.0                         # [3000] the temperature taken as a runaway (reported, the run stops)
 
     [measure]                              # besides each electrode's current and the whole-field norms
     resistance = true                      # [true with two electrodes]

@@ -100,7 +100,7 @@ def solve_dem(scene, model: str, n: int, seed: int) -> DemPoint:
     """Pack, build, solve the network once; heat it when the scene declares Joule heating."""
     pot = {k: (e.face, e.potential_V) for k, e in scene.electrodes.items() if not e.driven}
     cur = {k: (e.face, e.current_A) for k, e in scene.electrodes.items() if e.driven}
-    p = pipeline.electrical(scene.solid_object(), model, n, seed, scene.material.rho_e, pot, gap=scene.gap,
+    p = pipeline.electrical(scene.solid_object(), model, n, seed, rho_start(scene), pot, gap=scene.gap,
                             method=scene.solver, container=scene.container(), currents=cur)
     out = DemPoint(p)
     j = scene.joule
@@ -110,8 +110,16 @@ def solve_dem(scene, model: str, n: int, seed: int) -> DemPoint:
     graph, domain = p.graph, p.domain
     fixed = {}
     for face, T in j.fixed_K.items():
-        on_cells = bool(getattr(graph, "faces", None)) and face in graph.faces
-        fixed[face] = (dem.face_electrode(graph, face) if on_cells else dem.on_face(domain, p.container, face), T)
+        fixed[face] = (dem.face_electrode(graph, face) if _on_cells(graph, face)
+                       else dem.on_face(domain, p.container, face), T)
+    convection = {face: (dem.face_electrode(graph, face) if _on_cells(graph, face)
+                         else dem.face_patch(domain, p.container, face, face_area(scene, face)), c.h_W_m2K, c.T_inf_K)
+                  for face, c in j.convection.items()}
+    if scene.coupled:
+        out.thermal = _coupled(scene, p, fixed, convection)
+        out.rise_K = out.thermal.temperature_K - j.T0_K
+        p.stages_s["thermal"] = time.perf_counter() - t0
+        return out
     system = th.thermal_system(graph, scene.material, th.joule_sources(graph, p.solution, j.eta), fixed=fixed,
                                conduction=j.conduction)
     l_min = float(domain.bond_length().min()) if len(domain.bonds) else None
@@ -127,6 +135,46 @@ def solve_dem(scene, model: str, n: int, seed: int) -> DemPoint:
     out.rise_K = out.thermal.temperature_K - j.T0_K
     p.stages_s["thermal"] = time.perf_counter() - t0
     return out
+
+
+def rho_start(scene) -> float:
+    """The resistivity of the first network solve [ohm m]: the law's at the initial temperature (293.15 K
+    without Joule heating)."""
+    T0 = scene.joule.T0_K if scene.joule is not None else 293.15
+    return float(scene.material.value("rho_e", T0))
+
+
+def _on_cells(graph, face: str) -> bool:
+    """Whether the model knows its cells' areas on ``face`` (``dem-laguerre``)."""
+    return bool(getattr(graph, "faces", None)) and face in graph.faces
+
+
+def face_area(scene, face: str) -> float:
+    """The area of a named face of the scene's solid [m^2] (the CAD kernel's)."""
+    return float(sum(s["area_m2"] for s in _inspect(scene)["surfaces"] if s["name"] == face))
+
+
+def _coupled(scene, p, fixed, convection) -> th.ThermalResult:
+    """The coupled run of a DEM point (``dem.thermal.simulate_coupled``): the network re-solved as the body
+    heats, cooled faces, the steady state; the point's network solution becomes the final one."""
+    j = scene.joule
+    graph, domain = p.graph, p.domain
+    spec = {k: (e.face, e.value) for k, e in scene.electrodes.items() if not e.driven}
+    cur = {k: (e.face, e.value) for k, e in scene.electrodes.items() if e.driven}
+    pot = dem.electrodes(graph, domain, p.container, spec) if spec else {}
+    drv = dem.electrodes(graph, domain, p.container, cur) if cur else None
+    kw = {}
+    if not j.steady:
+        dt = j.dt_s if j.dt_s is not None else j.t_end_s / 20
+        kw = {"t_end_s": j.t_end_s, "dt_s": dt, "record_every": max(1, math.ceil(j.t_end_s / dt - 1e-9) // RECORDS)}
+    else:
+        kw = {"t_end_s": None}
+    res = th.simulate_coupled(graph, scene.material, pot, currents=drv, eta=j.eta, scheme=j.scheme,
+                              conduction=j.conduction, fixed=fixed, convection=convection, T0_K=j.T0_K,
+                              network_method=scene.solver, coupling_rtol=j.coupling_rtol, max_K=j.max_K,
+                              on_runaway="stop", **kw)
+    p.initial_solution, p.solution = p.solution, res.network
+    return res
 
 
 def face_weights(point: DemPoint, face: str) -> tuple[np.ndarray, np.ndarray]:
@@ -188,13 +236,30 @@ def dem_rows(scene, point: DemPoint) -> list[dict]:
     if point.thermal is not None:
         res, T0 = point.thermal, scene.joule.T0_K
         rows.append(row("temperature_rise_K@mean_weighted", float(res.mean_weighted_K[-1] - T0)))
-        rows += [row(quantities.history("temperature_rise_K", at="mean_weighted"), float(v - T0), t_s=float(t))
-                 for t, v in zip(res.times_s, res.mean_weighted_K, strict=True)]
-        rows += [row("heat_stored_J", float(res.stored_J[-1])), row("heat_out_J", float(res.boundary_J[-1])),
-                 row("energy_error", res.energy_error), row("dt_s", res.dt_s), row("steps", res.n_steps),
+        rows.append(row("temperature_rise_K@max", float(res.max_K[-1] - T0)))
+        if not res.steady:
+            rows += [row(quantities.history("temperature_rise_K", at="mean_weighted"), float(v - T0), t_s=float(t))
+                     for t, v in zip(res.times_s, res.mean_weighted_K, strict=True)]
+            rows += [row("dt_s", res.dt_s), row("steps", res.n_steps)]
+        energy = ("heat_power_W", "heat_out_W") if res.steady else ("heat_stored_J", "heat_out_J")
+        rows += [row(energy[0], float(res.joule_J[-1] if res.steady else res.stored_J[-1])),
+                 row(energy[1], float(res.boundary_J[-1])), row("energy_error", res.energy_error),
                  row("dt_eigen_s", res.bounds.dt_eigen_s)]
+        rows += _coupling_rows(res)
     rows += [row("floating_elements", sol.n_floating), row("kcl_residual", sol.kcl_residual), row("rbar_m", rbar),
              *cad.geometry_rows(p.container), *p.stage_rows()]
+    return rows
+
+
+def _coupling_rows(res) -> list[dict]:
+    """A coupled run's cost and fate: network solves, fixed-point iterations per step, the runaway."""
+    rows = []
+    if res.coupling:
+        steps = max(res.n_steps, 1)
+        rows += [row("network_solves", res.coupling["network_solves"]),
+                 row("iterations_per_step", res.coupling["iterations"] / steps)]
+    if res.runaway is not None:
+        rows += [row("runaway_t_s", res.runaway["t_s"]), row("runaway_T_K", res.runaway["T_K"])]
     return rows
 
 
@@ -243,13 +308,23 @@ def solve_fem(scene, order: int, h: float) -> FemPoint:
     path = solid.mesh(h, order=order, grading=grading)
     pot = {k: (e.face, e.potential_V) for k, e in scene.electrodes.items() if not e.driven}
     cur = {k: (e.face, e.current_A) for k, e in scene.electrodes.items() if e.driven}
-    cond = solve_conduction(path, scene.material.rho_e, pot, order=order, currents=cur or None)
+    cond = solve_conduction(path, rho_start(scene), pot, order=order, currents=cur or None)
     heat = None
     j = scene.joule
     if j is not None:
-        heat = solve_heat(cond, scene.material, t_end_s=j.t_end_s, dt_s=j.t_end_s / j.fem_steps, eta=j.eta,
-                          scheme=j.fem_scheme, T0_K=j.T0_K, conduction=j.conduction,
-                          fixed={k: (k, T) for k, T in j.fixed_K.items()} or None)
+        fixed = {k: (k, T) for k, T in j.fixed_K.items()} or None
+        convection = {k: (k, c.h_W_m2K, c.T_inf_K) for k, c in j.convection.items()} or None
+        t_end, dt = (None, None) if j.steady else (j.t_end_s, j.t_end_s / j.fem_steps)
+        if scene.material.temperature_dependent:
+            from fem_reference import solve_coupled
+
+            heat = solve_coupled(path, scene.material, pot, currents=cur or None, order=order, t_end_s=t_end,
+                                 dt_s=dt, scheme=j.fem_scheme, eta=j.eta, T0_K=j.T0_K, fixed=fixed,
+                                 convection=convection, max_K=j.max_K, on_runaway="stop")
+            cond = heat.cond
+        else:
+            heat = solve_heat(cond, scene.material, t_end_s=t_end, dt_s=dt, eta=j.eta, scheme=j.fem_scheme,
+                              T0_K=j.T0_K, conduction=j.conduction, fixed=fixed, convection=convection)
     return FemPoint(cond, heat, time.perf_counter() - t0, Path(path))
 
 
@@ -292,11 +367,18 @@ def fem_rows(scene, fp: FemPoint, profiles: bool) -> list[dict]:
                 rows += [row(quantities.name(f, at=k, family="profile"), float(x), s_m=float(t))
                          for t, x in zip(s, v, strict=True) if np.isfinite(x)]
     if heat is not None:
+        steady = bool(getattr(heat, "steady", False))
         rows.append(row("temperature_rise_K@mean_weighted", float(heat.mean_rise_K[-1])))
-        rows += [row(quantities.history("temperature_rise_K", at="mean_weighted"), float(v), t_s=float(t))
-                 for t, v in zip(heat.times_s, heat.mean_rise_K, strict=True)]
-        rows += [row("heat_stored_J", heat.stored_J), row("heat_out_J", heat.boundary_J),
+        rows.append(row("temperature_rise_K@max", float(np.max(heat.rise_K))))
+        if not steady:
+            rows += [row(quantities.history("temperature_rise_K", at="mean_weighted"), float(v), t_s=float(t))
+                     for t, v in zip(heat.times_s, heat.mean_rise_K, strict=True)]
+        energy = ("heat_power_W", "heat_out_W") if steady else ("heat_stored_J", "heat_out_J")
+        rows += [row(energy[0], heat.joule_J if steady else heat.stored_J), row(energy[1], heat.boundary_J),
                  row("energy_error", abs(heat.energy_imbalance))]
+        runaway = getattr(heat, "runaway", None)
+        if runaway is not None:
+            rows += [row("runaway_t_s", runaway["t_s"]), row("runaway_T_K", runaway["T_K"])]
     for r in rows:
         r.update(n_elements=cond.ndofs, wall_s=fp.wall_s)
     return rows

@@ -13,7 +13,7 @@ from . import thermal
 from .contacts import DEFAULT_GAP, detect_contacts
 from .containers import Box, Cylinder, Difference
 from .domain import Domain
-from .electrodes import FaceElectrode, electrodes, face_electrode, on_face, where
+from .electrodes import FaceElectrode, electrodes, face_electrode, face_patch, on_face, where
 from .graph import TransportGraph
 from .models import MODELS, build
 from .network import NetworkSolution, solve_network
@@ -22,5 +22,5 @@ from .quality import quality
 from .surface import TriangleMesh
 
 __all__ = ["Box", "Cylinder", "DEFAULT_GAP", "Difference", "Domain", "FaceElectrode", "MODELS", "NetworkSolution",
-           "TransportGraph", "TriangleMesh", "build", "detect_contacts", "electrodes", "face_electrode",
+           "TransportGraph", "TriangleMesh", "build", "detect_contacts", "electrodes", "face_electrode", "face_patch",
            "mean_radius", "on_face", "pack", "quality", "solve_network", "thermal", "where"]

@@ -4,6 +4,7 @@ whose cells know their face areas)."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -85,6 +86,23 @@ def face_electrode(graph, face: str) -> FaceElectrode:
     if len(idx) == 0:
         raise ValueError(f"no cell covers face {face!r}: is the solid packed up to it?")
     return FaceElectrode(face, idx, area, dist)
+
+
+def face_patch(domain, container, face: str, area_m2: float, tol: float = FACE_TOL) -> FaceElectrode:
+    """The elements touching ``face`` (:func:`on_face`) as the patch of a cooled face, for a model that does
+    not know its cells' face areas (``dem-paper``).
+
+    The face's area ``area_m2`` [m^2] is shared between them in proportion to ``r_i^2``, so that the patch
+    covers the face exactly, and each is taken to be at the face (``distance_m = 0``, as the paper's held
+    elements are): a convection branch ``h a_i`` (:mod:`dem.thermal.system`).  For convection only: its
+    zero distances make it no electrode and no held face.
+    """
+    area = float(area_m2) if isinstance(area_m2, (int, float, np.integer, np.floating)) else math.nan
+    if isinstance(area_m2, bool) or not (math.isfinite(area) and area > 0):
+        raise ValueError(f"area_m2 (the area of face {face!r}) must be finite and > 0 [m^2], got {area_m2!r}")
+    idx = on_face(domain, container, face, tol)
+    r2 = np.asarray(domain.r, dtype=float)[idx] ** 2
+    return FaceElectrode(face, idx, area * r2 / r2.sum(), np.zeros(len(idx)))
 
 
 #: electrode rules of :func:`electrodes`

@@ -187,6 +187,9 @@ class ReducedSystem:
     face_c: np.ndarray = None  # (k,) its conductance [S]
     n_potential: int = 0  # electrodes 0 .. n_potential - 1 impose a potential, the others a current
     pos: np.ndarray = None  # (n,) each element's unknown (-1: imposed or floating)
+    #: every conductance's two ends as unknowns (``a_p``, ``a_q``, -1: imposed) and the potentials imposed there
+    #: (``v_p``, ``v_q``): what :class:`Resolver` re-assembles ``Kff`` and ``rhs`` from for new conductances
+    ends: tuple = None
 
     @property
     def driven(self) -> np.ndarray:
@@ -199,17 +202,34 @@ class ReducedSystem:
         return laplacian(len(self.u), self.pairs, self.c)
 
 
+def element_resistivity(rho_e, n: int) -> np.ndarray:
+    """``rho_e`` [ohm m] checked: a number (0-d array) or one per element ``(n,)``, finite and > 0."""
+    if isinstance(rho_e, (bool, str, bytes)):
+        raise ValueError(f"rho_e must be a finite positive resistivity in ohm m, got {rho_e!r}")
+    try:
+        rho = np.asarray(rho_e, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"rho_e must be a finite positive resistivity in ohm m (a number or one per element), "
+                         f"got {type(rho_e).__name__}") from None
+    if rho.shape not in ((), (n,)):
+        raise ValueError(f"rho_e must be a number or an array of shape ({n},) (one per element) [ohm m], "
+                         f"got shape {rho.shape}")
+    if not np.all(np.isfinite(rho)) or np.any(rho <= 0):
+        bad = rho if rho.ndim == 0 else rho[~(np.isfinite(rho) & (rho > 0))][0]
+        raise ValueError(f"rho_e must be a finite positive resistivity in ohm m, got {float(bad)!r}")
+    return rho
+
+
 def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *, currents: dict | None = None,
                    floating: str = "exclude") -> ReducedSystem:
     """Check the inputs and apply the boundary conditions (see :func:`solve_network`).
 
     ``Kff`` and the right-hand side are assembled directly from the branches (no full matrix, no slicing).
     """
-    if not (isinstance(rho_e, (int, float, np.floating)) and np.isfinite(rho_e) and rho_e > 0):
-        raise ValueError(f"rho_e must be a finite positive resistivity in ohm m, got {rho_e!r}")
     if floating not in ("exclude", "refuse"):
         raise ValueError(f"floating must be 'exclude' or 'refuse', got {floating!r}")
     n, pairs = graph.n, np.asarray(graph.pairs, dtype=np.int64).reshape(-1, 2)
+    rho_i = element_resistivity(rho_e, n)
     shape = np.asarray(graph.shape_m, dtype=float)
     if len(shape) and (not np.all(np.isfinite(shape)) or np.any(shape <= 0)):
         raise ValueError("branch geometric factors S_ij / l_ij must be finite and positive")
@@ -219,8 +239,8 @@ def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *, cu
     f = np.zeros(n) if injected_A is None else np.asarray(injected_A, dtype=float).copy()
     if f.shape != (n,) or not np.all(np.isfinite(f)):
         raise ValueError(f"injected_A must be a finite array of shape ({n},)")
-    c = shape / rho_e
     i, j = pairs[:, 0], pairs[:, 1]
+    c = shape / (rho_i if rho_i.ndim == 0 else 0.5 * (rho_i[i] + rho_i[j]))
     # clusters, a driven electrode joining the elements it holds or faces (its node: n + its index)
     held = np.nonzero(owner >= 0)[0]
     ei = np.concatenate([i, held, face_i])
@@ -255,7 +275,7 @@ def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *, cu
     pos[free] = np.arange(nf)
     pos[driven_el] = nf + owner[driven_el] - n_pot
     node = np.concatenate([np.full(n_pot, -1), nf + np.arange(nd)])  # each electrode's unknown (-1: imposed)
-    face_c = face_s / rho_e  # face branches: element to its face's potential
+    face_c = face_s / (rho_i if rho_i.ndim == 0 else rho_i[face_i])  # face branches: element to its face
     # every conductance between two unknowns p != q, or from an unknown p to an imposed potential v
     pi, pj = pos[i], pos[j]
     pf, qf = pos[face_i], node[face_k]
@@ -279,7 +299,7 @@ def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *, cu
     rhs += np.bincount(a_p[one_p], a_c[one_p] * v_q[one_p], nu) + np.bincount(a_q[one_q], a_c[one_q] * v_p[one_q], nu)
     rhs[nf:] += values[n_pot:]
     return ReducedSystem(Kff, rhs, free, u, f, c, pairs, owner, names, values, label, is_floating, face_i, face_k,
-                         face_c, n_pot, pos)
+                         face_c, n_pot, pos, (a_p, a_q, v_p, v_q))
 
 
 def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, currents: dict | None = None,
@@ -290,7 +310,9 @@ def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, cur
     Parameters
     ----------
     graph : :class:`~dem.graph.TransportGraph`.
-    rho_e : electrical resistivity [ohm m], finite and > 0.
+    rho_e : electrical resistivity [ohm m], finite and > 0: a number, or one per element ``(n,)`` (a
+        temperature-dependent resistivity): a branch takes the mean of its two elements' (its two half-cells in
+        series, equal halves), a face branch its element's.
     potentials : ``{name: (indices, boolean mask or FaceElectrode, potential [V])}``, electrodes at an imposed
         potential.
     injected_A : optional ``(n,)`` currents injected at elements [A] (positive into the network).
@@ -333,6 +355,93 @@ def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, cur
         u[held] = x[len(rs.free) + rs.owner[held] - rs.n_potential]
     return _finish(rs, u, x[len(rs.free):], result, solver)
 
+
+class Resolver:
+    """One network re-solved for new resistivities (a body whose resistivity follows its temperature): the
+    boundary conditions, the clusters and the assembly are worked out once, each re-solve only re-weights them.
+
+    ``Kff`` and ``rhs`` are linear in the branch conductances, so each :meth:`solve` re-assembles them by one
+    weighted ``bincount`` over a map made at construction (no sorting, no cluster search), and solves by CG
+    preconditioned with the first solve's factorisation (``direct``) or AMG hierarchy (``amg-cg``), from the
+    previous potentials: for conductances that moved by a few % between solves that is a handful of iterations.
+    When a re-solve needs more than ``refresh_after`` iterations, the preconditioner is rebuilt on the current
+    matrix.  ``graph``, ``potentials``, ``currents``, ``floating``: as :func:`solve_network`; ``method``:
+    ``"direct"``, ``"amg-cg"`` or ``"auto"`` (direct up to 20 000 unknowns).  The answer is
+    :func:`solve_network`'s for the same ``rho_e``, to the solver tolerance ``rtol``.
+    """
+
+    def __init__(self, graph, potentials: dict, currents: dict | None = None, *, method: str = "auto",
+                 rtol: float = 1e-10, floating: str = "exclude", refresh_after: int = 25):
+        if method not in ("direct", "amg-cg", "auto"):
+            raise ValueError(f"Resolver: method must be 'direct', 'amg-cg' or 'auto', got {method!r}")
+        self.graph, self.rtol, self.refresh_after = graph, rtol, refresh_after
+        self.rs = reduce_network(graph, 1.0, potentials, currents=currents, floating=floating)
+        rs = self.rs
+        nu = rs.Kff.shape[0]
+        self.method = ("direct" if nu <= 20_000 else "amg-cg") if method == "auto" else method
+        a_p, a_q, v_p, v_q = rs.ends
+        both = (a_p >= 0) & (a_q >= 0) & (a_p != a_q)
+        one_p = (a_p >= 0) & (a_q < 0)
+        one_q = (a_q >= 0) & (a_p < 0)
+        b = np.arange(len(a_p))
+        rows = np.concatenate([a_p[both], a_q[both], a_p[both], a_q[both], a_p[one_p], a_q[one_q]])
+        cols = np.concatenate([a_q[both], a_p[both], a_p[both], a_q[both], a_p[one_p], a_q[one_q]])
+        self._sign = np.concatenate([-np.ones(2 * both.sum()), np.ones(2 * both.sum() + one_p.sum() + one_q.sum())])
+        self._branch = np.concatenate([b[both], b[both], b[both], b[both], b[one_p], b[one_q]])
+        keys, self._slot = np.unique(rows * max(nu, 1) + cols, return_inverse=True)
+        self._indptr = np.searchsorted(keys // max(nu, 1), np.arange(nu + 1))
+        self._indices = keys % max(nu, 1)
+        self._rhs_rows = np.concatenate([a_p[one_p], a_q[one_q]])
+        self._rhs_branch = np.concatenate([b[one_p], b[one_q]])
+        self._rhs_volts = np.concatenate([v_q[one_p], v_p[one_q]])
+        self._base = np.zeros(nu)
+        self._base += np.bincount(rs.pos[rs.pos >= 0], rs.f[rs.pos >= 0], nu)
+        self._base[len(rs.free):] += rs.values[rs.n_potential:]
+        self.shape = np.asarray(graph.shape_m, dtype=float)
+        self.face_s = rs.face_c.copy()  # at rho = 1: the face branches' geometric factors
+        self.solver = None
+        self.x = None
+        self.solves = self.iterations = self.refreshes = 0
+
+    def assemble(self, rho_e):
+        """``(Kff, rhs, c, face_c)`` at the resistivity ``rho_e`` (a number or one per element (n,))."""
+        rs = self.rs
+        rho = element_resistivity(rho_e, len(rs.u))
+        i, j = rs.pairs[:, 0], rs.pairs[:, 1]
+        c = self.shape / (rho if rho.ndim == 0 else 0.5 * (rho[i] + rho[j]))
+        face_c = self.face_s / (rho if rho.ndim == 0 else rho[rs.face_i])
+        a_c = np.concatenate([c, face_c])
+        nu = rs.Kff.shape[0]
+        data = np.bincount(self._slot, self._sign * a_c[self._branch], len(self._indices))
+        K = sp.csr_matrix((data, self._indices, self._indptr), shape=(nu, nu))
+        rhs = self._base + np.bincount(self._rhs_rows, a_c[self._rhs_branch] * self._rhs_volts, nu)
+        return K, rhs, c, face_c
+
+    def solve(self, rho_e) -> NetworkSolution:
+        """The network at ``rho_e`` [ohm m] (a number or one per element)."""
+        from dataclasses import replace
+
+        K, rhs, c, face_c = self.assemble(rho_e)
+        rs = replace(self.rs, Kff=K, rhs=rhs, c=c, face_c=face_c)
+        u = rs.u.copy()
+        result, x = None, np.zeros(0)
+        if K.shape[0]:
+            if self.solver is None:
+                self.solver = LinearSolver(K, method=self.method, rtol=self.rtol)
+                self.refreshes += 1
+                result = self.solver.solve(rhs)
+            else:
+                pcg = self.solver.preconditioned(K)
+                result = pcg.solve(rhs, x0=self.x)
+                if result.iterations > self.refresh_after:  # the matrix has drifted: anchor on the current one
+                    self.solver = None
+            self.iterations += result.iterations
+            self.solves += 1
+            x = self.x = result.x
+            u[rs.free] = x[:len(rs.free)]
+            held = rs.owner >= rs.n_potential
+            u[held] = x[len(rs.free) + rs.owner[held] - rs.n_potential]
+        return _finish(rs, u, x[len(rs.free):], result, self.solver)
 
 def _finish(rs: ReducedSystem, u, x_driven, result, solver=None) -> NetworkSolution:
     pairs = rs.pairs

@@ -12,11 +12,21 @@ It takes a mesh file with physical surfaces (electrodes, held faces) and numbers
 ...                        {"top": ("top", 1.0), "bottom": ("bottom", 0.0)}, order=2)
 >>> heat = solve_heat(res, STEEL_304L, t_end_s=0.01, dt_s=1e-3)
 
-Modules: ``mesh`` (MSH -> skfem, probes), ``conduction``, ``heat``, ``refinement`` (observed order,
+Temperature-dependent properties (:class:`materials.Linear`, :class:`materials.Table` laws) need the coupled,
+nonlinear solve, :func:`solve_coupled` (``solve_heat`` refuses them):
+
+>>> from materials import STEEL_304L_RHO_T
+>>> from fem_reference import solve_coupled
+>>> hot = solve_coupled(rod().mesh(0.5e-3), STEEL_304L_RHO_T, {"bottom": ("bottom", 0.0)},
+...                     currents={"top": ("top", 50.0)}, t_end_s=0.01, dt_s=1e-3)
+
+Modules: ``mesh`` (MSH -> skfem, probes), ``conduction``, ``heat`` (transient and steady, held and convective
+surfaces), ``coupled`` (temperature-dependent properties, Picard iterations), ``refinement`` (observed order,
 Richardson extrapolation).
 """
 
 from .conduction import ConductionResult, solve_conduction
+from .coupled import CoupledResult, CouplingError, ThermalRunaway, solve_coupled
 from .heat import HeatResult, solve_heat
 from .mesh import (
                    FemMesh,
@@ -31,7 +41,7 @@ from .mesh import (
 )
 from .refinement import Refinement, fit_order, refinement_study
 
-__all__ = ["ConductionResult", "FemMesh", "HeatResult", "Refinement", "face_mean", "fit_order", "line_points",
-           "load_field", "load_mesh", "point_values", "quadrature", "refinement_study", "region_mean",
-           "solve_conduction",
-           "solve_heat", "write_vtu"]
+__all__ = ["ConductionResult", "CoupledResult", "CouplingError", "FemMesh", "HeatResult", "Refinement",
+           "ThermalRunaway", "face_mean", "fit_order", "line_points", "load_field", "load_mesh", "point_values",
+           "quadrature", "refinement_study", "region_mean", "solve_conduction", "solve_coupled", "solve_heat",
+           "write_vtu"]

@@ -63,6 +63,9 @@ class ConductionResult:
     solve: SolveResult
     timings_s: dict[str, float] = field(default_factory=dict)
     driven: tuple = ()                    #: the current-driven electrodes
+    #: conductivity [S/m] at the quadrature points of ``basis`` ``(cells, points)`` where it varies (the state of
+    #: a coupled solve, whose ``rho_e`` is then the volume mean of rho_e(T)); None: uniform, ``1 / rho_e``
+    sigma_qp: np.ndarray | None = None
 
     def face_mean(self, face: str | tuple) -> float:
         """Mean potential [V] over a physical surface (or several): ``int V dA / int dA``."""
@@ -115,6 +118,55 @@ def electrode_faces(potentials: dict, what: str = "potentials") -> dict[str, tup
     return out
 
 
+class Electrodes:
+    """The electrode DOFs of a conduction problem and its reduced system, built once for a basis and shared
+    by :func:`solve_conduction` and the coupled solve (which re-solves with a conductivity that changes).
+
+    ``spec``: ``{name: (faces, potential [V])}``, ``driven``: ``{name: (faces, current [A])}``, both checked by
+    :func:`electrode_faces`.  The unknowns of the reduced system are the free DOFs, then one potential per
+    current-driven electrode (``P``: unknowns -> DOFs).
+    """
+
+    def __init__(self, fem: FemMesh, basis: Basis, spec: dict, driven: dict):
+        self.dofs = {e: basis.get_dofs(np.concatenate([fem.facets(f) for f in faces])).all()
+                     for e, (faces, _) in {**spec, **driven}.items()}
+        self.imposed = {e: v for e, (_, v) in spec.items()}
+        self.driven = {e: i for e, (_, i) in driven.items()}
+        self.V_D = np.zeros(basis.N)  # the imposed potentials on their DOFs
+        owner = np.full(basis.N, "", dtype=object)
+        for e, d in self.dofs.items():
+            clash = [o for o in set(owner[d]) - {""}
+                     if o in driven or e in driven or self.imposed[o] != self.imposed[e]]
+            if clash:
+                raise ValueError(f"electrodes {e!r} and {clash[0]!r} touch but have different potentials")
+            owner[d] = e
+            if e in self.imposed:
+                self.V_D[d] = self.imposed[e]
+        self.D = np.unique(np.concatenate([self.dofs[e] for e in spec]))
+        lumped = np.concatenate([self.dofs[e] for e in driven]) if driven else np.zeros(0, dtype=np.int64)
+        free = np.setdiff1d(np.arange(basis.N), np.concatenate([self.D, lumped]))
+        self.nf, nd = len(free), len(driven)
+        rows = np.concatenate([free, lumped])
+        cols = np.concatenate([np.arange(self.nf)]
+                              + [np.full(len(self.dofs[e]), self.nf + k) for k, e in enumerate(driven)])
+        self.P = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(basis.N, self.nf + nd))
+
+    def system(self, K) -> tuple[sp.csr_matrix, np.ndarray]:
+        """The reduced matrix and right-hand side for the conductance matrix ``K`` (N x N)."""
+        rhs = -(self.P.T @ (K[:, self.D] @ self.V_D[self.D]))
+        rhs[self.nf:] += list(self.driven.values())
+        return (self.P.T @ K @ self.P).tocsr(), rhs
+
+    def solution(self, K, x: np.ndarray) -> tuple[np.ndarray, dict[str, float], dict[str, float]]:
+        """``(nodal potential [V], electrode potentials [V], electrode currents [A])`` from the reduced
+        solution ``x``; the currents are the reactions ``K V`` summed over each electrode's DOFs."""
+        V = self.V_D + self.P @ x
+        values = dict(self.imposed)
+        values.update({e: float(x[self.nf + k]) for k, e in enumerate(self.driven)})
+        r = K @ V
+        return V, values, {e: float(r[d].sum()) for e, d in self.dofs.items()}
+
+
 def solve_conduction(mesh: str | Path | FemMesh, rho_e: float, potentials: dict, order: int = 1,
                      method: str = "auto", rtol: float = 1e-10, currents: dict | None = None) -> ConductionResult:
     """Solve steady conduction with Dirichlet electrodes, and current-driven ones.
@@ -153,35 +205,12 @@ def solve_conduction(mesh: str | Path | FemMesh, rho_e: float, potentials: dict,
     K = ((1.0 / rho_e) * _laplace.assemble(basis)).tocsr()
     t2 = time.perf_counter()
 
-    electrode_dofs = {e: basis.get_dofs(np.concatenate([fem.facets(f) for f in faces])).all()
-                      for e, (faces, _) in {**spec, **driven}.items()}
-    values = {e: v for e, (_, v) in spec.items()}
-    V = np.zeros(basis.N)
-    owner = np.full(basis.N, "", dtype=object)
-    for e, d in electrode_dofs.items():
-        clash = [o for o in set(owner[d]) - {""} if o in driven or e in driven or values[o] != values[e]]
-        if clash:
-            raise ValueError(f"electrodes {e!r} and {clash[0]!r} touch but have different potentials")
-        owner[d] = e
-        if e in values:
-            V[d] = values[e]
-    D = np.unique(np.concatenate([electrode_dofs[e] for e in spec]))
-    lumped = np.concatenate([electrode_dofs[e] for e in driven]) if driven else np.zeros(0, dtype=np.int64)
-    free = np.setdiff1d(np.arange(basis.N), np.concatenate([D, lumped]))
-    # unknowns: the free DOFs, then one potential per driven electrode (P: unknowns -> DOFs)
-    nf, nd = len(free), len(driven)
-    rows = np.concatenate([free, lumped])
-    cols = np.concatenate([np.arange(nf)] + [np.full(len(electrode_dofs[e]), nf + k) for k, e in enumerate(driven)])
-    P = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(basis.N, nf + nd))
-    rhs = -(P.T @ (K[:, D] @ V[D]))
-    rhs[nf:] += [i for _, i in driven.values()]
-    solver = LinearSolver((P.T @ K @ P).tocsr(), method=method, rtol=rtol)
+    electrodes = Electrodes(fem, basis, spec, driven)
+    Kr, rhs = electrodes.system(K)
+    solver = LinearSolver(Kr, method=method, rtol=rtol)
     result = solver.solve(rhs)
-    V += P @ result.x
-    values.update({e: float(result.x[nf + k]) for k, e in enumerate(driven)})
     t3 = time.perf_counter()
 
-    r = K @ V
-    currents = {e: float(r[d].sum()) for e, d in electrode_dofs.items()}
+    V, values, currents = electrodes.solution(K, result.x)
     timings = {"load": t1 - t0, "assemble": t2 - t1, "solve": t3 - t2}
     return ConductionResult(fem, basis, rho_e, values, V, currents, result, timings, tuple(driven))

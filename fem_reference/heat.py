@@ -1,23 +1,33 @@
-"""Transient heat conduction with a Joule source, on the mesh and basis of a conduction solution.
+"""Heat conduction with a Joule source, on the mesh and basis of a conduction solution: transient or steady.
 
     rho_c c dT/dt = div(lam grad T) + q,    q = eta |grad V|^2 / rho_e,    T(0) = T0,
 
 ``rho_c`` the mass density [kg/m^3] (the paper's name), ``c`` the specific heat [J/(kg K)], ``lam`` the thermal
-conductivity [W/(m K)] (all from one :class:`materials.Material`), ``eta`` the fraction of the electrical
-power turned into heat.  Boundaries are adiabatic except the physical surfaces in ``fixed``, held at a
-temperature [K].  The rise ``T - T0`` is what is marched and stored (``rise_K``), so that a 293 K offset costs
-no digits; ``temperature_K`` adds ``T0_K`` back.
+conductivity [W/(m K)] (all from one :class:`materials.Material`, constant: a temperature-dependent material is
+refused, :func:`fem_reference.solve_coupled` models it), ``eta`` the fraction of the electrical power turned
+into heat.  Boundaries are adiabatic except the physical surfaces in ``fixed``, held at a temperature [K], and
+those in ``convection``, which exchange heat with a fluid at ``T_inf`` [K] through a film coefficient ``h``
+[W/(m^2 K)] (a Robin condition ``-lam dT/dn = h (T - T_inf)``).  The rise ``T - T0`` is what is marched and
+stored (``rise_K``), so that a 293 K offset costs no digits; ``temperature_K`` adds ``T0_K`` back.
 
 Galerkin in space with the conduction basis (P1 or P2, isoparametric on curved meshes): mass ``M``,
-stiffness ``A``, load ``q_i = int eta |grad V|^2 / rho_e phi_i``; the theta scheme in time
+stiffness ``A``, load ``q_i = int eta |grad V|^2 / rho_e phi_i``, and on the convective surfaces
+``R_ij = h int phi_i phi_j dA``, ``b_i = h (T_inf - T0) int phi_i dA``; the theta scheme in time
 (``"backward-euler"``: theta = 1, first order, L-stable; ``"crank-nicolson"``: theta = 1/2, second order)
 
-    (M/dt + theta A) T^{n+1} = (M/dt - (1 - theta) A) T^n + q,
+    (M/dt + theta (A + R)) T^{n+1} = (M/dt - (1 - theta) (A + R)) T^n + q + b,
 
 with one factorisation or AMG hierarchy of the left-hand matrix reused for all steps.  The source uses
 the same quadrature as the conduction stiffness, so ``sum_i q_i = eta V^T K V = eta * power`` exactly,
 and since ``A 1 = 0`` an adiabatic body stores exactly ``eta P t`` (to the solver tolerance): the energy
-balance checks the solve, not the discretisation.  The boundary term is the reaction at fixed DOFs.
+balance checks the solve, not the discretisation.  The boundary term is the reaction at fixed DOFs plus the
+heat convected away, ``sum_n dt (1^T R T^{n+theta} - 1^T b)`` (``dt h int (T^{n+theta} - T_inf) dA``).
+
+Steady mode (``t_end_s=None``): ``(A + R) T = q + b`` solved once, with the held surfaces; it needs a held
+surface or a convective one with ``h > 0`` (else the problem is singular).  The result has ``steady=True``,
+empty ``times_s``, ``mean_rise_K`` and the probe arrays of length 1 (the steady values), and its energies are
+per second: ``joule_J`` the Joule power [W], ``stored_J = 0``, ``boundary_J`` the heat leaving per second [W],
+so that ``energy_imbalance`` still checks the solve.
 """
 
 from __future__ import annotations
@@ -27,14 +37,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-from skfem import BilinearForm, LinearForm
+from skfem import BilinearForm, FacetBasis, LinearForm
 from skfem.helpers import dot, grad
 
 from materials import Material, as_material
 from solvers import LinearSolver
 
 from .conduction import ConductionResult, check_property, electrode_faces
-from .mesh import face_mean, line_points, point_values, probe_matrix
+from .mesh import FemMesh, face_mean, line_points, point_values, probe_matrix
 
 #: the time schemes, by name: theta
 SCHEMES = {"backward-euler": 1.0, "crank-nicolson": 0.5}
@@ -55,9 +65,21 @@ def _joule(v, w):
     return dot(w["gV"].grad, w["gV"].grad) * v
 
 
+@LinearForm
+def _weighted_joule(v, w):
+    return w["sig"] * dot(w["gV"].grad, w["gV"].grad) * v
+
+
+@LinearForm
+def _unit(v, _):
+    return v
+
+
 @dataclass
 class HeatResult:
-    """Transient temperature; SI units.  ``*_rise_K`` are rises above ``T0_K``, ``temperature_K`` absolute."""
+    """Transient (or steady) temperature; SI units.  ``*_rise_K`` are rises above ``T0_K``, ``temperature_K``
+    absolute.  Steady (``steady=True``): ``times_s`` is empty, ``mean_rise_K`` and the probes hold the one
+    steady value, and the energies are per second (W)."""
 
     cond: ConductionResult
     rise_K: np.ndarray                 #: nodal temperature rise at t_end [K]
@@ -65,11 +87,13 @@ class HeatResult:
     times_s: np.ndarray                #: output times, 0 included [s]
     mean_rise_K: np.ndarray            #: volume-mean temperature rise at each output time [K]
     probe_rise_K: dict[str, np.ndarray]  #: requested probes, rise at each output time [K]
-    joule_J: float                     #: Joule heat released over the run [J]
-    stored_J: float                    #: heat stored in the body at t_end [J]
-    boundary_J: float                  #: heat passed out through the fixed surfaces [J]
+    joule_J: float                     #: Joule heat released over the run [J] (steady: the power [W])
+    stored_J: float                    #: heat stored in the body since the start [J] (steady: 0)
+    boundary_J: float                  #: heat passed out through the fixed and convective surfaces [J] (steady: W)
     solver: dict[str, float] = field(default_factory=dict)  #: method, max iterations, max residual
     timings_s: dict[str, float] = field(default_factory=dict)
+    steady: bool = False               #: the steady solution (``t_end_s=None``)
+    convected_J: float = 0.0           #: the part of ``boundary_J`` that left by convection [J] (steady: W)
 
     @property
     def temperature_K(self) -> np.ndarray:
@@ -95,101 +119,251 @@ class HeatResult:
         return np.linalg.norm(x - x[0], axis=1), self.probe(x)
 
 
-def solve_heat(cond: ConductionResult, material: Material, *, t_end_s: float, dt_s: float, eta: float = 1.0,
-               scheme: str = "crank-nicolson", T0_K: float = 293.15, fixed: dict | None = None,
-               probes: dict[str, np.ndarray] | None = None, method: str = "auto",
-               rtol: float = 1e-12, conduction: bool = True) -> HeatResult:
-    """Joule heating from a conduction solution.
+def check_T0(T0_K) -> float:
+    """The initial temperature as a float; raises unless an absolute temperature (finite, >= 0 K)."""
+    if isinstance(T0_K, bool) or not isinstance(T0_K, (int, float, np.integer, np.floating)) \
+            or not np.isfinite(T0_K) or T0_K < 0:
+        raise ValueError(f"T0_K must be an absolute temperature >= 0 K, got {T0_K!r}")
+    return float(T0_K)
+
+
+def check_eta(eta) -> float:
+    if isinstance(eta, bool) or not isinstance(eta, (int, float, np.integer, np.floating)) \
+            or not 0.0 <= float(eta) <= 1.0:
+        raise ValueError(f"eta must be in [0, 1], got {eta!r}")
+    return float(eta)
+
+
+def check_scheme(scheme) -> float:
+    """theta of a scheme name."""
+    if not isinstance(scheme, str) or scheme not in SCHEMES:
+        raise ValueError(f"scheme must be one of {', '.join(SCHEMES)}, got {scheme!r}")
+    return SCHEMES[scheme]
+
+
+def time_steps(t_end_s, dt_s) -> tuple[float, float, int] | None:
+    """``(t_end, dt, steps)`` with ``dt`` adjusted down to ``t_end / ceil(t_end / dt)``; None (steady) when both
+    are None."""
+    if t_end_s is None:
+        if dt_s is not None:
+            raise ValueError(f"dt_s = {dt_s!r} is given without t_end_s: give both (transient) or neither "
+                             "(steady state)")
+        return None
+    t_end = check_property(t_end_s, "t_end_s", "s")
+    dt = check_property(dt_s, "dt_s", "s")
+    nsteps = int(np.ceil(t_end / dt - 1e-9))
+    return t_end, t_end / nsteps, nsteps
+
+
+def convection_faces(convection) -> dict[str, tuple[tuple[str, ...], float, float]]:
+    """``{name: (surface or surfaces, h [W/(m^2 K)], T_inf [K])}`` checked -> ``{name: (faces, h, T_inf)}``;
+    ``h`` finite and >= 0 (0: adiabatic), ``T_inf`` absolute (finite, >= 0 K)."""
+    if not isinstance(convection, dict):
+        raise ValueError("convection must be a dict {name: (physical surface name(s), h [W/(m^2 K)], "
+                         f"T_inf [K])}}, got {type(convection).__name__}")
+    out = {}
+    for name, spec in convection.items():
+        if not (isinstance(spec, (tuple, list)) and len(spec) == 3):
+            raise ValueError(f"convection[{name!r}] must be a (physical surface name(s), h [W/(m^2 K)], "
+                             f"T_inf [K]) triple, got {spec!r:.80}")
+        where, h, T_inf = spec
+        faces = (where,) if isinstance(where, str) else tuple(where) if isinstance(where, (tuple, list)) else ()
+        if not faces or not all(isinstance(f, str) for f in faces):
+            raise ValueError(f"convection[{name!r}]: the surface must be a physical surface name or a tuple of "
+                             f"them, got {where!r}")
+        for v, what, unit in ((h, "h (film coefficient)", "W/(m^2 K)"), (T_inf, "T_inf (fluid temperature)", "K")):
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                    or not np.isfinite(v) or v < 0:
+                raise ValueError(f"convection[{name!r}]: {what} must be finite and >= 0 (in {unit}), got {v!r}")
+        out[name] = (faces, float(h), float(T_inf))
+    return out
+
+
+@dataclass
+class ThermalBoundary:
+    """The thermal boundary conditions on a basis, as the heat solves use them (rise above ``T0``).
+
+    ``D``: the held DOFs, ``u0``: the rise with the held values on ``D`` (0 elsewhere); ``R``, ``b``: the Robin
+    matrix and right-hand side (zero without convection); ``area_m2``: each convection entry's area."""
+
+    D: np.ndarray
+    u0: np.ndarray
+    R: sp.csr_matrix
+    b: np.ndarray
+    area_m2: dict[str, float]
+
+    @property
+    def F(self) -> np.ndarray:
+        return np.setdiff1d(np.arange(len(self.u0)), self.D)
+
+    @property
+    def closed(self) -> bool:
+        """Whether the steady problem is regular: a held surface, or a convective one with ``h > 0``."""
+        return bool(len(self.D)) or bool(self.R.nnz and self.R.diagonal().max() > 0)
+
+
+def thermal_boundary(fem: FemMesh, basis, fixed: dict | None, convection: dict | None,
+                     T0_K: float) -> ThermalBoundary:
+    """Check ``fixed`` (``{name: (surface(s), T [K])}``) and ``convection`` and assemble them on ``basis``."""
+    held = electrode_faces(fixed, "fixed") if fixed else {}
+    conv = convection_faces(convection) if convection is not None else {}
+    held_faces = {f: n for n, (faces, _) in held.items() for f in faces}
+    for name, (faces, _, _) in conv.items():
+        for f in faces:
+            if f in held_faces:
+                raise ValueError(f"surface {f!r} is both held (fixed[{held_faces[f]!r}]) and convective "
+                                 f"(convection[{name!r}]): give it one condition")
+    u0 = np.zeros(basis.N)
+    D = [np.zeros(0, dtype=np.int64)]
+    for _name, (faces, value) in held.items():
+        d = basis.get_dofs(np.concatenate([fem.facets(f) for f in faces])).all()
+        u0[d] = value - T0_K
+        D.append(d)
+    R = sp.csr_matrix((basis.N, basis.N))
+    b = np.zeros(basis.N)
+    area = {}
+    for name, (faces, h, T_inf) in conv.items():
+        fb = FacetBasis(fem.mesh, basis.elem, facets=np.concatenate([fem.facets(f) for f in faces]))
+        phi = _unit.assemble(fb)
+        area[name] = float(phi.sum())
+        if h > 0:
+            R = R + h * _mass.assemble(fb).tocsr()
+            b += h * (T_inf - T0_K) * phi
+    return ThermalBoundary(np.unique(np.concatenate(D)), u0, R.tocsr(), b, area)
+
+
+def constant_properties(material: Material, names, by: str) -> list[float]:
+    """The properties ``names`` of a constant-property material; a temperature-dependent one is refused,
+    naming its laws."""
+    if material.temperature_dependent:
+        raise ValueError(f"material {material.name!r}: {', '.join(material.laws)} depend(s) on temperature, "
+                         f"which {by} (constant properties) does not model: use fem_reference.solve_coupled, or "
+                         "material.at(T_K) for the properties frozen at one temperature")
+    return [material.constant(n, by) for n in names]
+
+
+def solve_heat(cond: ConductionResult, material: Material, *, t_end_s: float | None = None,
+               dt_s: float | None = None, eta: float = 1.0, scheme: str = "crank-nicolson", T0_K: float = 293.15,
+               fixed: dict | None = None, probes: dict[str, np.ndarray] | None = None, method: str = "auto",
+               rtol: float = 1e-12, conduction: bool = True, convection: dict | None = None) -> HeatResult:
+    """Joule heating from a conduction solution, transient or (``t_end_s=None``) steady.
 
     Parameters
     ----------
     cond
         The electrical solution (mesh, basis, rho_e, potential).
     material
-        A :class:`materials.Material` with ``rho_c`` [kg/m^3], ``c`` [J/(kg K)], ``lam`` [W/(m K)].
+        A :class:`materials.Material` with constant ``rho_c`` [kg/m^3], ``c`` [J/(kg K)], ``lam`` [W/(m K)]
+        (one with a temperature law is refused: see :func:`fem_reference.solve_coupled`).
     t_end_s, dt_s
         End time and time step [s], both > 0; the step is adjusted down to ``t_end / ceil(t_end / dt)``.
+        Both None: the steady state (see the module docstring for what the result then holds).
     eta
         Joule efficiency in [0, 1].
     scheme
         ``"backward-euler"`` or ``"crank-nicolson"``.
     T0_K
-        Initial temperature [K], absolute (>= 0).
+        Initial temperature [K], absolute (>= 0); the reference of the rises.
     fixed
-        ``{name: (physical surface name(s), temperature [K])}`` held surfaces; the rest is adiabatic.
+        ``{name: (physical surface name(s), temperature [K])}`` held surfaces.
+    convection
+        ``{name: (physical surface name(s), h [W/(m^2 K)], T_inf [K])}``: ``-lam dT/dn = h (T - T_inf)`` there,
+        ``h >= 0`` (0: adiabatic), ``T_inf >= 0``; a surface may not be both held and convective.  The rest of
+        the boundary is adiabatic.
     probes
         Name -> point ``(3,)`` [m] whose temperature rise is recorded at every step.
     method, rtol
         Linear solver (:mod:`solvers`).
     conduction
         ``False``: no heat flows (``lam`` is not needed, nor read): ``M dT/dt = q``, which every theta scheme
-        integrates exactly (the source is constant), so ``dt_s`` only samples the history.  Held surfaces
-        need conduction.
+        integrates exactly (the source is constant), so ``dt_s`` only samples the history.  Held and
+        convective surfaces need conduction, and so does the steady state.
     """
     t0 = time.perf_counter()
     if not isinstance(conduction, (bool, np.bool_)):
         raise ValueError(f"conduction must be True or False, got {conduction!r}")
-    material = as_material(material, "solve_heat").require("rho_c", "c", *(("lam",) if conduction else ()),
-                                                           by="solve_heat")
+    names_needed = ("rho_c", "c", *(("lam",) if conduction else ()))
+    material = as_material(material, "solve_heat").require(*names_needed, by="solve_heat")
     if fixed and not conduction:
         raise ValueError("fixed: held surfaces exchange heat by conduction only; with conduction=False give none")
-    rho_c, c, lam = material.rho_c, material.c, material.lam
-    t_end = check_property(t_end_s, "t_end_s", "s")
-    dt = check_property(dt_s, "dt_s", "s")
-    if isinstance(T0_K, bool) or not isinstance(T0_K, (int, float, np.integer, np.floating)) \
-            or not np.isfinite(T0_K) or T0_K < 0:
-        raise ValueError(f"T0_K must be an absolute temperature >= 0 K, got {T0_K!r}")
-    eta = float(eta)
-    if not 0.0 <= eta <= 1.0:
-        raise ValueError(f"eta must be in [0, 1], got {eta!r}")
-    if scheme not in SCHEMES:
-        raise ValueError(f"scheme must be one of {', '.join(SCHEMES)}, got {scheme!r}")
-    theta = SCHEMES[scheme]
-    nsteps = int(np.ceil(t_end / dt - 1e-9))
-    dt = t_end / nsteps
+    if convection and not conduction:
+        raise ValueError("convection: convective surfaces need conduction; with conduction=False give none")
+    rho_c, c, *rest = constant_properties(material, names_needed, "solve_heat")
+    lam = rest[0] if conduction else None
+    steps = time_steps(t_end_s, dt_s)
+    if steps is None and not conduction:
+        raise ValueError("t_end_s: the steady state (t_end_s=None) needs conduction; with conduction=False "
+                         "give t_end_s and dt_s")
+    T0 = check_T0(T0_K)
+    eta = check_eta(eta)
+    theta = check_scheme(scheme)
 
     basis = cond.basis
-    sigma = 1.0 / cond.rho_e
+    bc = thermal_boundary(cond.fem, basis, fixed, convection, T0)
+    if steps is None and not bc.closed:
+        raise ValueError("steady state (t_end_s=None) needs a held surface (fixed) or a convective one with "
+                         "h > 0 (convection): with every surface adiabatic it has no solution")
     M = (rho_c * c) * _mass.assemble(basis).tocsr()
     A = lam * _stiffness.assemble(basis).tocsr() if conduction else sp.csr_matrix((basis.N, basis.N))
-    q = eta * sigma * _joule.assemble(basis, gV=basis.interpolate(cond.potential_V))
-    L = (M / dt + theta * A).tocsr()
-    R = (M / dt - (1.0 - theta) * A).tocsr()
-
-    T = np.zeros(basis.N)  # the rise above T0
-    D = [np.zeros(0, dtype=np.int64)]
-    for _name, (faces, value) in electrode_faces(fixed, "fixed").items() if fixed else ():
-        d = basis.get_dofs(np.concatenate([cond.fem.facets(f) for f in faces])).all()
-        T[d] = value - float(T0_K)
-        D.append(d)
-    D = np.unique(np.concatenate(D))
-    F = np.setdiff1d(np.arange(basis.N), D)
-    solver = LinearSolver(L[F][:, F], method=method, rtol=rtol)
-    L_FD, L_D = L[F][:, D], L[D]
+    S = (A + bc.R).tocsr()  # conduction + convection
+    gV = basis.interpolate(cond.potential_V)
+    if cond.sigma_qp is None:
+        q = eta * (1.0 / cond.rho_e) * _joule.assemble(basis, gV=gV)
+    else:  # a conductivity that varies (the state of a coupled solve)
+        q = eta * _weighted_joule.assemble(basis, gV=gV, sig=cond.sigma_qp)
+    rhs0 = q + bc.b
+    T = bc.u0.copy()  # the rise above T0
+    D, F = bc.D, bc.F
     names = list(probes or {})
     P = probe_matrix(basis, np.reshape([probes[k] for k in names], (-1, 3))).tocsr() if names else None
-    t1 = time.perf_counter()
-
     ones_M = M.T @ np.ones(basis.N)  # row sums: stored energy = ones_M . T
     heat_capacity = ones_M.sum()     # rho_c c Vol [J/K]
-    mean = [0.0]
+
+    if steps is None:
+        solver = LinearSolver(S[F][:, F], method=method, rtol=rtol)
+        t1 = time.perf_counter()
+        step = solver.solve(rhs0[F] - S[F][:, D] @ T[D])
+        T[F] = step.x
+        r = S @ T - rhs0                  # the reaction: zero on the free DOFs (to the solver tolerance)
+        convected = float((bc.R @ T).sum() - bc.b.sum())
+        out = convected - float(r[D].sum())
+        t2 = time.perf_counter()
+        return HeatResult(cond, T, T0, np.array([]), np.array([float(ones_M @ T) / heat_capacity]),
+                          {k: np.array([v]) for k, v in zip(names, P @ T if names else (), strict=True)},
+                          float(q.sum()), 0.0, out,
+                          {"method": solver.method, "max_iterations": step.iterations, "max_residual": step.residual},
+                          {"setup": t1 - t0, "steps": t2 - t1}, steady=True, convected_J=convected)
+
+    t_end, dt, nsteps = steps
+    L = (M / dt + theta * S).tocsr()
+    Rm = (M / dt - (1.0 - theta) * S).tocsr()
+    solver = LinearSolver(L[F][:, F], method=method, rtol=rtol)
+    L_FD, L_D, R_D = L[F][:, D], L[D], Rm[D]
+    ones_R = bc.R.T @ np.ones(basis.N)  # convected power = ones_R . T - sum(b)
+    t1 = time.perf_counter()
+
+    stored0 = float(ones_M @ T)  # the held values are there from the start
+    mean = [stored0 / heat_capacity]
     hist = [P @ T] if names else []
-    out_J, its, res = 0.0, 0, 0.0
+    out_J, conv_J, its, res = 0.0, 0.0, 0, 0.0
+    b_sum = float(bc.b.sum())
     for _ in range(nsteps):
-        b = R @ T + q
+        b = Rm @ T + rhs0
         T_old = T.copy()
         step = solver.solve(b[F] - L_FD @ T[D], x0=T[F])
         T[F] = step.x
         if len(D):
-            out_J -= dt * float((L_D @ T - R[D] @ T_old - q[D]).sum())
+            out_J -= dt * float((L_D @ T - R_D @ T_old - rhs0[D]).sum())
+        if bc.R.nnz:
+            conv_J += dt * (float(ones_R @ (theta * T + (1.0 - theta) * T_old)) - b_sum)
         its, res = max(its, step.iterations), max(res, step.residual)
         mean.append(float(ones_M @ T) / heat_capacity)
         if names:
             hist.append(P @ T)
     t2 = time.perf_counter()
 
-    return HeatResult(cond, T, float(T0_K), np.linspace(0.0, t_end, nsteps + 1), np.array(mean),
+    return HeatResult(cond, T, T0, np.linspace(0.0, t_end, nsteps + 1), np.array(mean),
                       {k: np.array([h[i] for h in hist]) for i, k in enumerate(names)},
-                      float(q.sum()) * t_end, float(ones_M @ T), out_J,
+                      float(q.sum()) * t_end, float(ones_M @ T) - stored0, out_J + conv_J,
                       {"method": solver.method, "max_iterations": its, "max_residual": res},
-                      {"setup": t1 - t0, "steps": t2 - t1})
+                      {"setup": t1 - t0, "steps": t2 - t1}, convected_J=conv_J)

@@ -3,8 +3,17 @@
 A :class:`Material` carries every property any part of the workbench reads, in SI units, each optional: a
 resistance case needs only ``rho_e``, a Joule case adds ``rho_c``, ``c`` and ``lam``, a torsion case ``G``
 and ``tau_y``.  An engine asks for what it needs with :meth:`Material.require`, which names what is missing.
-Every property is a number today; a temperature law (a line or a table of (T, value)) is meant to enter the
-same field later, so that a user's material stays one object.
+
+The transport and heat properties ``rho_e``, ``rho_c``, ``c`` and ``lam`` may depend on temperature: give a
+:class:`Linear` law ``v(T) = v_ref (1 + alpha (T - T_ref))`` or a :class:`Table` of ``(T, value)`` points
+(piecewise linear) in place of the number.  :meth:`Material.value` evaluates a property at temperatures,
+:meth:`Material.at` freezes every law at one temperature (the constant-property material), and
+:attr:`Material.temperature_dependent` says whether any law is present.  A table is refused outside its
+range by default (``outside="refuse"``: a :class:`OutOfRange` error naming the property, the temperature and
+the range); ``outside="clamp"`` holds the end values, ``outside="linear"`` extends the end segments.  A law
+that would give a value <= 0 (a linear law below ``T_ref - 1 / alpha``) is refused the same way.  An engine
+that models constant properties only reads a property with :meth:`Material.constant`, which refuses a law
+by name instead of silently taking one value of it.
 
 The paper's two materials are defined here once: :data:`STEEL_304L` (table II) and :data:`CAST_IRON_40`
 (table IV).
@@ -12,9 +21,12 @@ The paper's two materials are defined here once: :data:`STEEL_304L` (table II) a
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
 from dataclasses import dataclass, fields
+
+import numpy as np
 
 #: property -> (meaning, unit)
 PROPERTIES = {
@@ -29,6 +41,136 @@ PROPERTIES = {
 }
 
 
+#: the properties that may be given as a temperature law
+TEMPERATURE_PROPERTIES = ("rho_e", "rho_c", "c", "lam")
+#: what a table does outside its temperature range
+OUTSIDE = ("refuse", "clamp", "linear")
+
+
+class OutOfRange(ValueError):
+    """A temperature outside the range where a property's law is defined (or gives a positive value)."""
+
+
+def _real(v, what: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
+        raise ValueError(f"{what} must be a finite number, got {v!r}")
+    return float(v)
+
+
+def _temperatures(T_K, what: str) -> np.ndarray:
+    T = np.asarray(T_K, dtype=float)
+    if not np.all(np.isfinite(T)):
+        raise OutOfRange(f"{what}: temperature is not finite ({T.ravel()[~np.isfinite(T.ravel())][0]!r} K)")
+    return T
+
+
+@dataclass(frozen=True)
+class Linear:
+    """``v(T) = value (1 + alpha_per_K (T - T_ref_K))``, defined where it is > 0.
+
+    value : the value at ``T_ref_K`` (in the property's unit).  alpha_per_K : the temperature coefficient
+    [1/K] (304L's resistivity: about 8.3e-4, +40 % between 20 and 500 C).  T_ref_K : reference temperature [K].
+    """
+
+    value: float
+    alpha_per_K: float
+    T_ref_K: float = 293.15
+
+    def __post_init__(self):
+        if _real(self.value, "Linear.value") <= 0:
+            raise ValueError(f"Linear.value (the value at T_ref_K) must be > 0, got {self.value!r}")
+        _real(self.alpha_per_K, "Linear.alpha_per_K [1/K]")
+        if _real(self.T_ref_K, "Linear.T_ref_K [K]") < 0:
+            raise ValueError(f"Linear.T_ref_K is an absolute temperature (>= 0 K), got {self.T_ref_K!r}")
+        for k in ("value", "alpha_per_K", "T_ref_K"):
+            object.__setattr__(self, k, float(getattr(self, k)))
+
+    @property
+    def reference(self) -> float:
+        return self.value
+
+    @property
+    def range_K(self) -> tuple[float, float]:
+        """Where the law is > 0 [K]."""
+        a = self.alpha_per_K
+        if a > 0:
+            return (max(0.0, self.T_ref_K - 1.0 / a), math.inf)
+        if a < 0:
+            return (0.0, self.T_ref_K - 1.0 / a)
+        return (0.0, math.inf)
+
+    def __call__(self, T_K, what: str = "the law") -> np.ndarray:
+        T = _temperatures(T_K, what)
+        v = self.value * (1.0 + self.alpha_per_K * (T - self.T_ref_K))
+        if np.any(v <= 0):
+            lo, hi = self.range_K
+            bad = T.ravel()[np.ravel(v <= 0)][0]
+            raise OutOfRange(f"{what}: the linear law gives a value <= 0 at {bad:.6g} K; it is valid in "
+                             f"({lo:.6g}, {hi:.6g}) K")
+        return v
+
+
+@dataclass(frozen=True)
+class Table:
+    """Piecewise-linear ``v(T)`` through the points ``(T_K[k], values[k])``.
+
+    T_K : strictly increasing temperatures [K] (>= 0), at least two.  values : the property there (> 0).
+    outside : ``"refuse"`` (default: an :class:`OutOfRange` error naming the temperature and the range),
+    ``"clamp"`` (the end values) or ``"linear"`` (the end segments extended; refused where that gives <= 0).
+    """
+
+    T_K: tuple
+    values: tuple
+    outside: str = "refuse"
+
+    def __post_init__(self):
+        T = tuple(_real(t, "Table.T_K [K]") for t in np.ravel(self.T_K))
+        v = tuple(_real(x, "Table.values") for x in np.ravel(self.values))
+        if len(T) < 2 or len(T) != len(v):
+            raise ValueError(f"Table: T_K and values must have the same length, >= 2; got {len(T)} and {len(v)}")
+        if T[0] < 0 or any(b <= a for a, b in zip(T, T[1:], strict=False)):
+            raise ValueError(f"Table.T_K must be absolute (>= 0 K) and strictly increasing, got {T}")
+        if min(v) <= 0:
+            raise ValueError(f"Table.values must all be > 0, got {v}")
+        if self.outside not in OUTSIDE:
+            raise ValueError(f"Table.outside must be one of {', '.join(OUTSIDE)}, got {self.outside!r}")
+        object.__setattr__(self, "T_K", T)
+        object.__setattr__(self, "values", v)
+
+    @property
+    def reference(self) -> float:
+        return self.values[0]
+
+    @property
+    def range_K(self) -> tuple[float, float]:
+        """The tabulated range [K] (where ``outside="refuse"`` accepts a temperature)."""
+        if self.outside == "refuse":
+            return (self.T_K[0], self.T_K[-1])
+        return (0.0, math.inf)
+
+    def __call__(self, T_K, what: str = "the table") -> np.ndarray:
+        T = _temperatures(T_K, what)
+        t, v = np.asarray(self.T_K), np.asarray(self.values)
+        lo, hi = t[0], t[-1]
+        out = (T < lo) | (T > hi)
+        if self.outside == "refuse" and np.any(out):
+            bad = T.ravel()[np.ravel(out)][0]
+            raise OutOfRange(f"{what}: {bad:.6g} K lies outside the table's range [{lo:.6g}, {hi:.6g}] K "
+                             "(outside='refuse'; give outside='clamp' or 'linear' to extend it)")
+        y = np.interp(T, t, v)
+        if self.outside == "linear" and np.any(out):
+            below, above = T < lo, T > hi
+            y = np.where(below, v[0] + (T - lo) * (v[1] - v[0]) / (t[1] - t[0]), y)
+            y = np.where(above, v[-1] + (T - hi) * (v[-1] - v[-2]) / (t[-1] - t[-2]), y)
+            if np.any(y <= 0):
+                bad = T.ravel()[np.ravel(y <= 0)][0]
+                raise OutOfRange(f"{what}: the table extended linearly gives a value <= 0 at {bad:.6g} K")
+        return y
+
+
+LAWS = (Linear, Table)
+
+
 @dataclass(frozen=True)
 class Material:
     """An isotropic material, SI units; a property left ``None`` is unknown (and refused where needed).
@@ -37,7 +179,8 @@ class Material:
     c : specific heat capacity [J/(kg K)].     lam : thermal conductivity [W/(m K)].
     E : Young's modulus [Pa].  nu : Poisson's ratio [-], in (-1, 0.5).  G : shear modulus [Pa].
     tau_y : shear yield stress [Pa].
-    Each given property is a finite number, > 0 (``nu`` in (-1, 0.5)).
+    Each given property is a finite number, > 0 (``nu`` in (-1, 0.5)); ``rho_e``, ``rho_c``, ``c`` and
+    ``lam`` may instead be a :class:`Linear` law or a :class:`Table` (see the module docstring).
     """
 
     name: str
@@ -60,6 +203,11 @@ class Material:
             if v is None:
                 continue
             meaning, unit = PROPERTIES[f.name]
+            if isinstance(v, LAWS):
+                if f.name not in TEMPERATURE_PROPERTIES:
+                    raise ValueError(f"material {self.name!r}: {f.name} ({meaning}) must be a number; only "
+                                     f"{', '.join(TEMPERATURE_PROPERTIES)} may depend on temperature")
+                continue
             lo, hi = (-1.0, 0.5) if f.name == "nu" else (0.0, math.inf)
             if isinstance(v, bool) or not isinstance(v, numbers.Real) or not (math.isfinite(v) and lo < v < hi):
                 valid = "in (-1, 0.5)" if f.name == "nu" else "finite and positive"
@@ -79,16 +227,59 @@ class Material:
         return self
 
     @property
+    def laws(self) -> dict:
+        """``{property: law}`` of the properties that depend on temperature."""
+        return {n: getattr(self, n) for n in TEMPERATURE_PROPERTIES if isinstance(getattr(self, n), LAWS)}
+
+    @property
+    def temperature_dependent(self) -> bool:
+        """Whether any property is a temperature law."""
+        return bool(self.laws)
+
+    def depends(self, *names: str) -> bool:
+        """Whether any of the properties ``names`` is a temperature law."""
+        return any(isinstance(getattr(self, n), LAWS) for n in names)
+
+    def value(self, name: str, T_K):
+        """Property ``name`` at the temperatures ``T_K`` [K] (scalar or array; a constant is broadcast)."""
+        self.require(name, by=f"the value of {name}")
+        v = getattr(self, name)
+        if isinstance(v, LAWS):
+            return v(T_K, f"material {self.name!r}: {name} ({PROPERTIES[name][0]})")
+        T = _temperatures(T_K, f"material {self.name!r}: {name}")
+        return np.full(T.shape, v) if T.shape else v
+
+    def constant(self, name: str, by: str = "this computation") -> float:
+        """Property ``name`` as a number; a ValueError when it is missing or a temperature law, which ``by``
+        (a constant-property computation) does not model."""
+        self.require(name, by=by)
+        v = getattr(self, name)
+        if isinstance(v, LAWS):
+            raise ValueError(f"material {self.name!r}: {name} ({PROPERTIES[name][0]}) depends on temperature, "
+                             f"which {by} does not model: use the coupled solve, or material.at(T_K) for the "
+                             "properties frozen at one temperature")
+        return v
+
+    def at(self, T_K: float) -> Material:
+        """The material with every law frozen at the temperature ``T_K`` [K] (itself when there is none)."""
+        if not self.temperature_dependent:
+            return self
+        T = _real(T_K, "T_K")
+        frozen = {n: float(self.value(n, T)) for n in self.laws}
+        return dataclasses.replace(self, name=f"{self.name} at {T:g} K", **frozen)
+
+    @property
     def diffusivity(self) -> float:
-        """Thermal diffusivity ``lam / (rho_c c)`` [m^2/s]."""
+        """Thermal diffusivity ``lam / (rho_c c)`` [m^2/s] (constant properties)."""
         self.require("rho_c", "c", "lam", by="the diffusivity")
-        return self.lam / (self.rho_c * self.c)
+        by = "the diffusivity"
+        return self.constant("lam", by) / (self.constant("rho_c", by) * self.constant("c", by))
 
     @property
     def volumetric_heat_capacity(self) -> float:
-        """``rho_c c`` [J/(m^3 K)]."""
+        """``rho_c c`` [J/(m^3 K)] (constant properties)."""
         self.require("rho_c", "c", by="the heat capacity")
-        return self.rho_c * self.c
+        return self.constant("rho_c", "the heat capacity") * self.constant("c", "the heat capacity")
 
 
 def as_material(value, by: str) -> Material:
@@ -104,7 +295,13 @@ STEEL_304L = Material("AISI 304L", rho_e=0.73e-6, rho_c=7900.0, c=500.0, lam=15.
 #: ASTM 40 grey cast iron, the paper's table IV
 CAST_IRON_40 = Material("ASTM 40 grey cast iron", rho_e=0.11e-6, rho_c=7060.0, G=48.062e9, tau_y=400e6)
 
-#: the built-in materials by the name a scene file gives them
-MATERIALS = {"STEEL_304L": STEEL_304L, "CAST_IRON_40": CAST_IRON_40}
+#: 304L with the resistivity rising with temperature, +40 % between 20 and 500 C (the issue's figure):
+#: ``rho_e(T) = 0.73e-6 (1 + 8.3e-4 (T - 293.15))`` ohm m; the rest as :data:`STEEL_304L`
+STEEL_304L_RHO_T = dataclasses.replace(STEEL_304L, name="AISI 304L, rho_e(T)",
+                                       rho_e=Linear(0.73e-6, 0.4 / 480.0, 293.15))
 
-__all__ = ["CAST_IRON_40", "MATERIALS", "Material", "PROPERTIES", "STEEL_304L", "as_material"]
+#: the built-in materials by the name a scene file gives them
+MATERIALS = {"STEEL_304L": STEEL_304L, "CAST_IRON_40": CAST_IRON_40, "STEEL_304L_RHO_T": STEEL_304L_RHO_T}
+
+__all__ = ["CAST_IRON_40", "LAWS", "MATERIALS", "OUTSIDE", "TEMPERATURE_PROPERTIES", "Linear", "Material",
+           "OutOfRange", "PROPERTIES", "STEEL_304L", "STEEL_304L_RHO_T", "Table", "as_material"]

@@ -28,7 +28,9 @@ Why
 - Re-solves reuse their setup.  :meth:`LinearSolver.solve` takes an initial guess ``x0``.
   :meth:`LinearSolver.updated` gives the solver of a modified matrix (a few broken bonds, another time step)
   that keeps the old preconditioner: it stays symmetric positive definite, so CG still converges; only its
-  rate depends on how close the two matrices are.
+  rate depends on how close the two matrices are.  :meth:`LinearSolver.preconditioned` does the same with a
+  factorisation: CG on the new matrix, the old factorisation its preconditioner (temperature-dependent
+  properties re-solved every step).
 - The AMG setup is deterministic: pyamg estimates a spectral radius from a random start vector drawn from
   numpy's global generator.  We seed it (and restore the caller's state), so that repeated runs give the same
   numbers to the last digit.
@@ -175,6 +177,20 @@ class LinearSolver:
             M = spla.LinearOperator((len(keep), len(keep)), matvec=restricted, dtype=float)
         return LinearSolver(K, self.method, self.rtol if rtol is None else rtol, self.maxiter, self.on_fail,
                             _preconditioner=M)
+
+    def preconditioned(self, K, rtol: float | None = None, maxiter: int | None = None) -> LinearSolver:
+        """CG on a nearby matrix ``K`` (same unknowns) preconditioned by this solver's setup: its factorisation
+        (``direct``: ``K_old^-1`` as the preconditioner, so a matrix that moved by a few % converges in a handful
+        of iterations, each one pair of triangular solves) or its AMG hierarchy (:meth:`updated`).  The
+        returned solver's method is ``cg`` (or this one's); ``rtol``, ``maxiter``: this one's unless given."""
+        K = sp.csr_matrix(K, dtype=float)
+        if K.shape != self.K.shape:
+            raise ValueError(f"preconditioned: K must keep the shape {self.K.shape}, got {K.shape}")
+        if self.method != "direct":
+            return self.updated(K, rtol=rtol)
+        lu = self._lu
+        M = None if lu is None else spla.LinearOperator(K.shape, matvec=lambda v: lu.solve(np.ravel(v)), dtype=float)
+        return LinearSolver(K, "cg", self.rtol if rtol is None else rtol, maxiter, self.on_fail, _preconditioner=M)
 
     def solve(self, b, x0=None) -> SolveResult:
         b = np.asarray(b, dtype=float)

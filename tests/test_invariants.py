@@ -175,7 +175,11 @@ def test_joule_energy_is_conserved(net, log_v, log_rho, eta):
     thomson = V**2 / sol.resistance_ohm
     assert p.sum() == pytest.approx(thomson, rel=1e-10)
     assert q.sum() == pytest.approx(thomson, rel=1e-10)
-    assert V * sol.electrode_current_A["a"] == pytest.approx(thomson, rel=1e-10)
+    # the electrode current is a reaction, a difference of nearly equal branch currents next to strong branches:
+    # it loses digits in proportion to the conductance contrast (dem.network's docstring), unlike the power
+    contrast = float(np.max(g.shape_m) / np.min(g.shape_m))
+    assert V * sol.electrode_current_A["a"] == pytest.approx(thomson, rel=max(1e-10, 1e3 * np.finfo(float).eps
+                                                                                * contrast))
     assert th.joule_sources(g, sol, eta).sum() == pytest.approx(eta * thomson, rel=1e-10, abs=1e-300)
 
 

@@ -97,7 +97,31 @@ FULL = """\
     """
 
 
-@pytest.mark.parametrize("text", [FULL, BAR, """\
+COUPLED = """\
+    name = "coupled"
+    [material]
+    name = "steel, rho_e(T) and lam(T)"
+    rho_e = {value = 7.3e-7, alpha_per_K = 8.3e-4, T_ref_K = 293.15}
+    rho_c = 7900.0
+    c = {T_K = [250.0, 500.0, 1500.0], values = [480.0, 530.0, 650.0], outside = "clamp"}
+    lam = 15.0
+    [solid]
+    add = [{box = {corner_m = [0, 0, 0], size_m = [4e-3, 1e-3, 1e-3]}}]
+    faces = {a = {x_m = 0.0}, b = {x_m = 4e-3}, top = {z_m = 1e-3}}
+    [electrodes]
+    a = {face = "a", potential_V = 0.05}
+    b = {face = "b", potential_V = 0.0}
+    [joule]
+    steady = true
+    fixed_K = {a = 293.15, b = 293.15}
+    coupling_rtol = 1e-6
+    max_K = 2000.0
+    [joule.convection]
+    top = {h_W_m2K = 1500.0, T_inf_K = 300.0}
+    """
+
+
+@pytest.mark.parametrize("text", [FULL, BAR, COUPLED, """\
     name = "plate-again"
     material = "STEEL_304L"
     solver = "direct"
@@ -164,7 +188,19 @@ BAD = [
     ("an unknown model", "models = [\"dem-laguerre\"]", "models = [\"dem-magic\"]",
      r"sweep.models\[0\]: 'dem-magic' is not one of dem-paper, dem-laguerre"),
     ("held faces without conduction", "t_end_s = 0.01", "t_end_s = 0.01\nconduction = false\nfixed_K = {b = 300.0}",
-     r"joule.fixed_K.b: a held face exchanges heat by conduction"),
+     r"joule.fixed_K.b: a held or cooled face exchanges heat by conduction"),
+    ("a negative film coefficient", "t_end_s = 0.01", "t_end_s = 0.01\nconvection = {a = {h_W_m2K = -5.0}}",
+     r"joule.convection.a.h_W_m2K: expected a number >= 0 \[W/\(m\^2 K\)\]"),
+    ("a face both held and cooled", "t_end_s = 0.01",
+     "t_end_s = 0.01\nfixed_K = {b = 300.0}\nconvection = {b = {h_W_m2K = 5.0}}",
+     r"joule.convection.b: the face is also held"),
+    ("a steady state with no way out", "t_end_s = 0.01", "steady = true",
+     r"joule.steady: a steady state needs a held face"),
+    ("a law with a typo", "[sweep]", "[material]\nname = \"m\"\nrho_e = {value = 1e-6, alpha = 1e-3}\n[sweep]",
+     r"material.rho_e.alpha: unknown key"),
+    ("a table that is not increasing", "[sweep]",
+     "[material]\nname = \"m\"\nrho_e = {T_K = [300.0, 200.0], values = [1e-6, 2e-6]}\n[sweep]",
+     r"material.rho_e: Table.T_K must be absolute \(>= 0 K\) and strictly increasing"),
     ("a selector with a typo", "a = {x_m = 0.0}", "a = {xm = 0.0}", r"solid.faces.a: unknown face selector keys"),
     ("not TOML", "[sweep]", "[sweep", r"not a valid TOML file"),
 ]
@@ -173,7 +209,7 @@ BAD = [
 @pytest.mark.parametrize("what, old, new, match", BAD, ids=[b[0] for b in BAD])
 def test_bad_scene_files_are_refused_with_the_key_and_the_line(tmp_path, what, old, new, match):
     text = BAR
-    if "joule" in what or "duration" in what or "SI" in what or "conduction" in what:
+    if any(w in what for w in ("joule", "duration", "SI", "conduction", "film", "cooled", "steady")):
         text += "[joule]\nt_end_s = 0.01\n"
     assert old in text, what
     path = scene_file(tmp_path, text.replace(old, new, 1))

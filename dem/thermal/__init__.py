@@ -4,7 +4,9 @@ The network heat equation ``C dT/dt = -G T + q`` on the elements: Joule sources 
 solution (:mod:`.joule`, eq. 11, half of each branch's power to each of its elements), heat capacities ``C``
 (eq. 13) and the conduction Laplacian ``G`` (eq. 16) with held elements (:mod:`.system`), the explicit step
 bounds beside the paper's eq. 14 (:mod:`.bounds`), the theta schemes and :func:`simulate` (:mod:`.stepping`),
-and the exact-in-time solution the schemes are measured against (:mod:`.exact`).  Temperatures are absolute,
+the exact-in-time solution the schemes are measured against (:mod:`.exact`), and, beyond the paper,
+temperature-dependent properties with the network re-solved as the body heats, current drives, cooled faces
+and the steady state (:func:`simulate_coupled`, :mod:`.coupled`).  Temperatures are absolute,
 in kelvin (``*_K``); rises above the initial temperature say so (``rise_K``).
 
 >>> import dem, materials
@@ -13,6 +15,7 @@ in kelvin (``*_K``); rises above the initial temperature say so (``rise_K``).
 """
 
 from .bounds import StepBounds, paper_step_bound, step_bounds
+from .coupled import CouplingError, ThermalRunaway, simulate_coupled
 from .exact import exact_rise, modal_rise
 from .joule import branch_power, element_sources, joule_sources
 from .stepping import (
@@ -25,9 +28,10 @@ from .stepping import (
                        integrate,
                        simulate,
 )
-from .system import ThermalSystem, conductance_matrix, fixed_sets, heat_capacity, thermal_system
+from .system import ThermalSystem, conductance_matrix, convective_faces, fixed_sets, heat_capacity, thermal_system
 
-__all__ = ["SCHEMES", "StabilityError", "StepBounds", "Stepper", "ThermalResult", "ThermalSystem", "branch_power",
-           "conductance_matrix", "element_sources", "exact_rise", "fixed_sets", "heat_capacity", "heat_sources",
-           "initial_temperature", "integrate", "joule_sources", "modal_rise", "paper_step_bound", "simulate",
-           "step_bounds", "thermal_system"]
+__all__ = ["CouplingError", "SCHEMES", "StabilityError", "StepBounds", "Stepper", "ThermalResult", "ThermalRunaway",
+           "ThermalSystem", "branch_power", "conductance_matrix", "convective_faces", "element_sources",
+           "exact_rise", "fixed_sets", "heat_capacity", "heat_sources", "initial_temperature", "integrate",
+           "joule_sources", "modal_rise", "paper_step_bound", "simulate", "simulate_coupled", "step_bounds",
+           "thermal_system"]

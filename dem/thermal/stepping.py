@@ -85,6 +85,17 @@ class ThermalResult:
     bounds: StepBounds
     solver: dict = field(default_factory=dict)
     wall_s: float = 0.0
+    #: coupled runs (:mod:`.coupled`): per record, ``t_s`` (the time of the network solve), the electrode
+    #: potentials and currents (``electrode_potential_V@<name>``, ``electrode_current_A@<name>``), the resistance
+    history: dict = field(default_factory=dict)
+    #: coupled runs: network solves, fixed-point iterations, the largest accepted property change
+    coupling: dict = field(default_factory=dict)
+    #: None, or where the temperature ran away: ``{"t_s", "T_K", "reason"}`` (``on_runaway="stop"``)
+    runaway: dict | None = None
+    #: the steady state (one record at ``t = inf``; energies per second)
+    steady: bool = False
+    #: coupled runs: the network solution at the final temperature
+    network: object = None
 
     @property
     def rise_K(self) -> np.ndarray:
@@ -285,8 +296,8 @@ def heat_sources(graph, source, eta: float) -> np.ndarray:
 
 
 def simulate(graph, source, material: Material, *, t_end_s: float, dt_s: float | None = None,
-             scheme: str = "explicit", eta: float = 1.0, conduction: bool = True, fixed=None, T0_K=293.15,
-             record_every: int = 1, probes=None, snapshot_times_s=(), l_min: float | None = None,
+             scheme: str = "explicit", eta: float = 1.0, conduction: bool = True, fixed=None, convection=None,
+             T0_K=293.15, record_every: int = 1, probes=None, snapshot_times_s=(), l_min: float | None = None,
              substep: bool = False, guard: bool = True, method: str = "direct",
              rtol: float = 1e-12) -> ThermalResult:
     """Joule heating (and conduction) of ``graph`` from ``T0_K`` over ``[0, t_end_s]``.
@@ -296,14 +307,17 @@ def simulate(graph, source, material: Material, *, t_end_s: float, dt_s: float |
     graph : :class:`~dem.graph.TransportGraph`.
     source : :class:`~dem.network.NetworkSolution` on ``graph`` (sources by :func:`joule_sources`), or an
         ``(n,)`` array of element heat sources [W]; either way multiplied by ``eta``.
-    material : :class:`materials.Material` with ``rho_c``, ``c`` (and ``lam`` with conduction).
+    material : :class:`materials.Material` with ``rho_c``, ``c`` (and ``lam`` with conduction), constant (a
+        temperature law is refused here: :func:`dem.thermal.simulate_coupled` models it).
     t_end_s : end time [s], >= 0.  dt_s : requested step [s], > 0; the step used is
         ``t_end_s / ceil(t_end_s / dt_s)``.  ``None``: explicit takes ``dt_monotone``; without conduction a
         single exact step.
     scheme : ``"explicit"`` (forward Euler, eq. 16), ``"backward-euler"`` or ``"crank-nicolson"``.
     eta : share of electrical power released as heat, in [0, 1] (eq. 11).
     conduction : ``False`` integrates ``dT/dt = q / C`` exactly (no conduction, no step bound).
-    fixed : ``{name: (indices or boolean mask, temperature [K])}`` held elements; the rest is adiabatic.
+    fixed : ``{name: (indices, boolean mask or FaceElectrode, temperature [K])}`` held elements or held faces.
+    convection : ``{name: (patch, h [W/(m^2 K)], T_inf [K])}`` cooled faces (``dem.face_electrode`` or
+        ``dem.face_patch``, :mod:`.system`); the rest is adiabatic.
     T0_K : initial temperature [K], absolute (>= 0), scalar or (n,) (overridden on fixed elements).
     record_every : steps between records; probes : element indices whose history is kept;
         snapshot_times_s : times [s] at which the whole field is kept (nearest step).
@@ -322,7 +336,7 @@ def simulate(graph, source, material: Material, *, t_end_s: float, dt_s: float |
     eta = efficiency(eta)
     _check_time(t_end_s, dt_s, record_every)
     q = heat_sources(graph, source, eta)
-    system = thermal_system(graph, material, q, fixed=fixed, conduction=conduction)
+    system = thermal_system(graph, material, q, fixed=fixed, convection=convection, conduction=conduction)
     bounds = step_bounds(system, l_min=l_min, material=material)
     return integrate(system, t_end_s=t_end_s, dt_s=dt_s, scheme=scheme, T0_K=T0_K, record_every=record_every,
                      probes=probes, snapshot_times_s=snapshot_times_s, bounds=bounds, substep=substep,

@@ -13,8 +13,29 @@ through each pair ``g_ij = lam S_ij / l_ij`` [W/K] (``lam graph.shape_m``), asse
   ``lam a_i / h_i`` to the diagonal of ``G`` and ``lam a_i / h_i T_face`` to the right-hand side
   (:meth:`ThermalSystem.rate`); the heat through them is counted as leaving through the face.
 
-Every other boundary is adiabatic.  Without conduction ``G`` is all zero, and a held face (a conduction
-boundary) is refused.
+A face may instead be *cooled by convection*, ``-lam dT/dn = h (T - T_inf)`` (``convection={name: (patch,
+h [W/(m^2 K)], T_inf [K])}``): each element of the face's patch is joined to ``T_inf`` by a boundary branch
+of conductance ``g_i = a_i / (d_i / lam + 1 / h)``, the conduction from its centre to the face (distance
+``d_i``) in series with the film ``h a_i``, over its share ``a_i`` of the face.  The patch is the model's own:
+
+- ``dem-laguerre``: the face itself (:func:`~dem.electrodes.face_electrode`): ``a_i`` the exact area of the face
+  in each clipped cell and ``d_i`` the centre's distance to it, as for its held faces and electrodes; ``h ->
+  inf`` gives the held face exactly, ``h = 0`` the insulated one;
+- ``dem-paper`` (no cell areas): the elements touching the face (:func:`~dem.electrodes.face_patch`), the face's
+  area shared between them in proportion to ``r_i^2`` (so that the patch covers the whole face: a uniform
+  temperature loses exactly ``h A (T - T_inf)``) and ``d_i = 0``, the element taken to be at the face as the
+  paper's held elements are: ``g_i = h a_i``.
+
+These branches enter ``G`` and :meth:`ThermalSystem.rate` as the held faces' do (and the explicit step bound
+with them: ``h a_i`` on the diagonal).
+
+Temperature-dependent properties (:mod:`materials` laws): :func:`thermal_system` evaluates them at the
+temperatures ``T_K`` it is given, ``C_i = rho_c(T_i) c(T_i) V_i``, a pair's conductivity the mean of its two
+elements' (``lam_ij = (lam(T_i) + lam(T_j)) / 2``, a face branch its element's); :mod:`.coupled` re-assembles it
+as the temperature changes.  Without ``T_K`` every property must be a number (:meth:`materials.Material.constant`).
+
+Every other boundary is adiabatic.  Without conduction ``G`` is all zero, and a held face or a cooled face (a
+conduction boundary) is refused.
 """
 
 from __future__ import annotations
@@ -31,22 +52,41 @@ from ..electrodes import FaceElectrode
 from ..network import laplacian
 
 
-def heat_capacity(graph, material: Material) -> np.ndarray:
-    """Eq. 13: ``C_i = rho_c c V_i / f_vi`` [J/K] = ``rho_c c graph.volume_m3``."""
-    material = as_material(material, "heat_capacity").require("rho_c", "c", by="the heat capacity (eq. 13)")
+def _property(material: Material, name: str, T_K, by: str):
+    """Property ``name`` at ``T_K`` (n,) [K], or the constant (``T_K`` None: a law is refused)."""
+    return material.constant(name, by) if T_K is None else material.value(name, T_K)
+
+
+def heat_capacity(graph, material: Material, T_K=None) -> np.ndarray:
+    """Eq. 13: ``C_i = rho_c c V_i / f_vi`` [J/K] = ``rho_c c graph.volume_m3``; at the element temperatures
+    ``T_K`` (n,) [K] when the material's laws need them."""
+    by = "the heat capacity (eq. 13)"
+    material = as_material(material, "heat_capacity").require("rho_c", "c", by=by)
     v = np.asarray(graph.volume_m3, dtype=float)
     if not np.all(np.isfinite(v)) or np.any(v <= 0):
         raise ValueError("element volumes V_i / f_vi must be finite and positive [m^3]")
-    return material.rho_c * material.c * v
+    return _property(material, "rho_c", T_K, by) * _property(material, "c", T_K, by) * v
 
 
-def conductance_matrix(graph, lam: float) -> sp.csr_matrix:
-    """Eq. 16: the Laplacian ``G`` [W/K] of the pair conductances ``lam S_ij / l_ij``, ``lam`` [W/(m K)]."""
-    lam = positive("lam (thermal conductivity)", lam, "W/(m K)")
+def conductance_matrix(graph, lam) -> sp.csr_matrix:
+    """Eq. 16: the Laplacian ``G`` [W/K] of the pair conductances ``lam_ij S_ij / l_ij``; ``lam`` [W/(m K)] a
+    number, or one per element (n,) (a pair takes the mean of its two elements')."""
+    lam = _conductivity(lam, graph.n)
     s = np.asarray(graph.shape_m, dtype=float)
     if len(s) and (not np.all(np.isfinite(s)) or np.any(s <= 0)):
         raise ValueError("branch geometric factors S_ij / l_ij must be finite and positive [m]")
-    return laplacian(graph.n, graph.pairs, lam * s)
+    pairs = np.asarray(graph.pairs, dtype=np.int64).reshape(-1, 2)
+    lam_ij = lam if lam.ndim == 0 else 0.5 * (lam[pairs[:, 0]] + lam[pairs[:, 1]])
+    return laplacian(graph.n, pairs, lam_ij * s)
+
+
+def _conductivity(lam, n: int) -> np.ndarray:
+    if np.ndim(lam) == 0:
+        return np.asarray(positive("lam (thermal conductivity)", lam, "W/(m K)"))
+    lam = np.asarray(lam, dtype=float)
+    if lam.shape != (n,) or not np.all(np.isfinite(lam)) or np.any(lam <= 0):
+        raise ValueError(f"lam (thermal conductivity) must be finite and > 0 [W/(m K)], a number or shape ({n},)")
+    return lam
 
 
 @dataclass(frozen=True)
@@ -54,9 +94,10 @@ class ThermalSystem:
     """``C dT/dt = -G T + q`` with Dirichlet elements: everything a time integrator needs.
 
     C : (n,) heat capacities [J/K].  G : (n, n) conductance matrix [W/K]: the Laplacian of the pairs plus the
-    held faces' boundary branches on its diagonal (all zero without conduction).  q : (n,) heat sources [W].
+    boundary branches on its diagonal (all zero without conduction).  q : (n,) heat sources [W].
     fixed : (k,) indices held at ``fixed_K`` (k,) [K].  face_i (b,), face_g (b,) [W/K], face_K (b,) [K]: the
-    boundary branches of held faces, element, conductance and the face's temperature.
+    boundary branches of held faces, then of cooled faces (the last ``n_convective``): element, conductance
+    and the temperature it is joined to (the face's, or ``T_inf``).
     """
 
     C: np.ndarray
@@ -68,6 +109,8 @@ class ThermalSystem:
     face_i: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     face_g: np.ndarray = field(default_factory=lambda: np.zeros(0))
     face_K: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: how many of the boundary branches ``face_*`` (the last ones) are convective (the others: held faces)
+    n_convective: int = 0
 
     def rate(self, T: np.ndarray) -> np.ndarray:
         """``C dT/dt`` at the temperatures ``T`` (n,) [K]: ``q - G T`` plus the held faces' pull
@@ -75,8 +118,14 @@ class ThermalSystem:
         return self.q - self.G @ T + np.bincount(self.face_i, self.face_g * self.face_K, self.n)
 
     def face_heat_W(self, T: np.ndarray) -> float:
-        """Heat leaving through the held faces at the temperatures ``T`` (n,) [K]: ``sum g_b (T_i - T_face)``."""
+        """Heat leaving through the held and cooled faces at the temperatures ``T`` (n,) [K]:
+        ``sum g_b (T_i - T_b)``."""
         return float(np.sum(self.face_g * (T[self.face_i] - self.face_K)))
+
+    def convected_W(self, T: np.ndarray) -> float:
+        """Heat leaving by convection alone at ``T`` (n,) [K]."""
+        k = len(self.face_i) - self.n_convective
+        return float(np.sum(self.face_g[k:] * (T[self.face_i[k:]] - self.face_K[k:])))
 
     @property
     def n(self) -> int:
@@ -141,10 +190,10 @@ def _held(name, spec):
     return idx, float(value)
 
 
-def held_faces(n: int, fixed, lam: float | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def held_faces(n: int, fixed, lam) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The boundary branches of the held faces in ``fixed``: ``(element (b,), conductance lam a_i / h_i (b,)
-    [W/K], face temperature (b,) [K])``; ``lam`` [W/(m K)] (``None``: no conduction, and a held face is
-    refused)."""
+    [W/K], face temperature (b,) [K])``; ``lam`` [W/(m K)] a number or one per element (n,) (``None``: no
+    conduction, and a held face is refused)."""
     out_i, out_g, out_t = [np.zeros(0, dtype=np.int64)], [np.zeros(0)], [np.zeros(0)]
     faces = {}
     for name, spec in (fixed or {}).items():
@@ -160,7 +209,8 @@ def held_faces(n: int, fixed, lam: float | None) -> tuple[np.ndarray, np.ndarray
         idx = np.asarray(face.indices)
         if idx.size == 0 or not np.issubdtype(idx.dtype, np.integer) or idx.min() < 0 or idx.max() >= n:
             raise ValueError(f"fixed[{name!r}]: face {face.face!r} does not belong to this graph of {n} elements")
-        g = lam * np.asarray(face.shape_m, dtype=float)
+        lam_i = lam if np.ndim(lam) == 0 else np.asarray(lam)[idx]
+        g = lam_i * np.asarray(face.shape_m, dtype=float)
         if g.shape != idx.shape or not np.all(np.isfinite(g)) or np.any(g <= 0):
             raise ValueError(f"fixed[{name!r}]: face branch factors area / distance must be finite and positive [m]")
         out_i.append(idx.astype(np.int64))
@@ -169,21 +219,82 @@ def held_faces(n: int, fixed, lam: float | None) -> tuple[np.ndarray, np.ndarray
     return np.concatenate(out_i), np.concatenate(out_g), np.concatenate(out_t)
 
 
-def thermal_system(graph, material: Material, q_W, *, fixed=None, conduction: bool = True) -> ThermalSystem:
-    """Assemble ``C``, ``G`` (eqs. 13, 16) and check the sources ``q_W`` (n,) [W] and the ``fixed`` sets
+def convective_faces(n: int, convection, lam, held=()) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The boundary branches of the cooled faces ``{name: (patch, h [W/(m^2 K)], T_inf [K])}``:
+    ``(element (b,), conductance a_i / (d_i / lam + 1 / h) (b,) [W/K], T_inf (b,) [K])``; ``lam`` [W/(m K)]
+    a number or one per element (n,); ``held``: the faces already held at a temperature (refused here)."""
+    out_i, out_g, out_t = [np.zeros(0, dtype=np.int64)], [np.zeros(0)], [np.zeros(0)]
+    if not convection:
+        return out_i[0], out_g[0], out_t[0]
+    if not isinstance(convection, dict):
+        raise ValueError("convection must be a dict {name: (FaceElectrode patch, h [W/(m^2 K)], T_inf [K])}")
+    faces = {}
+    for name, spec in convection.items():
+        if not (isinstance(spec, (tuple, list)) and len(spec) == 3):
+            raise ValueError(f"convection[{name!r}] must be (patch, h [W/(m^2 K)], T_inf [K]), got {spec!r:.80}")
+        patch, h, t_inf = spec
+        if not isinstance(patch, FaceElectrode):
+            raise ValueError(f"convection[{name!r}]: the patch must be a FaceElectrode (dem.face_electrode for a "
+                             "model that knows its cells' face areas, dem.face_patch otherwise)")
+        if isinstance(h, bool) or not isinstance(h, (int, float, np.integer, np.floating)) or not np.isfinite(h) \
+                or h < 0:
+            raise ValueError(f"convection[{name!r}]: the film coefficient h must be finite and >= 0 "
+                             f"[W/(m^2 K)], got {h!r}")
+        if isinstance(t_inf, bool) or not isinstance(t_inf, (int, float, np.integer, np.floating)) \
+                or not np.isfinite(t_inf) or t_inf < 0:
+            raise ValueError(f"convection[{name!r}]: T_inf must be finite and absolute (>= 0 K), got {t_inf!r}")
+        if patch.face in faces or patch.face in held:
+            other = faces.get(patch.face, "fixed")
+            raise ValueError(f"convection[{name!r}]: face {patch.face!r} is already {other!r}: a face is held or "
+                             "cooled, not both")
+        faces[patch.face] = name
+        idx = np.asarray(patch.indices)
+        if idx.size == 0 or not np.issubdtype(idx.dtype, np.integer) or idx.min() < 0 or idx.max() >= n:
+            raise ValueError(f"convection[{name!r}]: face {patch.face!r} does not belong to this graph of {n} "
+                             "elements")
+        a, d = np.asarray(patch.area_m2, float), np.asarray(patch.distance_m, float)
+        if a.shape != idx.shape or d.shape != idx.shape or not np.all(np.isfinite(a) & np.isfinite(d)) \
+                or np.any(a <= 0) or np.any(d < 0):
+            raise ValueError(f"convection[{name!r}]: patch areas must be > 0 and distances >= 0, finite [m^2, m]")
+        if h == 0:
+            continue  # insulated
+        lam_i = lam if np.ndim(lam) == 0 else np.asarray(lam)[idx]
+        out_i.append(idx.astype(np.int64))
+        out_g.append(a / (d / lam_i + 1.0 / float(h)))
+        out_t.append(np.full(idx.size, float(t_inf)))
+    return np.concatenate(out_i), np.concatenate(out_g), np.concatenate(out_t)
+
+
+def thermal_system(graph, material: Material, q_W, *, fixed=None, convection=None, conduction: bool = True,
+                   T_K=None) -> ThermalSystem:
+    """Assemble ``C``, ``G`` (eqs. 13, 16) and check the sources ``q_W`` (n,) [W], the ``fixed`` sets
     ``{name: (indices, boolean mask or FaceElectrode, temperature [K])}`` (held elements, or held faces:
-    ``dem.face_electrode(graph, face)``)."""
+    ``dem.face_electrode(graph, face)``) and the cooled faces ``convection`` ``{name: (patch, h [W/(m^2 K)],
+    T_inf [K])}`` (``dem.face_electrode`` or ``dem.face_patch``).  ``T_K`` (n,) [K]: the element temperatures
+    at which the material's laws are evaluated (``None``: the material must have constant properties)."""
     material = as_material(material, "thermal_system")
     conduction = flag(conduction, "conduction")
     q = float_array(q_W, "heat sources q_W")
     if q.shape != (graph.n,) or not np.all(np.isfinite(q)):
         raise ValueError(f"heat sources must be a finite array of shape ({graph.n},) [W]")
-    C = heat_capacity(graph, material)
+    if T_K is not None:
+        T_K = float_array(T_K, "T_K (element temperatures [K])")
+        if T_K.shape != (graph.n,):
+            raise ValueError(f"T_K must have shape ({graph.n},) [K]")
+    C = heat_capacity(graph, material, T_K)
+    lam = None
     if conduction:
         material.require("lam", by="heat conduction (eq. 16)")
-    G = conductance_matrix(graph, material.lam) if conduction else sp.csr_matrix((graph.n, graph.n))
+        lam = _property(material, "lam", T_K, "heat conduction (eq. 16)")
+    elif convection:
+        raise ValueError("convection: a cooled face exchanges heat by conduction to it; with conduction=False "
+                         "give none")
+    G = conductance_matrix(graph, lam) if conduction else sp.csr_matrix((graph.n, graph.n))
     idx, temps = fixed_sets(graph.n, fixed)
-    fi, fg, ft = held_faces(graph.n, fixed, material.lam if conduction else None)
+    fi, fg, ft = held_faces(graph.n, fixed, lam)
+    held = {spec[0].face for spec in (fixed or {}).values() if isinstance(spec[0], FaceElectrode)}
+    ci, cg, ct = convective_faces(graph.n, convection, lam, held)
+    fi, fg, ft = np.concatenate([fi, ci]), np.concatenate([fg, cg]), np.concatenate([ft, ct])
     if len(fi):
         G = (G + sp.csr_matrix((fg, (fi, fi)), shape=G.shape)).tocsr()
-    return ThermalSystem(C, G, q.copy(), idx, temps, bool(conduction), fi, fg, ft)
+    return ThermalSystem(C, G, q.copy(), idx, temps, bool(conduction), fi, fg, ft, len(ci))

@@ -1,0 +1,456 @@
+"""Coupled electro-thermal stepping: properties that depend on temperature, the network re-solved as it heats.
+
+With a :mod:`materials` law for ``rho_e``, ``rho_c``, ``c`` or ``lam`` the electrical solution and the heat
+equation depend on each other: the resistivity of each element follows its temperature (a branch takes the
+mean of its two elements', :func:`dem.solve_network`), so the Joule sources ``q(T)``, the heat capacities
+``C(T)`` and the conductances ``G(T)`` change as the body heats.
+
+Scheme (the theta method with the properties at the intermediate temperature).  Per step, with
+``T* = T^n + theta dT``, ``dT = T^{n+1} - T^n``,
+
+    (C(T*) / dt + theta G(T*)) dT = q(T*) + p(T*) - G(T*) T^n
+
+on the free elements (``p`` the pull of the held and cooled faces), the network re-solved at ``T*`` for
+``q(T*)``.  ``theta = 1/2`` (Crank-Nicolson, properties at the midpoint) is second order in time, ``theta = 1``
+(backward Euler) first order, ``theta = 0`` (explicit) first order with the properties of ``T^n`` and no
+iteration.  ``T*`` is found by fixed-point (Picard) iterations started from the linear extrapolation of the
+last step (``dT`` guessed as the previous step's): after each solve the laws are evaluated at the new
+``T*``, and the step is accepted when no property moved by more than ``coupling_rtol`` (relative) since the
+solve; otherwise the step is solved again at the new ``T*``.  The check costs a law evaluation, not a solve, so
+a smooth run takes one network solve and one heat solve per step (the extrapolation already lands within the
+tolerance) and the first step, or a sudden change, takes a few.  No convergence within ``max_picard``
+iterations (a step too long for the feedback: ``dt dq/dT / C`` near 1) raises :class:`CouplingError`, naming
+the time and the temperature.
+
+Reuse.  The network is re-solved by a :class:`dem.network.Resolver`: its assembly mapped once, each re-solve
+CG preconditioned by the first solve's factorisation or AMG hierarchy, from the previous potentials.  The heat
+matrix is factorised once when ``rho_c c`` and ``lam`` are constant (only the resistivity varies: the matrix
+does not); otherwise that first factorisation (or hierarchy) preconditions CG on each new matrix
+(:meth:`solvers.LinearSolver.preconditioned`), set up afresh when CG needs more than ``REFRESH_AFTER``
+iterations.  ``make bench`` measures a coupled step
+against an uncoupled one (``reports/bench/bench.md``).
+
+Steady state (``t_end_s=None``): ``G(T) (T - T0) = q(T) + p(T) - G(T) T0`` by the same fixed-point iteration
+(one solve for constant properties); it needs a held or a cooled face.
+
+Energy: per step the free elements store ``sum_f C_f(T*) dT_f``, the held elements and the held or cooled faces
+pass on the rest of ``dt sum q(T*)``, to round-off (``ThermalResult.energy_error``), as in
+:mod:`.stepping`; the weighted mean uses ``C`` at the current temperature.
+
+Runaway.  A current drive with a resistivity rising with temperature is a positive feedback (the power
+``I^2 R(T)`` grows with ``T``).  The run stops when the hottest element passes ``max_K`` (default 3000 K, above
+the melting point of every common conductor) or a law leaves its range (a table with ``outside="refuse"``, a
+linear law reaching 0): :class:`ThermalRunaway` carries the time and the temperature (``on_runaway="raise"``),
+or the result up to the last good step carries them in ``runaway`` (``on_runaway="stop"``).  Never a NaN.
+
+Explicit step bound with varying properties.  ``lambda_max(C(T)^-1 G(T)) <= lambda_max(C_0^-1 G_0)
+max_b (g_b(T) / g_b^0) / min_i (C_i(T) / C_i^0)`` (Rayleigh quotients: ``G`` is a sum of non-negative branch
+terms, ``C`` diagonal), so ``dt_eigen(T) >= dt_eigen(T0) min_i (C_i / C_i^0) / max_b (g_b / g_b^0)``: checked at
+every explicit step at the cost of two ratios; a step above it is refused (``guard``) with the time and the
+temperature.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+
+from materials import Material, OutOfRange, as_material
+from solvers import LinearSolver
+
+from ..checks import efficiency, flag, positive
+from ..network import Resolver, solve_network
+from .bounds import step_bounds
+from .joule import joule_sources
+from .stepping import SCHEMES, StabilityError, ThermalResult, _check_time, initial_temperature
+from .system import ThermalSystem, fixed_sets, heat_capacity, thermal_system
+
+ELECTRICAL = ("rho_e",)
+REFRESH_AFTER = 25  # CG iterations on a drifted heat matrix before its preconditioner is set up afresh
+THERMAL = ("rho_c", "c", "lam")
+
+
+class ThermalRunaway(StabilityError):
+    """The temperature ran away: past ``max_K``, or out of a property law's range.  ``t_s`` [s] and ``T_K``
+    [K]: when and how hot (the hottest element) at the last good state; ``reason``."""
+
+    def __init__(self, t_s: float, T_K: float, reason: str):
+        self.t_s, self.T_K, self.reason = float(t_s), float(T_K), reason
+        super().__init__(f"thermal runaway at t = {t_s:.6g} s, T_max = {T_K:.6g} K: {reason}")
+
+
+class CouplingError(StabilityError):
+    """The fixed-point iteration of a coupled step did not converge."""
+
+
+class _Coupled:
+    """The electrical network and the heat system at given temperatures, with the reuse between calls."""
+
+    def __init__(self, graph, material, potentials, currents, eta, fixed, convection, conduction, method, rtol):
+        self.graph, self.material, self.eta = graph, material, eta
+        self.potentials, self.currents = potentials, currents
+        self.fixed, self.convection, self.conduction = fixed, convection, conduction
+        self.method, self.rtol = method, rtol
+        self.electrical = material.depends(*ELECTRICAL)
+        self.thermal = material.depends(*THERMAL)
+        self.solution = None
+        self.network_solves = 0
+        self.network_iterations = 0
+        self._system = None
+        self._resolver = None
+
+    def laws(self, T: np.ndarray) -> np.ndarray:
+        """The varying properties at ``T``, stacked (k, n): what the convergence check compares."""
+        names = [n for n in (*ELECTRICAL, *THERMAL) if self.material.depends(n)]
+        return np.array([self.material.value(n, T) for n in names]).reshape(len(names), len(T))
+
+    def network(self, T: np.ndarray):
+        if self.solution is not None and not self.electrical:
+            return self.solution
+        rho = self.material.value("rho_e", T) if self.electrical else self.material.rho_e
+        if self.electrical and self.method in ("direct", "amg-cg", "auto"):
+            if self._resolver is None:
+                self._resolver = Resolver(self.graph, self.potentials, self.currents, method=self.method,
+                                          rtol=self.rtol)
+            self.solution = self._resolver.solve(rho)
+        else:
+            self.solution = solve_network(self.graph, rho, self.potentials, currents=self.currents,
+                                          method=self.method, rtol=self.rtol, reuse=self.solution)
+        self.network_solves += 1
+        self.network_iterations += getattr(self.solution.solve, "iterations", 0) or 0
+        return self.solution
+
+    def capacity(self, T: np.ndarray) -> np.ndarray:
+        """``C(T)`` (n,) [J/K]."""
+        return heat_capacity(self.graph, self.material, T)
+
+    def system(self, T: np.ndarray) -> ThermalSystem:
+        q = joule_sources(self.graph, self.network(T), self.eta)
+        if self._system is not None and not self.thermal:
+            return replace(self._system, q=q)
+        self._system = thermal_system(self.graph, self.material, q, fixed=self.fixed, convection=self.convection,
+                                      conduction=self.conduction, T_K=T if self.material.temperature_dependent
+                                      else None)
+        return self._system
+
+
+def simulate_coupled(graph, material: Material, potentials: dict, *, currents: dict | None = None,
+                     eta: float = 1.0, t_end_s: float | None, dt_s: float | None = None,
+                     scheme: str = "crank-nicolson", conduction: bool = True, fixed=None, convection=None,
+                     T0_K=293.15, record_every: int = 1, probes=None, network_method: str = "amg-cg",
+                     network_rtol: float = 1e-10, method: str = "direct", rtol: float = 1e-12,
+                     coupling_rtol: float = 1e-4, max_picard: int = 30, max_K: float = 3000.0,
+                     on_runaway: str = "raise", guard: bool = True) -> ThermalResult:
+    """Joule heating with the network re-solved as the temperature changes (see the module docstring).
+
+    Parameters
+    ----------
+    graph : :class:`~dem.graph.TransportGraph`.  material : :class:`materials.Material`, constant or with laws.
+    potentials, currents : the electrodes, as :func:`dem.solve_network` takes them (voltage- and current-driven).
+    eta : share of the electrical power released as heat, in [0, 1].
+    t_end_s : end time [s] (> 0), or ``None`` for the steady state.  dt_s : the step [s] (the step used is
+        ``t_end / ceil(t_end / dt)``); required except for the steady state.
+    scheme : ``"explicit"``, ``"backward-euler"`` or ``"crank-nicolson"``.
+    conduction, fixed, convection, T0_K, record_every, probes : as :func:`dem.thermal.simulate`
+        (``convection={name: (patch, h [W/(m^2 K)], T_inf [K])}``).
+    network_method, network_rtol : the network's solver (reused between solves).  method, rtol : the heat
+        step's.
+    coupling_rtol : the largest relative change of any property law between the temperature a step was solved
+        at and the one it reached, for the step to be accepted (default 1e-4: the sources of an accepted step are
+        within 1e-4 of those at its own midpoint; on the coupled rod at 5000 elements it moves the rise by
+        1e-5 relative against a converged 1e-9, with 1.3 network solves a step instead of 3).
+        max_picard : iterations before :class:`CouplingError`.
+    max_K : the temperature [K] taken as a runaway.  on_runaway : ``"raise"`` (:class:`ThermalRunaway`) or
+        ``"stop"`` (the result so far, ``runaway`` set).  guard : refuse an explicit step above the bound.
+
+    Returns
+    -------
+    :class:`~dem.thermal.ThermalResult` with ``history`` (per record: ``electrode_potential_V@<name>``,
+    ``electrode_current_A@<name>``, ``resistance_ohm``), ``coupling`` (network solves, iterations, the largest
+    accepted property change) and ``runaway`` (None, or ``{"t_s", "T_K", "reason"}``).  The steady state has one
+    record (``times_s = [inf]``) and its energies are per second: ``joule_J`` the Joule power [W], ``stored_J``
+    0, ``boundary_J`` the heat leaving per second [W].
+    """
+    wall0 = time.perf_counter()
+    material = as_material(material, "simulate_coupled")
+    eta = efficiency(eta)
+    conduction = flag(conduction, "conduction")
+    steady = t_end_s is None
+    if not steady:
+        _check_time(t_end_s, dt_s, record_every)
+        if t_end_s <= 0:
+            raise ValueError(f"t_end_s must be > 0 [s] (None: the steady state), got {t_end_s!r}")
+        if dt_s is None:
+            raise ValueError("dt_s is required for a coupled transient (the step [s])")
+    if scheme not in SCHEMES:
+        raise ValueError(f"scheme must be one of {', '.join(SCHEMES)}, got {scheme!r}")
+    if on_runaway not in ("raise", "stop"):
+        raise ValueError(f"on_runaway must be 'raise' or 'stop', got {on_runaway!r}")
+    positive("coupling_rtol", coupling_rtol, "-")
+    max_K = positive("max_K (runaway temperature)", max_K, "K")
+    if isinstance(max_picard, bool) or not isinstance(max_picard, (int, np.integer)) or max_picard < 1:
+        raise ValueError(f"max_picard must be an integer >= 1, got {max_picard!r}")
+    if steady and not conduction:
+        raise ValueError("the steady state needs conduction (and a held or cooled face)")
+    material.require("rho_e", "rho_c", "c", *(("lam",) if conduction else ()), by="the coupled solve")
+
+    idx, temps = fixed_sets(graph.n, fixed)
+    T0 = np.asarray(T0_K, dtype=float)
+    T0 = np.full(graph.n, float(T0)) if T0.ndim == 0 else T0.astype(float).copy()
+    if T0.shape != (graph.n,) or not np.all(np.isfinite(T0)) or np.any(T0 < 0):
+        raise ValueError(f"T0_K must be a finite absolute temperature (>= 0 K), scalar or shape ({graph.n},)")
+    T0[idx] = temps
+    if T0.max() >= max_K:
+        raise ValueError(f"max_K = {max_K:g} K must lie above the initial temperature ({T0.max():g} K)")
+    model = _Coupled(graph, material, potentials, currents, eta, fixed, convection, conduction, network_method,
+                     network_rtol)
+    probes = np.zeros(0, dtype=np.int64) if probes is None else np.asarray(probes).reshape(-1)
+    if probes.size and (not np.issubdtype(probes.dtype, np.integer) or probes.min() < 0 or probes.max() >= graph.n):
+        raise ValueError(f"probes must be element indices in [0, {graph.n})")
+    try:
+        system0 = model.system(T0)
+    except OutOfRange as exc:
+        raise ValueError(f"the initial temperature lies outside a property law's range: {exc}") from None
+    T0 = initial_temperature(system0, T0)
+    if steady:
+        return _steady(model, system0, T0, probes, coupling_rtol, max_picard, max_K, on_runaway, wall0)
+    return _march(model, system0, T0, probes, t_end_s, dt_s, SCHEMES[scheme], scheme, record_every, method, rtol,
+                  coupling_rtol, max_picard, max_K, on_runaway, guard, wall0)
+
+
+class _Records:
+    """The records of a run; the electrical history is that of each step's last network solve, at ``T*``
+    (time ``t_{n + theta}``, column ``t_s`` of ``history``)."""
+
+    def __init__(self, model, probes):
+        self.model, self.probes = model, probes
+        self.rows = {k: [] for k in ("t", "mean", "wmean", "min", "max", "probe", "joule", "stored", "boundary")}
+        self.history = {}
+
+    def add(self, t, T, C, joule, stored, boundary, t_network):
+        r = self.rows
+        r["t"].append(t)
+        r["mean"].append(float(T.mean()))
+        r["wmean"].append(float(C @ T) / float(C.sum()))
+        r["min"].append(float(T.min()))
+        r["max"].append(float(T.max()))
+        r["probe"].append(T[self.probes])
+        r["joule"].append(joule)
+        r["stored"].append(stored)
+        r["boundary"].append(boundary)
+        sol = self.model.solution
+        h = self.history
+        h.setdefault("t_s", []).append(t_network)
+        for k, v in sol.electrode_potential_V.items():
+            h.setdefault(f"electrode_potential_V@{k}", []).append(v)
+        for k, v in sol.electrode_current_A.items():
+            h.setdefault(f"electrode_current_A@{k}", []).append(v)
+        h.setdefault("resistance_ohm", []).append(sol.resistance_ohm)
+
+    def result(self, T, T0, scheme, conduction, dt, n_steps, bounds, solver, coupling, runaway, wall0, steady=False):
+        a = {k: np.array(v) for k, v in self.rows.items()}
+        err = np.abs(a["joule"] - a["stored"] - a["boundary"])
+        scale = max(float(np.max(np.abs(a["joule"]))), float(np.max(np.abs(a["stored"]))), 1e-300)
+        return ThermalResult(
+            times_s=a["t"], mean_K=a["mean"], mean_weighted_K=a["wmean"], min_K=a["min"], max_K=a["max"],
+            probes=self.probes, probe_K=a["probe"].reshape(len(a["t"]), self.probes.size),
+            snapshot_times_s=np.zeros(0), snapshots_K=np.zeros((0, len(T))), temperature_K=T, T0_K=T0,
+            joule_J=a["joule"], stored_J=a["stored"], boundary_J=a["boundary"],
+            energy_error=float(err.max() / scale), scheme=scheme, conduction=conduction, dt_s=float(dt),
+            n_steps=int(n_steps), substeps=1, bounds=bounds, solver=solver, wall_s=time.perf_counter() - wall0,
+            history={k: np.array(v) for k, v in self.history.items()}, coupling=coupling, runaway=runaway,
+            steady=steady, network=self.model.solution)
+
+
+def _heat_out(system: ThermalSystem, r: np.ndarray, T_theta: np.ndarray) -> float:
+    """Heat leaving per unit time [W]: to the held elements (their residual ``r_d``) and through the faces."""
+    return float(np.sum(r[system.fixed])) + (system.face_heat_W(T_theta) if len(system.face_i) else 0.0)
+
+
+def _runaway(T, t, reason, on_runaway):
+    if on_runaway == "raise":
+        raise ThermalRunaway(t, float(T.max()), reason)
+    return {"t_s": float(t), "T_K": float(T.max()), "reason": reason}
+
+
+def _explicit_bound(model, system, system0, T, T0, dt_eigen0) -> float:
+    """A lower bound of ``dt_eigen`` at ``T`` from the one at ``T0`` (see the module docstring) [s]."""
+    g = 1.0
+    if model.material.depends("lam"):
+        g = float(np.max(model.material.value("lam", T) / model.material.value("lam", T0)))
+    if len(system.face_g):
+        g = max(g, float(np.max(system.face_g / system0.face_g)))
+    return dt_eigen0 * float(np.min(system.C / system0.C)) / g
+
+
+def _march(model, system0, T0, probes, t_end, dt_req, theta, scheme, record_every, method, rtol, coupling_rtol,
+           max_picard, max_K, on_runaway, guard, wall0):
+    n_steps = math.ceil(t_end / dt_req - 1e-9)
+    dt = t_end / n_steps
+    fi = np.nonzero(system0.free)[0]
+    bounds = step_bounds(system0)
+    conduction = system0.conduction
+    if conduction and theta == 0 and guard and dt > bounds.dt_eigen_s:
+        raise StabilityError(f"explicit step dt = {dt:.4g} s exceeds the stability bound dt_eigen = "
+                             f"{bounds.dt_eigen_s:.4g} s at the initial temperature: use dt_s <= "
+                             f"{bounds.dt_eigen_s:.4g} s or an implicit scheme")
+    coupled = model.material.temperature_dependent
+    rec = _Records(model, probes)
+    every = set(range(0, n_steps + 1, record_every)) | {n_steps}
+    T = T0.copy()
+    rec.add(0.0, T, system0.C, 0.0, 0.0, 0.0, 0.0)
+    joule = stored = boundary = 0.0
+    solver = base = None
+    dT_prev = dT_prev2 = None
+    iterations, max_change, solves, change = 0, 0.0, 0, math.nan
+    runaway, system, done = None, system0, 0
+    for k in range(1, n_steps + 1):
+        t = (k - 1) * dt
+        # the guess: the last increments extrapolated (quadratic once two are known)
+        if theta == 0 or dT_prev is None:
+            dT = np.zeros_like(T)
+        else:
+            dT = dT_prev.copy() if dT_prev2 is None else 2.0 * dT_prev - dT_prev2
+        for _ in range(max_picard):
+            Ts = T + theta * dT
+            try:
+                if Ts.max() > max_K:
+                    raise OutOfRange(f"the temperature passed max_K = {max_K:g} K")
+                system = model.system(Ts)
+            except OutOfRange as exc:
+                runaway = _runaway(T, t, str(exc), on_runaway)
+                break
+            r = system.rate(T)
+            new = np.zeros_like(T)
+            if theta == 0 or not conduction:  # explicit, or C dT/dt = q(T*): diagonal
+                if theta == 0 and conduction and guard and model.thermal:
+                    bound = _explicit_bound(model, system, system0, T, T0, bounds.dt_eigen_s)
+                    if dt > bound:
+                        raise StabilityError(f"explicit step dt = {dt:.4g} s exceeds the stability bound at "
+                                             f"t = {t:.4g} s (T_max = {T.max():.6g} K): dt_eigen >= {bound:.4g} s "
+                                             "there; use a shorter step or an implicit scheme")
+                new[fi] = dt * r[fi] / system.C[fi]
+            else:
+                if solver is None or model.thermal:
+                    K = (sp.diags(system.C[fi] / dt) + theta * system.G[fi][:, fi]).tocsr()
+                    if base is None:
+                        base = solver = LinearSolver(K, method=method, rtol=rtol)
+                    else:  # C(T), G(T): the first factorisation / hierarchy preconditions CG on the new matrix
+                        solver = base.preconditioned(K)
+                res = solver.solve(r[fi], x0=None if solver.method == "direct" else dT[fi])
+                if solver is not base and res.iterations > REFRESH_AFTER:
+                    base = None  # the matrix has drifted: set up afresh at the next one
+                solves += 1
+                new[fi] = res.x
+            iterations += 1
+            if theta == 0 or not coupled:
+                dT = new
+                break
+            before, after = model.laws(Ts), model.laws(T + theta * new)
+            change = float(np.max(np.abs(after - before) / before))
+            dT = new
+            if change <= coupling_rtol:
+                max_change = max(max_change, change)
+                break
+        else:
+            raise CouplingError(f"the coupled step at t = {t:.6g} s (T_max = {T.max():.6g} K) did not converge in "
+                                f"{max_picard} fixed-point iterations (last property change {change:.2e} > "
+                                f"coupling_rtol {coupling_rtol:.1e}): reduce dt_s (now {dt:.4g} s)")
+        if runaway is not None:
+            break
+        rr = r - theta * (system.G @ dT)  # the rate at T^theta
+        T_new = T + dT
+        if not np.all(np.isfinite(T_new)):
+            raise StabilityError(f"temperature became non-finite at t = {k * dt:.4g} s (dt = {dt:.4g} s)")
+        if T_new.max() > max_K:
+            runaway = _runaway(T, t, f"the temperature passed max_K = {max_K:g} K", on_runaway)
+            break
+        joule += dt * float(system.q.sum())
+        stored += float(system.C[fi] @ dT[fi])
+        boundary += dt * _heat_out(system, rr, T + theta * dT)
+        T, dT_prev, dT_prev2, done = T_new, dT, dT_prev, k
+        if k == n_steps and model.electrical:  # the network at the final temperature (the last was at T*)
+            model.network(T)
+        if k in every:
+            C = model.capacity(T) if model.thermal else system.C
+            rec.add(k * dt, T, C, joule, stored, boundary, k * dt if k == n_steps else t + theta * dt)
+    if runaway is not None:
+        if model.electrical:
+            model.network(T)
+        if rec.rows["t"][-1] != done * dt:
+            rec.add(done * dt, T, model.capacity(T) if model.thermal else system0.C, joule, stored, boundary,
+                    done * dt)
+    coupling = {"network_solves": model.network_solves, "network_iterations": model.network_iterations,
+                "iterations": iterations, "heat_solves": solves, "max_property_change": max_change,
+                "coupling_rtol": coupling_rtol}
+    info = {"method": method, "rtol": rtol} if solver is not None else {}
+    return rec.result(T, T0, scheme if conduction else f"{scheme} (no conduction)", conduction, dt, done, bounds,
+                      info, coupling, runaway, wall0)
+
+
+def _anchored(system: ThermalSystem) -> np.ndarray:
+    """The free elements whose cluster reaches a held element or a held or cooled face (the others have no
+    steady temperature); a heated cluster that reaches none has no steady state at all (ValueError)."""
+    n = system.n
+    off = system.G.tocoo()
+    keep = off.row != off.col
+    _, label = connected_components(sp.csr_matrix((np.ones(int(keep.sum())), (off.row[keep], off.col[keep])),
+                                                  shape=(n, n)), directed=False)
+    anchored = np.zeros(label.max() + 1, dtype=bool)
+    anchored[label[system.fixed]] = True
+    anchored[label[system.face_i[system.face_g > 0]]] = True
+    free = system.free & anchored[label]
+    loose = system.free & ~anchored[label]
+    if np.any(system.q[loose] > 0):
+        raise ValueError(f"{int(loose.sum())} heated elements form clusters that reach no held or cooled face: "
+                         "they have no steady state (hold or cool a face of every part, or run a transient)")
+    return np.nonzero(free)[0]
+
+
+def _steady(model, system0, T0, probes, coupling_rtol, max_picard, max_K, on_runaway, wall0):
+    if not len(system0.fixed) and not np.any(system0.face_g > 0):
+        raise ValueError("the steady state needs a held face or element, or a cooled face with h > 0: an "
+                         "insulated body heated by Joule heating has none")
+    fi = _anchored(system0)
+    T, system, runaway = T0.copy(), system0, None
+    iterations, change = 0, 0.0
+    for _ in range(max_picard):
+        r0 = system.rate(T0)
+        D = np.zeros_like(T0)
+        D[fi] = LinearSolver(system.G[fi][:, fi].tocsr(), method="direct").solve(r0[fi]).x
+        new = T0 + D
+        iterations += 1
+        if not model.material.temperature_dependent:
+            T = new
+            break
+        if new.max() > max_K:
+            runaway = _runaway(T, math.inf, f"the steady temperature passes max_K = {max_K:g} K", on_runaway)
+            break
+        try:
+            before, after = model.laws(T), model.laws(new)
+            T = new
+            system = model.system(T)
+        except OutOfRange as exc:
+            runaway = _runaway(T, math.inf, str(exc), on_runaway)
+            break
+        change = float(np.max(np.abs(after - before) / before))
+        if change <= coupling_rtol:
+            break
+    else:
+        raise CouplingError(f"the coupled steady state did not converge in {max_picard} fixed-point iterations "
+                            f"(last property change {change:.2e}, T_max {T.max():.6g} K): the feedback may have "
+                            "no steady state (a runaway), or raise max_picard")
+    rec = _Records(model, probes)
+    r = system.rate(T)
+    joule = float(system.q.sum())
+    rec.add(math.inf, T, system.C, joule, 0.0, _heat_out(system, r, T), math.inf)
+    coupling = {"network_solves": model.network_solves, "network_iterations": model.network_iterations,
+                "iterations": iterations, "heat_solves": iterations, "max_property_change": change,
+                "coupling_rtol": coupling_rtol}
+    return rec.result(T, T0, "steady", True, math.nan, 0, step_bounds(system0), {"method": "direct"}, coupling,
+                      runaway, wall0, steady=True)
