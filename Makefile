@@ -5,7 +5,8 @@ JOBS    ?= 2
 TORSION_SIZES ?= 5000
 BENCH_SIZES ?= 5000,20000,200000,1000000  # the million is packed once (~12-20 min here), then cached
 
-.PHONY: help venv test lint report bench bench-openpnm rod plate joule-rod notch torsion stability bus-bar ring clean
+.PHONY: help venv test lint report bench bench-openpnm rod plate joule-rod notch torsion stability bus-bar ring \
+        joule-rod-coupled fin notch-coupled clean
 
 help:
 	@echo "make report   run every validation case at its default sweep, write reports/"
@@ -18,6 +19,9 @@ help:
 	@echo "make stability  explicit/implicit steps past the stability limit, tiny domains, extreme resistivity"
 	@echo "make bus-bar  a CAD part from STEP: a U-shaped bus bar (non-convex) vs FEM"
 	@echo "make ring     a curved CAD solid: a quarter torus vs its closed form"
+	@echo "make joule-rod-coupled  rho_e(T): the rod voltage- and current-driven vs closed forms"
+	@echo "make fin      a Joule-heated fin: ends held, side cooled (convection), steady and transient vs FEM"
+	@echo "make notch-coupled  the notch with rho_e(T) vs the coupled FEM, and what constant properties miss"
 	@echo "make bench    stage timings and the OpenPNM comparison, writes reports/bench/"
 	@echo "make bench-openpnm  our network solve beside OpenPNM's (own venv .venv-bench, from PyPI)"
 	@echo "make lint     ruff"
@@ -36,7 +40,7 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(PY) -m ruff check solvers materials geometry dem fem_reference cases tests benchmarks examples
 
-rod plate joule-rod notch torsion stability bus-bar ring: $(STAMP)
+rod plate joule-rod notch torsion stability bus-bar ring joule-rod-coupled fin notch-coupled: $(STAMP)
 	$(PY) -m cases run $@ --jobs $(JOBS)
 
 report: $(STAMP)

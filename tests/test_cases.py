@@ -331,10 +331,38 @@ def test_stability_flags_follow_the_theory(stability):
         assert v("bounded", "crank-nicolson", f) == 1
     for rho in ("1e-08", "1e-06", "0.0001", "0.01", "100"):
         assert abs(stability[f"resistance_ohm@rho={rho}"]["rel_error"]) < 1e-12
+    # the same with the side cooled hard: the film branches are in the bound the guard uses
+    def c(metric, scheme, f):
+        return stability[study_quantity(metric, scheme, f, variant="cooled")]["value"]
+
+    for f in (0.5, 0.9, 0.99):
+        assert c("bounded", "explicit", f) == 1 and c("guard_accepts", "explicit", f) == 1
+    for f in (1.01, 1.1, 2.0):
+        assert c("bounded", "explicit", f) == 0 and c("guard_accepts", "explicit", f) == 0
+    for f in (1, 10, 100, 1000, 10000):
+        assert c("bounded", "backward-euler", f) == 1 and c("monotone", "backward-euler", f) == 1
     for n in (50, 100):
         assert stability[f"temperature_finite@n={n}"]["value"] == 1
         assert stability[f"energy_error@n={n}"]["value"] < 1e-10
         assert stability[f"resistance_ohm@n={n}"]["rel_error"] > 0  # the rod's wall layer, at its thickest
+
+
+def test_coupled_extremes(stability):
+    """Films from insulated to isothermal: every watt leaves through the faces at steady state, the side's
+    elements fall to T_inf and the peak tends to the held side's; the runaway on purpose stops finite with its
+    time; a refused table stops the run, an extended one does not; backward Euler 1e3 past the explicit limit
+    with every property temperature-dependent climbs monotonically to the steady state."""
+    films = ("0", "10", "1000", "100000", "1e+07", "1e+09", "inf")
+    for h in films:
+        assert abs(stability[f"heat_out_share@h={h}"]["rel_error"]) < 1e-8
+    sides = [stability[f"side_rise_K@h={h}"]["value"] for h in films[:-1]]
+    assert np.all(np.diff(sides) < 0) and sides[-1] < 1e-4 * sides[0]
+    assert abs(stability["peak_rise_K@h=1e+09"]["rel_error"]) < 1e-3
+    assert stability["runaway_finite"]["value"] == 1 and 0 < stability["runaway_t_s"]["value"] < 0.05
+    assert stability["table_stopped@refuse"]["value"] == 1 and stability["table_stopped@linear"]["value"] == 0
+    assert stability["table_t_s@refuse"]["value"] < stability["table_t_s@linear"]["value"]
+    assert stability["implicit_large_step_monotone"]["value"] == 1
+    assert abs(stability["implicit_large_step_peak_rise_K"]["rel_error"]) < 1e-6
 
 
 def test_stability_time_orders_and_divergence_rate(stability):

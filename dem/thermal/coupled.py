@@ -370,6 +370,11 @@ def _march(model, system0, T0, probes, t_end, dt_req, theta, scheme, record_ever
         if T_new.max() > max_K:
             runaway = _runaway(T, t, f"the temperature passed max_K = {max_K:g} K", on_runaway)
             break
+        try:  # the state reached must lie where the laws hold: it is the next step's start
+            model.laws(T_new)
+        except OutOfRange as exc:
+            runaway = _runaway(T, t, str(exc), on_runaway)
+            break
         joule += dt * float(system.q.sum())
         stored += float(system.C[fi] @ dT[fi])
         boundary += dt * _heat_out(system, rr, T + theta * dT)
