@@ -103,8 +103,8 @@ class JouleRodCase(Scene):
                  row("temperature_K@mean_weighted_absolute", wmean + T0, d_th + T0),
                  row("heat_capacity_J_per_K", cap, mat.rho_c * mat.c * vol),
                  row("temperature_rise_spread", float(rise.std() / rise.mean())),
-                 row("temperature_rise_K@min", float(rise.min()), d_th),
-                 row("temperature_rise_K@max", float(rise.max()), d_th)]
+                 row("temperature_rise_K@min", float(rise.min()), d_th)]
+        refer(rows, {"temperature_rise_K@max": d_th})  # the scene's own row: the hottest element
         for r in rows:  # the history of the weighted mean: the theory is its reference (t > 0)
             if r["quantity"] == quantities.history("temperature_rise_K", at="mean_weighted") and r["t_s"] > 0:
                 refer([r], {r["quantity"]: float(self.theory_rise(r["t_s"]))})
