@@ -89,6 +89,16 @@ def _reference_field(scene, folder: Path):
             (folder / f"{fem_stem(scene, *ref)}_fem.npz").stat().st_mtime)
 
 
+def _own_error(frame: pd.DataFrame, estimate: dict) -> pd.DataFrame:
+    """``frame`` without its reference-error rows, whose values go into ``estimate`` (the largest per field): the
+    FEM field's own error is reported once, as the reference's row, however many points came from the cache."""
+    p = quantities.parsed(frame.quantity)
+    own = p.estimate.to_numpy(dtype=bool)
+    for f, v in zip(p.figure[own], frame.value[own], strict=True):
+        estimate[f] = max(estimate.get(f, 0.0), float(v))
+    return frame[~own]
+
+
 def assemble(scene, df: pd.DataFrame, out) -> pd.DataFrame:
     out = Path(out)
     folder = out / "fields"
@@ -107,7 +117,7 @@ def assemble(scene, df: pd.DataFrame, out) -> pd.DataFrame:
         cached = out / "cache" / f"field_{stem}.csv"
         if cached.is_file() and (not arrays.is_file() or cached.stat().st_mtime >= max(arrays.stat().st_mtime,
                                                                                           ref_mtime)):
-            rows.append(pd.read_csv(cached))
+            rows.append(_own_error(pd.read_csv(cached), estimate))
             continue
         if not arrays.is_file():
             continue  # a point cached before its arrays were kept: rerun it with --force for its field norms
@@ -127,8 +137,9 @@ def assemble(scene, df: pd.DataFrame, out) -> pd.DataFrame:
             recs += [{"quantity": quantities.name(f, at="field_L2"), "value": l2, "rel_error": l2},
                      {"quantity": quantities.name(f, at="field_max"), "value": mx, "rel_error": mx}]
             err_fields[f] = v
-            if f in checks:
-                estimate[f] = max(estimate.get(f, 0.0), norms(checks[f], v, a["volume_m3"], scale[f])[0])
+            if f in checks:  # the reference's own error at these centres, kept with the point (and its cache)
+                recs.append({"quantity": quantities.reference_error(quantities.name(f, at="field_L2")),
+                             "value": norms(checks[f], v, a["volume_m3"], scale[f])[0]})
         recs.append({"quantity": "field_points_outside", "value": float(outside)})
         frame = pd.DataFrame(recs).assign(case=scene.name, model=p.model, n_target=p.n_target, seed=p.seed,
                                           n_elements=p.n_elements, reference=np.nan)
@@ -136,7 +147,7 @@ def assemble(scene, df: pd.DataFrame, out) -> pd.DataFrame:
         frame = frame.reindex(columns=COLUMNS)
         buf = frame.to_csv(index=False, float_format="%.12g")
         atomic_write_text(cached, buf)
-        rows.append(frame)
+        rows.append(_own_error(frame, estimate))
         if (p.model, p.n_target, p.seed) in scene.field_points():
             data = {"radius": a["r"]}
             for f, v in err_fields.items():

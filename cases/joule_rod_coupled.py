@@ -37,6 +37,13 @@ from .case import refer, row
 from .scene import BuiltinSolid, Electrode, FemPlan, Joule, Scene, Sweep
 
 T0 = 293.15
+TIME_STEPS = (5, 10, 20, 40)  # steps of the time-order runs
+TIME_FINE = 160  # the steps of their yardstick
+
+
+def volts_spec(scene, graph, domain, box) -> dict:
+    """The scene's voltage electrodes, each model's own way."""
+    return dem.electrodes(graph, domain, box, {k: (e.face, e.value) for k, e in scene.electrodes.items()})
 
 
 class JouleRodCoupledCase(Scene):
@@ -47,6 +54,7 @@ class JouleRodCoupledCase(Scene):
                   "within 0.1 % of the closed forms at 5000 elements, for both drives.")
     field_point = ("dem-laguerre", 5000, 1)
     radius_m, length_m, voltage_V = 1e-3, 5e-3, 1.0
+    time_order = True  # measure the coupled scheme's time order on each point
 
     @property
     def alpha_per_K(self) -> float:
@@ -106,9 +114,20 @@ class JouleRodCoupledCase(Scene):
         rows += [row(quantities.history("temperature_rise_K", at="mean_weighted[current]"), float(v - T0),
                      self.current_rise(t) if t > 0 else None, t_s=float(t))
                  for t, v in zip(cur.times_s, cur.mean_weighted_K, strict=True)]
+        # the time order: the voltage drive at 5, 10, 20 and 40 steps against 160 (the same network), both
+        # implicit schemes, the properties at T* converged (coupling_rtol 1e-12)
+        if self.time_order:
+            for scheme in ("crank-nicolson", "backward-euler"):
+                runs = {k: th.simulate_coupled(graph, self.material, volts_spec(self, graph, domain, box),
+                                               t_end_s=t_end, dt_s=t_end / k, scheme=scheme, T0_K=T0,
+                                               network_method=self.solver, coupling_rtol=1e-12).mean_weighted_K[-1]
+                        for k in (*TIME_STEPS, TIME_FINE)}
+                fine = runs[TIME_FINE] - T0
+                rows += [row(quantities.name("time_error", at=f"steps={k}", variant=scheme),
+                             abs(runs[k] - T0 - fine) / fine) for k in TIME_STEPS]
         # the constant-property model on the same packing, against the coupled closed forms
         frozen = self.material.at(T0)
-        volts = dem.electrodes(graph, domain, box, {k: (e.face, e.value) for k, e in self.electrodes.items()})
+        volts = volts_spec(self, graph, domain, box)
         for drive, exact, pot, drv in (("constant", theta_v, volts, None),
                                        ("current,constant", theta_i, {"bottom": spec["bottom"]}, {"top": spec["top"]})):
             const = th.simulate_coupled(graph, frozen, pot, currents=drv, **kw)
@@ -138,7 +157,27 @@ class JouleRodCoupledCase(Scene):
                        f"{v.get('network_solves', float('nan')):.0f} |")
         out += ["", "The constant-property columns are the error of ignoring the coupling (the same packing, "
                 "rho_0 throughout); the coupled columns, the DEM's own.", ""]
+        out += self._time_order(d)
         return "\n".join(out) + "\n" + sections(self, df, outdir, parts=("field", "history", "files"))
+
+    def _time_order(self, d) -> list[str]:
+        """The measured time order of the coupled scheme: error against 160 steps, seed means."""
+        p = quantities.parsed(d.quantity)
+        t = d[p.figure == "time_error"].assign(scheme=p.variant, steps=p["at"].str.removeprefix("steps=").astype(float))
+        if t.empty:
+            return []
+        out = ["## Time order of the coupled scheme", "",
+               f"The voltage drive at {', '.join(map(str, TIME_STEPS))} steps against {TIME_FINE} steps on the same "
+               "network (properties and source at T*, converged): relative error of the weighted mean rise, seed "
+               "means, and the observed order between successive step counts.", "",
+               "| model | N | scheme | " + " | ".join(f"{k} steps" for k in TIME_STEPS) + " | observed order |",
+               "|---|---|---|" + "---|" * (len(TIME_STEPS) + 1)]
+        for (model, n, scheme), g in t.groupby(["model", "n_target", "scheme"]):
+            e = g.groupby("steps").value.mean().reindex([float(k) for k in TIME_STEPS]).to_numpy()
+            orders = np.log2(e[:-1] / e[1:])
+            out.append(f"| {model} | {n} | {scheme} | " + " | ".join(f"{v:.2e}" for v in e) + " | "
+                       + ", ".join(f"{o:.2f}" for o in orders) + " |")
+        return out + [""]
 
     def _constant_rise(self) -> float:
         m = self.material

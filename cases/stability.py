@@ -301,8 +301,9 @@ class StabilityCase(Case):
                 "faces at every h (heat out / Joule power = 1 to round-off).", "",
                 "## A runaway driven on purpose", "",
                 f"A current of three times the 1 V drive's, rho_e rising {100 * RUNAWAY_ALPHA:g} %/K: the hottest "
-                f"element passed max_K = {RUNAWAY_MAX_K:g} K at t = {1e3 * v['runaway_t_s']:.3f} ms "
-                f"(last good state: {v['runaway_T_K']:.1f} K, the mean rise {v['runaway_mean_rise_K']:.1f} K); the "
+                f"element passed max_K = {RUNAWAY_MAX_K:g} K in the step ending at t = {1e3 * v['runaway_t_s']:.3f} ms "
+                f"(reaching {v['runaway_T_K']:.1f} K; at the last good state the mean rise was "
+                f"{v['runaway_mean_rise_K']:.1f} K); the "
                 "adiabatic closed form theta = (exp(k t) - 1) / a puts that mean rise at "
                 f"{1e3 * v['runaway_t_s[closed form, mean]']:.3f} ms.  The run stopped there with every temperature "
                 f"finite ({'yes' if v['runaway_finite'] == 1 else 'NO'}); with on_runaway='raise' it raises "

@@ -237,13 +237,13 @@ def test_current_driven_runaway_is_reported_with_its_time_and_temperature(rod):
     kw = {"currents": {"top": (el["top"][0], current)}, "t_end_s": 0.05, "dt_s": 2e-5, "max_K": 1500.0}
     with pytest.raises(th.ThermalRunaway) as err:
         th.simulate_coupled(g, m, {"bottom": el["bottom"]}, **kw)
-    assert 0 < err.value.t_s < 0.05 and T0 < err.value.T_K <= 1500.0
+    assert 0 < err.value.t_s < 0.05 and err.value.T_K > 1500.0  # the state that passed max_K
     res = th.simulate_coupled(g, m, {"bottom": el["bottom"]}, on_runaway="stop", **kw)
-    assert res.runaway["t_s"] == pytest.approx(err.value.t_s)
-    assert np.all(np.isfinite(res.temperature_K)) and res.max_K[-1] <= 1500.0
+    assert res.runaway["t_s"] == pytest.approx(err.value.t_s) and res.runaway["T_K"] == err.value.T_K
+    assert np.all(np.isfinite(res.temperature_K)) and res.max_K[-1] <= 1500.0  # the last good state
     # up to the runaway the mean follows the adiabatic closed form theta = (exp(k t) - 1) / a; the hottest
     # element, which trips max_K, runs ahead of the mean
-    assert res.times_s[-1] == pytest.approx(res.runaway["t_s"])
+    assert res.times_s[-1] < res.runaway["t_s"] <= res.times_s[-1] + 2e-5 * (1 + 1e-9)
     J = current / (math.pi * R * R)
     k = 0.02 * J * J * STEEL.rho_e / (STEEL.rho_c * STEEL.c)
     assert res.mean_weighted_K[-1] - T0 == pytest.approx(math.expm1(k * res.times_s[-1]) / 0.02, rel=0.02)

@@ -437,3 +437,28 @@ def test_a_step_scene_travels_with_its_file(tmp_path):
     there = pickle.loads(data)
     assert there.solid_object().volume == pytest.approx(2e-9, rel=1e-9)
     assert there.to_dict()["solid"] == {"step": "blk.step", "faces": {"lo": {"x_m": 0.0}, "hi": {"x_m": 2e-3}}}
+# appended to tests/test_scenes.py
+
+
+def test_a_coupled_scene_from_a_file_gets_both_models_and_the_fem(tmp_path):
+    """A user's scene with temperature laws, a cooled face and the steady state, from a scene file alone: both
+    DEM models take the coupled path, the FEM reference solves the same nonlinear problem, every watt leaves
+    through the held and cooled faces, and dem-laguerre's peak and mean rise are near the FEM's."""
+    scene = read(scene_file(tmp_path, COUPLED + textwrap.dedent("""\
+        [measure]
+        points = {mid = [2e-3, 0.5e-3, 0.5e-3]}
+        [sweep]
+        sizes = [600]
+        seeds = [1]
+        models = ["dem-laguerre", "dem-paper"]
+        [fem]
+        orders = [1]
+        h_m = [3e-4, 2.1e-4, 1.5e-4]
+        """)))
+    assert scene.coupled and scene.material.temperature_dependent
+    df = runner.run_sweep(scene, out=tmp_path / "out", progress=False)
+    for model in ("dem-laguerre", "dem-paper", "fem-p1"):
+        v = df[df.model == model].groupby("quantity").value.first()
+        assert v["heat_out_W"] == pytest.approx(v["heat_power_W"], rel=1e-6), model
+    lag = df[df.model == "dem-laguerre"].set_index("quantity").rel_error
+    assert abs(lag["temperature_rise_K@mid"]) < 0.02 and abs(lag["temperature_rise_K@mean_weighted"]) < 0.02

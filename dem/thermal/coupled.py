@@ -40,8 +40,9 @@ pass on the rest of ``dt sum q(T*)``, to round-off (``ThermalResult.energy_error
 Runaway.  A current drive with a resistivity rising with temperature is a positive feedback (the power
 ``I^2 R(T)`` grows with ``T``).  The run stops when the hottest element passes ``max_K`` (default 3000 K, above
 the melting point of every common conductor) or a law leaves its range (a table with ``outside="refuse"``, a
-linear law reaching 0): :class:`ThermalRunaway` carries the time and the temperature (``on_runaway="raise"``),
-or the result up to the last good step carries them in ``runaway`` (``on_runaway="stop"``).  Never a NaN.
+linear law reaching 0): :class:`ThermalRunaway` carries the time and the temperature of the state that tripped
+it (``on_runaway="raise"``), or the result up to the last good step carries them in ``runaway``
+(``on_runaway="stop"``).  Never a NaN.
 
 Explicit step bound with varying properties.  ``lambda_max(C(T)^-1 G(T)) <= lambda_max(C_0^-1 G_0)
 max_b (g_b(T) / g_b^0) / min_i (C_i(T) / C_i^0)`` (Rayleigh quotients: ``G`` is a sum of non-negative branch
@@ -77,7 +78,8 @@ THERMAL = ("rho_c", "c", "lam")
 
 class ThermalRunaway(StabilityError):
     """The temperature ran away: past ``max_K``, or out of a property law's range.  ``t_s`` [s] and ``T_K``
-    [K]: when and how hot (the hottest element) at the last good state; ``reason``."""
+    [K]: the state that tripped it (a step's end, or its intermediate ``T*``) and its hottest element;
+    ``reason``.  With ``on_runaway="stop"`` the result ends at the last good state before it."""
 
     def __init__(self, t_s: float, T_K: float, reason: str):
         self.t_s, self.T_K, self.reason = float(t_s), float(T_K), reason
@@ -323,7 +325,7 @@ def _march(model, system0, T0, probes, t_end, dt_req, theta, scheme, record_ever
                     raise OutOfRange(f"the temperature passed max_K = {max_K:g} K")
                 system = model.system(Ts)
             except OutOfRange as exc:
-                runaway = _runaway(T, t, str(exc), on_runaway)
+                runaway = _runaway(Ts, t + theta * dt, str(exc), on_runaway)
                 break
             r = system.rate(T)
             new = np.zeros_like(T)
@@ -368,12 +370,12 @@ def _march(model, system0, T0, probes, t_end, dt_req, theta, scheme, record_ever
         if not np.all(np.isfinite(T_new)):
             raise StabilityError(f"temperature became non-finite at t = {k * dt:.4g} s (dt = {dt:.4g} s)")
         if T_new.max() > max_K:
-            runaway = _runaway(T, t, f"the temperature passed max_K = {max_K:g} K", on_runaway)
+            runaway = _runaway(T_new, t + dt, f"the temperature passed max_K = {max_K:g} K", on_runaway)
             break
         try:  # the state reached must lie where the laws hold: it is the next step's start
             model.laws(T_new)
         except OutOfRange as exc:
-            runaway = _runaway(T, t, str(exc), on_runaway)
+            runaway = _runaway(T_new, t + dt, str(exc), on_runaway)
             break
         joule += dt * float(system.q.sum())
         stored += float(system.C[fi] @ dT[fi])
