@@ -124,7 +124,7 @@ class JouleRodCoupledCase(Scene):
                         for k in (*TIME_STEPS, TIME_FINE)}
                 fine = runs[TIME_FINE] - T0
                 rows += [row(quantities.name("time_error", at=f"steps={k}", variant=scheme),
-                             abs(runs[k] - T0 - fine) / fine) for k in TIME_STEPS]
+                             (runs[k] - T0 - fine) / fine) for k in TIME_STEPS]  # signed
         # the constant-property model on the same packing, against the coupled closed forms
         frozen = self.material.at(T0)
         volts = volts_spec(self, graph, domain, box)
@@ -163,19 +163,23 @@ class JouleRodCoupledCase(Scene):
     def _time_order(self, d) -> list[str]:
         """The measured time order of the coupled scheme: error against 160 steps, seed means."""
         p = quantities.parsed(d.quantity)
-        t = d[p.figure == "time_error"].assign(scheme=p.variant, steps=p["at"].str.removeprefix("steps=").astype(float))
-        if t.empty:
+        keep = (p.figure == "time_error").to_numpy()
+        if not keep.any():
             return []
+        t = d[keep].assign(scheme=p.variant[keep].to_numpy(),
+                           steps=p["at"][keep].str.removeprefix("steps=").astype(float).to_numpy())
         out = ["## Time order of the coupled scheme", "",
                f"The voltage drive at {', '.join(map(str, TIME_STEPS))} steps against {TIME_FINE} steps on the same "
-               "network (properties and source at T*, converged): relative error of the weighted mean rise, seed "
-               "means, and the observed order between successive step counts.", "",
+               "network (properties and source at T*, converged): signed relative error of the weighted mean rise, "
+               "seed means, and the observed order from successive differences, "
+               "log2((e_k - e_2k) / (e_2k - e_4k)), which the yardstick's own error does not bias.", "",
                "| model | N | scheme | " + " | ".join(f"{k} steps" for k in TIME_STEPS) + " | observed order |",
                "|---|---|---|" + "---|" * (len(TIME_STEPS) + 1)]
         for (model, n, scheme), g in t.groupby(["model", "n_target", "scheme"]):
             e = g.groupby("steps").value.mean().reindex([float(k) for k in TIME_STEPS]).to_numpy()
-            orders = np.log2(e[:-1] / e[1:])
-            out.append(f"| {model} | {n} | {scheme} | " + " | ".join(f"{v:.2e}" for v in e) + " | "
+            de = np.diff(e)
+            orders = np.log2(de[:-1] / de[1:])
+            out.append(f"| {model} | {n} | {scheme} | " + " | ".join(f"{v:+.2e}" for v in e) + " | "
                        + ", ".join(f"{o:.2f}" for o in orders) + " |")
         return out + [""]
 
