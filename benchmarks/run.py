@@ -187,7 +187,8 @@ def one_size(n: int, repeats: int, direct_max: int, cache: Path, krylov_max: int
 
         step()  # the first step (no initial guess yet)
         _stage(rows, f"heat step, implicit ({method}, 10 dt_monotone): next steps", n, step, max(repeats, 3))
-    _coupled_steps(rows, n, g, el, ref, fixed, direct_max, repeats)
+    if n <= krylov_max:  # 30 coupled steps a repeat: at 1e6 elements that is half an hour
+        _coupled_steps(rows, n, g, el, ref, fixed, direct_max, repeats)
     return rows
 
 
