@@ -20,7 +20,8 @@ report (``fin_1d_rise_K@centre``, ``biot_number``).
 Compared: the steady rise at the centre (``temperature_rise_K@centre``, the maximum by symmetry; the issue's
 target: dem-laguerre within 0.5 % of the FEM at 5000 elements), the hottest element / node
 (``temperature_rise_K@max``), the mean, the heat leaving (``heat_out_W``, equal to the Joule power at steady
-state), and the transient's centre and mean rise at 0.3 s (``...[transient]``, with its history).
+state), and the transient's centre and mean rise at 0.3 s (``...[transient]``, with its history); the FEM's
+steady centre rise with the side insulated (``...[insulated]``: what ignoring the convection would give).
 """
 
 from __future__ import annotations
@@ -110,6 +111,11 @@ class FinCase(Scene):
                           convection={k: (k, c.h_W_m2K, c.T_inf_K) for k, c in j.convection.items()})
         centre = float(point_values(fp.cond.basis, heat.rise_K, np.array([CENTRE]))[0])
         extra = self._transient_rows(heat.mean_rise_K[-1], centre, heat.times_s, heat.mean_rise_K)
+        # what ignoring the convection would give: the steady state with the side insulated
+        insulated = solve_heat(fp.cond, self.material, eta=j.eta, T0_K=j.T0_K,
+                               fixed={k: (k, T) for k, T in j.fixed_K.items()})
+        extra.append(row("temperature_rise_K@centre[insulated]",
+                         float(point_values(fp.cond.basis, insulated.rise_K, np.array([CENTRE]))[0])))
         for r in extra:
             r.update(n_elements=fp.cond.ndofs, wall_s=fp.wall_s)
         return rows + extra
@@ -125,6 +131,10 @@ class FinCase(Scene):
             out[-1] += (f", 3-D FEM {ref['temperature_rise_K@centre']:.4f} K: the 1-D form is "
                         f"{100 * (self.fin_1d() / ref['temperature_rise_K@centre'] - 1):+.2f} % off, of the order "
                         "of Bi (it takes the section isothermal).")
+        if "temperature_rise_K@centre[insulated]" in ref and "temperature_rise_K@centre" in ref:
+            k = ref["temperature_rise_K@centre[insulated]"]
+            out[-1] += (f"  Ignoring the convection (the side insulated) the FEM gives {k:.4f} K, "
+                        f"{100 * (k / ref['temperature_rise_K@centre'] - 1):+.1f} %.")
         d = df[df.model.str.startswith("dem")]
         out += ["", "| model | N | centre, steady (%) | max, steady (%) | mean, steady (%) | heat out (%) "
                 "| centre, 0.3 s (%) | mean, 0.3 s (%) |", "|---|---|---|---|---|---|---|---|"]

@@ -163,12 +163,11 @@ def _coupled(scene, p, fixed, convection) -> th.ThermalResult:
     cur = {k: (e.face, e.value) for k, e in scene.electrodes.items() if e.driven}
     pot = dem.electrodes(graph, domain, p.container, spec) if spec else {}
     drv = dem.electrodes(graph, domain, p.container, cur) if cur else None
-    kw = {}
-    if not j.steady:
-        dt = j.dt_s if j.dt_s is not None else j.t_end_s / 20
-        kw = {"t_end_s": j.t_end_s, "dt_s": dt, "record_every": max(1, math.ceil(j.t_end_s / dt - 1e-9) // RECORDS)}
-    else:
+    if j.steady:
         kw = {"t_end_s": None}
+    else:  # the step as the uncoupled path takes it: dt_monotone for the explicit scheme, t_end / 20 otherwise
+        dt = j.dt_s if j.dt_s is not None else (None if j.scheme == "explicit" and j.conduction else j.t_end_s / 20)
+        kw = {"t_end_s": j.t_end_s, "dt_s": dt, "records": RECORDS}
     res = th.simulate_coupled(graph, scene.material, pot, currents=drv, eta=j.eta, scheme=j.scheme,
                               conduction=j.conduction, fixed=fixed, convection=convection, T0_K=j.T0_K,
                               network_method=scene.solver, coupling_rtol=j.coupling_rtol, max_K=j.max_K,

@@ -167,6 +167,16 @@ class Electrodes:
         return V, values, {e: float(r[d].sum()) for e, d in self.dofs.items()}
 
 
+def drive(potentials: dict, currents: dict | None) -> tuple[dict, dict]:
+    """The voltage- and the current-driven electrodes, checked (:func:`electrode_faces`; no electrode in both)."""
+    spec = electrode_faces(potentials)
+    driven = electrode_faces(currents, "currents") if currents else {}
+    both = sorted(set(spec) & set(driven))
+    if both:
+        raise ValueError(f"electrodes {both} are given both a potential and a current: give each one of them")
+    return spec, driven
+
+
 def solve_conduction(mesh: str | Path | FemMesh, rho_e: float, potentials: dict, order: int = 1,
                      method: str = "auto", rtol: float = 1e-10, currents: dict | None = None) -> ConductionResult:
     """Solve steady conduction with Dirichlet electrodes, and current-driven ones.
@@ -195,11 +205,7 @@ def solve_conduction(mesh: str | Path | FemMesh, rho_e: float, potentials: dict,
     rho_e = check_property(rho_e, "rho_e (electrical resistivity)", "ohm m")
     if order not in (1, 2):
         raise ValueError(f"order must be 1 or 2, got {order!r}")
-    spec = electrode_faces(potentials)
-    driven = electrode_faces(currents, "currents") if currents else {}
-    both = sorted(set(spec) & set(driven))
-    if both:
-        raise ValueError(f"electrodes {both} are given both a potential and a current: give each one of them")
+    spec, driven = drive(potentials, currents)
     t1 = time.perf_counter()
     basis = Basis(fem.mesh, ElementTetP2() if order == 2 else ElementTetP1())
     K = ((1.0 / rho_e) * _laplace.assemble(basis)).tocsr()

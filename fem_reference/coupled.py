@@ -69,9 +69,9 @@ from skfem.helpers import dot, grad
 from materials import Material, OutOfRange, as_material
 from solvers import DIRECT_MAX_UNKNOWNS, METHODS, LinearSolver, SolverError
 
-from .conduction import ConductionResult, Electrodes, electrode_faces
-from .heat import check_eta, check_scheme, check_T0, thermal_boundary, time_steps
-from .mesh import FemMesh, face_mean, line_points, load_mesh, point_values, probe_matrix
+from .conduction import ConductionResult, Electrodes, drive, electrode_faces
+from .heat import RiseField, check_eta, check_scheme, check_T0, thermal_boundary, time_steps
+from .mesh import FemMesh, load_mesh, probe_matrix
 
 #: CG iterations (on a matrix preconditioned by an earlier one's factorisation or hierarchy) beyond which the
 #: next matrix is set up afresh
@@ -119,7 +119,7 @@ def _weighted_load(v, w):
 
 
 @dataclass
-class CoupledResult:
+class CoupledResult(RiseField):
     """A coupled electro-thermal solution; SI units.  ``*_rise_K`` are rises above ``T0_K``; the arrays "per
     time" follow ``times_s`` (0 included).  Steady (``steady=True``): ``times_s`` is empty, the arrays per time
     hold the one steady value, and the energies are per second (W)."""
@@ -143,29 +143,6 @@ class CoupledResult:
     steady: bool = False
     solver: dict = field(default_factory=dict)
     timings_s: dict[str, float] = field(default_factory=dict)
-
-    @property
-    def temperature_K(self) -> np.ndarray:
-        """Nodal temperature at the final time [K]."""
-        return self.T0_K + self.rise_K
-
-    @property
-    def energy_imbalance(self) -> float:
-        """``(joule - stored - boundary) / joule``, signed (0 without heat)."""
-        return (self.joule_J - self.stored_J - self.boundary_J) / self.joule_J if self.joule_J else 0.0
-
-    def face_mean(self, face: str | tuple) -> float:
-        """Mean temperature rise [K] at the final time over a physical surface (or several)."""
-        return face_mean(self.cond.fem, self.cond.basis, self.rise_K, face)
-
-    def probe(self, points) -> np.ndarray:
-        """Temperature rise [K] at the final time at points ``(k, 3)`` [m]."""
-        return point_values(self.cond.basis, self.rise_K, points)
-
-    def line(self, p0, p1, n: int = 201) -> tuple[np.ndarray, np.ndarray]:
-        """Temperature rise along ``p0 -> p1`` [m] at the final time: ``(s [m], rise [K])``."""
-        x = line_points(p0, p1, n)
-        return np.linalg.norm(x - x[0], axis=1), self.probe(x)
 
 
 class _Solves:
@@ -268,11 +245,7 @@ def solve_coupled(mesh: str | Path | FemMesh, material: Material, potentials: di
     material = as_material(material, "solve_coupled").require("rho_e", "rho_c", "c", "lam", by="solve_coupled")
     if order not in (1, 2) or isinstance(order, bool):
         raise ValueError(f"order must be 1 or 2, got {order!r}")
-    spec = electrode_faces(potentials)
-    driven = electrode_faces(currents, "currents") if currents else {}
-    both = sorted(set(spec) & set(driven))
-    if both:
-        raise ValueError(f"electrodes {both} are given both a potential and a current: give each one of them")
+    spec, driven = drive(potentials, currents)
     theta = check_scheme(scheme)
     steps = time_steps(t_end_s, dt_s)
     eta = check_eta(eta)

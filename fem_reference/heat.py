@@ -75,8 +75,36 @@ def _unit(v, _):
     return v
 
 
+class RiseField:
+    """What a solved temperature field offers, with ``cond`` (the electrical solution: mesh, basis), ``rise_K``
+    (nodal, at the final time) and ``T0_K``, and the energies ``joule_J``, ``stored_J``, ``boundary_J``."""
+
+    @property
+    def temperature_K(self) -> np.ndarray:
+        """Nodal temperature at the final time [K]."""
+        return self.T0_K + self.rise_K
+
+    @property
+    def energy_imbalance(self) -> float:
+        """``(joule - stored - boundary) / joule``, signed (0 without heat)."""
+        return (self.joule_J - self.stored_J - self.boundary_J) / self.joule_J if self.joule_J else 0.0
+
+    def face_mean(self, face: str | tuple) -> float:
+        """Mean temperature rise [K] at the final time over a physical surface (or several)."""
+        return face_mean(self.cond.fem, self.cond.basis, self.rise_K, face)
+
+    def probe(self, points) -> np.ndarray:
+        """Temperature rise [K] at the final time at points ``(k, 3)`` [m]."""
+        return point_values(self.cond.basis, self.rise_K, points)
+
+    def line(self, p0, p1, n: int = 201) -> tuple[np.ndarray, np.ndarray]:
+        """Temperature rise along ``p0 -> p1`` [m] at the final time: ``(s [m], rise [K])``."""
+        x = line_points(p0, p1, n)
+        return np.linalg.norm(x - x[0], axis=1), self.probe(x)
+
+
 @dataclass
-class HeatResult:
+class HeatResult(RiseField):
     """Transient (or steady) temperature; SI units.  ``*_rise_K`` are rises above ``T0_K``, ``temperature_K``
     absolute.  Steady (``steady=True``): ``times_s`` is empty, ``mean_rise_K`` and the probes hold the one
     steady value, and the energies are per second (W)."""
@@ -94,29 +122,6 @@ class HeatResult:
     timings_s: dict[str, float] = field(default_factory=dict)
     steady: bool = False               #: the steady solution (``t_end_s=None``)
     convected_J: float = 0.0           #: the part of ``boundary_J`` that left by convection [J] (steady: W)
-
-    @property
-    def temperature_K(self) -> np.ndarray:
-        """Nodal temperature at t_end [K]."""
-        return self.T0_K + self.rise_K
-
-    @property
-    def energy_imbalance(self) -> float:
-        """``(joule - stored - boundary) / joule``, signed (0 without heat)."""
-        return (self.joule_J - self.stored_J - self.boundary_J) / self.joule_J if self.joule_J else 0.0
-
-    def face_mean(self, face: str | tuple) -> float:
-        """Mean temperature rise [K] at ``t_end`` over a physical surface (or several)."""
-        return face_mean(self.cond.fem, self.cond.basis, self.rise_K, face)
-
-    def probe(self, points) -> np.ndarray:
-        """Temperature rise [K] at ``t_end`` at points ``(k, 3)`` [m]."""
-        return point_values(self.cond.basis, self.rise_K, points)
-
-    def line(self, p0, p1, n: int = 201) -> tuple[np.ndarray, np.ndarray]:
-        """Temperature rise along ``p0 -> p1`` [m] at ``t_end``: ``(s [m], rise [K])``."""
-        x = line_points(p0, p1, n)
-        return np.linalg.norm(x - x[0], axis=1), self.probe(x)
 
 
 def check_T0(T0_K) -> float:

@@ -272,3 +272,42 @@ def test_bad_input_names_the_parameter(rod):
                             convection={"side": (side, 10.0, T0)})
     with pytest.raises(ValueError, match="rho_e must be a number or an array of shape"):
         dem.solve_network(g, np.ones(3), el)
+
+
+def test_the_explicit_scheme_takes_dt_monotone_by_default(rod):
+    """Like dem.thermal.simulate, the explicit coupled run defaults to dt_monotone at the initial temperature, and
+    agrees with Crank-Nicolson at a small step to first order in dt."""
+    c, d, g, el = rod
+    m = steel(Linear(STEEL.rho_e, 3e-3, T0))
+    held = {"bottom": (dem.face_electrode(g, "bottom"), T0)}
+    ex = th.simulate_coupled(g, m, el, t_end_s=0.02, scheme="explicit", fixed=held)
+    assert ex.dt_s <= ex.bounds.dt_monotone_s * (1 + 1e-12) and ex.n_steps > 1
+    cn = th.simulate_coupled(g, m, el, t_end_s=0.02, dt_s=ex.dt_s, fixed=held, coupling_rtol=1e-12)
+    rise = cn.mean_weighted_K[-1] - T0
+    assert abs(ex.mean_weighted_K[-1] - T0 - rise) < 0.05 * rise
+    with pytest.raises(ValueError, match="dt_s is required"):
+        th.simulate_coupled(g, m, el, t_end_s=0.002, scheme="backward-euler", fixed=held)
+
+
+def test_explicit_bound_with_laws_and_convection_is_sharp_at_the_current_state(rod):
+    """Temperature laws and a cooled face together: from a hot, nearly uniform state (no heating) the explicit
+    coupled run at 0.99 dt_eigen of that state decays, at 1.01 it grows by more than 1e4 (the guard off; never a
+    NaN), and the guard refuses 1.01."""
+    c, d, g, _ = rod
+    el = dem.electrodes(g, d, c, {"top": ("top", 1e-9), "bottom": ("bottom", 0.0)})  # no heating to speak of
+    m = steel(Linear(STEEL.rho_e, 1e-3, T0), c=Linear(STEEL.c, 4e-4, T0), lam=Linear(STEEL.lam, -3e-4, T0))
+    hot = 800.0
+    start = hot + 1e-3 * np.random.default_rng(2).standard_normal(g.n)
+    conv = {"side": (dem.face_electrode(g, "side"), 1e5, hot)}
+    sol = dem.solve_network(g, STEEL.rho_e, el)
+    bound = th.step_bounds(th.thermal_system(g, m, th.joule_sources(g, sol), convection=conv, T_K=start)).dt_eigen_s
+    steps = 2000
+    kw = {"scheme": "explicit", "convection": conv, "T0_K": start, "max_K": 1000.0, "on_runaway": "stop"}
+    stable = th.simulate_coupled(g, m, el, t_end_s=steps * 0.99 * bound, dt_s=0.99 * bound, guard=False, **kw)
+    assert stable.runaway is None and np.max(np.abs(stable.temperature_K - hot)) <= np.max(np.abs(start - hot))
+    unstable = th.simulate_coupled(g, m, el, t_end_s=steps * 1.01 * bound, dt_s=1.01 * bound, guard=False, **kw)
+    # the top mode grows until the laws move the local limit (here it saturates near 185 K off): never a NaN
+    assert np.all(np.isfinite(unstable.temperature_K))
+    assert np.max(np.abs(unstable.temperature_K - hot)) > 1e4 * np.max(np.abs(start - hot))
+    with pytest.raises(th.StabilityError, match="exceeds the stability bound"):
+        th.simulate_coupled(g, m, el, t_end_s=steps * 1.01 * bound, dt_s=1.01 * bound, **kw)

@@ -144,7 +144,8 @@ class _Coupled:
 def simulate_coupled(graph, material: Material, potentials: dict, *, currents: dict | None = None,
                      eta: float = 1.0, t_end_s: float | None, dt_s: float | None = None,
                      scheme: str = "crank-nicolson", conduction: bool = True, fixed=None, convection=None,
-                     T0_K=293.15, record_every: int = 1, probes=None, network_method: str = "amg-cg",
+                     T0_K=293.15, record_every: int = 1, records: int | None = None, probes=None,
+                     network_method: str = "amg-cg",
                      network_rtol: float = 1e-10, method: str = "direct", rtol: float = 1e-12,
                      coupling_rtol: float = 1e-4, max_picard: int = 30, max_K: float = 3000.0,
                      on_runaway: str = "raise", guard: bool = True) -> ThermalResult:
@@ -156,9 +157,11 @@ def simulate_coupled(graph, material: Material, potentials: dict, *, currents: d
     potentials, currents : the electrodes, as :func:`dem.solve_network` takes them (voltage- and current-driven).
     eta : share of the electrical power released as heat, in [0, 1].
     t_end_s : end time [s] (> 0), or ``None`` for the steady state.  dt_s : the step [s] (the step used is
-        ``t_end / ceil(t_end / dt)``); required except for the steady state.
+        ``t_end / ceil(t_end / dt)``); required except for the steady state and the explicit scheme (default
+        ``dt_monotone`` at the initial temperature).
     scheme : ``"explicit"``, ``"backward-euler"`` or ``"crank-nicolson"``.
-    conduction, fixed, convection, T0_K, record_every, probes : as :func:`dem.thermal.simulate`
+    conduction, fixed, convection, T0_K, record_every, probes : as :func:`dem.thermal.simulate`; records:
+        about this many records, evenly spaced, instead of ``record_every``
         (``convection={name: (patch, h [W/(m^2 K)], T_inf [K])}``).
     network_method, network_rtol : the network's solver (reused between solves).  method, rtol : the heat
         step's.
@@ -187,8 +190,9 @@ def simulate_coupled(graph, material: Material, potentials: dict, *, currents: d
         _check_time(t_end_s, dt_s, record_every)
         if t_end_s <= 0:
             raise ValueError(f"t_end_s must be > 0 [s] (None: the steady state), got {t_end_s!r}")
-        if dt_s is None:
-            raise ValueError("dt_s is required for a coupled transient (the step [s])")
+        if dt_s is None and not (scheme == "explicit" and conduction):
+            raise ValueError("dt_s is required for a coupled transient (the step [s]); only the explicit scheme "
+                             "with conduction has a default, dt_monotone at the initial temperature")
     if scheme not in SCHEMES:
         raise ValueError(f"scheme must be one of {', '.join(SCHEMES)}, got {scheme!r}")
     if on_runaway not in ("raise", "stop"):
@@ -221,8 +225,8 @@ def simulate_coupled(graph, material: Material, potentials: dict, *, currents: d
     T0 = initial_temperature(system0, T0)
     if steady:
         return _steady(model, system0, T0, probes, coupling_rtol, max_picard, max_K, on_runaway, wall0)
-    return _march(model, system0, T0, probes, t_end_s, dt_s, SCHEMES[scheme], scheme, record_every, method, rtol,
-                  coupling_rtol, max_picard, max_K, on_runaway, guard, wall0)
+    return _march(model, system0, T0, probes, t_end_s, dt_s, SCHEMES[scheme], scheme, (record_every, records),
+                  method, rtol, coupling_rtol, max_picard, max_K, on_runaway, guard, wall0)
 
 
 class _Records:
@@ -290,12 +294,17 @@ def _explicit_bound(model, system, system0, T, T0, dt_eigen0) -> float:
     return dt_eigen0 * float(np.min(system.C / system0.C)) / g
 
 
-def _march(model, system0, T0, probes, t_end, dt_req, theta, scheme, record_every, method, rtol, coupling_rtol,
+def _march(model, system0, T0, probes, t_end, dt_req, theta, scheme, recording, method, rtol, coupling_rtol,
            max_picard, max_K, on_runaway, guard, wall0):
-    n_steps = math.ceil(t_end / dt_req - 1e-9)
-    dt = t_end / n_steps
-    fi = np.nonzero(system0.free)[0]
     bounds = step_bounds(system0)
+    if dt_req is None:
+        dt_req = bounds.dt_monotone_s
+    n_steps = 1 if not math.isfinite(dt_req) else math.ceil(t_end / dt_req - 1e-9)
+    dt = t_end / n_steps
+    record_every, records = recording
+    if records is not None:
+        record_every = max(1, n_steps // records)
+    fi = np.nonzero(system0.free)[0]
     conduction = system0.conduction
     if conduction and theta == 0 and guard and dt > bounds.dt_eigen_s:
         raise StabilityError(f"explicit step dt = {dt:.4g} s exceeds the stability bound dt_eigen = "
