@@ -205,23 +205,17 @@ class StabilityCase(Case):
         d, g, ends, sol = self._rod_network(n, seed, m.rho_e)
         fixed = {"top": (ends["top"][0], 293.15), "bottom": (ends["bottom"][0], 293.15)}
         rows = []
-        for r in stability_study(g, sol, mat, fixed=fixed, max_free=6000):
-            def q(metric, r=r):
-                return study_quantity(metric, r["scheme"], r["factor"])
-            rows += [row(q("bounded"), float(r["bounded"])), row(q("monotone"), float(r["monotone"])),
-                     row(q("guard_accepts"), float(r["guard"] == "accepted")), row(q("time_error"), r["error"])]
-            if r["diverged_at_step"] is not None:
-                rows.append(row(q("diverged_at_step"), float(r["diverged_at_step"])))
-        # the same steps with the side cooled hard (h = 1e5 W/(m^2 K): the film's branches dominate the wall
-        # elements' diagonal and set the limit)
+        # the steps, then the same with the side cooled hard (h = 1e5 W/(m^2 K): the film's branches dominate
+        # the wall elements' diagonal and set the limit)
         cooled = {"side": (dem.face_patch(d, rod().container(), "side", SIDE_AREA), COOLING_H, 293.15)}
-        for r in stability_study(g, sol, mat, fixed=fixed, convection=cooled, max_free=6000):
-            def q(metric, r=r):
-                return study_quantity(metric, r["scheme"], r["factor"], variant="cooled")
-            rows += [row(q("bounded"), float(r["bounded"])), row(q("monotone"), float(r["monotone"])),
-                     row(q("guard_accepts"), float(r["guard"] == "accepted")), row(q("time_error"), r["error"])]
-            if r["diverged_at_step"] is not None:
-                rows.append(row(q("diverged_at_step"), float(r["diverged_at_step"])))
+        for variant, convection in ((None, None), ("cooled", cooled)):
+            for r in stability_study(g, sol, mat, fixed=fixed, convection=convection, max_free=6000):
+                def q(metric, r=r, variant=variant):
+                    return study_quantity(metric, r["scheme"], r["factor"], variant=variant)
+                rows += [row(q("bounded"), float(r["bounded"])), row(q("monotone"), float(r["monotone"])),
+                         row(q("guard_accepts"), float(r["guard"] == "accepted")), row(q("time_error"), r["error"])]
+                if r["diverged_at_step"] is not None:
+                    rows.append(row(q("diverged_at_step"), float(r["diverged_at_step"])))
         rows += _coupled_extremes(d, g, ends, mat)
         # resistivity: exact proportionality
         for rho in RHOS:

@@ -319,28 +319,19 @@ def test_stability_flags_follow_the_theory(stability):
     ``simulate`` accepts exactly the stable steps); backward Euler is stable and monotone at any step;
     Crank-Nicolson stays bounded.  R scales exactly as rho_e; the tiny domains (50, 100 elements) give finite
     temperatures and close their energy balance."""
-    def v(metric, scheme, f):
-        return stability[study_quantity(metric, scheme, f)]["value"]
+    for variant in (None, "cooled"):  # "cooled": the side cooled hard, the film branches in the guard's bound
+        def v(metric, scheme, f, variant=variant):
+            return stability[study_quantity(metric, scheme, f, variant=variant)]["value"]
 
-    for f in (0.5, 0.9, 0.99):
-        assert v("bounded", "explicit", f) == 1 and v("guard_accepts", "explicit", f) == 1
-    for f in (1.01, 1.1, 2.0):
-        assert v("bounded", "explicit", f) == 0 and v("guard_accepts", "explicit", f) == 0
-    for f in (1, 10, 100, 1000, 10000):
-        assert v("bounded", "backward-euler", f) == 1 and v("monotone", "backward-euler", f) == 1
-        assert v("bounded", "crank-nicolson", f) == 1
+        for f in (0.5, 0.9, 0.99):
+            assert v("bounded", "explicit", f) == 1 and v("guard_accepts", "explicit", f) == 1
+        for f in (1.01, 1.1, 2.0):
+            assert v("bounded", "explicit", f) == 0 and v("guard_accepts", "explicit", f) == 0
+        for f in (1, 10, 100, 1000, 10000):
+            assert v("bounded", "backward-euler", f) == 1 and v("monotone", "backward-euler", f) == 1
+            assert v("bounded", "crank-nicolson", f) == 1
     for rho in ("1e-08", "1e-06", "0.0001", "0.01", "100"):
         assert abs(stability[f"resistance_ohm@rho={rho}"]["rel_error"]) < 1e-12
-    # the same with the side cooled hard: the film branches are in the bound the guard uses
-    def c(metric, scheme, f):
-        return stability[study_quantity(metric, scheme, f, variant="cooled")]["value"]
-
-    for f in (0.5, 0.9, 0.99):
-        assert c("bounded", "explicit", f) == 1 and c("guard_accepts", "explicit", f) == 1
-    for f in (1.01, 1.1, 2.0):
-        assert c("bounded", "explicit", f) == 0 and c("guard_accepts", "explicit", f) == 0
-    for f in (1, 10, 100, 1000, 10000):
-        assert c("bounded", "backward-euler", f) == 1 and c("monotone", "backward-euler", f) == 1
     for n in (50, 100):
         assert stability[f"temperature_finite@n={n}"]["value"] == 1
         assert stability[f"energy_error@n={n}"]["value"] < 1e-10
