@@ -59,6 +59,12 @@ def refer(rows: list[dict], references: dict) -> list[dict]:
     return rows
 
 
+#: Richardson only where the last difference is at most this share of the one before: near 1 the observed
+#: order tends to 0 and the extrapolation q + d / (r^p - 1) explodes (a quantity quantised by the time step,
+#: equal differences to round-off, once extrapolated to -1e11); no reference of the built-in cases lies there
+SHRINK = 0.8
+
+
 class Case:
     """Base class of the built-in cases (attributes documented in the module docstring)."""
 
@@ -99,8 +105,8 @@ class Case:
                 study = refinement_study(h, v) if len(g) >= 3 else None
             except ValueError:  # two meshes agree exactly (a value the boundary condition imposes): no rate
                 study = None
-            if study is not None and abs(v[2] - v[1]) >= abs(v[1] - v[0]):
-                study = None  # the differences do not shrink: not yet asymptotic, no extrapolation
+            if study is not None and abs(v[2] - v[1]) > SHRINK * abs(v[1] - v[0]):
+                study = None  # the differences do not shrink (enough): not asymptotic, no extrapolation
             if study is not None:
                 out[quantity] = float(study.extrapolated)
                 out[quantities.reference_error(quantity)] = float(study.error_estimate)

@@ -3,6 +3,7 @@
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "examples"))
@@ -136,3 +137,23 @@ def test_the_example_scene_file_and_its_python_twin(tmp_path):
                       fem=FemPlan(orders=(1,), h_m={1: (5e-4, 3.5e-4)}))
     assert {"dem-paper", "dem-laguerre", "fem-p1"} <= set(df.model)
     assert (tmp_path / "out" / "report.md").is_file()
+
+
+def test_the_fuse_blows(tmp_path):
+    """examples/fuse.toml: a current-driven copper link with rho_e(T) reaches copper's melting point; the DEM
+    (dem-laguerre, a coarse packing) and the FEM (P1, one coarse mesh) both stop there and say when, within the
+    coarse models' spread of each other, with every temperature finite."""
+    from cases import runner
+    from cases.scene import FemPlan, Sweep
+    from cases.scene_file import read
+
+    scene = read(Path(__file__).resolve().parent.parent / "examples" / "fuse.toml")
+    assert scene.coupled and scene.electrodes["a"].driven
+    scene.sweep = Sweep(sizes=(800,), seeds=(1,), models=("dem-laguerre",))
+    scene.fem = FemPlan(orders=(1,), h_m={1: (2.5e-4,)})
+    df = runner.run_sweep(scene, out=tmp_path / "fuse", progress=False)
+    t = df[df.quantity == "runaway_t_s"].set_index("model").value
+    assert 0 < t["fem-p1"] < scene.joule.t_end_s and 0 < t["dem-laguerre"] < scene.joule.t_end_s
+    assert abs(t["dem-laguerre"] / t["fem-p1"] - 1) < 0.3
+    rise = df[df.quantity == "temperature_rise_K@neck"].value
+    assert np.all(np.isfinite(rise)) and np.all(rise > 0.5 * (scene.joule.max_K - scene.joule.T0_K))
