@@ -24,6 +24,10 @@ def _plt():
     return plt
 
 
+#: the relative error a log-scaled error plot draws an exact result (0) at
+ERROR_FLOOR = 1e-9
+
+
 def _save(fig, path, dpi: int = 110) -> None:
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=dpi)
@@ -43,21 +47,26 @@ def _save_error_axes(fig, ax, path, xlabel: str, quantity: str, title: str) -> N
     _save(fig, path)
 
 
-def convergence_plot(df: pd.DataFrame, quantity: str, path, paper: dict | None = None, title: str = "") -> None:
-    """|error| against N: each seed as a point, the seed mean as a line, the paper's points overlaid."""
+def convergence_plot(df: pd.DataFrame, quantity: str, path, paper: dict | None = None, title: str = "") -> bool:
+    """|error| against N: each seed as a point, the seed mean as a line, the paper's points overlaid.  False
+    (nothing drawn) when no DEM row of ``quantity`` has an error (no reference)."""
+    d = df[(df.quantity == quantity) & df.model.str.startswith("dem") & np.isfinite(df.rel_error)]
+    if d.empty and not paper:
+        return False
     plt = _plt()
-    d = df[(df.quantity == quantity) & df.model.str.startswith("dem")]
     fig, ax = plt.subplots(figsize=(6, 4))
     for k, (model, dm) in enumerate(d.groupby("model")):
         color = f"C{k}"
-        ax.scatter(dm.n_elements, 100 * dm.rel_error.abs(), s=14, color=color, alpha=0.6)
+        # an exact result (|error| 0) is drawn at the floor ERROR_FLOOR, as in the trade plot: a log axis has no 0
+        ax.scatter(dm.n_elements, 100 * dm.rel_error.abs().clip(lower=ERROR_FLOOR), s=14, color=color, alpha=0.6)
         mean = dm.groupby("n_target").agg(n=("n_elements", "mean"), e=("rel_error", lambda e: e.abs().mean()))
-        ax.plot(mean.n, 100 * mean.e, "-", color=color, label=f"{model} (mean of seeds)")
+        ax.plot(mean.n, 100 * mean.e.clip(lower=ERROR_FLOOR), "-", color=color, label=f"{model} (mean of seeds)")
     if paper:
         ns = [n for n in paper for _ in paper[n]]
         es = [100 * abs(e) for n in paper for e in paper[n]]
         ax.scatter(ns, es, marker="x", color="k", label="paper")
     _save_error_axes(fig, ax, path, "number of elements N", quantity, title)
+    return True
 
 
 
@@ -70,8 +79,9 @@ def trade_plot(pts, quantity: str, path, title: str = "", paper: dict | None = N
     for k, (model, g) in enumerate(pts.groupby("model")):
         for ax, x in zip(axes, ("wall", "n"), strict=True):
             g = g.sort_values(x)
-            y = 100 * g.err.clip(lower=1e-7)
-            spread = np.vstack([y - 100 * g.err_min.clip(lower=1e-7), 100 * g.err_max.clip(lower=1e-7) - y])
+            y = 100 * g.err.clip(lower=ERROR_FLOOR)
+            lo, hi = (100 * g[c].clip(lower=ERROR_FLOOR) for c in ("err_min", "err_max"))
+            spread = np.vstack([y - lo, hi - y])
             ax.errorbar(g[x], y, yerr=np.clip(spread, 0, None), fmt="o-", color=f"C{k}", label=model, ms=4,
                         capsize=2, lw=1)
     if paper:

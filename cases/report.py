@@ -65,12 +65,12 @@ def error_table(df: pd.DataFrame, quantity: str, paper: dict | None = None) -> s
         for n, g in dm.groupby("n_target"):
             errs = [g[g.seed == s].rel_error.mean() for s in seeds]
             line = f"| {n} | {1e6 * rbar.get(n, np.nan):.0f} | " + " | ".join(f"{100 * e:+.2f}" for e in errs)
-            line += f" | {100 * np.nanmean(np.abs(errs)):.2f} |"
+            line += f" | {100 * _mean_abs(errs):.2f} |"
             if paper:
                 p = paper.get(n)
                 line += (" " + " / ".join(f"{100 * e:.2f}" for e in p) + " |") if p else " |"
             out.append(line)
-        means = dm.groupby("n_target").rel_error.apply(lambda e: np.nanmean(np.abs(e)))
+        means = dm.groupby("n_target").rel_error.apply(_mean_abs)
         means = means[np.isfinite(means) & (means > 0)]
         if len(means) and means.max() < ROUND_OFF:
             out += ["", f"Every mean |error| is below {ROUND_OFF:g}: round-off, no rate to fit."]
@@ -128,6 +128,13 @@ def trade_table(df: pd.DataFrame, quantity: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _mean_abs(errors) -> float:
+    """The mean |error| over the finite ones (NaN, without a warning, when none is: no reference)."""
+    e = np.abs(np.asarray(errors, dtype=float))
+    e = e[np.isfinite(e)]
+    return float(e.mean()) if e.size else float("nan")
+
+
 def write_case_report(case, df: pd.DataFrame, outdir, command: str | None = None) -> Path:
     outdir = Path(outdir)
     parts = [f"# {case.title or case.name}", "", provenance(command), "", (case.description or "").strip(), ""]
@@ -138,8 +145,8 @@ def write_case_report(case, df: pd.DataFrame, outdir, command: str | None = None
         if getattr(case, "paper_note", ""):
             parts += [case.paper_note, ""]
         png = _png_name(quantity, "convergence")
-        plots.convergence_plot(df, quantity, outdir / png, paper, title=case.title)
-        parts += [f"![convergence]({png})", ""]
+        if plots.convergence_plot(df, quantity, outdir / png, paper, title=case.title):
+            parts += [f"![convergence]({png})", ""]
         table = cost_plot(df, quantity, outdir / png.replace("convergence_", "cost_"), title=case.title,
                           paper=paper)
         if table:

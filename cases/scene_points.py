@@ -293,6 +293,8 @@ class FemPoint:
     heat: object | None
     wall_s: float
     path: Path
+    #: a steady state the FEM found none of (the temperature ran away): ``{"t_s": inf, "T_K", "reason"}``
+    runaway: dict | None = None
 
 
 def solve_fem(scene, order: int, h: float) -> FemPoint:
@@ -315,12 +317,16 @@ def solve_fem(scene, order: int, h: float) -> FemPoint:
         convection = {k: (k, c.h_W_m2K, c.T_inf_K) for k, c in j.convection.items()} or None
         t_end, dt = (None, None) if j.steady else (j.t_end_s, j.t_end_s / j.fem_steps)
         if scene.material.temperature_dependent:
-            from fem_reference import solve_coupled
+            from fem_reference import ThermalRunaway, solve_coupled
 
-            heat = solve_coupled(path, scene.material, pot, currents=cur or None, order=order, t_end_s=t_end,
-                                 dt_s=dt, scheme=j.fem_scheme, eta=j.eta, T0_K=j.T0_K, fixed=fixed,
-                                 convection=convection, max_K=j.max_K, on_runaway="stop")
-            cond = heat.cond
+            try:
+                heat = solve_coupled(path, scene.material, pot, currents=cur or None, order=order, t_end_s=t_end,
+                                     dt_s=dt, scheme=j.fem_scheme, eta=j.eta, T0_K=j.T0_K, fixed=fixed,
+                                     convection=convection, max_K=j.max_K, on_runaway="stop")
+                cond = heat.cond
+            except ThermalRunaway as exc:  # a steady state that does not exist: reported, as the DEM reports it
+                return FemPoint(cond, None, time.perf_counter() - t0, Path(path),
+                                {"t_s": math.inf, "T_K": exc.T_K, "reason": exc.reason})
         else:
             heat = solve_heat(cond, scene.material, t_end_s=t_end, dt_s=dt, eta=j.eta, scheme=j.fem_scheme,
                               T0_K=j.T0_K, conduction=j.conduction, fixed=fixed, convection=convection)
@@ -375,9 +381,9 @@ def fem_rows(scene, fp: FemPoint, profiles: bool) -> list[dict]:
         energy = ("heat_power_W", "heat_out_W") if steady else ("heat_stored_J", "heat_out_J")
         rows += [row(energy[0], heat.joule_J if steady else heat.stored_J), row(energy[1], heat.boundary_J),
                  row("energy_error", abs(heat.energy_imbalance))]
-        runaway = getattr(heat, "runaway", None)
-        if runaway is not None:
-            rows += [row("runaway_t_s", runaway["t_s"]), row("runaway_T_K", runaway["T_K"])]
+    runaway = fp.runaway or getattr(heat, "runaway", None)
+    if runaway is not None:
+        rows += [row("runaway_t_s", runaway["t_s"]), row("runaway_T_K", runaway["T_K"])]
     for r in rows:
         r.update(n_elements=cond.ndofs, wall_s=fp.wall_s)
     return rows

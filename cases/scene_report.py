@@ -22,13 +22,14 @@ def _fmt(v: float) -> str:
 
 
 #: the sections, in order
-PARTS = ("declaration", "fem", "errors", "geometry", "field", "lines", "history", "pictures", "files")
+PARTS = ("declaration", "runaway", "fem", "errors", "geometry", "field", "lines", "history", "pictures", "files")
 
 
 def sections(scene, df: pd.DataFrame, outdir, parts=PARTS) -> str:
     """The Markdown of the ``parts`` asked for (a built-in case that is a scene keeps its own for the others)."""
     outdir = Path(outdir)
-    make = {"declaration": lambda: [_declaration(scene)], "fem": lambda: _fem(scene, df),
+    make = {"declaration": lambda: [_declaration(scene)], "runaway": lambda: _runaway(df),
+            "fem": lambda: _fem(scene, df),
             "errors": lambda: _errors(scene, df), "field": lambda: _field(scene, df),
             "geometry": lambda: cad.geometry_section(df),
             "lines": lambda: _lines(scene, df, outdir), "history": lambda: _history(scene, df, outdir),
@@ -41,15 +42,44 @@ def _declaration(scene) -> str:
     e = ", ".join(f"{k} on face {v.face!r} at " + (f"{v.current_A:g} A" if v.driven else f"{v.potential_V:g} V")
                   for k, v in scene.electrodes.items())
     j = scene.joule
-    physics = "electrical only (one network solve per point)" if j is None else (
-        f"Joule heating for {j.t_end_s:g} s from {j.T0_K:g} K (eta {j.eta:g}), conduction "
-        f"{'on' if j.conduction else 'off'}, held faces " + (", ".join(f"{k} at {v:g} K" for k, v in j.fixed_K.items())
-                                                             or "none (every face insulated)")
-        + f"; DEM scheme {j.scheme}, FEM {j.fem_scheme} in {j.fem_steps} steps")
+    physics = "electrical only (one network solve per point)" if j is None else _joule_text(scene)
     refs = ", ".join(f"{m} h = {1e3 * h:.3g} mm" for m, h in scene.references)
     return "\n".join(["## The scene", "", f"- material: {scene.material.name}", f"- electrodes: {e}",
                       f"- physics: {physics}", f"- models: {', '.join(scene.models)}; sizes {list(scene.sizes)}; "
                       f"seeds {list(scene.seeds)}", f"- FEM reference meshes: {refs}", ""])
+
+
+def _joule_text(scene) -> str:
+    """The scene's Joule heating in words: when, how, which faces are held or cooled, what is coupled."""
+    j = scene.joule
+    when = (f"the steady state from {j.T0_K:g} K" if j.steady
+            else f"{j.t_end_s:g} s from {j.T0_K:g} K, DEM scheme {j.scheme}, FEM {j.fem_scheme} in {j.fem_steps} steps")
+    held = ", ".join(f"{k} at {v:g} K" for k, v in j.fixed_K.items())
+    cooled = ", ".join(f"{k} (h {c.h_W_m2K:g} W/(m^2 K), T_inf {c.T_inf_K:g} K)" for k, c in j.convection.items())
+    faces = "; ".join(x for x in (held and f"held faces {held}", cooled and f"cooled faces {cooled}") if x)
+    laws = ", ".join(scene.material.laws)
+    return (f"Joule heating (eta {j.eta:g}), {when}, conduction {'on' if j.conduction else 'off'}; "
+            + (faces or "every face insulated")
+            + (f"; {laws} depending on temperature (the network re-solved as the body heats, runaway past "
+               f"{j.max_K:g} K)" if laws else ""))
+
+
+def _runaway(df) -> list[str]:
+    """Where a run's temperature ran away (past max_K, or out of a law's range): when and how hot, per point;
+    ``inf``: a steady state that does not exist."""
+    r = df[df.quantity.isin(("runaway_t_s", "runaway_T_K"))]
+    if r.empty:
+        return []
+    out = ["## The temperature ran away", "",
+           "Each run stopped where its hottest element or node passed max_K (or a property law left its range): "
+           "the time of the state that tripped it (inf: the steady state does not exist) and its temperature.", "",
+           "| model | N / DOFs | seed | t (ms) | T (K) |", "|---|---|---|---|---|"]
+    for (model, n, seed), g in r.groupby(["model", "n_elements", "seed"], sort=False):
+        v = g.set_index("quantity").value
+        t = v.get("runaway_t_s", np.nan)
+        out.append(f"| {model} | {n} | {seed} | {'inf' if np.isinf(t) else f'{1e3 * t:.3f}'} | "
+                   f"{v.get('runaway_T_K', np.nan):.1f} |")
+    return out + [""]
 
 
 def _fem(scene, df) -> list[str]:

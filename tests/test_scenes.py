@@ -462,3 +462,28 @@ def test_a_coupled_scene_from_a_file_gets_both_models_and_the_fem(tmp_path):
         assert v["heat_out_W"] == pytest.approx(v["heat_power_W"], rel=1e-6), model
     lag = df[df.model == "dem-laguerre"].set_index("quantity").rel_error
     assert abs(lag["temperature_rise_K@mid"]) < 0.02 and abs(lag["temperature_rise_K@mean_weighted"]) < 0.02
+
+
+def test_a_steady_state_that_does_not_exist_is_reported(tmp_path):
+    """A current drive with a steep resistivity law has no steady state: both DEM models and the FEM say so
+    (runaway_t_s = inf, the temperature past max_K) and the report says it ran away; nothing fails, no NaN."""
+    from cases.report import write_case_report
+
+    text = COUPLED.replace('a = {face = "a", potential_V = 0.05}', 'a = {face = "a", current_A = 60.0}')
+    text = text.replace("alpha_per_K = 8.3e-4", "alpha_per_K = 0.02")
+    scene = read(scene_file(tmp_path, text + textwrap.dedent("""\
+        [sweep]
+        sizes = [400]
+        seeds = [1]
+        models = ["dem-laguerre", "dem-paper"]
+        [fem]
+        orders = [1]
+        h_m = [3e-4]
+        """)))
+    df = runner.run_sweep(scene, out=tmp_path / "out", progress=False)
+    r = df[df.quantity == "runaway_t_s"].set_index("model").value
+    assert set(r.index) == {"dem-laguerre", "dem-paper", "fem-p1"} and np.all(np.isinf(r))
+    hot = df[df.quantity == "runaway_T_K"].value
+    assert np.all(hot > scene.joule.max_K) and np.all(np.isfinite(hot))
+    report = write_case_report(scene, df, tmp_path / "out").read_text()
+    assert "## The temperature ran away" in report

@@ -445,14 +445,14 @@ def _steady(model, system0, T0, probes, coupling_rtol, max_picard, max_K, on_run
             T = new
             break
         if new.max() > max_K:
-            runaway = _runaway(T, math.inf, f"the steady temperature passes max_K = {max_K:g} K", on_runaway)
+            runaway = _runaway(new, math.inf, f"the steady temperature passes max_K = {max_K:g} K", on_runaway)
             break
         try:
             before, after = model.laws(T), model.laws(new)
             T = new
             system = model.system(T)
         except OutOfRange as exc:
-            runaway = _runaway(T, math.inf, str(exc), on_runaway)
+            runaway = _runaway(new, math.inf, str(exc), on_runaway)
             break
         change = float(np.max(np.abs(after - before) / before))
         if change <= coupling_rtol:
