@@ -36,14 +36,14 @@ flows: the equivalent resistance is ``inf``, exactly.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from solvers import LinearSolver, SolveResult
+from solvers import DIRECT_MAX_UNKNOWNS, LinearSolver, SolveResult
 
 from .electrodes import FaceElectrode
 
@@ -220,6 +220,25 @@ def element_resistivity(rho_e, n: int) -> np.ndarray:
     return rho
 
 
+def branch_conductances(shape_m, pairs, rho) -> np.ndarray:
+    """``S_ij / l_ij / rho_ij`` [S]; ``rho`` a number or one per element, a branch taking the mean of its two
+    elements' (its two half-cells in series, equal halves)."""
+    return shape_m / (rho if rho.ndim == 0 else 0.5 * (rho[pairs[:, 0]] + rho[pairs[:, 1]]))
+
+
+def face_conductances(face_s, face_i, rho) -> np.ndarray:
+    """The face branches' conductances [S]: geometric factor over their element's resistivity."""
+    return face_s / (rho if rho.ndim == 0 else rho[face_i])
+
+
+def _scatter(rs, u: np.ndarray, x: np.ndarray) -> None:
+    """The solved unknowns ``x`` into the potentials ``u`` (n,): the free elements, then each driven
+    electrode's potential onto the elements it holds."""
+    u[rs.free] = x[:len(rs.free)]
+    held = rs.owner >= rs.n_potential
+    u[held] = x[len(rs.free) + rs.owner[held] - rs.n_potential]
+
+
 def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *, currents: dict | None = None,
                    floating: str = "exclude") -> ReducedSystem:
     """Check the inputs and apply the boundary conditions (see :func:`solve_network`).
@@ -240,7 +259,7 @@ def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *, cu
     if f.shape != (n,) or not np.all(np.isfinite(f)):
         raise ValueError(f"injected_A must be a finite array of shape ({n},)")
     i, j = pairs[:, 0], pairs[:, 1]
-    c = shape / (rho_i if rho_i.ndim == 0 else 0.5 * (rho_i[i] + rho_i[j]))
+    c = branch_conductances(shape, pairs, rho_i)
     # clusters, a driven electrode joining the elements it holds or faces (its node: n + its index)
     held = np.nonzero(owner >= 0)[0]
     ei = np.concatenate([i, held, face_i])
@@ -275,7 +294,7 @@ def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *, cu
     pos[free] = np.arange(nf)
     pos[driven_el] = nf + owner[driven_el] - n_pot
     node = np.concatenate([np.full(n_pot, -1), nf + np.arange(nd)])  # each electrode's unknown (-1: imposed)
-    face_c = face_s / (rho_i if rho_i.ndim == 0 else rho_i[face_i])  # face branches: element to its face
+    face_c = face_conductances(face_s, face_i, rho_i)  # face branches: element to its face
     # every conductance between two unknowns p != q, or from an unknown p to an imposed potential v
     pi, pj = pos[i], pos[j]
     pf, qf = pos[face_i], node[face_k]
@@ -350,9 +369,7 @@ def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, cur
             solver = LinearSolver(rs.Kff, method=method, rtol=rtol)
         result = solver.solve(rs.rhs, x0=x0)
         x = result.x
-        u[rs.free] = x[:len(rs.free)]
-        held = rs.owner >= rs.n_potential
-        u[held] = x[len(rs.free) + rs.owner[held] - rs.n_potential]
+        _scatter(rs, u, x)
     return _finish(rs, u, x[len(rs.free):], result, solver)
 
 
@@ -378,7 +395,7 @@ class Resolver:
         self.rs = reduce_network(graph, 1.0, potentials, currents=currents, floating=floating)
         rs = self.rs
         nu = rs.Kff.shape[0]
-        self.method = ("direct" if nu <= 20_000 else "amg-cg") if method == "auto" else method
+        self.method = ("direct" if nu <= DIRECT_MAX_UNKNOWNS else "amg-cg") if method == "auto" else method
         a_p, a_q, v_p, v_q = rs.ends
         both = (a_p >= 0) & (a_q >= 0) & (a_p != a_q)
         one_p = (a_p >= 0) & (a_q < 0)
@@ -400,16 +417,14 @@ class Resolver:
         self.shape = np.asarray(graph.shape_m, dtype=float)
         self.face_s = rs.face_c.copy()  # at rho = 1: the face branches' geometric factors
         self.solver = None
-        self.x = None
-        self.solves = self.iterations = self.refreshes = 0
+        self.x = None  # the last solution: the next solve's initial guess
 
     def assemble(self, rho_e):
         """``(Kff, rhs, c, face_c)`` at the resistivity ``rho_e`` (a number or one per element (n,))."""
         rs = self.rs
         rho = element_resistivity(rho_e, len(rs.u))
-        i, j = rs.pairs[:, 0], rs.pairs[:, 1]
-        c = self.shape / (rho if rho.ndim == 0 else 0.5 * (rho[i] + rho[j]))
-        face_c = self.face_s / (rho if rho.ndim == 0 else rho[rs.face_i])
+        c = branch_conductances(self.shape, rs.pairs, rho)
+        face_c = face_conductances(self.face_s, rs.face_i, rho)
         a_c = np.concatenate([c, face_c])
         nu = rs.Kff.shape[0]
         data = np.bincount(self._slot, self._sign * a_c[self._branch], len(self._indices))
@@ -419,8 +434,6 @@ class Resolver:
 
     def solve(self, rho_e) -> NetworkSolution:
         """The network at ``rho_e`` [ohm m] (a number or one per element)."""
-        from dataclasses import replace
-
         K, rhs, c, face_c = self.assemble(rho_e)
         rs = replace(self.rs, Kff=K, rhs=rhs, c=c, face_c=face_c)
         u = rs.u.copy()
@@ -428,19 +441,14 @@ class Resolver:
         if K.shape[0]:
             if self.solver is None:
                 self.solver = LinearSolver(K, method=self.method, rtol=self.rtol)
-                self.refreshes += 1
                 result = self.solver.solve(rhs)
             else:
                 pcg = self.solver.preconditioned(K)
                 result = pcg.solve(rhs, x0=self.x)
                 if result.iterations > self.refresh_after:  # the matrix has drifted: anchor on the current one
                     self.solver = None
-            self.iterations += result.iterations
-            self.solves += 1
             x = self.x = result.x
-            u[rs.free] = x[:len(rs.free)]
-            held = rs.owner >= rs.n_potential
-            u[held] = x[len(rs.free) + rs.owner[held] - rs.n_potential]
+            _scatter(rs, u, x)
         return _finish(rs, u, x[len(rs.free):], result, self.solver)
 
 def _finish(rs: ReducedSystem, u, x_driven, result, solver=None) -> NetworkSolution:

@@ -83,11 +83,7 @@ class ConductionResult:
     @property
     def resistance_ohm(self) -> float:
         """``(V_max - V_min) / I`` [ohm], I the current entering through the electrodes at ``V_max``."""
-        levels = sorted(set(self.potentials.values()))
-        if len(levels) != 2:
-            raise ValueError(f"resistance needs exactly two distinct electrode potentials, got {levels}")
-        i_in = sum(i for e, i in self.electrode_current_A.items() if self.potentials[e] == levels[1])
-        return (levels[1] - levels[0]) / i_in
+        return resistance(self.potentials, self.electrode_current_A)
 
     def probe(self, points) -> np.ndarray:
         """Potential [V] at points ``(k, 3)`` [m] (boundary points included)."""
@@ -165,6 +161,16 @@ class Electrodes:
         values.update({e: float(x[self.nf + k]) for k, e in enumerate(self.driven)})
         r = K @ V
         return V, values, {e: float(r[d].sum()) for e, d in self.dofs.items()}
+
+
+def resistance(potentials: dict, currents: dict) -> float:
+    """``(V_max - V_min) / I`` [ohm] of electrodes at two distinct potentials ``{name: V}`` with their currents
+    ``{name: A}`` into the body, I entering through those at ``V_max``."""
+    levels = sorted(set(potentials.values()))
+    if len(levels) != 2:
+        raise ValueError(f"resistance needs exactly two distinct electrode potentials, got {levels}")
+    i_in = sum(i for e, i in currents.items() if potentials[e] == levels[1])
+    return (levels[1] - levels[0]) / i_in
 
 
 def drive(potentials: dict, currents: dict | None) -> tuple[dict, dict]:

@@ -69,7 +69,7 @@ from skfem.helpers import dot, grad
 from materials import Material, OutOfRange, as_material
 from solvers import DIRECT_MAX_UNKNOWNS, METHODS, LinearSolver, SolverError
 
-from .conduction import ConductionResult, Electrodes, drive, electrode_faces
+from .conduction import ConductionResult, Electrodes, drive, electrode_faces, resistance
 from .heat import RiseField, check_eta, check_scheme, check_T0, thermal_boundary, time_steps
 from .mesh import FemMesh, load_mesh, probe_matrix
 
@@ -499,20 +499,16 @@ def solve_coupled(mesh: str | Path | FemMesh, material: Material, potentials: di
     rho_mean = float(np.sum(rho * dx) / dx.sum()) if dep["rho_e"] else float(rho)
     cond = ConductionResult(fem, basis, rho_mean, pots, V, curs, result, {}, tuple(driven),
                             sigma_qp=sig if dep["rho_e"] else None)
-    resistance = None
+    resistance_hist = None
     if len({v[0] for v in pot_hist.values()}) == 2:
-        R_hist = []
-        for i in range(len(times)):
-            lv = sorted({pot_hist[e][i] for e in pot_hist})
-            i_in = sum(cur_hist[e][i] for e in pot_hist if pot_hist[e][i] == lv[-1])
-            R_hist.append((lv[-1] - lv[0]) / i_in)
-        resistance = np.array(R_hist)
+        resistance_hist = np.array([resistance({e: v[i] for e, v in pot_hist.items()},
+                                               {e: v[i] for e, v in cur_hist.items()}) for i in range(len(times))])
     steady = steps is None
     return CoupledResult(
         cond, u, T0, np.array([] if steady else times), np.array(mean), np.array(T_max_hist),
         {k: np.array([h[i] for h in probe_hist]) for i, k in enumerate(names)},
         {e: np.array(v) for e, v in pot_hist.items()}, {e: np.array(v) for e, v in cur_hist.items()},
-        resistance, joule, stored, held_out + conv_out, conv_out, np.array(its, dtype=int), runaway, steady,
+        resistance_hist, joule, stored, held_out + conv_out, conv_out, np.array(its, dtype=int), runaway, steady,
         {"method": method, "electric_setups": esolve.setups, "heat_setups": hsolve.setups,
          "max_iterations": max(esolve.max_iterations, hsolve.max_iterations),
          "max_residual": max(esolve.max_residual, hsolve.max_residual)},

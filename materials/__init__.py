@@ -86,10 +86,6 @@ class Linear:
             object.__setattr__(self, k, float(getattr(self, k)))
 
     @property
-    def reference(self) -> float:
-        return self.value
-
-    @property
     def range_K(self) -> tuple[float, float]:
         """Where the law is > 0 [K]."""
         a = self.alpha_per_K
@@ -136,17 +132,6 @@ class Table:
             raise ValueError(f"Table.outside must be one of {', '.join(OUTSIDE)}, got {self.outside!r}")
         object.__setattr__(self, "T_K", T)
         object.__setattr__(self, "values", v)
-
-    @property
-    def reference(self) -> float:
-        return self.values[0]
-
-    @property
-    def range_K(self) -> tuple[float, float]:
-        """The tabulated range [K] (where ``outside="refuse"`` accepts a temperature)."""
-        if self.outside == "refuse":
-            return (self.T_K[0], self.T_K[-1])
-        return (0.0, math.inf)
 
     def __call__(self, T_K, what: str = "the table") -> np.ndarray:
         T = _temperatures(T_K, what)

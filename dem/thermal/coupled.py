@@ -160,9 +160,9 @@ def simulate_coupled(graph, material: Material, potentials: dict, *, currents: d
         ``t_end / ceil(t_end / dt)``); required except for the steady state and the explicit scheme (default
         ``dt_monotone`` at the initial temperature).
     scheme : ``"explicit"``, ``"backward-euler"`` or ``"crank-nicolson"``.
-    conduction, fixed, convection, T0_K, record_every, probes : as :func:`dem.thermal.simulate`; records:
-        about this many records, evenly spaced, instead of ``record_every``
-        (``convection={name: (patch, h [W/(m^2 K)], T_inf [K])}``).
+    conduction, fixed, convection, T0_K, record_every, probes : as :func:`dem.thermal.simulate`
+        (``convection={name: (patch, h [W/(m^2 K)], T_inf [K])}``).  records : about this many records, evenly
+        spaced, instead of ``record_every``.
     network_method, network_rtol : the network's solver (reused between solves).  method, rtol : the heat
         step's.
     coupling_rtol : the largest relative change of any property law between the temperature a step was solved
@@ -362,9 +362,13 @@ def _march(model, system0, T0, probes, t_end, dt_req, theta, scheme, recording, 
             if theta == 0 or not coupled:
                 dT = new
                 break
-            before, after = model.laws(Ts), model.laws(T + theta * new)
-            change = float(np.max(np.abs(after - before) / before))
             dT = new
+            try:
+                before, after = model.laws(Ts), model.laws(T + theta * new)
+            except OutOfRange as exc:  # the new T* leaves a law's range: the step cannot be taken
+                runaway = _runaway(T + theta * new, t + theta * dt, str(exc), on_runaway)
+                break
+            change = float(np.max(np.abs(after - before) / before))
             if change <= coupling_rtol:
                 max_change = max(max_change, change)
                 break

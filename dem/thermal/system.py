@@ -96,8 +96,8 @@ class ThermalSystem:
     C : (n,) heat capacities [J/K].  G : (n, n) conductance matrix [W/K]: the Laplacian of the pairs plus the
     boundary branches on its diagonal (all zero without conduction).  q : (n,) heat sources [W].
     fixed : (k,) indices held at ``fixed_K`` (k,) [K].  face_i (b,), face_g (b,) [W/K], face_K (b,) [K]: the
-    boundary branches of held faces, then of cooled faces (the last ``n_convective``): element, conductance
-    and the temperature it is joined to (the face's, or ``T_inf``).
+    boundary branches of held faces, then of cooled faces: element, conductance and the temperature it is
+    joined to (the face's, or ``T_inf``).
     """
 
     C: np.ndarray
@@ -109,8 +109,6 @@ class ThermalSystem:
     face_i: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     face_g: np.ndarray = field(default_factory=lambda: np.zeros(0))
     face_K: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    #: how many of the boundary branches ``face_*`` (the last ones) are convective (the others: held faces)
-    n_convective: int = 0
 
     def rate(self, T: np.ndarray) -> np.ndarray:
         """``C dT/dt`` at the temperatures ``T`` (n,) [K]: ``q - G T`` plus the held faces' pull
@@ -121,11 +119,6 @@ class ThermalSystem:
         """Heat leaving through the held and cooled faces at the temperatures ``T`` (n,) [K]:
         ``sum g_b (T_i - T_b)``."""
         return float(np.sum(self.face_g * (T[self.face_i] - self.face_K)))
-
-    def convected_W(self, T: np.ndarray) -> float:
-        """Heat leaving by convection alone at ``T`` (n,) [K]."""
-        k = len(self.face_i) - self.n_convective
-        return float(np.sum(self.face_g[k:] * (T[self.face_i[k:]] - self.face_K[k:])))
 
     @property
     def n(self) -> int:
@@ -297,4 +290,4 @@ def thermal_system(graph, material: Material, q_W, *, fixed=None, convection=Non
     fi, fg, ft = np.concatenate([fi, ci]), np.concatenate([fg, cg]), np.concatenate([ft, ct])
     if len(fi):
         G = (G + sp.csr_matrix((fg, (fi, fi)), shape=G.shape)).tocsr()
-    return ThermalSystem(C, G, q.copy(), idx, temps, bool(conduction), fi, fg, ft, len(ci))
+    return ThermalSystem(C, G, q.copy(), idx, temps, bool(conduction), fi, fg, ft)
