@@ -6,7 +6,7 @@ TORSION_SIZES ?= 5000
 BENCH_SIZES ?= 5000,20000,200000,1000000  # the million is packed once (~12-20 min here), then cached
 
 .PHONY: help venv test lint report bench bench-openpnm rod plate joule-rod notch torsion stability bus-bar ring \
-        joule-rod-coupled fin notch-coupled clean
+        joule-rod-coupled fin notch-coupled contact two-metal-plate clean
 
 help:
 	@echo "make report   run every validation case at its default sweep, write reports/"
@@ -22,6 +22,8 @@ help:
 	@echo "make joule-rod-coupled  rho_e(T): the rod voltage- and current-driven vs closed forms"
 	@echo "make fin      a Joule-heated fin: ends held, side cooled (convection), steady and transient vs FEM"
 	@echo "make notch-coupled  the notch with rho_e(T) vs the coupled FEM, and what constant properties miss"
+	@echo "make contact  copper against steel end to end: contact resistance and conductance vs closed forms"
+	@echo "make two-metal-plate  a steel plate with a copper insert: two metals along a curved interface vs FEM"
 	@echo "make bench    stage timings and the OpenPNM comparison, writes reports/bench/"
 	@echo "make bench-openpnm  our network solve beside OpenPNM's (own venv .venv-bench, from PyPI)"
 	@echo "make lint     ruff"
@@ -40,7 +42,8 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(PY) -m ruff check solvers materials geometry dem fem_reference cases tests benchmarks examples
 
-rod plate joule-rod notch torsion stability bus-bar ring joule-rod-coupled fin notch-coupled: $(STAMP)
+rod plate joule-rod notch torsion stability bus-bar ring joule-rod-coupled fin notch-coupled contact \
+two-metal-plate: $(STAMP)
 	$(PY) -m cases run $@ --jobs $(JOBS)
 
 report: $(STAMP)

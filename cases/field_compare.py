@@ -45,7 +45,7 @@ def _fem_field(scene, folder: Path, model: str, h: float):
     if not (mesh.is_file() and arrays.is_file()):
         return None
     meta, dofs = load_arrays(arrays)
-    _, basis = load_field(mesh, int(meta["order"]))
+    _, basis = load_field(mesh, int(meta["order"]), scene.bodies if scene.regions is None else None)
     return basis, dofs
 
 

@@ -39,6 +39,8 @@ class ElectricalPoint:
     #: the first network solution (at the initial temperature), where a coupled run has replaced ``solution``
     #: by the one at its final temperature
     initial_solution: dem.NetworkSolution | None = None
+    #: the material of each element (``materials.PerElement``) of a packing of several bodies, else None
+    material: object = None
 
     def elapsed_s(self) -> float:
         """Wall time since the point started [s]: everything a user waits for so far."""
@@ -50,12 +52,15 @@ class ElectricalPoint:
 
 
 def electrical(solid, model: str, n: int, seed: int, rho_e: float, spec: dict, *, gap: float = dem.DEFAULT_GAP,
-               method: str = "amg-cg", container=None, currents: dict | None = None) -> ElectricalPoint:
+               method: str = "amg-cg", container=None, currents: dict | None = None, bodies=None, regions=None,
+               T_K: float = 293.15) -> ElectricalPoint:
     """Pack ``solid`` with ``n`` elements (``seed``), bond the contacts (``gap``), build ``model`` and solve the
     network at resistivity ``rho_e`` [ohm m] with the electrodes ``spec`` ``{name: (face, volts)}`` and the
     current-driven ones ``currents`` ``{name: (face, amperes)}``.
     ``container``: the solid's container if already made (a CAD solid's triangulated surface at a chosen size);
-    default ``solid.container()``.
+    default ``solid.container()``.  ``bodies`` (a ``materials.Bodies``) and ``regions`` (``{body: region}``):
+    a packing of several bodies (:func:`dem.join`), each element's resistivity its body's at ``T_K`` [K]
+    (``rho_e`` is then not read).
 
     Stages: ``pack`` (container, packing, contacts) and ``network`` (graph, electrodes, solve)."""
     t0 = time.perf_counter()
@@ -63,11 +68,16 @@ def electrical(solid, model: str, n: int, seed: int, rho_e: float, spec: dict, *
     domain = dem.pack(container, n=n, seed=seed).with_contacts(gap)
     t1 = time.perf_counter()
     graph = dem.build(domain, model, container)
+    material = None
+    if bodies is not None:
+        graph, material = dem.join(graph, domain, bodies, regions)
+        rho_e = material.value("rho_e", T_K)
     driven = dem.electrodes(graph, domain, container, currents) if currents else None
     solution = dem.solve_network(graph, rho_e, dem.electrodes(graph, domain, container, spec) if spec else {},
                                  currents=driven, method=method)
     t2 = time.perf_counter()
-    return ElectricalPoint(container, domain, graph, solution, spec, {"pack": t1 - t0, "network": t2 - t1}, t0)
+    return ElectricalPoint(container, domain, graph, solution, spec, {"pack": t1 - t0, "network": t2 - t1}, t0,
+                           material=material)
 
 
 def finish(rows: list[dict], n_elements: int, wall_s: float, headline=()) -> list[dict]:

@@ -46,7 +46,8 @@ from .case import COLUMNS
 #: built-in cases: name -> module defining CASE
 BUILTIN = {"rod": "cases.rod", "plate": "cases.plate", "joule-rod": "cases.joule_rod", "notch": "cases.notch",
            "torsion": "cases.torsion", "stability": "cases.stability", "bus-bar": "cases.bus_bar", "ring": "cases.ring",
-           "joule-rod-coupled": "cases.joule_rod_coupled", "fin": "cases.fin", "notch-coupled": "cases.notch_coupled"}
+           "joule-rod-coupled": "cases.joule_rod_coupled", "fin": "cases.fin", "notch-coupled": "cases.notch_coupled",
+           "contact": "cases.contact", "two-metal-plate": "cases.two_metal_plate"}
 REPORTS = Path(__file__).resolve().parent.parent / "reports"
 
 

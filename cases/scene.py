@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 import dem
-from materials import MATERIALS, OUTSIDE, PROPERTIES, TEMPERATURE_PROPERTIES, Linear, Material, Table
+from materials import MATERIALS, OUTSIDE, PROPERTIES, TEMPERATURE_PROPERTIES, Bodies, Contact, Linear, Material, Table
 
 from . import quantities
 from .case import Case
@@ -166,6 +166,7 @@ class StepSolid:
     path: str
     faces: dict
     data: bytes | None = field(default=None, compare=False, repr=False)
+    bodies: dict = field(default_factory=dict)  # {body name: CAD volume tag(s) or None (the rest)}
 
     def resolve(self, folder=None) -> Path:
         path = Path(self.path)
@@ -188,7 +189,7 @@ class StepSolid:
         if not path.is_file():
             raise SceneError("solid.step", f"STEP file {str(path)!r} does not exist")
         try:
-            return geometry.from_step(path, self.faces)
+            return geometry.from_step(path, self.faces, bodies=self.bodies)
         except ValueError as exc:
             raise SceneError("solid.step", str(exc)) from None
 
@@ -260,8 +261,15 @@ def solid_from_dict(d: dict, name: str):
     faces = table(d.get("faces", {}), "solid.faces", tuple(d.get("faces", {})))
     faces = {name_of(k, f"solid.faces.{k}", "face"): _face_spec(v, f"solid.faces.{k}") for k, v in faces.items()}
     if kinds == ["step"]:
-        table(d, "solid", ("step", "faces", "surface_h_m"))
-        return StepSolid(text(d["step"], "solid.step"), faces)
+        table(d, "solid", ("step", "faces", "surface_h_m", "bodies"))
+        bodies = table(d.get("bodies", {}), "solid.bodies", tuple(d.get("bodies", {})))
+        for k, v in bodies.items():
+            if not (isinstance(v, int) and not isinstance(v, bool)) and not (
+                    isinstance(v, list) and v and all(isinstance(t, int) and not isinstance(t, bool) for t in v)):
+                raise SceneError(f"solid.bodies.{k}", "expected a CAD volume tag (int) or a list of them "
+                                                      f"(geometry.Solid.volumes() lists them), got {v!r:.60}")
+        return StepSolid(text(d["step"], "solid.step"), faces,
+                         bodies={name_of(k, f"solid.bodies.{k}", "body"): v for k, v in bodies.items()})
     table(d, "solid", ("add", "cut", "faces", "surface_h_m"))
     shapes = {}
     for part in ("add", "cut"):
@@ -283,7 +291,8 @@ def solid_to_dict(s) -> dict:
     if isinstance(s, BuiltinSolid):
         return {"builtin": s.name, **({"params": dict(s.params)} if s.params else {})}
     if isinstance(s, StepSolid):
-        return {"step": s.path, "faces": _faces_to_dict(s.faces, "solid.faces")}
+        return {"step": s.path, "faces": _faces_to_dict(s.faces, "solid.faces"),
+                **({"bodies": dict(s.bodies)} if s.bodies else {})}
     if isinstance(s, ShapesSolid):
         out = {"add": [p.to_dict() for p in s.add]}
         if s.cut:
@@ -560,8 +569,8 @@ def _sizes(v, key: str) -> tuple:
     return tuple(sorted((number(x, f"{key}[{k}]", "m", 0, open_low=True) for k, x in enumerate(v)), reverse=True))
 
 
-def _material(v) -> Material:
-    if isinstance(v, Material):
+def _material(v) -> Material | Bodies:
+    if isinstance(v, (Material, Bodies)):
         return v
     if isinstance(v, str):
         if v not in MATERIALS:
@@ -582,6 +591,65 @@ def _material(v) -> Material:
         return Material(v["name"], **props)
     except ValueError as exc:
         raise SceneError("material", str(exc)) from None
+
+
+def _bodies(d: dict, contacts) -> tuple[Bodies, dict | None]:
+    """``[bodies.<name>]`` tables (``material``, optional ``region``) and ``[[contacts]]`` -> ``(Bodies,
+    regions or None)``."""
+    table(d, "bodies", tuple(d))
+    if len(d) < 2:
+        raise SceneError("bodies", "give two or more bodies [bodies.<name>], each with its material")
+    mats, regions = {}, {}
+    for k, v in d.items():
+        key = f"bodies.{k}"
+        name_of(k, key, "body")
+        table(v, key, ("material", "region"), required=("material",))
+        try:
+            mats[k] = _material(v["material"])
+        except SceneError as exc:  # the key within the body's table
+            raise SceneError(f"{key}.{exc.key}", exc.message) from None
+        regions[k] = _region(v["region"], f"{key}.region") if "region" in v else None
+    out = {}
+    if not isinstance(contacts, list):
+        raise SceneError("contacts", "expected [[contacts]] tables: between = [a, b], r_c_ohm_m2, h_c_W_m2K")
+    for i, c in enumerate(contacts):
+        key = f"contacts[{i}]"
+        table(c, key, ("between", "r_c_ohm_m2", "h_c_W_m2K"), required=("between",))
+        pair = c["between"]
+        if not (isinstance(pair, list) and len(pair) == 2 and all(isinstance(b, str) for b in pair)):
+            raise SceneError(f"{key}.between", f"expected two body names [a, b], got {pair!r:.60}")
+        for b in pair:
+            if b not in mats:
+                raise SceneError(f"{key}.between", f"no body {b!r}; bodies: {', '.join(mats)}")
+        h = c.get("h_c_W_m2K", math.inf)
+        try:
+            out[tuple(pair)] = Contact(number(c.get("r_c_ohm_m2", 0.0), f"{key}.r_c_ohm_m2", "ohm m^2", 0),
+                                       h if (isinstance(h, float) and math.isinf(h) and h > 0) else
+                                       number(h, f"{key}.h_c_W_m2K", "W/(m^2 K)", 0, open_low=True))
+        except ValueError as exc:
+            raise SceneError(key, str(exc)) from None
+    try:
+        bodies = Bodies(mats, out)
+    except ValueError as exc:
+        raise SceneError("contacts", str(exc)) from None
+    return bodies, (regions if any(r is not None for r in regions.values()) else None)
+
+
+def _bodies_to(b: Bodies, regions) -> tuple[dict, list]:
+    def region(r):
+        if r is None:
+            return {}
+        if not isinstance(r, Region):
+            raise SceneError("regions", "a Python predicate cannot be written to a scene file: give the region as a "
+                                        "Region (box_m or sphere)")
+        return {"region": ({"box_m": [list(r.box_m[0]), list(r.box_m[1])]} if r.box_m is not None else
+                           {"sphere": {"centre_m": list(r.centre_m), "radius_m": r.radius_m}})}
+
+    d = {k: {"material": _material_to(m), **region((regions or {}).get(k))} for k, m in b.materials.items()}
+    contacts = [{"between": list(pair), "r_c_ohm_m2": c.r_c_ohm_m2,
+                 **({"h_c_W_m2K": c.h_c_W_m2K} if math.isfinite(c.h_c_W_m2K) else {})}
+                for pair, c in b.contacts.items()]
+    return d, contacts
 
 
 def _law(d, key: str, unit: str):
@@ -621,9 +689,14 @@ class Scene(Case):
     """A verification scene (see the module docstring); every length in m, every property SI.
 
     name : identifier (folders, file names).  solid : :class:`BuiltinSolid`, :class:`StepSolid`,
-    :class:`ShapesSolid` or a ``geometry.Solid`` (Python only).  material : a :class:`materials.Material` or a
-    name of ``materials.MATERIALS``.  electrodes : ``{name: Electrode}``.  joule : :class:`Joule` or None
-    (electrical only).  measure, sweep, fem : :class:`Measure`, :class:`Sweep`, :class:`FemPlan`.
+    :class:`ShapesSolid` or a ``geometry.Solid`` (Python only).  material : a :class:`materials.Material`, a
+    name of ``materials.MATERIALS``, or a :class:`materials.Bodies` (a material per body, contacts between
+    them): the bodies are the solid's own (``geometry.Solid(bodies=...)``: conformal FEM meshes, exact
+    interfaces) or, for a solid of one piece, chosen by ``regions``.  regions : ``{body name: Region,
+    predicate f(x (k, 3) [m]) -> (k,) bool, or None (the rest)}``: the bodies by position (the DEM's element
+    centres, the FEM's element centroids: a staircase interface there); only for a solid without bodies.
+    electrodes : ``{name: Electrode}``.  joule : :class:`Joule` or None (electrical only).  measure, sweep,
+    fem : :class:`Measure`, :class:`Sweep`, :class:`FemPlan`.
     surface_h_m : triangulation size [m] of a CAD solid's surface for the DEM (default: the solid's cube root
     of volume / 20, see ``geometry.Solid.container``).  solver : the DEM network's linear solver.  gap :
     contact tolerance of the bonds.  folder : where a scene file's relative paths start.
@@ -643,6 +716,7 @@ class Scene(Case):
     title: str = ""
     description: str = ""
     folder: Path | None = None
+    regions: dict | None = None
 
     report_all_models = True  # the scene's sections set the models side by side
     every_point_fields = True  # the runner gives every point a folder: its arrays feed the field comparison
@@ -663,12 +737,78 @@ class Scene(Case):
         self.solver = text(self.solver, "solver", tuple(METHODS))
         self.gap = number(self.gap, "gap", "-", 0)
         self._cache = {}
+        self._check_bodies()
         try:
             self._check()
         except SceneError:
             raise
         except ValueError as exc:  # the material lacks a property the physics needs
             raise SceneError("material", str(exc)) from None
+
+    # -- bodies -------------------------------------------------------------------------------------------------
+    @property
+    def bodies(self) -> Bodies | None:
+        """The scene's :class:`materials.Bodies`, or None (one material)."""
+        return self.material if isinstance(self.material, Bodies) else None
+
+    def solid_bodies(self) -> tuple | None:
+        """The body names the solid declares (None when it has none or only the CAD model can tell)."""
+        s = self.solid
+        if hasattr(s, "bodies") and isinstance(s.bodies, dict):
+            return tuple(s.bodies) or None
+        if isinstance(s, BuiltinSolid):
+            return tuple(self.solid_object().bodies) or None
+        return None
+
+    def _check_bodies(self) -> None:
+        b, solid = self.bodies, self.solid_bodies()
+        if b is None:
+            if self.regions:
+                raise SceneError("regions", "regions choose the bodies of a materials.Bodies material; the material "
+                                            "is one")
+            if solid:
+                raise SceneError("material", f"the solid has bodies {list(solid)}: give each its material "
+                                             "(materials.Bodies, or [bodies.<name>] in a scene file)")
+            return
+        if solid is not None and self.regions:
+            raise SceneError("regions", f"the solid has bodies of its own ({', '.join(solid)}): regions are for a "
+                                        "solid of one piece")
+        names = solid if solid is not None else tuple(self.regions or ())
+        if not names:
+            raise SceneError("regions", f"bodies {list(b.names)} need regions: the solid's own bodies "
+                                        "(geometry.Solid(bodies=...)) or regions {name: Region, predicate or None}")
+        missing, extra = [n for n in b.names if n not in names], [n for n in names if n not in b.names]
+        where = "solid.bodies" if solid is not None else "regions"
+        if missing:
+            raise SceneError(f"bodies.{missing[0]}", f"body {missing[0]!r} has a material but no region ({where}: "
+                                                     f"{', '.join(names)})")
+        if extra:
+            raise SceneError(f"{where}.{extra[0]}", f"body {extra[0]!r} has no material (bodies: "
+                                                    f"{', '.join(b.names)})")
+        if self.regions:
+            rest = [k for k, v in self.regions.items() if v is None]
+            if len(rest) > 1:
+                raise SceneError(f"regions.{rest[1]}", f"bodies {rest} are all 'the rest' (None): at most one may be")
+            for k, v in self.regions.items():
+                if v is not None and not isinstance(v, Region) and not callable(v):
+                    raise SceneError(f"regions.{k}", f"expected a Region, a predicate or None, got {v!r:.60}")
+            for pair, c in b.contacts.items():
+                if not c.perfect and all(self.regions[n] is None or not hasattr(self.regions[n], "sdf")
+                                         for n in pair):
+                    raise SceneError("contacts", f"the contact between {pair[0]!r} and {pair[1]!r} needs its interface "
+                                                 "as a surface: give the bodies as the solid's own "
+                                                 "(geometry.Solid(bodies=...)), not as regions by position")
+
+    def body_regions(self) -> dict:
+        """``{body name: region}`` for the DEM (:func:`dem.join`): the solid's own (once per process), or the
+        scene's ``regions`` (a :class:`Region` as its predicate)."""
+        if "regions" not in self._cache:
+            if self.regions:
+                self._cache["regions"] = {k: (v.inside if isinstance(v, Region) else v)
+                                          for k, v in self.regions.items()}
+            else:
+                self._cache["regions"] = self.solid_object().regions(self.surface_h_m)
+        return self._cache["regions"]
 
     # -- checks that need no CAD kernel ----------------------------------------------------------------------
     def declared_faces(self) -> set | None:
@@ -808,6 +948,11 @@ class Scene(Case):
                                                        *self.measure.regions)]
         if self.joule is not None:
             out.append("temperature_rise_K@mean_weighted")
+        for (a, b), c in (self.bodies.contacts.items() if self.bodies is not None else ()):
+            if c.r_c_ohm_m2 > 0:
+                out.append(quantities.name("potential_jump_V", at=f"{a}|{b}"))
+            if self.joule is not None and self.joule.conduction and math.isfinite(c.h_c_W_m2K):
+                out.append(quantities.name("temperature_jump_K", at=f"{a}|{b}"))
         if self.measure.field:
             out += [quantities.name(f, at=norm) for f in self.fields for norm in ("field_L2", "field_max")]
         return tuple(out)
@@ -957,7 +1102,12 @@ class Scene(Case):
             d["title"] = self.title
         if self.description:
             d["description"] = self.description
-        d["material"] = _material_to(self.material)
+        if self.bodies is not None:
+            d["bodies"], contacts = _bodies_to(self.bodies, self.regions)
+            if contacts:
+                d["contacts"] = contacts
+        else:
+            d["material"] = _material_to(self.material)
         d["solid"] = solid_to_dict(self.solid)
         if self.surface_h_m is not None:
             d["solid"]["surface_h_m"] = self.surface_h_m
@@ -1006,10 +1156,17 @@ class Scene(Case):
     @classmethod
     def from_dict(cls, d: dict, folder=None) -> Scene:
         """A scene from plain tables (a parsed scene file); ``folder``: where relative paths start."""
-        table(d, "", ("name", "title", "description", "material", "solid", "electrodes", "joule", "measure",
-                      "sweep", "fem", "solver", "gap"), required=("name", "solid", "electrodes"))
+        table(d, "", ("name", "title", "description", "material", "bodies", "contacts", "solid", "electrodes",
+                      "joule", "measure", "sweep", "fem", "solver", "gap"), required=("name", "solid", "electrodes"))
+        if "bodies" in d and "material" in d:
+            raise SceneError("bodies", "give either material (one) or [bodies.<name>] tables (several), not both")
+        if "contacts" in d and "bodies" not in d:
+            raise SceneError("contacts", "contacts join bodies: give [bodies.<name>] tables")
+        material, regions = (_bodies(d["bodies"], d.get("contacts", [])) if "bodies" in d
+                             else (_material(d.get("material", "STEEL_304L")), None))
         name = name_of(d["name"], "name", "scene")
-        solid = table(d["solid"], "solid", ("builtin", "params", "step", "add", "cut", "faces", "surface_h_m"))
+        solid = table(d["solid"], "solid", ("builtin", "params", "step", "add", "cut", "faces", "surface_h_m",
+                                            "bodies"))
         el = table(d["electrodes"], "electrodes", tuple(d["electrodes"]) if isinstance(d["electrodes"], dict) else ())
         sweep = table(d.get("sweep", {}), "sweep", ("sizes", "seeds", "models"))
         sw = Sweep(**{k: (integers(v, f"sweep.{k}", 1 if k == "sizes" else 0) if k != "models" else
@@ -1017,7 +1174,7 @@ class Scene(Case):
                       for k, v in sweep.items()})
         if "models" in sweep and not sw.models:
             raise SceneError("sweep.models", f"expected at least one of {', '.join(dem.MODELS)}")
-        return cls(name=name, solid=solid_from_dict(solid, name), material=_material(d.get("material", "STEEL_304L")),
+        return cls(name=name, solid=solid_from_dict(solid, name), material=material, regions=regions,
                    electrodes={name_of(k, f"electrodes.{k}", "electrode"): _electrode(v, f"electrodes.{k}")
                                for k, v in el.items()},
                    joule=_joule(d["joule"]) if "joule" in d else None,

@@ -11,10 +11,24 @@ A scene file, every key in SI units (the unit in the key's name), defaults in br
                                            #   c = {T_K = [300, 800], values = [480, 560], outside = "refuse"}
                                            #   (piecewise linear; outside [refuse; clamp, linear])
 
+    [bodies.insert]                        # several bodies, each of its own material, in place of material:
+    material = "COPPER"                    #   a materials.MATERIALS name or a table as [material]
+    region = {box_m = [[...], [...]]}      #   a solid of one piece: the body by position (box_m or sphere;
+                                           #   none: the rest), a staircase interface in the FEM; a solid with
+                                           #   bodies of its own (builtin contact-bars, solid.bodies) takes none
+    [bodies.frame]
+    material = "STEEL_304L"
+    [[contacts]]                           # imperfect joints between bodies [none: perfect]
+    between = ["insert", "frame"]
+    r_c_ohm_m2 = 1e-8                      # [0] specific contact resistance
+    h_c_W_m2K = 2e4                        # [inf] thermal contact conductance
+
     [solid]                                # exactly one of builtin, step, add
     step = "bracket.step"                  # relative to this file; or builtin = "rod" (+ params = {...});
                                            # or add = [{box = {corner_m = [...], size_m = [...]}}, ...], cut = [...]
     surface_h_m = 1e-4                     # the DEM's triangulation of a CAD surface [cube root of volume / 20]
+    bodies = {insert = 2, frame = 1}       # a STEP file's volumes as the bodies (geometry.Solid.volumes() lists
+                                           # their tags); conformal FEM meshes, exact interfaces
     [solid.faces]                          # CAD solids: each face by surface tag(s) or a selector
     in = 12                                #   a surface tag (geometry.Solid.surfaces() lists them), or [12, 13]
     out = {x_m = 4e-3}                     #   the plane x = 4 mm; also y_m, z_m, point_m + normal, box_m

@@ -100,8 +100,10 @@ def solve_dem(scene, model: str, n: int, seed: int) -> DemPoint:
     """Pack, build, solve the network once; heat it when the scene declares Joule heating."""
     pot = {k: (e.face, e.potential_V) for k, e in scene.electrodes.items() if not e.driven}
     cur = {k: (e.face, e.current_A) for k, e in scene.electrodes.items() if e.driven}
+    bodies = scene.bodies
     p = pipeline.electrical(scene.solid_object(), model, n, seed, rho_start(scene), pot, gap=scene.gap,
-                            method=scene.solver, container=scene.container(), currents=cur)
+                            method=scene.solver, container=scene.container(), currents=cur, bodies=bodies,
+                            regions=scene.body_regions() if bodies is not None else None, T_K=_T0(scene))
     out = DemPoint(p)
     j = scene.joule
     if j is None:
@@ -120,10 +122,12 @@ def solve_dem(scene, model: str, n: int, seed: int) -> DemPoint:
         out.rise_K = out.thermal.temperature_K - j.T0_K
         p.stages_s["thermal"] = time.perf_counter() - t0
         return out
-    system = th.thermal_system(graph, scene.material, th.joule_sources(graph, p.solution, j.eta), fixed=fixed,
+    mat = point_material(scene, p)
+    lam = mat.constant("lam", "heat conduction") if (j.conduction and graph.layout is not None) else None
+    system = th.thermal_system(graph, mat, th.joule_sources(graph, p.solution, j.eta, lam), fixed=fixed,
                                conduction=j.conduction)
     l_min = float(domain.bond_length().min()) if len(domain.bonds) else None
-    bounds = th.step_bounds(system, l_min=l_min, material=scene.material)
+    bounds = th.step_bounds(system, l_min=l_min, material=mat)
     if not j.conduction:
         dt, every = j.t_end_s / RECORDS, 1  # exact in time: the step only samples
     else:
@@ -137,11 +141,22 @@ def solve_dem(scene, model: str, n: int, seed: int) -> DemPoint:
     return out
 
 
+def _T0(scene) -> float:
+    """The initial temperature [K] (293.15 K without Joule heating)."""
+    return scene.joule.T0_K if scene.joule is not None else 293.15
+
+
 def rho_start(scene) -> float:
-    """The resistivity of the first network solve [ohm m]: the law's at the initial temperature (293.15 K
-    without Joule heating)."""
-    T0 = scene.joule.T0_K if scene.joule is not None else 293.15
-    return float(scene.material.value("rho_e", T0))
+    """The resistivity of the first network solve [ohm m]: the law's at the initial temperature (NaN for a
+    scene of several bodies, whose elements take their own body's)."""
+    if scene.bodies is not None:
+        return math.nan
+    return float(scene.material.value("rho_e", _T0(scene)))
+
+
+def point_material(scene, p):
+    """The material of a DEM point's elements: one per element for several bodies, else the scene's."""
+    return p.material if p.material is not None else scene.material
 
 
 def _on_cells(graph, face: str) -> bool:
@@ -168,7 +183,7 @@ def _coupled(scene, p, fixed, convection) -> th.ThermalResult:
     else:  # the step as the uncoupled path takes it: dt_monotone for the explicit scheme, t_end / 20 otherwise
         dt = j.dt_s if j.dt_s is not None else (None if j.scheme == "explicit" and j.conduction else j.t_end_s / 20)
         kw = {"t_end_s": j.t_end_s, "dt_s": dt, "records": RECORDS}
-    res = th.simulate_coupled(graph, scene.material, pot, currents=drv, eta=j.eta, scheme=j.scheme,
+    res = th.simulate_coupled(graph, point_material(scene, p), pot, currents=drv, eta=j.eta, scheme=j.scheme,
                               conduction=j.conduction, fixed=fixed, convection=convection, T0_K=j.T0_K,
                               network_method=scene.solver, coupling_rtol=j.coupling_rtol, max_K=j.max_K,
                               on_runaway="stop", **kw)
@@ -245,8 +260,33 @@ def dem_rows(scene, point: DemPoint) -> list[dict]:
                  row(energy[1], float(res.boundary_J[-1])), row("energy_error", res.energy_error),
                  row("dt_eigen_s", res.bounds.dt_eigen_s)]
         rows += _coupling_rows(res)
+    rows += _contact_rows(scene, point)
     rows += [row("floating_elements", sol.n_floating), row("kcl_residual", sol.kcl_residual), row("rbar_m", rbar),
              *cad.geometry_rows(p.container), *p.stage_rows()]
+    return rows
+
+
+def _contact_rows(scene, point: DemPoint) -> list[dict]:
+    """Per interface between two bodies: its area as the network sees it, and where it is an imperfect joint,
+    the potential and temperature jumps across it and the contact's Joule power (:mod:`dem.bodies`)."""
+    graph, sol = point.p.graph, point.p.solution
+    layout = graph.layout
+    if layout is None:
+        return []
+    rows = [row(quantities.name("interface_area_m2", at=f"{a}|{b}"), v)
+            for (a, b), v in layout.interface_m2(graph.pairs).items()]
+    w = np.asarray(sol.branch_current_A, float)
+    power = w * w * layout.joint_ohm
+    for (a, b), v in layout.jump(graph.pairs, w, "electrical").items():
+        sel = layout.interfaces(graph.pairs)[(a, b)]
+        rows += [row(quantities.name("potential_jump_V", at=f"{a}|{b}"), v),
+                 row(quantities.name("contact_power_W", at=f"{a}|{b}"), float(power[sel].sum()))]
+    if point.thermal is not None and point.thermal.conduction:
+        T = point.thermal.temperature_K
+        flow = dem.bodies.heat_across(graph, T, point_material(scene, point.p).value("lam", T), sol,
+                                      scene.joule.eta)
+        rows += [row(quantities.name("temperature_jump_K", at=f"{a}|{b}"), v)
+                 for (a, b), v in layout.jump(graph.pairs, flow, "thermal").items()]
     return rows
 
 
@@ -309,7 +349,14 @@ def solve_fem(scene, order: int, h: float) -> FemPoint:
     path = solid.mesh(h, order=order, grading=grading)
     pot = {k: (e.face, e.potential_V) for k, e in scene.electrodes.items() if not e.driven}
     cur = {k: (e.face, e.current_A) for k, e in scene.electrodes.items() if e.driven}
-    cond = solve_conduction(path, rho_start(scene), pot, order=order, currents=cur or None)
+    mesh = path
+    if scene.regions:  # bodies by position: the mesh's elements by their centroids
+        from fem_reference import assign_regions, load_mesh
+
+        mesh = assign_regions(load_mesh(path), scene.body_regions())
+    bodies = scene.bodies
+    cond = solve_conduction(mesh, bodies if bodies is not None else rho_start(scene), pot, order=order,
+                            currents=cur or None)
     heat = None
     j = scene.joule
     if j is not None:
@@ -320,7 +367,7 @@ def solve_fem(scene, order: int, h: float) -> FemPoint:
             from fem_reference import ThermalRunaway, solve_coupled
 
             try:
-                heat = solve_coupled(path, scene.material, pot, currents=cur or None, order=order, t_end_s=t_end,
+                heat = solve_coupled(mesh, scene.material, pot, currents=cur or None, order=order, t_end_s=t_end,
                                      dt_s=dt, scheme=j.fem_scheme, eta=j.eta, T0_K=j.T0_K, fixed=fixed,
                                      convection=convection, max_K=j.max_K, on_runaway="stop")
                 cond = heat.cond
@@ -381,11 +428,29 @@ def fem_rows(scene, fp: FemPoint, profiles: bool) -> list[dict]:
         energy = ("heat_power_W", "heat_out_W") if steady else ("heat_stored_J", "heat_out_J")
         rows += [row(energy[0], heat.joule_J if steady else heat.stored_J), row(energy[1], heat.boundary_J),
                  row("energy_error", abs(heat.energy_imbalance))]
+    rows += _fem_contact_rows(scene, cond, heat)
     runaway = fp.runaway or getattr(heat, "runaway", None)
     if runaway is not None:
         rows += [row("runaway_t_s", runaway["t_s"]), row("runaway_T_K", runaway["T_K"])]
     for r in rows:
         r.update(n_elements=cond.ndofs, wall_s=fp.wall_s)
+    return rows
+
+
+def _fem_contact_rows(scene, cond, heat) -> list[dict]:
+    """The FEM's rows of :func:`_contact_rows`: the interfaces' areas, and the jumps across the imperfect ones."""
+    b = scene.bodies
+    if b is None:
+        return []
+    rows = []
+    for (a, c), area in getattr(cond, "interface_area_m2", {}).items():
+        rows.append(row(quantities.name("interface_area_m2", at=f"{a}|{c}"), area))
+        contact = b.contact(a, c)
+        if contact.r_c_ohm_m2 > 0:
+            rows += [row(quantities.name("potential_jump_V", at=f"{a}|{c}"), cond.jump_V(a, c)),
+                     row(quantities.name("contact_power_W", at=f"{a}|{c}"), cond.contact_power_W[(a, c)])]
+        if heat is not None and math.isfinite(contact.h_c_W_m2K):
+            rows.append(row(quantities.name("temperature_jump_K", at=f"{a}|{c}"), heat.jump_K(a, c)))
     return rows
 
 

@@ -44,9 +44,21 @@ def _declaration(scene) -> str:
     j = scene.joule
     physics = "electrical only (one network solve per point)" if j is None else _joule_text(scene)
     refs = ", ".join(f"{m} h = {1e3 * h:.3g} mm" for m, h in scene.references)
-    return "\n".join(["## The scene", "", f"- material: {scene.material.name}", f"- electrodes: {e}",
+    return "\n".join(["## The scene", "", f"- material: {_material_text(scene)}", f"- electrodes: {e}",
                       f"- physics: {physics}", f"- models: {', '.join(scene.models)}; sizes {list(scene.sizes)}; "
                       f"seeds {list(scene.seeds)}", f"- FEM reference meshes: {refs}", ""])
+
+
+def _material_text(scene) -> str:
+    """One material, or the bodies with theirs and the contacts between them."""
+    b = scene.bodies
+    if b is None:
+        return scene.material.name
+    how = "by position (regions)" if scene.regions else "the solid's own bodies"
+    bodies = "; ".join(f"{k}: {m.name}" for k, m in b.materials.items())
+    contacts = "; ".join(f"{a}|{c}: r_c {x.r_c_ohm_m2:g} ohm m^2, h_c {x.h_c_W_m2K:g} W/(m^2 K)"
+                         for (a, c), x in b.contacts.items())
+    return f"bodies ({how}) {bodies}" + (f"; contacts {contacts}" if contacts else "; perfect joints")
 
 
 def _joule_text(scene) -> str:
@@ -57,7 +69,8 @@ def _joule_text(scene) -> str:
     held = ", ".join(f"{k} at {v:g} K" for k, v in j.fixed_K.items())
     cooled = ", ".join(f"{k} (h {c.h_W_m2K:g} W/(m^2 K), T_inf {c.T_inf_K:g} K)" for k, c in j.convection.items())
     faces = "; ".join(x for x in (held and f"held faces {held}", cooled and f"cooled faces {cooled}") if x)
-    laws = ", ".join(scene.material.laws)
+    laws = ", ".join(scene.material.laws if scene.bodies is None else
+                     sorted({k for m in scene.bodies.materials.values() for k in m.laws}))
     return (f"Joule heating (eta {j.eta:g}), {when}, conduction {'on' if j.conduction else 'off'}; "
             + (faces or "every face insulated")
             + (f"; {laws} depending on temperature (the network re-solved as the body heats, runaway past "

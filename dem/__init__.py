@@ -9,7 +9,8 @@ two-point flux on the clipped radical tessellation); electrodes are chosen (:fun
 through the shared :mod:`solvers` layer; properties come as one :class:`materials.Material`.
 """
 
-from . import thermal
+from . import bodies, thermal
+from .bodies import Layout, join
 from .contacts import DEFAULT_GAP, detect_contacts
 from .containers import Box, Cylinder, Difference
 from .domain import Domain
@@ -21,6 +22,7 @@ from .packing import mean_radius, pack
 from .quality import quality
 from .surface import TriangleMesh
 
-__all__ = ["Box", "Cylinder", "DEFAULT_GAP", "Difference", "Domain", "FaceElectrode", "MODELS", "NetworkSolution",
-           "TransportGraph", "TriangleMesh", "build", "detect_contacts", "electrodes", "face_electrode", "face_patch",
-           "mean_radius", "on_face", "pack", "quality", "solve_network", "thermal", "where"]
+__all__ = ["Box", "Cylinder", "DEFAULT_GAP", "Difference", "Domain", "FaceElectrode", "Layout", "MODELS",
+           "NetworkSolution", "TransportGraph", "TriangleMesh", "bodies", "build", "detect_contacts", "electrodes",
+           "face_electrode", "face_patch", "join", "mean_radius", "on_face", "pack", "quality", "solve_network",
+           "thermal", "where"]

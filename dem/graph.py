@@ -10,7 +10,7 @@ thermal solves take any such graph.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -23,12 +23,15 @@ class TransportGraph:
     shape_m : (m,) ``S_ij / l_ij`` [m]; conductance = ``shape_m / rho_e`` [S], ``lambda * shape_m`` [W/K].
     volume_m3 : (n,) volume each element stands for, ``V_i / f_vi`` [m^3] (heat capacity / (rho_c c)).
     model : name of the model that built it.
+    layout : for a packing of several bodies, which body each element lies in and what each pair crosses
+        (:class:`dem.bodies.Layout`: the series law of two materials, the contacts); ``None``: one body.
     """
 
     pairs: np.ndarray
     shape_m: np.ndarray
     volume_m3: np.ndarray
     model: str
+    layout: object = None
 
     @property
     def n(self) -> int:
@@ -37,7 +40,8 @@ class TransportGraph:
     def without(self, broken) -> TransportGraph:
         """The graph with the pairs flagged in the boolean mask ``broken`` removed."""
         keep = ~np.asarray(broken, dtype=bool)
-        return TransportGraph(self.pairs[keep], self.shape_m[keep], self.volume_m3, self.model)
+        return replace(self, pairs=self.pairs[keep], shape_m=self.shape_m[keep],
+                       layout=None if self.layout is None else self.layout.select(keep))
 
     def after_breakage(self, alive) -> TransportGraph:
         """The graph once the domain's bonds flagged ``False`` in ``alive`` (one flag per bond) have broken.

@@ -47,6 +47,11 @@ from solvers import DIRECT_MAX_UNKNOWNS, LinearSolver, SolveResult
 
 from .electrodes import FaceElectrode
 
+#: an iterative solve whose Kirchhoff residual (the largest imbalance at a node over the largest branch
+#: current) exceeds this is continued at a 1e-3 tighter tolerance, down to ``RTOL_FLOOR``
+KCL_TARGET = 1e-6
+RTOL_FLOOR = 1e-13
+
 
 def incidence(n: int, pairs: np.ndarray) -> sp.csr_matrix:
     """Incidence matrix ``A (m, n)``: row k has -1 at ``pairs[k, 0]`` and +1 at ``pairs[k, 1]``."""
@@ -87,6 +92,9 @@ class NetworkSolution:
     electrode_potential_V: dict = field(default_factory=dict)
     #: the names of the current-driven electrodes
     driven: tuple = ()
+    #: (m, 3) the fractions of each branch's resistance in its first element's part, its contact and its second
+    #: element's part (None: one body, halves; several bodies: :func:`branch_parts`)
+    parts: np.ndarray | None = field(default=None, repr=False, compare=False)
 
 
 def _value(name, value, unit, what):
@@ -190,6 +198,8 @@ class ReducedSystem:
     #: every conductance's two ends as unknowns (``a_p``, ``a_q``, -1: imposed) and the potentials imposed there
     #: (``v_p``, ``v_q``): what :class:`Resolver` re-assembles ``Kff`` and ``rhs`` from for new conductances
     ends: tuple = None
+    #: (m, 3) the parts of each branch's resistance: first element's, contact, second element's (None: halves)
+    parts: np.ndarray | None = None
 
     @property
     def driven(self) -> np.ndarray:
@@ -220,10 +230,28 @@ def element_resistivity(rho_e, n: int) -> np.ndarray:
     return rho
 
 
-def branch_conductances(shape_m, pairs, rho) -> np.ndarray:
+def branch_conductances(shape_m, pairs, rho, layout=None) -> np.ndarray:
     """``S_ij / l_ij / rho_ij`` [S]; ``rho`` a number or one per element, a branch taking the mean of its two
-    elements' (its two half-cells in series, equal halves)."""
-    return shape_m / (rho if rho.ndim == 0 else 0.5 * (rho[pairs[:, 0]] + rho[pairs[:, 1]]))
+    elements' (its two half-cells in series, equal halves).  With a :class:`~dem.bodies.Layout` (several
+    bodies), the two parts of a branch are its ``split`` and the rest, in series with its contact
+    resistance: ``1 / ((t rho_i + (1 - t) rho_j) / shape + r_c / a_ij)`` (:mod:`dem.bodies`)."""
+    if layout is None:
+        return shape_m / (rho if rho.ndim == 0 else 0.5 * (rho[pairs[:, 0]] + rho[pairs[:, 1]]))
+    t = layout.split
+    rho_i, rho_j = (rho, rho) if rho.ndim == 0 else (rho[pairs[:, 0]], rho[pairs[:, 1]])
+    return 1.0 / ((t * rho_i + (1.0 - t) * rho_j) / shape_m + layout.joint_ohm)
+
+
+def branch_parts(shape_m, pairs, rho, layout=None) -> np.ndarray | None:
+    """``(m, 3)``: the fractions of each branch's resistance in its first element's part, its contact and its
+    second element's part (``None`` for one body: halves; :mod:`dem.bodies`), what the Joule heat of each part
+    is shared by (:func:`dem.thermal.joule_sources`)."""
+    if layout is None:
+        return None
+    t = layout.split
+    rho_i, rho_j = (rho, rho) if rho.ndim == 0 else (rho[pairs[:, 0]], rho[pairs[:, 1]])
+    parts = np.stack([t * rho_i / shape_m, layout.joint_ohm, (1.0 - t) * rho_j / shape_m], axis=1)
+    return parts / parts.sum(axis=1, keepdims=True)
 
 
 def face_conductances(face_s, face_i, rho) -> np.ndarray:
@@ -259,7 +287,8 @@ def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *, cu
     if f.shape != (n,) or not np.all(np.isfinite(f)):
         raise ValueError(f"injected_A must be a finite array of shape ({n},)")
     i, j = pairs[:, 0], pairs[:, 1]
-    c = branch_conductances(shape, pairs, rho_i)
+    layout = getattr(graph, "layout", None)
+    c = branch_conductances(shape, pairs, rho_i, layout)
     # clusters, a driven electrode joining the elements it holds or faces (its node: n + its index)
     held = np.nonzero(owner >= 0)[0]
     ei = np.concatenate([i, held, face_i])
@@ -318,7 +347,7 @@ def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *, cu
     rhs += np.bincount(a_p[one_p], a_c[one_p] * v_q[one_p], nu) + np.bincount(a_q[one_q], a_c[one_q] * v_p[one_q], nu)
     rhs[nf:] += values[n_pot:]
     return ReducedSystem(Kff, rhs, free, u, f, c, pairs, owner, names, values, label, is_floating, face_i, face_k,
-                         face_c, n_pot, pos, (a_p, a_q, v_p, v_q))
+                         face_c, n_pot, pos, (a_p, a_q, v_p, v_q), branch_parts(shape, pairs, rho_i, layout))
 
 
 def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, currents: dict | None = None,
@@ -370,6 +399,19 @@ def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, cur
         result = solver.solve(rs.rhs, x0=x0)
         x = result.x
         _scatter(rs, u, x)
+        out = _finish(rs, u.copy(), x[len(rs.free):], result, solver)
+        tight = solver.rtol
+        while out.kcl_residual > KCL_TARGET and solver.method != "direct" and tight > RTOL_FLOOR:
+            # the residual relative to the right-hand side hides a Kirchhoff imbalance where conductances span
+            # many decades (a near-open contact): continue from here at a tighter tolerance
+            tight = max(tight * 1e-3, RTOL_FLOOR)
+            more = solver.updated(rs.Kff, rtol=tight).solve(rs.rhs, x0=x)
+            result = replace(more, iterations=result.iterations + more.iterations,
+                             setup_s=result.setup_s, solve_s=result.solve_s + more.solve_s)
+            x = result.x
+            _scatter(rs, u, x)
+            out = _finish(rs, u.copy(), x[len(rs.free):], result, solver)
+        return out
     return _finish(rs, u, x[len(rs.free):], result, solver)
 
 
@@ -415,27 +457,28 @@ class Resolver:
         self._base += np.bincount(rs.pos[rs.pos >= 0], rs.f[rs.pos >= 0], nu)
         self._base[len(rs.free):] += rs.values[rs.n_potential:]
         self.shape = np.asarray(graph.shape_m, dtype=float)
+        self.layout = getattr(graph, "layout", None)
         self.face_s = rs.face_c.copy()  # at rho = 1: the face branches' geometric factors
         self.solver = None
         self.x = None  # the last solution: the next solve's initial guess
 
     def assemble(self, rho_e):
-        """``(Kff, rhs, c, face_c)`` at the resistivity ``rho_e`` (a number or one per element (n,))."""
+        """``(Kff, rhs, c, face_c, parts)`` at the resistivity ``rho_e`` (a number or one per element (n,))."""
         rs = self.rs
         rho = element_resistivity(rho_e, len(rs.u))
-        c = branch_conductances(self.shape, rs.pairs, rho)
+        c = branch_conductances(self.shape, rs.pairs, rho, self.layout)
         face_c = face_conductances(self.face_s, rs.face_i, rho)
         a_c = np.concatenate([c, face_c])
         nu = rs.Kff.shape[0]
         data = np.bincount(self._slot, self._sign * a_c[self._branch], len(self._indices))
         K = sp.csr_matrix((data, self._indices, self._indptr), shape=(nu, nu))
         rhs = self._base + np.bincount(self._rhs_rows, a_c[self._rhs_branch] * self._rhs_volts, nu)
-        return K, rhs, c, face_c
+        return K, rhs, c, face_c, branch_parts(self.shape, rs.pairs, rho, self.layout)
 
     def solve(self, rho_e) -> NetworkSolution:
         """The network at ``rho_e`` [ohm m] (a number or one per element)."""
-        K, rhs, c, face_c = self.assemble(rho_e)
-        rs = replace(self.rs, Kff=K, rhs=rhs, c=c, face_c=face_c)
+        K, rhs, c, face_c, parts = self.assemble(rho_e)
+        rs = replace(self.rs, Kff=K, rhs=rhs, c=c, face_c=face_c, parts=parts)
         u = rs.u.copy()
         result, x = None, np.zeros(0)
         if K.shape[0]:
@@ -483,7 +526,7 @@ def _finish(rs: ReducedSystem, u, x_driven, result, solver=None) -> NetworkSolut
     u[rs.floating] = np.nan
     return NetworkSolution(u, w, currents, resistance, kcl, int(rs.floating.sum()), rs.floating, result,
                            solver, rs.free, face_power, dict(zip(rs.names, map(float, volts), strict=True)),
-                           tuple(rs.names[k] for k in rs.driven))
+                           tuple(rs.names[k] for k in rs.driven), rs.parts)
 
 
 def _resistance(label, members, names, values, currents) -> float:

@@ -20,11 +20,22 @@ nonlinear solve, :func:`solve_coupled` (``solve_heat`` refuses them):
 >>> hot = solve_coupled(rod().mesh(0.5e-3), STEEL_304L_RHO_T, {"bottom": ("bottom", 0.0)},
 ...                     currents={"top": ("top", 50.0)}, t_end_s=0.01, dt_s=1e-3)
 
-Modules: ``mesh`` (MSH -> skfem, probes), ``conduction``, ``heat`` (transient and steady, held and convective
+Several bodies (one physical volume per body, or :func:`assign_regions`) of their own materials, and imperfect
+contacts between them (a specific contact resistance ``r_c``, a thermal contact conductance ``h_c``): give a
+:class:`materials.Bodies` in place of the resistivity / the material:
+
+>>> from materials import COPPER, Bodies, Contact
+>>> bodies = Bodies({"copper": COPPER, "steel": STEEL_304L}, {("copper", "steel"): Contact(1e-8, 1e5)})
+>>> res = solve_conduction(path, bodies, {"top": ("top", 1.0), "bottom": ("bottom", 0.0)}, order=2)
+>>> res.jump_V("copper", "steel"), res.contact_power_W, solve_heat(res, bodies).jump_K("copper", "steel")
+
+Modules: ``mesh`` (MSH -> skfem, probes, regions), ``bodies`` (regions, the split along imperfect joints),
+``conduction``, ``heat`` (transient and steady, held and convective
 surfaces), ``coupled`` (temperature-dependent properties, Picard iterations), ``refinement`` (observed order,
 Richardson extrapolation).
 """
 
+from .bodies import LINE_MESSAGE, BodyLayout, BodyMesh, assign_regions, split_bodies
 from .conduction import ConductionResult, solve_conduction
 from .coupled import CoupledResult, CouplingError, ThermalRunaway, solve_coupled
 from .heat import HeatResult, solve_heat
@@ -41,7 +52,7 @@ from .mesh import (
 )
 from .refinement import Refinement, fit_order, refinement_study
 
-__all__ = ["ConductionResult", "CoupledResult", "CouplingError", "FemMesh", "HeatResult", "Refinement",
-           "ThermalRunaway", "face_mean", "fit_order", "line_points", "load_field", "load_mesh", "point_values",
-           "quadrature", "refinement_study", "region_mean", "solve_conduction", "solve_coupled", "solve_heat",
-           "write_vtu"]
+__all__ = ["LINE_MESSAGE", "BodyLayout", "BodyMesh", "ConductionResult", "CoupledResult", "CouplingError", "FemMesh",
+           "HeatResult", "Refinement", "ThermalRunaway", "assign_regions", "face_mean", "fit_order", "line_points",
+           "load_field", "load_mesh", "point_values", "quadrature", "refinement_study", "region_mean",
+           "solve_conduction", "solve_coupled", "solve_heat", "split_bodies", "write_vtu"]

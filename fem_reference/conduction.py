@@ -11,6 +11,12 @@ current [A] flowing *into* the body through electrode ``e`` (positive at the sou
 solution this equals the exact discrete power balance ``sum_e V_e I_e = V^T K V`` and converges at twice
 the rate of the field (it is an energy), unlike a flux integral of ``grad V``.
 
+Several bodies: ``rho_e`` a :class:`materials.Bodies` (a material per region of the mesh, see
+:mod:`fem_reference.bodies`) gives a piecewise-constant conductivity, ``1 / rho_e`` of each body's material, and
+on each interface with a specific contact resistance ``r_c > 0`` [ohm m^2] a discontinuous potential, the
+traces coupled by ``(1 / r_c) int [V][v] dA`` (the interface conducts ``[V] / r_c`` per unit area and dissipates
+``[V]^2 / r_c``).  The reaction currents then include the contacts: ``R`` holds ``r_c / A`` in series.
+
 Example
 -------
 >>> from geometry import rod
@@ -30,14 +36,21 @@ import scipy.sparse as sp
 from skfem import Basis, BilinearForm, ElementTetP1, ElementTetP2
 from skfem.helpers import dot, grad
 
+from materials import Bodies
 from solvers import LinearSolver, SolveResult
 
+from .bodies import BodyLayout, expand, split_bodies, tie_matrix
 from .mesh import FemMesh, face_mean, line_points, load_mesh, point_values
 
 
 @BilinearForm
 def _laplace(u, v, _):
     return dot(grad(u), grad(v))
+
+
+@BilinearForm
+def _weighted_laplace(u, v, w):
+    return w["k"] * dot(grad(u), grad(v))
 
 
 def check_property(value, name: str, unit: str) -> float:
@@ -54,9 +67,9 @@ def check_property(value, name: str, unit: str) -> float:
 class ConductionResult:
     """Solution of a conduction problem; all values SI."""
 
-    fem: FemMesh
+    fem: FemMesh                          #: the mesh of the field (with bodies: split along imperfect joints)
     basis: Basis
-    rho_e: float                          #: electrical resistivity [ohm m]
+    rho_e: float                          #: electrical resistivity [ohm m] (varying: its volume mean)
     potentials: dict[str, float]          #: potential of each electrode [V]: imposed, or found (current-driven)
     potential_V: np.ndarray               #: nodal potential [V]
     electrode_current_A: dict[str, float]  #: current into the body through each electrode [A]
@@ -66,6 +79,18 @@ class ConductionResult:
     #: conductivity [S/m] at the quadrature points of ``basis`` ``(cells, points)`` where it varies (the state of
     #: a coupled solve, whose ``rho_e`` is then the volume mean of rho_e(T)); None: uniform, ``1 / rho_e``
     sigma_qp: np.ndarray | None = None
+    bodies: Bodies | None = None          #: the bodies and contacts (None: one resistivity)
+    #: Joule power of each imperfect electrical joint, ``int [V]^2 / r_c dA`` [W], keyed ``(a, b)`` as
+    #: ``Bodies.contacts`` (names sorted; every interface of the mesh, 0 where ``r_c = 0``)
+    contact_power_W: dict[tuple[str, str], float] = field(default_factory=dict)
+    interface_area_m2: dict[tuple[str, str], float] = field(default_factory=dict)  #: each interface's area [m^2]
+    layout: BodyLayout | None = None      #: the bodies on the basis (interfaces, ties), None without bodies
+
+    def jump_V(self, a: str, b: str) -> float:
+        """Area mean of ``V_a - V_b`` [V] over the interface of bodies ``a`` and ``b`` (0 where ``r_c = 0``)."""
+        if self.layout is None:
+            raise ValueError("jump_V: this conduction has no bodies (solve_conduction with a materials.Bodies)")
+        return self.layout.jump(a, b, self.potential_V, "jump_V")
 
     def face_mean(self, face: str | tuple) -> float:
         """Mean potential [V] over a physical surface (or several): ``int V dA / int dA``."""
@@ -123,8 +148,9 @@ class Electrodes:
     current-driven electrode (``P``: unknowns -> DOFs).
     """
 
-    def __init__(self, fem: FemMesh, basis: Basis, spec: dict, driven: dict):
-        self.dofs = {e: basis.get_dofs(np.concatenate([fem.facets(f) for f in faces])).all()
+    def __init__(self, fem: FemMesh, basis: Basis, spec: dict, driven: dict, rep: np.ndarray | None = None):
+        # rep: the tied DOFs' groups (one unknown each: copies of a split node where V is continuous)
+        self.dofs = {e: expand(rep, basis.get_dofs(np.concatenate([fem.facets(f) for f in faces])).all())
                      for e, (faces, _) in {**spec, **driven}.items()}
         self.imposed = {e: v for e, (_, v) in spec.items()}
         self.driven = {e: i for e, (_, i) in driven.items()}
@@ -141,11 +167,13 @@ class Electrodes:
         self.D = np.unique(np.concatenate([self.dofs[e] for e in spec]))
         lumped = np.concatenate([self.dofs[e] for e in driven]) if driven else np.zeros(0, dtype=np.int64)
         free = np.setdiff1d(np.arange(basis.N), np.concatenate([self.D, lumped]))
-        self.nf, nd = len(free), len(driven)
-        rows = np.concatenate([free, lumped])
-        cols = np.concatenate([np.arange(self.nf)]
+        Pf, self.nf = tie_matrix(rep, free, basis.N)
+        nd = len(driven)
+        rows = lumped
+        cols = np.concatenate([np.zeros(0, dtype=np.int64)]
                               + [np.full(len(self.dofs[e]), self.nf + k) for k, e in enumerate(driven)])
-        self.P = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(basis.N, self.nf + nd))
+        Pl = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(basis.N, self.nf + nd))
+        self.P = (sp.hstack([Pf, sp.csr_matrix((basis.N, nd))]) + Pl).tocsr()
 
     def system(self, K) -> tuple[sp.csr_matrix, np.ndarray]:
         """The reduced matrix and right-hand side for the conductance matrix ``K`` (N x N)."""
@@ -183,7 +211,20 @@ def drive(potentials: dict, currents: dict | None) -> tuple[dict, dict]:
     return spec, driven
 
 
-def solve_conduction(mesh: str | Path | FemMesh, rho_e: float, potentials: dict, order: int = 1,
+def body_resistivities(bodies: Bodies, by: str = "solve_conduction") -> list[float]:
+    """Each body's ``rho_e`` [ohm m] (in ``bodies.names`` order); a temperature law is refused."""
+    out = []
+    for b, m in bodies.materials.items():
+        m.require("rho_e", by=by)
+        if m.depends("rho_e"):
+            raise ValueError(f"{by}: body {b!r} (material {m.name!r}): rho_e depends on temperature, which {by} "
+                             "(constant properties) does not model: use fem_reference.solve_coupled, or "
+                             "material.at(T_K) for the properties frozen at one temperature")
+        out.append(check_property(m.rho_e, f"rho_e of body {b!r}", "ohm m"))
+    return out
+
+
+def solve_conduction(mesh: str | Path | FemMesh, rho_e: float | Bodies, potentials: dict, order: int = 1,
                      method: str = "auto", rtol: float = 1e-10, currents: dict | None = None) -> ConductionResult:
     """Solve steady conduction with Dirichlet electrodes, and current-driven ones.
 
@@ -192,7 +233,11 @@ def solve_conduction(mesh: str | Path | FemMesh, rho_e: float, potentials: dict,
     mesh
         A MSH file (e.g. from ``geometry.Solid.mesh``) or a loaded :class:`FemMesh` (coordinates in m).
     rho_e
-        Electrical resistivity [ohm m], finite and > 0.
+        Electrical resistivity [ohm m], finite and > 0; or a :class:`materials.Bodies`: a material (constant
+        ``rho_e``) per region of the mesh, and contacts.  Each body must be a region (physical volume) of the
+        mesh and each region a body.  Where a contact has ``r_c > 0`` the potential jumps across the interface
+        (see the module docstring); the result then has ``bodies``, ``contact_power_W``,
+        ``interface_area_m2`` and :meth:`ConductionResult.jump_V`, and its ``rho_e`` is the volume mean.
     potentials
         ``{electrode name: (physical surface name or tuple of names, potential [V])}``; at least one.
     order
@@ -208,16 +253,37 @@ def solve_conduction(mesh: str | Path | FemMesh, rho_e: float, potentials: dict,
     """
     t0 = time.perf_counter()
     fem = mesh if isinstance(mesh, FemMesh) else load_mesh(mesh)
-    rho_e = check_property(rho_e, "rho_e (electrical resistivity)", "ohm m")
+    bodies = rho_e if isinstance(rho_e, Bodies) else None
+    if bodies is not None:
+        rhos = body_resistivities(bodies)
+    else:
+        if isinstance(rho_e, bool) or not isinstance(rho_e, (int, float, np.integer, np.floating)):
+            raise ValueError(f"rho_e (electrical resistivity) must be a finite number > 0 (in ohm m) or a "
+                             f"materials.Bodies (a material per region of the mesh), got {rho_e!r:.80}")
+        rho_e = check_property(rho_e, "rho_e (electrical resistivity)", "ohm m")
     if order not in (1, 2):
         raise ValueError(f"order must be 1 or 2, got {order!r}")
     spec, driven = drive(potentials, currents)
+    layout, sigma_qp, rep = None, None, None
+    if bodies is not None:
+        bm = split_bodies(fem, bodies)
+        fem = bm.fem
     t1 = time.perf_counter()
     basis = Basis(fem.mesh, ElementTetP2() if order == 2 else ElementTetP1())
-    K = ((1.0 / rho_e) * _laplace.assemble(basis)).tocsr()
+    if bodies is None:
+        K = ((1.0 / rho_e) * _laplace.assemble(basis)).tocsr()
+    else:
+        layout = BodyLayout(bm, basis)
+        rho_t = layout.per_tet(rhos)
+        sigma_qp = np.ascontiguousarray(np.broadcast_to((1.0 / rho_t)[:, None], np.asarray(basis.dx).shape))
+        K = (_weighted_laplace.assemble(basis, k=sigma_qp)
+             + layout.coupling(lambda c: 1.0 / c.r_c_ohm_m2 if c.r_c_ohm_m2 > 0 else 0.0)).tocsr()
+        rep = layout.ties(lambda c: c.r_c_ohm_m2 == 0)
+        vol = np.asarray(basis.dx).sum(axis=1)
+        rho_e = float(np.sum(rho_t * vol) / vol.sum())
     t2 = time.perf_counter()
 
-    electrodes = Electrodes(fem, basis, spec, driven)
+    electrodes = Electrodes(fem, basis, spec, driven, rep)
     Kr, rhs = electrodes.system(K)
     solver = LinearSolver(Kr, method=method, rtol=rtol)
     result = solver.solve(rhs)
@@ -225,4 +291,11 @@ def solve_conduction(mesh: str | Path | FemMesh, rho_e: float, potentials: dict,
 
     V, values, currents = electrodes.solution(K, result.x)
     timings = {"load": t1 - t0, "assemble": t2 - t1, "solve": t3 - t2}
-    return ConductionResult(fem, basis, rho_e, values, V, currents, result, timings, tuple(driven))
+    extra = {}
+    if layout is not None:
+        power = {k: (itf.squared(V) / bodies.contact(*k).r_c_ohm_m2 if bodies.contact(*k).r_c_ohm_m2 > 0 else 0.0)
+                 for k, itf in layout.interfaces.items()}
+        extra = {"bodies": bodies, "contact_power_W": power, "layout": layout,
+                 "interface_area_m2": {k: itf.area_m2 for k, itf in layout.interfaces.items()}}
+    return ConductionResult(fem, basis, rho_e, values, V, currents, result, timings, tuple(driven),
+                            sigma_qp=sigma_qp, **extra)

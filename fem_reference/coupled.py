@@ -46,6 +46,14 @@ Runaway: when the temperature (nodes or quadrature points, of a step or of a Pic
 raises :class:`ThermalRunaway` (``t_s``, ``T_K``, ``reason``); ``"stop"`` returns the result up to the last good
 step with ``result.runaway`` filled (a steady solve has no good state to return: it always raises).
 
+Several bodies: ``material`` a :class:`materials.Bodies` (a material per region of the mesh, laws allowed,
+evaluated per element through :meth:`materials.Bodies.per_element`) and its contacts with constant ``r_c`` and
+``h_c``, as :func:`fem_reference.solve_conduction` and :func:`fem_reference.solve_heat` take them: the mesh split
+along the imperfect joints, ``(1 / r_c) int [V][v] dA`` in the electrical matrix, ``h_c int [T][v] dA`` in the
+thermal one, the copies tied where a field is continuous, and the contact heat ``eta [V]^2 / r_c`` (of the
+electrical state at ``T*``) released half to each side.  The result's ``cond`` has the bodies (``jump_V``) and the
+result ``jump_K``.
+
 Linear solves: a sequence of matrices that drift slowly.  ``method="auto"`` (default): up to
 :data:`solvers.DIRECT_MAX_UNKNOWNS` unknowns, a matrix is factorised and the factorisation is the
 preconditioner of CG on the next matrices (a handful of iterations while the properties change little;
@@ -66,9 +74,10 @@ import numpy as np
 from skfem import Basis, BilinearForm, ElementTetP1, ElementTetP2, LinearForm
 from skfem.helpers import dot, grad
 
-from materials import Material, OutOfRange, as_material
+from materials import Bodies, Material, OutOfRange, as_material
 from solvers import DIRECT_MAX_UNKNOWNS, METHODS, LinearSolver, SolverError
 
+from .bodies import BodyLayout, split_bodies
 from .conduction import ConductionResult, Electrodes, drive, electrode_faces, resistance
 from .heat import RiseField, check_eta, check_scheme, check_T0, thermal_boundary, time_steps
 from .mesh import FemMesh, load_mesh, probe_matrix
@@ -201,7 +210,8 @@ def _check_number(v, name: str, lo: float, hi: float, unit: str, integer: bool =
     return int(v) if integer else float(v)
 
 
-def solve_coupled(mesh: str | Path | FemMesh, material: Material, potentials: dict, *, currents: dict | None = None,
+def solve_coupled(mesh: str | Path | FemMesh, material: Material | Bodies, potentials: dict, *,
+                  currents: dict | None = None,
                   order: int = 1, t_end_s: float | None = None, dt_s: float | None = None,
                   scheme: str = "crank-nicolson", eta: float = 1.0, T0_K: float = 293.15, fixed: dict | None = None,
                   convection: dict | None = None, probes: dict | None = None, method: str = "auto",
@@ -214,7 +224,9 @@ def solve_coupled(mesh: str | Path | FemMesh, material: Material, potentials: di
     mesh
         A MSH file or a loaded :class:`FemMesh` [m].
     material
-        A :class:`materials.Material` with ``rho_e``, ``rho_c``, ``c``, ``lam``, numbers or temperature laws.
+        A :class:`materials.Material` with ``rho_e``, ``rho_c``, ``c``, ``lam``, numbers or temperature laws; or
+        a :class:`materials.Bodies` (each body a region of the mesh, each region a body; contacts with constant
+        ``r_c``, ``h_c``: see the module docstring).
     potentials, currents
         Electrodes as :func:`solve_conduction` takes them: ``{name: (surface(s), potential [V])}`` and
         current-driven equipotential electrodes ``{name: (surface(s), total current [A])}``.
@@ -242,7 +254,15 @@ def solve_coupled(mesh: str | Path | FemMesh, material: Material, potentials: di
     """
     t_start = time.perf_counter()
     fem = mesh if isinstance(mesh, FemMesh) else load_mesh(mesh)
-    material = as_material(material, "solve_coupled").require("rho_e", "rho_c", "c", "lam", by="solve_coupled")
+    bodies = material if isinstance(material, Bodies) else None
+    if bodies is not None:
+        for b, m in bodies.materials.items():
+            try:
+                m.require("rho_e", "rho_c", "c", "lam", by="solve_coupled")
+            except ValueError as exc:
+                raise ValueError(f"solve_coupled: body {b!r}: {exc}") from None
+    else:
+        material = as_material(material, "solve_coupled").require("rho_e", "rho_c", "c", "lam", by="solve_coupled")
     if order not in (1, 2) or isinstance(order, bool):
         raise ValueError(f"order must be 1 or 2, got {order!r}")
     spec, driven = drive(potentials, currents)
@@ -263,17 +283,37 @@ def solve_coupled(mesh: str | Path | FemMesh, material: Material, potentials: di
         raise ValueError(f"fixed: held temperatures must be absolute (>= 0 K) and <= max_K = {max_K:g} K, "
                          f"got {held_T}")
 
+    layout = rep_V = rep_T = None
+    if bodies is not None:
+        bm = split_bodies(fem, bodies, "solve_coupled")
+        fem = bm.fem
+        material = bodies.per_element(bm.body)
     basis = Basis(fem.mesh, ElementTetP2() if order == 2 else ElementTetP1())
-    electrodes = Electrodes(fem, basis, spec, driven)
-    bc = thermal_boundary(fem, basis, fixed, convection, T0)
+    dx = np.asarray(basis.dx)
+    if getattr(material, "n", dx.shape[0]) != dx.shape[0]:
+        raise ValueError(f"solve_coupled: a material per element must have one entry per tetrahedron "
+                         f"({dx.shape[0]}), got {material.n}")
+    C_V = C_T = None
+    if bodies is not None:
+        layout = BodyLayout(bm, basis)
+        rep_V = layout.ties(lambda k: k.r_c_ohm_m2 == 0)
+        rep_T = layout.ties(lambda k: math.isinf(k.h_c_W_m2K))
+        C_V = layout.coupling(lambda k: 1.0 / k.r_c_ohm_m2 if k.r_c_ohm_m2 > 0 else 0.0)
+        C_T = layout.coupling(lambda k: k.h_c_W_m2K)
+    electrodes = Electrodes(fem, basis, spec, driven, rep_V)
+    bc = thermal_boundary(fem, basis, fixed, convection, T0, rep_T)
     if steps is None and not bc.closed:
         raise ValueError("steady state (t_end_s=None) needs a held surface (fixed) or a convective one with "
                          "h > 0 (convection): with every surface adiabatic it has no solution")
-    D, F = bc.D, bc.F
-    u_D = bc.u0[D]
+    D = bc.D
+    Pf = bc.free_map()
+    counts = np.asarray(Pf.sum(axis=0)).ravel()
+
+    def free(u):  # the unknowns of a nodal field (the mean over a tied group: all equal)
+        return (Pf.T @ u) / counts
+
     names = list(probes or {})
     Pr = probe_matrix(basis, np.reshape([probes[k] for k in names], (-1, 3))).tocsr() if names else None
-    dx = np.asarray(basis.dx)
     w_vol = _weighted_load.assemble(basis, k=np.ones_like(dx))  # int phi_i: volume means
     volume = float(w_vol.sum())
     coupled = material.temperature_dependent
@@ -296,6 +336,9 @@ def solve_coupled(mesh: str | Path | FemMesh, material: Material, potentials: di
                  for n in ("rho_e", "rho_c", "c", "lam")}
         except OutOfRange as exc:
             raise _Runaway(T_max, str(exc)) from None
+        for n, v in p.items():  # one value per element (bodies): at each quadrature point
+            if np.ndim(v) == 1:
+                p[n] = np.broadcast_to(np.asarray(v)[:, None], dx.shape)
         p["T_max"] = T_max
         return p
 
@@ -304,8 +347,11 @@ def solve_coupled(mesh: str | Path | FemMesh, material: Material, potentials: di
         if constant and kind in cache:
             return cache[kind]
         form = _weighted_mass if kind == "M" else _weighted_laplace
-        k = coef if np.ndim(coef) else np.full(dx.shape, coef)
+        k = np.ascontiguousarray(coef) if np.ndim(coef) else np.full(dx.shape, coef)
         K = form.assemble(basis, k=k).tocsr()
+        extra = {"K": C_V, "A": C_T}.get(kind)
+        if extra is not None and extra.nnz:  # the contacts' interface terms
+            K = (K + extra).tocsr()
         if constant:
             cache[kind] = K
         clock["assemble"] += time.perf_counter() - t
@@ -338,6 +384,8 @@ def solve_coupled(mesh: str | Path | FemMesh, material: Material, potentials: di
         g = basis.interpolate(V).grad
         k = eta * sig * (g[0] ** 2 + g[1] ** 2 + g[2] ** 2)
         q = _weighted_load.assemble(basis, k=k)
+        if layout is not None:  # the contacts' Joule heat, half to each side
+            q = q + layout.contact_load(V, eta)[0]
         clock["assemble"] += time.perf_counter() - t
         if not dep["rho_e"]:
             cache["q"] = q
@@ -350,12 +398,13 @@ def solve_coupled(mesh: str | Path | FemMesh, material: Material, potentials: di
         return cache["S"]
 
     def heat_system(S, M=None, dt=None):
-        """The left-hand matrix and its F/F, F/D blocks, kept while the matrices do not change."""
+        """The left-hand matrix, its reduction to the unknowns and ``P^T L u0``, kept while the matrices do not
+        change."""
         of = cache.get("L_of")
         if of is not None and of[0] is S and of[1] is M:
             return cache["L"]
         L = (S if M is None else (M / dt + theta * S)).tocsr()
-        cache["L_of"], cache["L"] = (S, M), (L, L[F][:, F].tocsr(), L[F][:, D])
+        cache["L_of"], cache["L"] = (S, M), (L, (Pf.T @ L @ Pf).tocsr(), Pf.T @ (L @ bc.u0))
         return cache["L"]
 
     def tolerance(u_new, u_ref):
@@ -373,11 +422,10 @@ def solve_coupled(mesh: str | Path | FemMesh, material: Material, potentials: di
             q = source(p_k, st_k)
             M = matrix("M", p_k["rho_c"] * p_k["c"], not (dep["rho_c"] or dep["c"]))
             S = stiffness(p_k)
-            L, L_FF, L_FD = heat_system(S, M, dt)
+            L, L_r, Lu0 = heat_system(S, M, dt)
             rhs = (M @ u) / dt - (1.0 - theta) * (S @ u) + q + bc.b
             t = time.perf_counter()
-            u_new = u_k.copy()
-            u_new[F] = hsolve.solve(L_FF, rhs[F] - L_FD @ u_D, x0=u_k[F]).x
+            u_new = bc.u0 + Pf @ hsolve.solve(L_r, Pf.T @ rhs - Lu0, x0=free(u_k)).x
             clock["heat"] += time.perf_counter() - t
             T_hi = T0 + float(u_new.max()) if np.all(np.isfinite(u_new)) else math.inf
             if not math.isfinite(T_hi):
@@ -430,11 +478,10 @@ def solve_coupled(mesh: str | Path | FemMesh, material: Material, potentials: di
             k += 1
             q = source(p, state)
             S = stiffness(p)
-            L, L_FF, L_FD = heat_system(S)
+            L, L_r, Lu0 = heat_system(S)
             rhs = q + bc.b
             t = time.perf_counter()
-            u_new = u.copy()
-            u_new[F] = hsolve.solve(L_FF, rhs[F] - L_FD @ u_D, x0=u[F]).x
+            u_new = bc.u0 + Pf @ hsolve.solve(L_r, Pf.T @ rhs - Lu0, x0=free(u)).x
             clock["heat"] += time.perf_counter() - t
             delta = float(np.abs(u_new - u).max())
             converged = not coupled or delta <= tolerance(u_new, bc.u0)
@@ -468,7 +515,7 @@ def solve_coupled(mesh: str | Path | FemMesh, material: Material, potentials: di
         for n in range(nsteps):
             t_new = t_end if n == nsteps - 1 else (n + 1) * dt
             u_k = u.copy() if u_prev is None else 2 * u - u_prev
-            u_k[D] = u_D
+            u_k[D] = bc.u0[D]
             accepted = False
             try:
                 u_new, k, q, M, S, L, x_el = picard_step(u, u_k, t_new, dt, state[4].x)
@@ -496,9 +543,16 @@ def solve_coupled(mesh: str | Path | FemMesh, material: Material, potentials: di
 
     V, pots, curs, sig, result = state
     rho = p["rho_e"]
-    rho_mean = float(np.sum(rho * dx) / dx.sum()) if dep["rho_e"] else float(rho)
+    rho_mean = float(np.sum(rho * dx) / dx.sum()) if np.ndim(rho) else float(rho)
+    extra = {}
+    if layout is not None:
+        extra = {"bodies": bodies, "layout": layout,
+                 "contact_power_W": {k: (itf.squared(V) / bodies.contact(*k).r_c_ohm_m2
+                                         if bodies.contact(*k).r_c_ohm_m2 > 0 else 0.0)
+                                     for k, itf in layout.interfaces.items()},
+                 "interface_area_m2": {k: itf.area_m2 for k, itf in layout.interfaces.items()}}
     cond = ConductionResult(fem, basis, rho_mean, pots, V, curs, result, {}, tuple(driven),
-                            sigma_qp=sig if dep["rho_e"] else None)
+                            sigma_qp=np.ascontiguousarray(sig) if np.ndim(sig) else None, **extra)
     resistance_hist = None
     if len({v[0] for v in pot_hist.values()}) == 2:
         resistance_hist = np.array([resistance({e: v[i] for e, v in pot_hist.items()},

@@ -23,6 +23,14 @@ and since ``A 1 = 0`` an adiabatic body stores exactly ``eta P t`` (to the solve
 balance checks the solve, not the discretisation.  The boundary term is the reaction at fixed DOFs plus the
 heat convected away, ``sum_n dt (1^T R T^{n+theta} - 1^T b)`` (``dt h int (T^{n+theta} - T_inf) dA``).
 
+Several bodies (``material`` a :class:`materials.Bodies`, normally the one the conduction was solved with):
+``rho_c``, ``c``, ``lam`` per body (constant), and on each interface whose thermal contact conductance ``h_c``
+is finite a discontinuous temperature, the traces coupled by ``h_c int [T][v] dA`` (where ``h_c = inf`` the
+copies of the split mesh are tied: one unknown each).  The Joule source adds the contact heat of each imperfect
+electrical joint, ``eta [V]^2 / r_c`` per unit area, released half to each side's trace (where the temperature
+is continuous both halves land on the same DOFs); ``contact_heat_W`` is its total and ``joule_J`` includes it,
+so that the energy balance still closes.  ``jump_K(a, b)`` is the area-mean ``T_a - T_b`` of an interface.
+
 Steady mode (``t_end_s=None``): ``(A + R) T = q + b`` solved once, with the held surfaces; it needs a held
 surface or a convective one with ``h > 0`` (else the problem is singular).  The result has ``steady=True``,
 empty ``times_s``, ``mean_rise_K`` and the probe arrays of length 1 (the steady values), and its energies are
@@ -40,9 +48,10 @@ import scipy.sparse as sp
 from skfem import BilinearForm, FacetBasis, LinearForm
 from skfem.helpers import dot, grad
 
-from materials import Material, as_material
+from materials import Bodies, Material, as_material
 from solvers import LinearSolver
 
+from .bodies import expand, tie_matrix
 from .conduction import ConductionResult, check_property, electrode_faces
 from .mesh import FemMesh, face_mean, line_points, point_values, probe_matrix
 
@@ -68,6 +77,16 @@ def _joule(v, w):
 @LinearForm
 def _weighted_joule(v, w):
     return w["sig"] * dot(w["gV"].grad, w["gV"].grad) * v
+
+
+@BilinearForm
+def _weighted_mass(u, v, w):
+    return w["k"] * u * v
+
+
+@BilinearForm
+def _weighted_stiffness(u, v, w):
+    return w["k"] * dot(grad(u), grad(v))
 
 
 @LinearForm
@@ -102,6 +121,13 @@ class RiseField:
         x = line_points(p0, p1, n)
         return np.linalg.norm(x - x[0], axis=1), self.probe(x)
 
+    def jump_K(self, a: str, b: str) -> float:
+        """Area mean of ``T_a - T_b`` [K] over the interface of bodies ``a`` and ``b`` at the final time (the steady
+        state when steady; 0 where ``h_c = inf``)."""
+        if self.cond.layout is None:
+            raise ValueError("jump_K: this solution has no bodies (solve_conduction with a materials.Bodies)")
+        return self.cond.layout.jump(a, b, self.rise_K, "jump_K")
+
 
 @dataclass
 class HeatResult(RiseField):
@@ -122,6 +148,7 @@ class HeatResult(RiseField):
     timings_s: dict[str, float] = field(default_factory=dict)
     steady: bool = False               #: the steady solution (``t_end_s=None``)
     convected_J: float = 0.0           #: the part of ``boundary_J`` that left by convection [J] (steady: W)
+    contact_heat_W: float = 0.0        #: Joule power of the imperfect electrical joints [W] (in ``joule_J``)
 
 
 def check_T0(T0_K) -> float:
@@ -189,17 +216,23 @@ class ThermalBoundary:
     """The thermal boundary conditions on a basis, as the heat solves use them (rise above ``T0``).
 
     ``D``: the held DOFs, ``u0``: the rise with the held values on ``D`` (0 elsewhere); ``R``, ``b``: the Robin
-    matrix and right-hand side (zero without convection); ``area_m2``: each convection entry's area."""
+    matrix and right-hand side (zero without convection); ``area_m2``: each convection entry's area; ``rep``: the
+    groups of tied DOFs (copies of a split node where the temperature is continuous), None without."""
 
     D: np.ndarray
     u0: np.ndarray
     R: sp.csr_matrix
     b: np.ndarray
     area_m2: dict[str, float]
+    rep: np.ndarray | None = None
 
     @property
     def F(self) -> np.ndarray:
         return np.setdiff1d(np.arange(len(self.u0)), self.D)
+
+    def free_map(self) -> sp.csr_matrix:
+        """``P`` (N x n): the unknowns (the free DOFs, one per tied group) -> the DOFs; ``u = u0 + P x``."""
+        return tie_matrix(self.rep, self.F, len(self.u0))[0]
 
     @property
     def closed(self) -> bool:
@@ -208,8 +241,9 @@ class ThermalBoundary:
 
 
 def thermal_boundary(fem: FemMesh, basis, fixed: dict | None, convection: dict | None,
-                     T0_K: float) -> ThermalBoundary:
-    """Check ``fixed`` (``{name: (surface(s), T [K])}``) and ``convection`` and assemble them on ``basis``."""
+                     T0_K: float, rep: np.ndarray | None = None) -> ThermalBoundary:
+    """Check ``fixed`` (``{name: (surface(s), T [K])}``) and ``convection`` and assemble them on ``basis``;
+    ``rep``: the groups of tied DOFs (a held DOF holds its group)."""
     held = electrode_faces(fixed, "fixed") if fixed else {}
     conv = convection_faces(convection) if convection is not None else {}
     held_faces = {f: n for n, (faces, _) in held.items() for f in faces}
@@ -221,7 +255,7 @@ def thermal_boundary(fem: FemMesh, basis, fixed: dict | None, convection: dict |
     u0 = np.zeros(basis.N)
     D = [np.zeros(0, dtype=np.int64)]
     for _name, (faces, value) in held.items():
-        d = basis.get_dofs(np.concatenate([fem.facets(f) for f in faces])).all()
+        d = expand(rep, basis.get_dofs(np.concatenate([fem.facets(f) for f in faces])).all())
         u0[d] = value - T0_K
         D.append(d)
     R = sp.csr_matrix((basis.N, basis.N))
@@ -234,7 +268,7 @@ def thermal_boundary(fem: FemMesh, basis, fixed: dict | None, convection: dict |
         if h > 0:
             R = R + h * _mass.assemble(fb).tocsr()
             b += h * (T_inf - T0_K) * phi
-    return ThermalBoundary(np.unique(np.concatenate(D)), u0, R.tocsr(), b, area)
+    return ThermalBoundary(np.unique(np.concatenate(D)), u0, R.tocsr(), b, area, rep)
 
 
 def constant_properties(material: Material, names, by: str) -> list[float]:
@@ -247,7 +281,43 @@ def constant_properties(material: Material, names, by: str) -> list[float]:
     return [material.constant(n, by) for n in names]
 
 
-def solve_heat(cond: ConductionResult, material: Material, *, t_end_s: float | None = None,
+def heat_properties(cond: ConductionResult, material, names, by: str = "solve_heat"):
+    """``(values, thermal bodies)``: each property of ``names`` as a number (one material) or ``(n_tets,)`` (a
+    material per body or per element), and the :class:`materials.Bodies` whose thermal contacts apply (None
+    without bodies).  A Bodies must be the conduction's bodies; a single material with a conduction of bodies
+    is every body's material, the contacts those of the conduction."""
+    layout = cond.layout
+    if isinstance(material, Bodies):
+        if layout is None:
+            raise ValueError(f"{by}: material is a materials.Bodies ({', '.join(material.names)}), but the "
+                             "conduction was solved with one resistivity: give the same Bodies to solve_conduction")
+        layout.check_thermal(material, by)
+        for b, m in material.materials.items():
+            try:
+                as_material(m, f"{by}: body {b!r}").require(*names, by=by)
+            except ValueError as exc:
+                raise ValueError(f"{by}: body {b!r}: {exc}") from None
+        per_body = [constant_properties(material.materials[b], names, by) for b in layout.bodies.names]
+        return [layout.per_tet([v[k] for v in per_body]) for k in range(len(names))], material
+    material = as_material(material, by).require(*names, by=by)
+    values = constant_properties(material, names, by)
+    nt = cond.fem.mesh.t.shape[1]
+    for n, v in zip(names, values, strict=True):
+        if np.ndim(v) and np.shape(v) != (nt,):
+            raise ValueError(f"{by}: a material per element must give one {n} per tetrahedron ({nt}), got shape "
+                             f"{np.shape(v)}")
+    return values, (cond.bodies if layout is not None else None)
+
+
+def _form(form, weighted, basis, coefficient):
+    """``coefficient * form`` for a number, the weighted form for one value per tetrahedron."""
+    if np.ndim(coefficient):
+        k = np.ascontiguousarray(np.broadcast_to(np.asarray(coefficient, float)[:, None], np.asarray(basis.dx).shape))
+        return weighted.assemble(basis, k=k).tocsr()
+    return (coefficient * form.assemble(basis)).tocsr()
+
+
+def solve_heat(cond: ConductionResult, material: Material | Bodies, *, t_end_s: float | None = None,
                dt_s: float | None = None, eta: float = 1.0, scheme: str = "crank-nicolson", T0_K: float = 293.15,
                fixed: dict | None = None, probes: dict[str, np.ndarray] | None = None, method: str = "auto",
                rtol: float = 1e-12, conduction: bool = True, convection: dict | None = None) -> HeatResult:
@@ -259,12 +329,16 @@ def solve_heat(cond: ConductionResult, material: Material, *, t_end_s: float | N
         The electrical solution (mesh, basis, rho_e, potential).
     material
         A :class:`materials.Material` with constant ``rho_c`` [kg/m^3], ``c`` [J/(kg K)], ``lam`` [W/(m K)]
-        (one with a temperature law is refused: see :func:`fem_reference.solve_coupled`).
+        (one with a temperature law is refused: see :func:`fem_reference.solve_coupled`); or a
+        :class:`materials.Bodies`, the bodies of the conduction (the same names; normally the same object):
+        the properties per body and the thermal contacts ``h_c`` (see the module docstring; the contact heat
+        follows the conduction's ``r_c``).  A single material on a conduction of bodies is every body's, with the
+        conduction's contacts.
     t_end_s, dt_s
         End time and time step [s], both > 0; the step is adjusted down to ``t_end / ceil(t_end / dt)``.
         Both None: the steady state (see the module docstring for what the result then holds).
     eta
-        Joule efficiency in [0, 1].
+        Joule efficiency in [0, 1] (of the bulk and of the contacts).
     scheme
         ``"backward-euler"`` or ``"crank-nicolson"``.
     T0_K
@@ -288,12 +362,11 @@ def solve_heat(cond: ConductionResult, material: Material, *, t_end_s: float | N
     if not isinstance(conduction, (bool, np.bool_)):
         raise ValueError(f"conduction must be True or False, got {conduction!r}")
     names_needed = ("rho_c", "c", *(("lam",) if conduction else ()))
-    material = as_material(material, "solve_heat").require(*names_needed, by="solve_heat")
+    (rho_c, c, *rest), thermal = heat_properties(cond, material, names_needed)
     if fixed and not conduction:
         raise ValueError("fixed: held surfaces exchange heat by conduction only; with conduction=False give none")
     if convection and not conduction:
         raise ValueError("convection: convective surfaces need conduction; with conduction=False give none")
-    rho_c, c, *rest = constant_properties(material, names_needed, "solve_heat")
     lam = rest[0] if conduction else None
     steps = time_steps(t_end_s, dt_s)
     if steps is None and not conduction:
@@ -304,31 +377,47 @@ def solve_heat(cond: ConductionResult, material: Material, *, t_end_s: float | N
     theta = check_scheme(scheme)
 
     basis = cond.basis
-    bc = thermal_boundary(cond.fem, basis, fixed, convection, T0)
+    layout = cond.layout
+    rep = None
+    if layout is not None:  # the copies of the split nodes: tied where h_c = inf (or without conduction)
+        rep = layout.ties(lambda k: np.isinf(k.h_c_W_m2K) or not conduction, thermal)
+    bc = thermal_boundary(cond.fem, basis, fixed, convection, T0, rep)
     if steps is None and not bc.closed:
         raise ValueError("steady state (t_end_s=None) needs a held surface (fixed) or a convective one with "
                          "h > 0 (convection): with every surface adiabatic it has no solution")
-    M = (rho_c * c) * _mass.assemble(basis).tocsr()
-    A = lam * _stiffness.assemble(basis).tocsr() if conduction else sp.csr_matrix((basis.N, basis.N))
-    S = (A + bc.R).tocsr()  # conduction + convection
+    M = _form(_mass, _weighted_mass, basis, rho_c * c)
+    A = _form(_stiffness, _weighted_stiffness, basis, lam) if conduction else sp.csr_matrix((basis.N, basis.N))
+    if layout is not None and conduction:
+        A = (A + layout.coupling(lambda k: k.h_c_W_m2K, thermal)).tocsr()
+    S = (A + bc.R).tocsr()  # conduction + contacts + convection
     gV = basis.interpolate(cond.potential_V)
     if cond.sigma_qp is None:
         q = eta * (1.0 / cond.rho_e) * _joule.assemble(basis, gV=gV)
-    else:  # a conductivity that varies (the state of a coupled solve)
+    else:  # a conductivity that varies (bodies, or the state of a coupled solve)
         q = eta * _weighted_joule.assemble(basis, gV=gV, sig=cond.sigma_qp)
+    contact_W = 0.0
+    if layout is not None:
+        q_c, contact_W = layout.contact_load(cond.potential_V, eta)
+        q = q + q_c
     rhs0 = q + bc.b
     T = bc.u0.copy()  # the rise above T0
-    D, F = bc.D, bc.F
+    D = bc.D
+    Pf = bc.free_map()
+    counts = np.asarray(Pf.sum(axis=0)).ravel()
+
+    def free(u):  # the unknowns of a nodal field (the mean over a tied group: all equal)
+        return (Pf.T @ u) / counts
+
     names = list(probes or {})
     P = probe_matrix(basis, np.reshape([probes[k] for k in names], (-1, 3))).tocsr() if names else None
     ones_M = M.T @ np.ones(basis.N)  # row sums: stored energy = ones_M . T
     heat_capacity = ones_M.sum()     # rho_c c Vol [J/K]
 
     if steps is None:
-        solver = LinearSolver(S[F][:, F], method=method, rtol=rtol)
+        solver = LinearSolver((Pf.T @ S @ Pf).tocsr(), method=method, rtol=rtol)
         t1 = time.perf_counter()
-        step = solver.solve(rhs0[F] - S[F][:, D] @ T[D])
-        T[F] = step.x
+        step = solver.solve(Pf.T @ (rhs0 - S @ bc.u0))
+        T = bc.u0 + Pf @ step.x
         r = S @ T - rhs0                  # the reaction: zero on the free DOFs (to the solver tolerance)
         convected = float((bc.R @ T).sum() - bc.b.sum())
         out = convected - float(r[D].sum())
@@ -337,13 +426,15 @@ def solve_heat(cond: ConductionResult, material: Material, *, t_end_s: float | N
                           {k: np.array([v]) for k, v in zip(names, P @ T if names else (), strict=True)},
                           float(q.sum()), 0.0, out,
                           {"method": solver.method, "max_iterations": step.iterations, "max_residual": step.residual},
-                          {"setup": t1 - t0, "steps": t2 - t1}, steady=True, convected_J=convected)
+                          {"setup": t1 - t0, "steps": t2 - t1}, steady=True, convected_J=convected,
+                          contact_heat_W=contact_W)
 
     t_end, dt, nsteps = steps
     L = (M / dt + theta * S).tocsr()
     Rm = (M / dt - (1.0 - theta) * S).tocsr()
-    solver = LinearSolver(L[F][:, F], method=method, rtol=rtol)
-    L_FD, L_D, R_D = L[F][:, D], L[D], Rm[D]
+    solver = LinearSolver((Pf.T @ L @ Pf).tocsr(), method=method, rtol=rtol)
+    L_u0 = L @ bc.u0
+    L_D, R_D = L[D], Rm[D]
     ones_R = bc.R.T @ np.ones(basis.N)  # convected power = ones_R . T - sum(b)
     t1 = time.perf_counter()
 
@@ -355,8 +446,8 @@ def solve_heat(cond: ConductionResult, material: Material, *, t_end_s: float | N
     for _ in range(nsteps):
         b = Rm @ T + rhs0
         T_old = T.copy()
-        step = solver.solve(b[F] - L_FD @ T[D], x0=T[F])
-        T[F] = step.x
+        step = solver.solve(Pf.T @ (b - L_u0), x0=free(T))
+        T = bc.u0 + Pf @ step.x
         if len(D):
             out_J -= dt * float((L_D @ T - R_D @ T_old - rhs0[D]).sum())
         if bc.R.nnz:
@@ -371,4 +462,4 @@ def solve_heat(cond: ConductionResult, material: Material, *, t_end_s: float | N
                       {k: np.array([h[i] for h in hist]) for i, k in enumerate(names)},
                       float(q.sum()) * t_end, float(ones_M @ T) - stored0, out_J + conv_J,
                       {"method": solver.method, "max_iterations": its, "max_residual": res},
-                      {"setup": t1 - t0, "steps": t2 - t1}, convected_J=conv_J)
+                      {"setup": t1 - t0, "steps": t2 - t1}, convected_J=conv_J, contact_heat_W=contact_W)

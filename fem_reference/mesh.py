@@ -2,7 +2,9 @@
 
 :func:`load_mesh` reads a MSH file written by ``geometry.Solid.mesh`` (through meshio, no gmsh
 here) and returns a :class:`FemMesh`: a ``MeshTet1`` (4-node tetrahedra) or ``MeshTet2`` (10-node,
-curved, isoparametric) with the facets of each physical surface.  Coordinates are in metres.
+curved, isoparametric) with the facets of each physical surface and the tetrahedra of each physical volume
+(its regions: one per body of a multi-material solid, see :mod:`fem_reference.bodies`).  Coordinates are in
+metres.
 
 :func:`point_values` evaluates a finite-element field at arbitrary points, boundary points included:
 the containing element is found among the nearest ones by barycentric coordinates (with a tolerance of
@@ -34,11 +36,19 @@ class FemMesh:
         Physical surface name -> facet indices of ``mesh``.
     path
         The file it came from.
+    regions
+        Physical volume name -> tetrahedron indices of ``mesh`` (a body each); every tetrahedron lies in exactly
+        one region.  A mesh without physical volumes (or ``None`` given) has one region, ``"domain"``: all.
     """
 
     mesh: MeshTet1
     boundaries: dict[str, np.ndarray]
     path: Path | None = None
+    regions: dict[str, np.ndarray] | None = None
+
+    def __post_init__(self):
+        if self.regions is None:
+            self.regions = {"domain": np.arange(self.mesh.t.shape[1], dtype=np.int64)}
 
     @property
     def curved(self) -> bool:
@@ -74,7 +84,9 @@ def load_mesh(path: str | Path) -> FemMesh:
     Returns
     -------
     FemMesh
-        ``MeshTet2`` when the file holds 10-node tetrahedra, else ``MeshTet1``.
+        ``MeshTet2`` when the file holds 10-node tetrahedra, else ``MeshTet1``; ``regions``: the tetrahedra of
+        each physical volume (``{"domain": all}`` without physical volumes).  A tetrahedron in two physical
+        volumes, or (when there are physical volumes) in none, is refused.
     """
     path = Path(path)
     if not path.is_file():
@@ -121,7 +133,27 @@ def load_mesh(path: str | Path) -> FemMesh:
             raise ValueError(f"physical surface {name!r} of {path} has triangles that are not "
                              "boundary facets")
         boundaries[name] = bf[order[pos]]
-    return FemMesh(mesh, boundaries, path)
+    return FemMesh(mesh, boundaries, path, _regions(m, kind, t.shape[1], path))
+
+
+def _regions(m, kind: str, nt: int, path: Path) -> dict[str, np.ndarray] | None:
+    """Tetrahedra of each physical volume (the order of ``m.cells_dict[kind]``), checked: each in exactly one."""
+    names = [name for name, (_, dim) in m.field_data.items() if dim == 3]
+    if not names:
+        return None
+    sets = m.cell_sets_dict
+    regions = {n: np.unique(np.asarray(sets.get(n, {}).get(kind, []), dtype=np.int64)) for n in names}
+    count = np.zeros(nt, dtype=np.int64)
+    for idx in regions.values():
+        count[idx] += 1
+    if np.any(count > 1):
+        both = [n for n, idx in regions.items() if np.any(count[idx] > 1)]
+        raise ValueError(f"mesh {path}: {int(np.sum(count > 1))} tetrahedra lie in two or more physical volumes "
+                         f"({', '.join(both)}): each tetrahedron must belong to one body")
+    if np.any(count == 0):
+        raise ValueError(f"mesh {path}: {int(np.sum(count == 0))} of {nt} tetrahedra lie in no physical volume "
+                         f"(physical volumes: {', '.join(names)}): each tetrahedron must belong to one body")
+    return regions
 
 
 def _facet_keys(tri: np.ndarray, nv: int) -> np.ndarray:
@@ -289,12 +321,18 @@ def write_vtu(fem: FemMesh, basis, path, point_data: dict) -> Path:
     return path
 
 
-def load_field(path, order: int):
+def load_field(path, order: int, bodies=None):
     """A mesh file and the Lagrange basis of ``order`` on it, ``(FemMesh, basis)``: a field written as degrees
-    of freedom (e.g. a finished reference's) evaluated again, anywhere (:func:`point_values`)."""
+    of freedom (e.g. a finished reference's) evaluated again, anywhere (:func:`point_values`).  ``bodies``: the
+    :class:`materials.Bodies` the field was solved with, whose imperfect joints split the mesh (its DOFs are
+    those of the split mesh, :func:`fem_reference.bodies.split_bodies`); None: the mesh as written."""
     from skfem import Basis, ElementTetP1, ElementTetP2
 
     if order not in (1, 2):
         raise ValueError(f"order must be 1 or 2, got {order!r}")
     fem = load_mesh(path)
+    if bodies is not None:
+        from .bodies import split_bodies
+
+        fem = split_bodies(fem, bodies, "load_field").fem
     return fem, Basis(fem.mesh, ElementTetP2() if order == 2 else ElementTetP1())

@@ -10,13 +10,16 @@ gmsh is imported in this package only.  ``geometry`` sits below ``cases`` and be
 >>> path = solid.mesh(0.5e-3, order=2)   # curved 10-node tetrahedra, physical surfaces "top", "bottom", "side"
 """
 
+from .joints import contact_bars, two_metal_plate
 from .paper import MM, coax, notch, plate, rod
 from .parts import bus_bar, ring, ring_resistance
 from .select import SHAPES, Select, Shape, from_shapes
 from .solid import Solid, from_occ, from_step, surface_triangulation, write_step
 
 #: the built-in solids by name
-SOLIDS = {"rod": rod, "plate": plate, "notch": notch, "coax": coax, "bus-bar": bus_bar, "ring": ring}
+SOLIDS = {"rod": rod, "plate": plate, "notch": notch, "coax": coax, "bus-bar": bus_bar, "ring": ring,
+          "contact-bars": contact_bars, "two-metal-plate": two_metal_plate}
 
-__all__ = ["MM", "SHAPES", "SOLIDS", "Select", "Shape", "Solid", "bus_bar", "coax", "from_occ", "from_shapes",
-           "from_step", "notch", "plate", "ring", "ring_resistance", "rod", "surface_triangulation", "write_step"]
+__all__ = ["MM", "SHAPES", "SOLIDS", "Select", "Shape", "Solid", "bus_bar", "coax", "contact_bars", "from_occ",
+           "from_shapes", "from_step", "notch", "plate", "ring", "ring_resistance", "rod", "surface_triangulation",
+           "two_metal_plate", "write_step"]

@@ -94,6 +94,14 @@ class Solid:
         Volume [m^3], if known; otherwise :attr:`volume` asks the OCC kernel (``occ.getMass``) once: at once
         for a user's OCC model (which checks it builds), when first needed for a constructive solid (a bare
         primitive needs no CAD kernel at all).
+    bodies
+        The solid's parts, each to get its own material: ``{body name: spec}``, two or more, or empty (one
+        body).  A constructive solid gives each body as a primitive of :mod:`dem.containers` (the body is the
+        solid inside it) and at most one ``None`` (the rest of the solid); a user's OCC model gives the tag(s)
+        of its own volumes (``Solid.volumes()`` lists them) or ``None`` (the volumes no other body names).
+        The bodies are made conformal (``occ.fragment``: one mesh node set on each interface); the mesh then
+        has one physical volume per body, named as the body, in place of ``"domain"``; :meth:`regions` gives
+        the DEM each body's region.  Bodies must cover the solid and not overlap (refused by name).
     """
 
     name: str
@@ -104,10 +112,12 @@ class Solid:
     reentrant_edges: tuple = ()
     builder: Callable[[], None] | None = None
     volume_m3: float | None = None
+    bodies: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if (self.base is None) == (self.builder is None):
             raise ValueError("give exactly one of base (constructive solid) or builder (OCC function)")
+        self.bodies = _check_bodies(self.bodies, self.name, self.base is not None)
         self.cutters = tuple(self.cutters)
         self.probes = {k: np.asarray(v, dtype=float).reshape(3) for k, v in self.probes.items()}
         if self.volume_m3 is not None:
@@ -179,13 +189,14 @@ class Solid:
             raise ValueError(f"order must be 1 or 2, got {order!r}")
         if path is None:
             spec = (self.base, self.cutters, h, order, sorted((grading or {}).items()))
+            if self.bodies:
+                spec += (tuple(self.bodies.items()),)
             key = hashlib.sha1(repr(spec).encode()).hexdigest()[:10]
             path = Path(tempfile.gettempdir()) / "demfem_meshes" / f"{self.name}-{key}.msh"
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         with _session(self.name):
-            self._build()
-            self._physical_groups()
+            self._physical_groups(self._build())
             opt = gmsh.option.setNumber
             opt("Mesh.MeshSizeMax", h)
             opt("Mesh.MeshSizeMin", 0.0)
@@ -204,7 +215,9 @@ class Solid:
         return path
 
     # ---- gmsh helpers ---------------------------------------------------------------------------
-    def _build(self) -> None:
+    def _build(self, fragment: bool = True) -> dict[str, list[int]]:
+        """Add the solid to the current gmsh model; with bodies (and ``fragment``), fragment it into them.
+        Returns ``{body name: volume tags}`` (``{"domain": all}`` without bodies)."""
         occ = gmsh.model.occ
         if self.builder is not None:
             self.builder()
@@ -213,6 +226,56 @@ class Solid:
             if self.cutters:
                 occ.cut(base, [(3, _add_primitive(c)) for c in self.cutters])
         occ.synchronize()
+        if not self.bodies or not fragment:
+            return {"domain": [t for _, t in gmsh.model.getEntities(3)]}
+        return _fragment_bodies(self)
+
+    # ---- bodies ---------------------------------------------------------------------------------
+    def volumes(self) -> list[dict]:
+        """The OCC model's own volumes (before any fragment): ``{"tag", "volume_m3", "centre_m"}`` each, to name
+        bodies by tag (``bodies={"insert": 2, "frame": None}``)."""
+        with _session(self.name):
+            self._build(fragment=False)
+            return [{"tag": t, "volume_m3": float(gmsh.model.occ.getMass(3, t)),
+                     "centre_m": np.array(gmsh.model.occ.getCenterOfMass(3, t))} for _, t in gmsh.model.getEntities(3)]
+
+    def regions(self, h: float | None = None) -> dict:
+        """Each body's region for the DEM, ``{body name: region}``: the body's primitive (``None``: the rest of
+        the solid) for a constructive solid, a closed :class:`~dem.surface.TriangleMesh` of the body's own
+        surface (triangulation size ``h`` [m], default the cube root of the volume / 20) for a user's OCC
+        model.  Empty without bodies."""
+        if not self.bodies:
+            return {}
+        if self.base is not None:
+            return dict(self.bodies)
+        h = _positive(float(np.cbrt(self.volume)) / 20.0 if h is None else h, "h", "m")
+        out = {}
+        with _session(self.name):
+            volumes = self._build()
+            gmsh.option.setNumber("Mesh.MeshSizeMax", h)
+            gmsh.model.mesh.generate(2)
+            for body, tags in volumes.items():
+                x, tri, _ = _surface_mesh(_boundary(tags))
+                out[body] = TriangleMesh(x, tri, cad_volume_m3=sum(gmsh.model.occ.getMass(3, t) for t in tags))
+        return out
+
+    def interfaces(self) -> dict[tuple[str, str], float]:
+        """The CAD area [m^2] of the interface between each pair of bodies that touch, ``{(a, b): area}``
+        (``a``, ``b`` in the order of :attr:`bodies`)."""
+        if not self.bodies:
+            return {}
+        with _session(self.name):
+            volumes = self._build()
+            own = {b: {abs(t) for _, t in gmsh.model.getBoundary([(3, v) for v in tags], combined=False,
+                                                                    oriented=False)} for b, tags in volumes.items()}
+            names = list(volumes)
+            out = {}
+            for i, a in enumerate(names):
+                for b in names[i + 1:]:
+                    shared = own[a] & own[b]
+                    if shared:
+                        out[(a, b)] = float(sum(gmsh.model.occ.getMass(2, s) for s in shared))
+        return out
 
     def _surface_names(self, strict: bool = True) -> dict[int, str]:
         """Map gmsh surface tags to face names, requiring each named face to own >= 1 surface.
@@ -222,7 +285,7 @@ class Solid:
         two names is refused."""
         lo, hi = np.array(gmsh.model.getBoundingBox(-1, -1)).reshape(2, 3)
         tol = 1e-6 * float(np.linalg.norm(hi - lo))
-        surfaces = {s for _, s in gmsh.model.getEntities(2)}
+        surfaces = set(_outer_surfaces())
         preds, tagged = {}, {}
         for n, spec in self.faces.items():
             if spec is None and self.base is not None:
@@ -238,7 +301,7 @@ class Solid:
                                      f"not have (its surfaces: {sorted(surfaces)}; Solid.surfaces() lists them)")
                 tagged[n] = tags
         names = {}
-        for _, s in gmsh.model.getEntities(2):
+        for s in sorted(surfaces):
             hits = [n for n, tags in tagged.items() if s in tags]
             if preds:
                 pts = _surface_samples(s)
@@ -261,7 +324,7 @@ class Solid:
             names = self._surface_names()
             return [{"tag": s, "area_m2": float(gmsh.model.occ.getMass(2, s)),
                      "centre_m": np.array(gmsh.model.occ.getCenterOfMass(2, s)), "name": names.get(s)}
-                    for _, s in gmsh.model.getEntities(2)]
+                    for s in _outer_surfaces()]
 
     def contains(self, points) -> np.ndarray:
         """Whether each point ``(k, 3)`` [m] lies in the solid, its surface included, by the CAD kernel itself
@@ -289,13 +352,13 @@ class Solid:
             reentrant = _reentrant_curves()
             surfaces = [{"tag": s, "area_m2": float(gmsh.model.occ.getMass(2, s)),
                          "centre_m": np.array(gmsh.model.occ.getCenterOfMass(2, s)), "name": names.get(s)}
-                        for _, s in gmsh.model.getEntities(2)]
+                        for s in _outer_surfaces()]
         return {"surfaces": surfaces, "missing": sorted(set(self.faces) - set(names.values())), "touching": touching,
                 "reentrant": reentrant}
 
-    def _physical_groups(self) -> dict[int, str]:
-        vols = [t for _, t in gmsh.model.getEntities(3)]
-        gmsh.model.addPhysicalGroup(3, vols, name="domain")
+    def _physical_groups(self, volumes: dict[str, list[int]]) -> dict[int, str]:
+        for body, tags in volumes.items():
+            gmsh.model.addPhysicalGroup(3, tags, name=body)
         names = self._surface_names()
         for n in self.faces:
             gmsh.model.addPhysicalGroup(2, [s for s, m in names.items() if m == n], name=n)
@@ -323,14 +386,137 @@ class Solid:
             gmsh.option.setNumber(f"Mesh.{k}", 0)
 
 
-def _surface_tags(spec, face: str, solid: str) -> set[int]:
-    """A face given by CAD surface tags: an int or a sequence of ints."""
+def _check_bodies(bodies, solid: str, constructive: bool) -> dict:
+    """The ``bodies`` of a solid, checked (see :class:`Solid`)."""
+    if bodies is None or bodies == {}:
+        return {}
+    if not isinstance(bodies, dict) or len(bodies) < 2:
+        raise ValueError(f"solid {solid!r}: bodies must be a dict {{body name: spec}} with two or more bodies, got "
+                         f"{bodies!r:.80}")
+    rest = [n for n, spec in bodies.items() if spec is None]
+    if len(rest) > 1:
+        raise ValueError(f"solid {solid!r}: bodies {rest} are all 'the rest' (None): at most one may be")
+    out = {}
+    for name, spec in bodies.items():
+        if not isinstance(name, str) or not name or name == "domain":
+            raise ValueError(f"solid {solid!r}: body names must be non-empty strings other than 'domain', got "
+                             f"{name!r}")
+        if spec is None:
+            out[name] = None
+        elif constructive:
+            if not isinstance(spec, (Box, Cylinder)):
+                raise ValueError(f"solid {solid!r}: body {name!r} must be a dem.containers.Box or Cylinder (the "
+                                 f"solid inside it) or None (the rest), got {type(spec).__name__}")
+            out[name] = spec
+        else:
+            out[name] = sorted(_surface_tags(spec, name, solid, what="body", entity="volume"))
+    return out
+
+
+def _fragment_bodies(solid: Solid) -> dict[str, list[int]]:
+    """Split the solid in the current gmsh model into its bodies, made conformal by ``occ.fragment``;
+    ``{body name: volume tags}``.  Refuses bodies that miss the solid, overlap, or leave part of it bare."""
+    occ = gmsh.model.occ
+    whole = [(3, t) for _, t in gmsh.model.getEntities(3)]
+    total = sum(occ.getMass(3, t) for _, t in whole)
+    rest = [n for n, spec in solid.bodies.items() if spec is None]
+    pieces: dict[str, list] = {}
+    if solid.base is not None:
+        for name, spec in solid.bodies.items():
+            if spec is not None:
+                out, _ = occ.intersect(occ.copy(whole), [(3, _add_primitive(spec))])
+                pieces[name] = [d for d in out if d[0] == 3]
+        if rest:
+            out, _ = occ.cut(whole, [(3, _add_primitive(s)) for s in solid.bodies.values() if s is not None])
+            pieces[rest[0]] = [d for d in out if d[0] == 3]
+        else:
+            occ.remove(whole, recursive=True)
+    else:
+        tags = {t for _, t in whole}
+        owner = {}
+        for name, spec in solid.bodies.items():
+            for t in spec or ():
+                if t not in tags:
+                    raise ValueError(f"solid {solid.name!r}: body {name!r} names volume {t}, which the model does not "
+                                     f"have (its volumes: {sorted(tags)}; Solid.volumes() lists them)")
+                if t in owner:
+                    raise ValueError(f"solid {solid.name!r}: volume {t} is claimed by bodies {owner[t]!r} and "
+                                     f"{name!r}: give each volume one body")
+                owner[t] = name
+        bare = sorted(tags - set(owner))
+        if bare and not rest:
+            raise ValueError(f"solid {solid.name!r}: volumes {bare} belong to no body: name them, or give one body "
+                             "None (the rest)")
+        pieces = {name: [(3, t) for t in spec] for name, spec in solid.bodies.items() if spec is not None}
+        if rest:
+            pieces[rest[0]] = [(3, t) for t in bare]
+    empty = [n for n, p in pieces.items() if not p]
+    if empty:
+        raise ValueError(f"solid {solid.name!r}: bodies {empty} do not meet the solid (no volume)")
+    ordered = [(n, d) for n, ds in pieces.items() for d in ds]
+    _, parts = occ.fragment([d for _, d in ordered], [])
+    occ.synchronize()
+    volumes = {n: [] for n in solid.bodies}
+    claimed = {}
+    for (name, _), out in zip(ordered, parts, strict=True):
+        for dim, t in out:
+            if dim != 3:
+                continue
+            if claimed.get(t, name) != name:
+                raise ValueError(f"solid {solid.name!r}: bodies {claimed[t]!r} and {name!r} overlap (they share "
+                                 f"{occ.getMass(3, t):.4g} m^3): two materials cannot claim one region")
+            claimed[t] = name
+            if t not in volumes[name]:
+                volumes[name].append(t)
+    covered = sum(occ.getMass(3, t) for t in claimed)
+    if abs(covered - total) > 1e-9 * total:
+        raise ValueError(f"solid {solid.name!r}: the bodies cover {covered:.6g} m^3 of its {total:.6g} m^3: "
+                         f"{total - covered:.4g} m^3 is left without a material (give one body None, the rest)")
+    return volumes
+
+
+def _outer_surfaces() -> list[int]:
+    """The surfaces of the current model that bound the solid (not the interfaces between its bodies)."""
+    vols = gmsh.model.getEntities(3)
+    return sorted({abs(t) for _, t in gmsh.model.getBoundary(vols, combined=True, oriented=False)})
+
+
+def _boundary(volumes) -> list[int]:
+    """The surfaces bounding the union of the given volume tags."""
+    return sorted({abs(t) for _, t in gmsh.model.getBoundary([(3, v) for v in volumes], combined=True,
+                                                             oriented=False)})
+
+
+def _surface_mesh(surfaces) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The meshed (2-D) triangles of ``surfaces`` in the current model: ``(vertices (nv, 3) [m], triangles
+    (nt, 3) oriented outward, surface tag of each triangle (nt,))``."""
+    tags, xyz, _ = gmsh.model.mesh.getNodes()
+    tris, surf = [], []
+    for s in surfaces:
+        _, _, nodes = gmsh.model.mesh.getElements(2, s)
+        t = np.reshape(nodes[0], (-1, 3))
+        tris.append(t)
+        surf.append(np.full(len(t), s))
+    index = np.zeros(int(tags.max()) + 1, dtype=np.int64)
+    index[tags.astype(np.int64)] = np.arange(len(tags))
+    x = np.reshape(xyz, (-1, 3))
+    tri = index[np.concatenate(tris).astype(np.int64)]
+    used, tri = np.unique(tri, return_inverse=True)
+    x, tri = x[used], tri.reshape(-1, 3)
+    return x, orient_outward(x, tri), np.concatenate(surf)
+
+
+def _surface_tags(spec, face: str, solid: str, what: str = "face", entity: str = "surface") -> set[int]:
+    """A face (or a body) given by CAD surface (volume) tags: an int or a sequence of ints."""
     tags = [spec] if isinstance(spec, (int, np.integer)) and not isinstance(spec, bool) else spec
     try:
         tags = {int(t) for t in tags if not isinstance(t, bool) and int(t) == t}
     except (TypeError, ValueError):
         tags = set()
     if not tags:
+        if what == "body":
+            raise ValueError(f"solid {solid!r}: body {face!r} must be CAD volume tag(s) (an int or a list of ints; "
+                             f"Solid.volumes() lists them) or None (the rest), got {spec!r:.80}")
         raise ValueError(f"solid {solid!r}: face {face!r} must be a predicate f(x (3,) [m]) -> bool or CAD surface "
                          f"tag(s) (int or a list of ints), got {spec!r:.80}")
     return tags
@@ -424,43 +610,31 @@ def surface_triangulation(solid: Solid, h: float):
         names = solid._surface_names()
         gmsh.option.setNumber("Mesh.MeshSizeMax", h)
         gmsh.model.mesh.generate(2)
-        tags, xyz, _ = gmsh.model.mesh.getNodes()
-        tris, surf = [], []
-        for _, s in gmsh.model.getEntities(2):
-            _, _, nodes = gmsh.model.mesh.getElements(2, s)
-            t = np.reshape(nodes[0], (-1, 3))
-            tris.append(t)
-            surf.append(np.full(len(t), s))
+        x, tri, surf = _surface_mesh(_outer_surfaces())
         cad_area = {}
         for s, n in names.items():
             cad_area[n] = cad_area.get(n, 0.0) + float(gmsh.model.occ.getMass(2, s))
-    index = np.zeros(int(tags.max()) + 1, dtype=np.int64)
-    index[tags.astype(np.int64)] = np.arange(len(tags))
-    x = np.reshape(xyz, (-1, 3))
-    tri = index[np.concatenate(tris).astype(np.int64)]
-    used, tri = np.unique(tri, return_inverse=True)
-    x, tri = x[used], tri.reshape(-1, 3)
-    tri = orient_outward(x, tri)
     face_names = list(solid.faces) + ["free"]
-    surf = np.concatenate(surf)
     labels = np.array([face_names.index(names.get(s, "free")) for s in surf], dtype=np.int64)
     return x, tri, labels, dict(enumerate(face_names)), cad_area
 
 
 def from_occ(name: str, builder: Callable[[], None], faces: dict, probes: dict[str, np.ndarray] | None = None,
-             reentrant_edges=()) -> Solid:
+             reentrant_edges=(), bodies: dict | None = None) -> Solid:
     """A user's solid from a function that adds OCC entities (in metres) to the current gmsh model.
 
     ``faces`` maps each face name to a predicate ``f(x (3,) [m]) -> bool`` true on that face, or to the
     model's own surface tag(s) (``Solid.surfaces()`` lists them).  ``reentrant_edges``: segments
-    ``(p0, p1)`` [m] along re-entrant edges, where ``Solid.mesh(grading=...)`` refines.
+    ``(p0, p1)`` [m] along re-entrant edges, where ``Solid.mesh(grading=...)`` refines.  ``bodies``: the
+    model's volumes grouped into bodies of their own materials, ``{body name: volume tag(s) or None}``
+    (:class:`Solid`).
     """
     return Solid(name, builder=builder, faces=dict(faces), probes=dict(probes or {}),
-                 reentrant_edges=tuple(reentrant_edges))
+                 reentrant_edges=tuple(reentrant_edges), bodies=dict(bodies or {}))
 
 
 def from_step(path: str | Path, faces: dict, probes: dict[str, np.ndarray] | None = None,
-              reentrant_edges=()) -> Solid:
+              reentrant_edges=(), bodies: dict | None = None) -> Solid:
     """A user's solid from a STEP file, converted to metres on import (see :func:`from_occ`).
 
     gmsh converts the file to metres from the units it declares; a part whose size comes out outside
@@ -479,7 +653,7 @@ def from_step(path: str | Path, faces: dict, probes: dict[str, np.ndarray] | Non
             raise ValueError(f"STEP file {path} could not be read (is it an ISO 10303-21 STEP file?): "
                              f"{exc}") from None
 
-    return from_occ(path.stem, builder, faces, probes, reentrant_edges)
+    return from_occ(path.stem, builder, faces, probes, reentrant_edges, bodies)
 
 
 def write_step(builder: Callable[[], None], path: str | Path, name: str = "part") -> Path:

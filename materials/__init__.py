@@ -15,8 +15,15 @@ that would give a value <= 0 (a linear law below ``T_ref - 1 / alpha``) is refus
 that models constant properties only reads a property with :meth:`Material.constant`, which refuses a law
 by name instead of silently taking one value of it.
 
+Several bodies of different materials (a copper bar pressed against a steel one) are a :class:`Bodies`:
+a material per body, and a :class:`Contact` (a specific electrical contact resistance ``r_c`` [ohm m^2] and a
+thermal contact conductance ``h_c`` [W/(m^2 K)]) on the interface of each pair of bodies that is an
+imperfect joint; a pair not listed is perfectly joined.  An engine that knows which body each of its elements
+(or cells) lies in turns it into a :class:`PerElement` material, which answers what a :class:`Material`
+answers, one value per element.
+
 The paper's two materials are defined here once: :data:`STEEL_304L` (table II) and :data:`CAST_IRON_40`
-(table IV).
+(table IV); :data:`COPPER` is the other metal of the contact cases.
 """
 
 from __future__ import annotations
@@ -267,9 +274,186 @@ class Material:
         return self.constant("rho_c", "the heat capacity") * self.constant("c", "the heat capacity")
 
 
-def as_material(value, by: str) -> Material:
-    """``value`` if it is a :class:`Material`, else a ValueError that says what ``by`` expects."""
-    if not isinstance(value, Material):
+def _contact_value(v, what: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, numbers.Real) or math.isnan(v):
+        raise ValueError(f"{what} must be a number, got {v!r}")
+    return float(v)
+
+
+@dataclass(frozen=True)
+class Contact:
+    """An imperfect joint between two bodies: what the interface adds in series to the two bulks.
+
+    r_c_ohm_m2 : specific electrical contact resistance [ohm m^2], finite and >= 0 (0: a perfect electrical
+        joint; 1e-12 is a bonded interface, 1e-8 a clean bolted metal contact, 1e-3 a nearly open one).  The
+        interface of area A adds ``r_c / A`` to the resistance and releases ``I^2 r_c / A`` of Joule heat.
+    h_c_W_m2K : thermal contact conductance [W/(m^2 K)], > 0, ``inf`` for a perfect thermal joint (the
+        default): the heat flux across the interface is ``h_c (T_1 - T_2)``.
+    """
+
+    r_c_ohm_m2: float = 0.0
+    h_c_W_m2K: float = math.inf
+
+    def __post_init__(self):
+        r = _contact_value(self.r_c_ohm_m2, "Contact.r_c_ohm_m2 (specific contact resistance [ohm m^2])")
+        if not (math.isfinite(r) and r >= 0):
+            raise ValueError(f"Contact.r_c_ohm_m2 (specific contact resistance) must be finite and >= 0 "
+                             f"[ohm m^2] (0: a perfect joint), got {self.r_c_ohm_m2!r}")
+        h = _contact_value(self.h_c_W_m2K, "Contact.h_c_W_m2K (thermal contact conductance [W/(m^2 K)])")
+        if not h > 0:
+            raise ValueError(f"Contact.h_c_W_m2K (thermal contact conductance) must be > 0 [W/(m^2 K)] (inf: a "
+                             f"perfect thermal joint), got {self.h_c_W_m2K!r}")
+        object.__setattr__(self, "r_c_ohm_m2", r)
+        object.__setattr__(self, "h_c_W_m2K", h)
+
+    @property
+    def perfect(self) -> bool:
+        """Whether the joint is perfect, electrically and thermally (``r_c = 0``, ``h_c = inf``)."""
+        return self.r_c_ohm_m2 == 0 and math.isinf(self.h_c_W_m2K)
+
+
+#: the joint between bodies that no contact names
+PERFECT = Contact()
+
+
+class Bodies:
+    """Bodies of one solid, each of its own material, and the contacts between them.
+
+    materials : ``{body name: Material}``, two or more bodies (the order is the bodies' index).
+    contacts : ``{(body a, body b): Contact}`` on the interfaces that are imperfect joints; a pair not listed
+        is perfectly joined (``r_c = 0``, ``h_c = inf``).
+    """
+
+    def __init__(self, materials: dict, contacts: dict | None = None):
+        if not isinstance(materials, dict) or len(materials) < 1:
+            raise ValueError("Bodies: materials must be a dict {body name: Material} with at least one body")
+        for name, m in materials.items():
+            if not isinstance(name, str) or not name:
+                raise ValueError(f"Bodies: body names must be non-empty strings, got {name!r}")
+            as_material(m, f"Bodies: body {name!r}")
+        self.materials = dict(materials)
+        self.contacts = {}
+        if contacts is not None and not isinstance(contacts, dict):
+            raise ValueError("Bodies: contacts must be a dict {(body a, body b): Contact}")
+        for pair, c in (contacts or {}).items():
+            if not (isinstance(pair, tuple) and len(pair) == 2 and all(isinstance(b, str) for b in pair)):
+                raise ValueError(f"Bodies: a contact is keyed by a pair of body names (a, b), got {pair!r}")
+            unknown = [b for b in pair if b not in self.materials]
+            if unknown:
+                raise ValueError(f"Bodies: contact {pair} names bodies {unknown} that have no material; bodies: "
+                                 f"{', '.join(self.materials)}")
+            if pair[0] == pair[1]:
+                raise ValueError(f"Bodies: contact {pair} joins a body to itself")
+            if not isinstance(c, Contact):
+                raise ValueError(f"Bodies: contact {pair} must be a materials.Contact(r_c_ohm_m2, h_c_W_m2K), "
+                                 f"got {type(c).__name__}")
+            key = tuple(sorted(pair))
+            if key in self.contacts:
+                raise ValueError(f"Bodies: the contact between {key[0]!r} and {key[1]!r} is given twice")
+            self.contacts[key] = c
+
+    @property
+    def names(self) -> tuple:
+        return tuple(self.materials)
+
+    def contact(self, a: str, b: str) -> Contact:
+        """The joint between bodies ``a`` and ``b`` (:data:`PERFECT` where no contact names them)."""
+        return self.contacts.get(tuple(sorted((a, b))), PERFECT)
+
+    def per_element(self, index) -> PerElement:
+        """The material of each element, ``index`` (n,) its body (an index into :attr:`names`)."""
+        return PerElement(tuple(self.materials.values()), index, self.names)
+
+    def require(self, *names: str, by: str = "this computation") -> Bodies:
+        for m in self.materials.values():
+            m.require(*names, by=by)
+        return self
+
+    @property
+    def temperature_dependent(self) -> bool:
+        return any(m.temperature_dependent for m in self.materials.values())
+
+    def __repr__(self) -> str:
+        return (f"Bodies({', '.join(f'{b}: {m.name}' for b, m in self.materials.items())}"
+                + "".join(f"; {a}|{b}: {c}" for (a, b), c in self.contacts.items()) + ")")
+
+
+class PerElement:
+    """Materials indexed by element: what a :class:`Material` answers, one value per element.
+
+    materials : the distinct materials; index : (n,) int, each element's material (an index into
+    ``materials``); names : optional body names (messages).  :meth:`value` takes temperatures whose first axis
+    is the element (``(n,)`` or ``(n, k)``: an element's quadrature points) or one temperature for all.
+    """
+
+    def __init__(self, materials, index, names=None):
+        self.materials = tuple(as_material(m, "PerElement") for m in materials)
+        idx = np.asarray(index)
+        if idx.ndim != 1 or not np.issubdtype(idx.dtype, np.integer) or (len(idx) and (
+                idx.min() < 0 or idx.max() >= len(self.materials))):
+            raise ValueError(f"PerElement: index must be one integer in [0, {len(self.materials)}) per element")
+        self.index = idx.astype(np.int64)
+        self.names = tuple(names) if names is not None else tuple(m.name for m in self.materials)
+        self.name = " | ".join(m.name for m in self.materials)
+
+    @property
+    def n(self) -> int:
+        return len(self.index)
+
+    def require(self, *names: str, by: str = "this computation") -> PerElement:
+        for m in self.materials:
+            m.require(*names, by=by)
+        return self
+
+    @property
+    def laws(self) -> dict:
+        out = {}
+        for m in self.materials:
+            for k, v in m.laws.items():
+                out.setdefault(k, v)
+        return out
+
+    @property
+    def temperature_dependent(self) -> bool:
+        return any(m.temperature_dependent for m in self.materials)
+
+    def depends(self, *names: str) -> bool:
+        return any(m.depends(*names) for m in self.materials)
+
+    def value(self, name: str, T_K) -> np.ndarray:
+        """Property ``name`` of each element at the temperatures ``T_K`` [K] (first axis: the element; or one
+        temperature for all)."""
+        T = np.asarray(T_K, dtype=float)
+        if T.ndim and T.shape[0] != self.n:
+            raise ValueError(f"PerElement.value: temperatures must have {self.n} rows (one per element), got "
+                             f"shape {T.shape}")
+        out = np.empty(T.shape if T.ndim else (self.n,))
+        for k, m in enumerate(self.materials):
+            sel = self.index == k
+            if sel.any():
+                out[sel] = m.value(name, T[sel] if T.ndim else T)
+        return out
+
+    def constant(self, name: str, by: str = "this computation") -> np.ndarray:
+        """(n,) property ``name`` of each element; refused where a material gives it a temperature law."""
+        return np.array([m.constant(name, by) for m in self.materials], dtype=float)[self.index]
+
+    def at(self, T_K: float) -> PerElement:
+        return PerElement([m.at(T_K) for m in self.materials], self.index, self.names)
+
+    @property
+    def diffusivity(self) -> float:
+        """The largest thermal diffusivity of the materials [m^2/s] (a stability bound needs the largest)."""
+        return max(m.diffusivity for m in self.materials)
+
+    def __repr__(self) -> str:
+        return f"PerElement({self.name}; {self.n} elements)"
+
+
+def as_material(value, by: str):
+    """``value`` if it is a :class:`Material` (or a :class:`PerElement`: a material per element), else a
+    ValueError that says what ``by`` expects."""
+    if not isinstance(value, (Material, PerElement)):
         raise ValueError(f"{by}: material must be a materials.Material (e.g. materials.STEEL_304L or "
                          f"Material('name', rho_e=..., rho_c=..., c=..., lam=...)), got {type(value).__name__}")
     return value
@@ -285,8 +469,14 @@ CAST_IRON_40 = Material("ASTM 40 grey cast iron", rho_e=0.11e-6, rho_c=7060.0, G
 STEEL_304L_RHO_T = dataclasses.replace(STEEL_304L, name="AISI 304L, rho_e(T)",
                                        rho_e=Linear(0.73e-6, 0.4 / 480.0, 293.15))
 
-#: the built-in materials by the name a scene file gives them
-MATERIALS = {"STEEL_304L": STEEL_304L, "CAST_IRON_40": CAST_IRON_40, "STEEL_304L_RHO_T": STEEL_304L_RHO_T}
+#: annealed pure copper near 20 C (resistivity 1.72e-8 ohm m, IACS 100 %; 8960 kg/m^3, 385 J/(kg K),
+#: 398 W/(m K))
+COPPER = Material("copper", rho_e=1.72e-8, rho_c=8960.0, c=385.0, lam=398.0, E=117e9, nu=0.34)
 
-__all__ = ["CAST_IRON_40", "LAWS", "MATERIALS", "OUTSIDE", "TEMPERATURE_PROPERTIES", "Linear", "Material",
-           "OutOfRange", "PROPERTIES", "STEEL_304L", "STEEL_304L_RHO_T", "Table", "as_material"]
+#: the built-in materials by the name a scene file gives them
+MATERIALS = {"STEEL_304L": STEEL_304L, "CAST_IRON_40": CAST_IRON_40, "STEEL_304L_RHO_T": STEEL_304L_RHO_T,
+             "COPPER": COPPER}
+
+__all__ = ["CAST_IRON_40", "COPPER", "LAWS", "MATERIALS", "OUTSIDE", "PERFECT", "TEMPERATURE_PROPERTIES", "Bodies",
+           "Contact", "Linear", "Material", "OutOfRange", "PROPERTIES", "PerElement", "STEEL_304L",
+           "STEEL_304L_RHO_T", "Table", "as_material"]

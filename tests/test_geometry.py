@@ -18,9 +18,12 @@ ANALYTIC_VOLUME_M3 = {
     "coax": np.pi * (2**2 - 1**2) * MM**3,
     "bus-bar": 2 * 2 * (10 + 2 * 6) * MM**3,
     "ring": np.pi**2 * 3 * 1**2 / 2 * MM**3,
+    "contact-bars": np.pi * 2.5**2 * 20 * MM**3,
+    "two-metal-plate": 22 * 22 * 5 * MM**3,
 }
 #: the mesh sizes of the physical-group test
-MESH_H = {"rod": 0.5, "plate": 2.0, "notch": 0.25, "coax": 0.5, "bus-bar": 1.0, "ring": 0.5}
+MESH_H = {"rod": 0.5, "plate": 2.0, "notch": 0.25, "coax": 0.5, "bus-bar": 1.0, "ring": 0.5, "contact-bars": 2.0,
+          "two-metal-plate": 3.0}
 #: a curved CAD surface is faceted in its container: its volume is short by the triangulation's error
 CONTAINER_RTOL = {"ring": 5e-3}
 
@@ -73,7 +76,7 @@ def test_mesh_physical_groups(name, order, tmp_path):
     s = SOLIDS[name]()
     h = MESH_H[name] * MM
     m = _read(s.mesh(h, order=order, path=tmp_path / f"{name}.msh"))
-    assert set(m.field_data) == {"domain", *s.faces}
+    assert set(m.field_data) == {*(s.bodies or ("domain",)), *s.faces}
     vol, tri = ("tetra", "triangle") if order == 1 else ("tetra10", "triangle6")
     assert vol in m.cells_dict and tri in m.cells_dict
     # every named face's triangles lie on that face of the container
@@ -133,3 +136,77 @@ def test_from_occ_and_errors():
                  faces={"nowhere": lambda x: False}).mesh(1e-3)
     with pytest.raises(ValueError, match="h must be a finite positive"):
         rod().mesh(0.0)
+
+
+# -- solids of several bodies ----------------------------------------------------------------------------------
+def test_bodies_constructive(tmp_path):
+    """A constructive solid's bodies: one physical volume each, conformal on the interface (the nodes there are
+    shared: both bodies' tetrahedra use them), the volumes adding up to the solid's, the interface's CAD area."""
+    from geometry import contact_bars, two_metal_plate
+
+    s = contact_bars()
+    assert s.interfaces() == {("copper", "steel"): pytest.approx(np.pi * (2.5 * MM) ** 2, rel=1e-12)}
+    assert two_metal_plate().interfaces() == {("insert", "plate"): pytest.approx(2 * np.pi * 5 * MM * 5 * MM,
+                                                                                 rel=1e-9)}
+    m = _read(s.mesh(2 * MM, order=1, path=tmp_path / "bars.msh"))
+    tags = m.cell_data_dict["gmsh:physical"]["tetra"]
+    tets = {b: m.cells_dict["tetra"][tags == m.field_data[b][0]] for b in ("copper", "steel")}
+    centroid = {b: m.points[t].mean(axis=1) for b, t in tets.items()}
+    assert np.all(centroid["copper"][:, 2] < 10 * MM) and np.all(centroid["steel"][:, 2] > 10 * MM)
+    shared = np.intersect1d(tets["copper"], tets["steel"])
+    assert len(shared) > 3 and np.allclose(m.points[shared, 2], 10 * MM, atol=1e-12)
+
+
+def test_bodies_occ_volumes(tmp_path):
+    """A CAD model's volumes as bodies: by tag, the rest by None; each body's DEM region is the closed surface of
+    its own volumes."""
+    import gmsh
+
+    def two_boxes():
+        gmsh.model.occ.addBox(0, 0, 0, MM, MM, MM)
+        gmsh.model.occ.addBox(MM, 0, 0, MM, MM, MM)
+
+    faces = {"left": lambda p: abs(p[0]) < 1e-9, "right": lambda p: abs(p[0] - 2 * MM) < 1e-9}
+    s = from_occ("boxes", two_boxes, faces, bodies={"a": 1, "b": None})
+    assert [v["tag"] for v in s.volumes()] == [1, 2]
+    assert s.interfaces() == {("a", "b"): pytest.approx(MM**2, rel=1e-12)}
+    r = s.regions()
+    assert r["a"].volume == pytest.approx(MM**3, rel=1e-12) and r["b"].volume == pytest.approx(MM**3, rel=1e-12)
+    assert r["a"].sdf(np.array([[0.5 * MM, 0.5 * MM, 0.5 * MM]]))[0] < 0 < r["a"].sdf(np.array([[1.5 * MM, 0.5 * MM,
+                                                                                                  0.5 * MM]]))[0]
+    assert s.container().volume == pytest.approx(2 * MM**3, rel=1e-12)  # the outer surface only
+    m = _read(s.mesh(0.5 * MM, path=tmp_path / "boxes.msh"))
+    assert set(m.field_data) == {"a", "b", "left", "right"}
+
+
+@pytest.mark.parametrize("bodies, match", [
+    ({"a": 1, "b": 1}, "claimed by bodies 'a' and 'b'"),
+    ({"a": 1}, "two or more bodies"),
+    ({"a": 1, "b": None, "c": None}, "at most one may be"),
+    ({"a": 5, "b": None}, "names volume 5"),
+    ({"a": 1, "b": "two"}, "must be CAD volume tag"),
+])
+def test_bad_occ_bodies_refused(bodies, match):
+    import gmsh
+
+    def two_boxes():
+        gmsh.model.occ.addBox(0, 0, 0, MM, MM, MM)
+        gmsh.model.occ.addBox(MM, 0, 0, MM, MM, MM)
+
+    with pytest.raises(ValueError, match=match):
+        from_occ("boxes", two_boxes, {}, bodies=bodies).mesh(MM)
+
+
+def test_bad_constructive_bodies_refused():
+    from dem.containers import Box
+    from geometry import Solid
+
+    base = Box([0, 0, 0], [MM, MM, MM])
+    with pytest.raises(ValueError, match="overlap"):
+        Solid("x", base=base, bodies={"a": Box([0, 0, 0], [0.5 * MM, MM, MM]),
+                                      "b": Box([0.4 * MM, 0, 0], [MM, MM, MM])}).mesh(0.5 * MM)
+    with pytest.raises(ValueError, match="left without a material"):
+        Solid("x", base=base, bodies={"a": Box([0, 0, 0], [0.5 * MM, MM, MM]),
+                                      "b": Box([0.6 * MM, 0, 0], [MM, MM, MM])}).mesh(0.5 * MM)
+    with pytest.raises(ValueError, match="do not meet the solid"):
+        Solid("x", base=base, bodies={"a": Box([2 * MM, 0, 0], [3 * MM, MM, MM]), "b": None}).mesh(0.5 * MM)

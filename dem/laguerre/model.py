@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -39,8 +39,9 @@ class LaguerreGraph(TransportGraph):
         if alive.all():
             return self
         keep = conducting(self.n, self.bonds, alive, self.pairs, self.witness)
-        return LaguerreGraph(self.pairs[keep], self.shape_m[keep], self.volume_m3, self.model, self.bonds,
-                             self.witness[keep], self.area_m2[keep], self.distance_m[keep], self.faces)
+        return replace(self, pairs=self.pairs[keep], shape_m=self.shape_m[keep], witness=self.witness[keep],
+                       area_m2=self.area_m2[keep], distance_m=self.distance_m[keep],
+                       layout=None if self.layout is None else self.layout.select(keep))
 
 
 def laguerre_model(domain, container=None) -> LaguerreGraph:
@@ -52,5 +53,5 @@ def laguerre_model(domain, container=None) -> LaguerreGraph:
     bonds = np.zeros((0, 2), dtype=np.int64) if domain.bonds is None else domain.bonds
     witness = witness_orders(domain.n, bonds, cells.pairs)
     shape = cells.area_m2 / cells.distance_m
-    return LaguerreGraph(cells.pairs, shape, cells.volume_m3, "dem-laguerre", bonds.copy(), witness,
-                         cells.area_m2, cells.distance_m, dict(cells.faces))
+    return LaguerreGraph(cells.pairs, shape, cells.volume_m3, "dem-laguerre", bonds=bonds.copy(), witness=witness,
+                         area_m2=cells.area_m2, distance_m=cells.distance_m, faces=dict(cells.faces))

@@ -17,7 +17,7 @@ in kelvin (``*_K``); rises above the initial temperature say so (``rise_K``).
 from .bounds import StepBounds, paper_step_bound, step_bounds
 from .coupled import CouplingError, ThermalRunaway, simulate_coupled
 from .exact import exact_rise, modal_rise
-from .joule import branch_power, element_sources, joule_sources
+from .joule import branch_power, branch_shares, element_sources, joule_sources
 from .stepping import (
                        SCHEMES,
                        StabilityError,
@@ -28,10 +28,19 @@ from .stepping import (
                        integrate,
                        simulate,
 )
-from .system import ThermalSystem, conductance_matrix, convective_faces, fixed_sets, heat_capacity, thermal_system
+from .system import (
+    ThermalSystem,
+    branch_conductances,
+    conductance_matrix,
+    convective_faces,
+    fixed_sets,
+    heat_capacity,
+    thermal_system,
+)
 
 __all__ = ["CouplingError", "SCHEMES", "StabilityError", "StepBounds", "Stepper", "ThermalResult", "ThermalRunaway",
-           "ThermalSystem", "branch_power", "conductance_matrix", "convective_faces", "element_sources",
+           "ThermalSystem", "branch_conductances", "branch_power", "branch_shares", "conductance_matrix",
+           "convective_faces", "element_sources",
            "exact_rise", "fixed_sets", "heat_capacity", "heat_sources", "initial_temperature", "integrate",
            "joule_sources", "modal_rise", "paper_step_bound", "simulate", "simulate_coupled", "step_bounds",
            "thermal_system"]

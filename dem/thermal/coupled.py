@@ -114,7 +114,7 @@ class _Coupled:
     def network(self, T: np.ndarray):
         if self.solution is not None and not self.electrical:
             return self.solution
-        rho = self.material.value("rho_e", T) if self.electrical else self.material.rho_e
+        rho = self.material.value("rho_e", T) if self.electrical else self.material.constant("rho_e", "the network")
         if self.electrical and self.method in ("direct", "amg-cg", "auto"):
             if self._resolver is None:
                 self._resolver = Resolver(self.graph, self.potentials, self.currents, method=self.method,
@@ -132,7 +132,10 @@ class _Coupled:
         return heat_capacity(self.graph, self.material, T)
 
     def system(self, T: np.ndarray) -> ThermalSystem:
-        q = joule_sources(self.graph, self.network(T), self.eta)
+        lam = None
+        if self.conduction and getattr(self.graph, "layout", None) is not None:
+            lam = self.material.value("lam", T)
+        q = joule_sources(self.graph, self.network(T), self.eta, lam)
         if self._system is not None and not self.thermal:
             return replace(self._system, q=q)
         self._system = thermal_system(self.graph, self.material, q, fixed=self.fixed, convection=self.convection,

@@ -286,12 +286,12 @@ def integrate(system: ThermalSystem, *, t_end_s: float, dt_s: float | None = Non
         bounds=bounds, solver=info, wall_s=time.perf_counter() - wall0)
 
 
-def heat_sources(graph, source, eta: float) -> np.ndarray:
+def heat_sources(graph, source, eta: float, lam=None) -> np.ndarray:
     """Element heat sources [W]: the Joule sources of a network solution, or a given ``(n,)`` array; times
-    ``eta``."""
+    ``eta``.  ``lam``: the conductivities that share a branch between two bodies (:func:`joule_sources`)."""
     eta = efficiency(eta)
     if hasattr(source, "potential_V"):
-        return joule_sources(graph, source, eta)
+        return joule_sources(graph, source, eta, lam)
     return eta * float_array(source, "source (element heat sources [W] or a NetworkSolution)")
 
 
@@ -335,7 +335,9 @@ def simulate(graph, source, material: Material, *, t_end_s: float, dt_s: float |
     material = as_material(material, "simulate")
     eta = efficiency(eta)
     _check_time(t_end_s, dt_s, record_every)
-    q = heat_sources(graph, source, eta)
+    lam = (material.constant("lam", "heat conduction (eq. 16)")
+           if conduction is True and getattr(graph, "layout", None) is not None else None)
+    q = heat_sources(graph, source, eta, lam)
     system = thermal_system(graph, material, q, fixed=fixed, convection=convection, conduction=conduction)
     bounds = step_bounds(system, l_min=l_min, material=material)
     return integrate(system, t_end_s=t_end_s, dt_s=dt_s, scheme=scheme, T0_K=T0_K, record_every=record_every,

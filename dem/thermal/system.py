@@ -68,16 +68,26 @@ def heat_capacity(graph, material: Material, T_K=None) -> np.ndarray:
     return _property(material, "rho_c", T_K, by) * _property(material, "c", T_K, by) * v
 
 
-def conductance_matrix(graph, lam) -> sp.csr_matrix:
-    """Eq. 16: the Laplacian ``G`` [W/K] of the pair conductances ``lam_ij S_ij / l_ij``; ``lam`` [W/(m K)] a
-    number, or one per element (n,) (a pair takes the mean of its two elements')."""
+def branch_conductances(graph, lam) -> np.ndarray:
+    """Eq. 16: the pair conductances ``lam_ij S_ij / l_ij`` (m,) [W/K]; ``lam`` [W/(m K)] a number, or one per
+    element (n,) (a pair takes the mean of its two elements'; with several bodies, a graph with a
+    :class:`~dem.bodies.Layout`, its two parts in series with the thermal contact, :mod:`dem.bodies`)."""
     lam = _conductivity(lam, graph.n)
     s = np.asarray(graph.shape_m, dtype=float)
     if len(s) and (not np.all(np.isfinite(s)) or np.any(s <= 0)):
         raise ValueError("branch geometric factors S_ij / l_ij must be finite and positive [m]")
     pairs = np.asarray(graph.pairs, dtype=np.int64).reshape(-1, 2)
-    lam_ij = lam if lam.ndim == 0 else 0.5 * (lam[pairs[:, 0]] + lam[pairs[:, 1]])
-    return laplacian(graph.n, pairs, lam_ij * s)
+    layout = getattr(graph, "layout", None)
+    if layout is None:
+        return (lam if lam.ndim == 0 else 0.5 * (lam[pairs[:, 0]] + lam[pairs[:, 1]])) * s
+    t = layout.split
+    lam_i, lam_j = (lam, lam) if lam.ndim == 0 else (lam[pairs[:, 0]], lam[pairs[:, 1]])
+    return 1.0 / ((t / lam_i + (1.0 - t) / lam_j) / s + layout.joint_K_W)
+
+
+def conductance_matrix(graph, lam) -> sp.csr_matrix:
+    """Eq. 16: the Laplacian ``G`` [W/K] of the pair conductances (:func:`branch_conductances`)."""
+    return laplacian(graph.n, np.asarray(graph.pairs, dtype=np.int64).reshape(-1, 2), branch_conductances(graph, lam))
 
 
 def _conductivity(lam, n: int) -> np.ndarray:
