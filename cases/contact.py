@@ -20,7 +20,8 @@ the joint is its two parts in series with ``r_c / a_ij`` and ``1 / (h_c a_ij)``,
 joint.  For ``dem-laguerre`` the shares add up to the joint's area exactly and R is exact (the patch test of
 two bodies); its temperatures carry the error of the heat's placement at element centres.  The FEM (curved
 P2) duplicates the nodes of the joint and couples its two sides by ``(1 / r_c) [V][v]`` and
-``h_c [T][v]``; its fields are quadratic at most, so P2 is exact to the solver's round-off.
+``h_c [T][v]``; its fields are quadratic at most, so P2 is exact but for its faceting of the bars' round
+side (isoparametric P2 triangles: a few 1e-4 of the section's area on these meshes).
 
 Extremes, on every point (rows ``resistance_ohm@r_c=<value>`` and ``resistance_ohm@contrast=1e6``, each
 against its closed form): the contact resistance from 1e-12 (a bonded joint) to 1e-3 ohm m^2 (a nearly open
@@ -193,6 +194,14 @@ class ContactCase(Scene):
     def reference_values(self, ref_df) -> dict:
         return {}  # every row carries the closed form
 
+    @staticmethod
+    def _points(df):
+        """``((model, label), rows)``: each DEM model per size (the seeds together), the FEM per mesh."""
+        for model, g in df[df.model != "reference"].groupby("model", sort=True):
+            fem = str(model).startswith("fem")
+            for key, gg in g.groupby("h_m" if fem else "n_target", sort=True):
+                yield (model, f"h {1e3 * key:.2g} mm" if fem else str(key)), gg
+
     def report_sections(self, df, outdir) -> str:
         from .scene_report import sections
 
@@ -203,24 +212,22 @@ class ContactCase(Scene):
                f"the contact heat {CURRENT**2 * R_C / area:.4g} W, the heat flux across the film {flux:.4g} W/m^2, "
                f"the temperature jump {jump:.4f} K, the maximum rise {t_max - T0:.4f} K.", "",
                "## Against the closed forms", "",
-               "| model | N | R (%) | V jump (%) | T jump (%) | max rise (%) | joint area (%) | energy error |",
+               "| model | N or h | R (%) | V jump (%) | T jump (%) | max rise (%) | joint area (%) | energy error |",
                "|---|---|---|---|---|---|---|---|"]
         cols = ("resistance_ohm", "potential_jump_V@copper|steel", "temperature_jump_K@copper|steel",
                 "temperature_rise_K@max", "interface_area_m2@copper|steel")
-        for (model, n), g in df[df.model != "reference"].groupby(["model", "n_target"], sort=False):
+        for (model, label), g in self._points(df):
             e = g.groupby("quantity").rel_error.mean()
             v = g.groupby("quantity").value.max()
-            label = f"{1e3 * g.h_m.iloc[0]:.2g} mm" if str(model).startswith("fem") else str(n)
             out.append(f"| {model} | {label} | " + " | ".join(f"{100 * e.get(c, math.nan):+.4f}" for c in cols)
                        + f" | {v.get('energy_error', math.nan):.1e} |")
         out += ["", "Signed errors, means over the seeds (FEM: per mesh size); energy error: the largest.", "",
                 "## Extremes: the contact resistance from a bonded joint to a nearly open one, a contrast of 1e6", "",
-                "| model | N | " + " | ".join(f"r_c {r:g}" for r in R_C_SWEEP) + f" | contrast {CONTRAST:g} |",
+                "| model | N or h | " + " | ".join(f"r_c {r:g}" for r in R_C_SWEEP) + f" | contrast {CONTRAST:g} |",
                 "|---" * (3 + len(R_C_SWEEP)) + "|"]
         keys = [f"resistance_ohm@r_c={r:g}" for r in R_C_SWEEP] + [f"resistance_ohm@contrast={CONTRAST:g}"]
-        for (model, n), g in df[df.model != "reference"].groupby(["model", "n_target"], sort=False):
+        for (model, label), g in self._points(df):
             e = g.groupby("quantity").rel_error.agg(lambda s: s.abs().max())
-            label = f"{1e3 * g.h_m.iloc[0]:.2g} mm" if str(model).startswith("fem") else str(n)
             out.append(f"| {model} | {label} | " + " | ".join(f"{100 * e.get(k, math.nan):.2e}" for k in keys) + " |")
         out += ["", "Largest |error| of R over the seeds against the closed form (%); every solve converged (a "
                 "resistance of NaN or inf would show here).", ""]

@@ -21,7 +21,7 @@ from dem.io import atomic_write_text
 from . import plots
 
 #: relative errors below this are round-off: no convergence rate is fitted to them
-ROUND_OFF = 1e-12
+ROUND_OFF = 1e-9
 
 
 def provenance(command: str | None = None) -> str:

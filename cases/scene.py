@@ -25,7 +25,10 @@ Names in ``results.csv`` (:mod:`cases.quantities`): ``resistance_ohm``, ``curren
 ``potential_V@<electrode>`` (current-driven), ``<field>@<point|face|region>``, ``profile:<field>@<line>``
 (column ``s_m``, the distance along the line), ``temperature_rise_K@mean_weighted``, ``<field>@field_L2`` and
 ``<field>@field_max`` (errors themselves: ``rel_error`` is the norm), with ``<field>`` one of
-``potential_V``, ``temperature_rise_K``.
+``potential_V``, ``temperature_rise_K``.  Several bodies add, per interface ``<a>|<b>`` (names in alphabetical
+order): ``interface_area_m2`` (the area the model sees), and where the joint is imperfect
+``potential_jump_V`` and ``contact_power_W`` (``r_c > 0``), ``temperature_jump_K`` (``h_c < inf``), the jumps
+area means of ``a``'s side minus ``b``'s.
 """
 
 from __future__ import annotations

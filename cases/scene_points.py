@@ -35,6 +35,7 @@ import numpy as np
 import dem
 from dem import thermal as th
 from dem.io import atomic_path, save_arrays
+from materials import Bodies
 
 from . import cad, pipeline, quantities
 from .case import row
@@ -231,7 +232,8 @@ def dem_rows(scene, point: DemPoint) -> list[dict]:
         if f not in scene.fields:
             continue
         for k, x in m.points.items():
-            rows.append(row(quantities.name(f, at=k), point_value(domain.x, u, x, FIT_RADIUS * rbar)["fit"]))
+            v = np.where(_same_body(scene, graph, domain, x), u, np.nan)  # a fit does not cross an interface
+            rows.append(row(quantities.name(f, at=k), point_value(domain.x, v, x, FIT_RADIUS * rbar)["fit"]))
         for k, face in m.faces.items():
             idx, wf = face_weights(point, face)
             ok = np.isfinite(u[idx])
@@ -264,6 +266,17 @@ def dem_rows(scene, point: DemPoint) -> list[dict]:
     rows += [row("floating_elements", sol.n_floating), row("kcl_residual", sol.kcl_residual), row("rbar_m", rbar),
              *cad.geometry_rows(p.container), *p.stage_rows()]
     return rows
+
+
+def _same_body(scene, graph, domain, x) -> np.ndarray | bool:
+    """(n,) whether each element lies in the body of the point ``x`` (True for a body of one piece): the field is
+    smooth within a body only, so a point value is fitted over its own body's elements (the point on an
+    interface: the body whose region claims it, the deeper one)."""
+    layout = graph.layout
+    if layout is None:
+        return True
+    label = dem.bodies.body_of([x], scene.body_regions(), layout.names, domain.rbar)[0]
+    return layout.body == label
 
 
 def _contact_rows(scene, point: DemPoint) -> list[dict]:
@@ -355,6 +368,8 @@ def solve_fem(scene, order: int, h: float) -> FemPoint:
 
         mesh = assign_regions(load_mesh(path), scene.body_regions())
     bodies = scene.bodies
+    if bodies is not None:  # the first solve at the initial temperature, as rho_start for one material
+        bodies = Bodies({k: m.at(_T0(scene)) for k, m in bodies.materials.items()}, bodies.contacts)
     cond = solve_conduction(mesh, bodies if bodies is not None else rho_start(scene), pot, order=order,
                             currents=cur or None)
     heat = None

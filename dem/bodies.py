@@ -213,6 +213,13 @@ def _label(x, regs, scale: float) -> np.ndarray:
     return label
 
 
+def body_of(x, regions: dict, names, scale: float = 1.0) -> np.ndarray:
+    """The body of each point ``x`` (k, 3) [m], indices into ``names``, without :func:`assign`'s refusals: the
+    region it lies deepest in (on a shared surface, within ``1e-9 scale``: the deeper one), else the rest
+    (-1 where there is none)."""
+    return _label(np.asarray(x, dtype=float), _regions(regions, tuple(names)), scale)
+
+
 def assign(x, regions: dict, names, scale: float = 1.0) -> np.ndarray:
     """Each point's body, ``(n,)`` indices into ``names``: the body whose region holds its centre.
 
@@ -240,8 +247,9 @@ def assign(x, regions: dict, names, scale: float = 1.0) -> np.ndarray:
 
 
 def _normals(p, a, b, regs, scale) -> np.ndarray:
-    """Unit normals (k, 3) of the interface at the points ``p`` from the signed distance of body ``a``'s
-    region (or ``b``'s, where ``a``'s is no container); NaN where neither is."""
+    """Unit normals (k, 3) of the interface at the points ``p`` from body ``a``'s region (or ``b``'s, where
+    ``a``'s is no container): the gradient of its signed distance (central differences), or for a
+    triangulated surface the normal of its closest triangle; NaN where neither is a container."""
     nu = np.full(p.shape, np.nan)
     for k, reg in enumerate(regs):
         if reg is None or not hasattr(reg, "sdf"):
@@ -250,8 +258,8 @@ def _normals(p, a, b, regs, scale) -> np.ndarray:
         if not len(use):
             continue
         q = p[use]
-        if hasattr(reg, "sdf_gradient"):
-            g = np.asarray(reg.sdf_gradient(q), dtype=float)
+        if hasattr(reg, "normal_at"):  # a triangulated surface: its closest triangle's normal
+            g = np.asarray(reg.normal_at(q), dtype=float)
         else:
             e = 1e-7 * scale
             g = np.stack([(reg.sdf(q + e * d) - reg.sdf(q - e * d)) / (2 * e) for d in np.eye(3)], axis=1)

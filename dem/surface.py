@@ -206,6 +206,20 @@ class TriangleMesh:
     def sdf(self, x) -> np.ndarray:
         return self._signed(x)[0]
 
+    def normal_at(self, x) -> np.ndarray:
+        """(k, 3) the unit outward normal of the triangle closest to each point ``x`` (k, 3) [m]: the surface's
+        normal at a point on it, where the signed distance's gradient (a difference of nearly equal points) is
+        noise."""
+        x = np.ascontiguousarray(_as_points(x))
+        if self._aabb is None:
+            self._aabb = igl.AABB()
+            self._aabb.init(self.v, self.t)
+        if not len(x):
+            return np.zeros((0, 3))
+        tri = np.asarray(self._aabb.squared_distance(self.v, self.t, x)[1], dtype=np.int64)
+        n = self._fn[tri]
+        return n / np.linalg.norm(n, axis=1, keepdims=True)
+
     def sdf_gradient(self, x) -> np.ndarray:
         """Unit gradient of the signed distance (away from the closest surface point, outward on it)."""
         return self._signed(x)[1]

@@ -142,3 +142,66 @@ def test_python_scene_bodies_refused_by_name():
         Scene(name="x", solid=BuiltinSolid("rod"), electrodes=el,
               material=Bodies({"copper": COPPER, "steel": STEEL_304L}, {("copper", "steel"): Contact(1e-8)}),
               regions={"copper": Region(box_m=((-1, -1, -1), (1, 1, 2e-3))), "steel": None})
+
+
+def test_a_step_file_of_two_volumes(tmp_path):
+    """A user's STEP file holding two volumes, each a body by its tag: the DEM packs the outer surface, each
+    body's region is its own volume's closed surface, and dem-laguerre carries the series law through the
+    triangulated interface exactly; the FEM on the conformal mesh likewise."""
+    import gmsh
+
+    from geometry import write_step
+
+    def two_boxes():
+        gmsh.model.occ.addBox(0, 0, 0, 2e-3, 1e-3, 1e-3)
+        gmsh.model.occ.addBox(2e-3, 0, 0, 2e-3, 1e-3, 1e-3)
+
+    write_step(two_boxes, tmp_path / "pair.step")
+    text = textwrap.dedent("""\
+        name = "pair"
+        [bodies.left]
+        material = "COPPER"
+        [bodies.right]
+        material = "STEEL_304L"
+        [[contacts]]
+        between = ["left", "right"]
+        r_c_ohm_m2 = 1e-9
+        [solid]
+        step = "pair.step"
+        faces = {a = {x_m = 0.0}, b = {x_m = 4e-3}}
+        bodies = {left = 1, right = 2}
+        [electrodes]
+        a = {face = "a", potential_V = 1.0}
+        b = {face = "b", potential_V = 0.0}
+        [sweep]
+        sizes = [600]
+        seeds = [1]
+        models = ["dem-laguerre"]
+        [fem]
+        orders = [1]
+        h_m = [5e-4]
+        """)
+    scene = read(scene_file(tmp_path, text))
+    df = runner.run_sweep(scene, out=tmp_path / "out", progress=False)
+    r = df[df.quantity == "resistance_ohm"].groupby("model").value.first()
+    exact = bars_resistance(COPPER.rho_e, STEEL_304L.rho_e, 1e-9, 2e-3, 2e-3, 1e-6)
+    assert r["dem-laguerre"] == pytest.approx(exact, rel=1e-8)
+    assert r["fem-p1"] == pytest.approx(exact, rel=1e-8)
+
+
+def test_bodies_with_temperature_laws(tmp_path):
+    """A body whose resistivity rises with temperature, behind a contact: both DEM models and the FEM take the
+    coupled path (each element its body's law), the steady heat balance closes, and the resistance comes out
+    above the constant-property one."""
+    text = BARS.replace('material = {name = "steel", rho_e = 7.3e-7, rho_c = 7900.0, c = 500.0, lam = 15.0}',
+                        'material = "STEEL_304L_RHO_T"')
+    scene = read(scene_file(tmp_path, text))
+    assert scene.coupled
+    df = runner.run_sweep(scene, out=tmp_path / "out", progress=False)
+    v = {m: g.groupby("quantity").value.first() for m, g in df.groupby("model")}
+    cold = bars_resistance(COPPER.rho_e, STEEL_304L.rho_e, 1e-8, 10e-3, 10e-3, math.pi * 2.5e-3**2)
+    for model in ("dem-laguerre", "dem-paper", "fem-p2"):  # the balance to the fixed point's tolerance (1e-4)
+        assert v[model]["heat_out_W"] == pytest.approx(v[model]["heat_power_W"], rel=1e-5), model
+        assert v[model]["resistance_ohm"] > 1.001 * cold, model
+    lag = df[df.model == "dem-laguerre"].set_index("quantity").rel_error
+    assert abs(lag["resistance_ohm"]) < 2e-3 and abs(lag["temperature_rise_K@max"]) < 0.03
