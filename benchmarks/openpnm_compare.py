@@ -150,6 +150,9 @@ def _median_time(fn, repeats):
     return times, out
 
 
+#: above this 1-minute load average per core the machine is shared: no ratio is written
+LOAD_PER_CORE = 0.5
+
 def ours_worker(n: int, repeats: int) -> dict:
     """Our side, in a fresh process: solve_network first / warm, LinearSolver split at two tolerances."""
     import pyamg  # noqa: F401  - imports excluded from the timings, as on the OpenPNM side
@@ -254,18 +257,23 @@ def write_reports(rows: list[dict], details: list[dict], out: Path, command: str
         f"[s]; warm = median of {k}. OpenPNM first = the first `alg.run()` in a fresh process (imports and object "
         "construction excluded); OpenPNM warm = a new `OhmicConduction` with its BCs and `run()`, pypardiso's "
         "stored factorization dropped before each (a changed network must be factorized again). Ours = "
-        "`dem.network.solve_network` (reduction, AMG setup, AMG-CG to rtol 1e-10, currents), first call in a "
-        "fresh process and warm repeats. Ratio = OpenPNM warm / ours warm (> 1: ours is faster). R relative "
+        "`dem.network.solve_network` (reduction, setup, CG to rtol 1e-10 with its default preconditioner, currents), "
+        "first call in a fresh process and warm repeats. Ratio = OpenPNM warm / ours warm (> 1: ours is faster); "
+        f"not written where the load average exceeded {LOAD_PER_CORE} per core (a loaded machine slows "
+        "OpenPNM's two-thread PARDISO more than our one-thread solve). R relative "
         "difference = |R_ours - R_OpenPNM| / R_OpenPNM, R_OpenPNM = dV / I from `alg.rate` at the top electrode, "
         "R_ours = dV^2 / P.", "",
         "| N | pores | throats | OpenPNM first s | OpenPNM warm s | ours first s | ours warm s | ratio warm/warm "
-        "| R relative difference |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| R relative difference | load average (1 min) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
+        busy = r["load_avg_1min"] > LOAD_PER_CORE * mach["cpus"]
+        ratio = (f"not written: load {r['load_avg_1min']:.2f} > {LOAD_PER_CORE} per core" if busy
+                 else f"{r['ratio_warm']:.2f}")
         lines.append(f"| {r['n']} | {r['pores']} | {r['throats']} | {r['openpnm_first_s']:.3f} | "
                      f"{r['openpnm_warm_s']:.3f} | {r['ours_first_s']:.3f} | {r['ours_warm_s']:.3f} | "
-                     f"{r['ratio_warm']:.2f} | {r['R_rel_diff']:.1e} |")
+                     f"{ratio} | {r['R_rel_diff']:.1e} | {r['load_avg_1min']:.2f} |")
     lines += ["", "## Details", ""]
     lines += ["| N | OpenPNM: run() again on the same object (factorization reused) s | OpenPNM build network + "
               "phase + algorithm s | ours setup / first solve / reused solve, rtol 1e-10 s (iterations) "

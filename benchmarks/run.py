@@ -60,7 +60,7 @@ def _peak_mb() -> float:
 
 def _row(n, stage, times, note=""):
     return {"n": n, "stage": stage, "median_s": float(np.median(times)), "min_s": float(np.min(times)),
-            "repeats": len(times), "peak_rss_mb": _peak_mb(), "note": note}
+            "repeats": len(times), "peak_rss_mb": _peak_mb(), "note": note, "load_1min": os.getloadavg()[0]}
 
 
 def _stage(rows, name, n, fn, repeats=1):
@@ -127,9 +127,9 @@ def one_size(n: int, repeats: int, direct_max: int, cache: Path, krylov_max: int
     rs = _stage(rows, "boundary conditions", n, lambda: reduce_network(g, RHO_E, el), repeats)
     Kff, b = rs.Kff, rs.rhs
     rows.append({"n": n, "stage": "bonds", "median_s": float(len(bonds)), "min_s": float("nan"), "repeats": 0,
-                 "peak_rss_mb": float("nan"), "note": "a count, not a time"})
-    for method, rtol in (("amg-cg", 1e-10), ("amg-cg", 1e-6), ("jacobi-cg", 1e-10), ("cg", 1e-10),
-                         ("direct", 1e-10)):
+                 "peak_rss_mb": float("nan"), "note": "a count, not a time", "load_1min": os.getloadavg()[0]})
+    for method, rtol in (("ac-cg", 1e-10), ("ac-cg", 1e-6), ("ac-cg", 1e-3), ("amg-cg", 1e-10), ("amg-cg", 1e-6),
+                         ("jacobi-cg", 1e-10), ("cg", 1e-10), ("direct", 1e-10)):
         if (method == "direct" and n > direct_max) or (method in ("cg", "jacobi-cg") and n > krylov_max):
             continue
         label = f"{method} (rtol {rtol:g})"
@@ -137,12 +137,15 @@ def one_size(n: int, repeats: int, direct_max: int, cache: Path, krylov_max: int
             Kff, method=m, rtol=t, maxiter=None if m.startswith("amg") else 20 * int(np.sqrt(n)) + 1000), repeats)
         _stage(rows, f"{label}: solve (reused setup)", n, lambda s=solver: s.solve(b), repeats)
 
-    # the whole network solve, as a user calls it
+    # the whole network solve, as a user calls it (the default method, ac-cg; amg-cg, the one before, beside it)
     ref = solve_network(g, RHO_E, el, rtol=1e-12)
-    for rtol in (1e-10, 1e-6):
+    for rtol in (1e-10, 1e-6, 1e-3):
         sol = _stage(rows, f"network solve, fresh (rtol {rtol:g})", n,
                      lambda t=rtol: solve_network(g, RHO_E, el, rtol=t), repeats)
         rows[-1]["note"] = f"R - R(rtol 1e-12): {(sol.resistance_ohm / ref.resistance_ohm - 1):.1e} relative"
+    sol = _stage(rows, "network solve, fresh, amg-cg (rtol 1e-06)", n,
+                 lambda: solve_network(g, RHO_E, el, rtol=1e-6, method="amg-cg"), repeats)
+    rows[-1]["note"] = f"R - R(rtol 1e-12): {(sol.resistance_ohm / ref.resistance_ohm - 1):.1e} relative"
     # re-solves: 0.05 % of the bonds break between solves, the previous solution is reused
     rng = np.random.default_rng(1)
     alive = np.ones(len(g.pairs), dtype=bool)
@@ -174,7 +177,7 @@ def one_size(n: int, repeats: int, direct_max: int, cache: Path, krylov_max: int
     explicit = Stepper(system, T0, dt_monotone, SCHEMES["explicit"], "direct", 1e-12)
     D = np.zeros(d.n)
     _stage(rows, "heat step, explicit", n, lambda: explicit.step(D), repeats)
-    for method in ("amg-cg", "jacobi-cg", "direct"):
+    for method in ("ac-cg", "amg-cg", "jacobi-cg", "direct"):
         if (method == "direct" and n > direct_max) or (method == "jacobi-cg" and n > krylov_max):
             continue
         dt = 10 * dt_monotone
@@ -199,7 +202,7 @@ def _coupled_steps(rows, n, g, el, sol, fixed, direct_max, repeats):
     from dem.thermal import simulate, simulate_coupled
     from materials import STEEL_304L, STEEL_304L_RHO_T
 
-    method = "direct" if n <= direct_max else "amg-cg"
+    method = "direct" if n <= direct_max else "ac-cg"
     k, t_end = 10, 0.01
 
     def run(steps, coupled):
@@ -258,40 +261,44 @@ def _targets(df, openpnm_csv: Path) -> list[str]:
         verdict = "met" if ok else f"missed by {value / limit:.1f}x"
         lines.append(f"| {name} (<= {limit:.3g} {unit}) | {value:.3g} {unit} | {verdict} |")
 
-    warm = None
+    warm = cached = None
     if openpnm_csv.is_file():
         import pandas as pd
 
         pnm = pd.read_csv(openpnm_csv)
         if (pnm.n == 200000).any():  # written by benchmarks.openpnm_compare
-            warm = float(pnm[pnm.n == 200000].openpnm_warm_s.iloc[0])
-    limit5 = warm / 5 if warm else 0.55
-    limit20 = warm / 20 if warm else 0.135
-    src = f"OpenPNM warm {warm:.3g} s here" if warm else "OpenPNM warm 2.7 s (issue's figure)"
+            row = pnm[pnm.n == 200000].iloc[0]
+            warm = float(row.openpnm_warm_s)
+            cached = float(row.openpnm_same_object_s) if "openpnm_same_object_s" in pnm else None
     fresh = t("network solve, fresh (rtol 1e-06)", 200000)
     again = t("network re-solve, 0.05 % bonds broken (reuse, rtol 1e-6)", 200000)
-    add(f"network solve at 200000, fresh, rtol 1e-6: 5x faster than {src}", fresh, limit5)
-    add(f"network re-solve at 200000 (reuse): 20x faster than {src}", again, limit20)
-    if warm:  # the absolute figures (OpenPNM warm 2.7 s on its machine) as well
-        add("network solve at 200000, fresh: the issue's absolute figure", fresh, 0.55)
-        add("network re-solve at 200000 (reuse): the issue's absolute figure (2.7 s / 20)", again, 0.135)
-    add("dem-laguerre built at 200000 within one electrical solve (its own, fresh, rtol 1e-6)",
+    add("network solve at 200000, fresh, rtol 1e-6", fresh, 0.4)
+    amg = t("network solve, fresh, amg-cg (rtol 1e-06)", 200000)
+    if fresh and amg:
+        lines.append(f"| (the same with amg-cg, the method before, in this run) | {amg:.3g} s | ac-cg "
+                     f"{amg / fresh:.2f}x faster |")
+    add("network re-solve at 200000 after bond breakage (reuse)", again, 0.1)
+    add("network solve at 1 000 000, fresh, rtol 1e-6", t("network solve, fresh (rtol 1e-06)", 1000000), 3.0)
+    if warm:
+        add(f"network solve at 200000, fresh: 5x faster than OpenPNM warm ({warm:.3g} s, reports/bench/openpnm.md)",
+            fresh, warm / 5)
+    if cached:
+        add(f"network re-solve at 200000: faster than OpenPNM's cached re-run ({cached:.3g} s)", again, cached)
+    add("dem-laguerre tessellation at 200000 within one network solve (its own, fresh, rtol 1e-6)",
         t("surfaces (dem-laguerre, tessellation)", 200000),
         t("network solve, dem-laguerre face electrodes, fresh (rtol 1e-6)", 200000))
-    add("implicit heat step at 200000 after the first (amg-cg)",
-        t("heat step, implicit (amg-cg, 10 dt_monotone): next steps", 200000), 0.1)
-    add("implicit heat step at 200000 after the first (jacobi-cg)",
-        t("heat step, implicit (jacobi-cg, 10 dt_monotone): next steps", 200000), 0.1)
+    steps = [v for v in (t(f"heat step, implicit ({m}, 10 dt_monotone): next steps", 200000)
+                         for m in ("ac-cg", "amg-cg", "jacobi-cg")) if v is not None]
+    add("implicit heat step at 200000 after the first (the fastest method)", min(steps) if steps else None, 0.05)
     for n in sorted(df.n.unique()):
         c = t("heat step, Crank-Nicolson, rho_e(T), network re-solved (marginal)", n)
         u = t("heat step, Crank-Nicolson, constant properties, network solved once (marginal)", n)
         if c is not None and u:
             add(f"a coupled heat step at {n} against an uncoupled one (ratio)", c / u, 1.5, "x")
-    add("1 000 000 elements packed", t("packing", 1000000), 300)
-    add("1 000 000 elements solved (network solve, fresh, rtol 1e-6)",
-        t("network solve, fresh (rtol 1e-06)", 1000000), 10)
+    add("200 000 elements packed", t("packing", 200000), 40)
+    add("1 000 000 elements packed", t("packing", 1000000), 240)
     peak = df[df.n == 1000000].peak_rss_mb.max() if (df.n == 1000000).any() else None
-    add("1 000 000 elements, peak memory", None if peak is None else float(peak) / 1024, 4, "GB")
+    add("1 000 000 elements, peak memory", None if peak is None else float(peak) / 1024, 3, "GB")
     return lines
 
 
@@ -365,6 +372,14 @@ def main(argv=None) -> int:
               "|---" * (1 + len(mem.columns)) + "|"]
     for stage, r in mem.iterrows():
         lines.append(f"| {stage} | " + " | ".join(f"{v:.0f}" if np.isfinite(v) else "-" for v in r) + " |")
+    load = df.pivot_table(index="stage", columns="n", values="load_1min", sort=False)
+    lines += ["", "## Load average (1 min) at the end of each stage", "",
+              "What else the machine was doing (2 cores: above 1.0 a stage shared a core). Largest per size: "
+              + ", ".join(f"N = {n}: {load[n].max():.2f}" for n in load.columns) + ".", "",
+              "| stage | " + " | ".join(f"N = {n}" for n in load.columns) + " |",
+              "|---" * (1 + len(load.columns)) + "|"]
+    for stage, r in load.iterrows():
+        lines.append(f"| {stage} | " + " | ".join(f"{v:.2f}" if np.isfinite(v) else "-" for v in r) + " |")
     lines += ["", "Paper table I (5000 elements, 16 000 contacts, Eigen on one i7-4980HQ core): CG 24 ms, "
               "Cholesky 33 ms, LU 114 ms.", ""]
     atomic_write_text(args.out / "bench.md", "\n".join(lines))

@@ -52,7 +52,7 @@ class ElectricalPoint:
 
 
 def electrical(solid, model: str, n: int, seed: int, rho_e: float, spec: dict, *, gap: float = dem.DEFAULT_GAP,
-               method: str = "amg-cg", container=None, currents: dict | None = None, bodies=None, regions=None,
+               method: str = "ac-cg", container=None, currents: dict | None = None, bodies=None, regions=None,
                T_K: float = 293.15) -> ElectricalPoint:
     """Pack ``solid`` with ``n`` elements (``seed``), bond the contacts (``gap``), build ``model`` and solve the
     network at resistivity ``rho_e`` [ohm m] with the electrodes ``spec`` ``{name: (face, volts)}`` and the

@@ -714,7 +714,7 @@ class Scene(Case):
     sweep: Sweep = field(default_factory=Sweep)
     fem: FemPlan = field(default_factory=FemPlan)
     surface_h_m: float | None = None
-    solver: str = "amg-cg"
+    solver: str = "ac-cg"
     gap: float = dem.DEFAULT_GAP
     title: str = ""
     description: str = ""
@@ -1151,7 +1151,7 @@ class Scene(Case):
             fd["h_m"] = {f"p{o}": list(v) for o, v in self.fem.h_m.items()}
         if fd:
             d["fem"] = fd
-        for k, default in (("solver", "amg-cg"), ("gap", dem.DEFAULT_GAP)):
+        for k, default in (("solver", "ac-cg"), ("gap", dem.DEFAULT_GAP)):
             if getattr(self, k) != default:
                 d[k] = getattr(self, k)
         return d
@@ -1182,7 +1182,7 @@ class Scene(Case):
                                for k, v in el.items()},
                    joule=_joule(d["joule"]) if "joule" in d else None,
                    measure=_measure(d.get("measure", {})), sweep=sw, fem=_fem(d.get("fem", {})),
-                   surface_h_m=solid.get("surface_h_m"), solver=d.get("solver", "amg-cg"),
+                   surface_h_m=solid.get("surface_h_m"), solver=d.get("solver", "ac-cg"),
                    gap=d.get("gap", dem.DEFAULT_GAP), title=text(d.get("title", f"Scene {name}"), "title"),
                    description=d.get("description", ""), folder=folder)
 

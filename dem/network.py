@@ -48,8 +48,10 @@ from solvers import DIRECT_MAX_UNKNOWNS, LinearSolver, SolveResult
 from .electrodes import FaceElectrode
 
 #: an iterative solve whose Kirchhoff residual (the largest imbalance at a node over the largest branch
-#: current) exceeds this is continued at a 1e-3 tighter tolerance, down to ``RTOL_FLOOR``
-KCL_TARGET = 1e-6
+#: current) exceeds ``KCL_PER_RTOL`` times its tolerance ``rtol`` (a relative residual: of the right-hand
+#: side's norm, which the electrodes' strong branches can make ~100x the largest branch current on our cases,
+#: and 1e6x across a nearly open contact) is continued at a 1e-3 tighter tolerance, down to ``RTOL_FLOOR``
+KCL_PER_RTOL = 1e4
 RTOL_FLOOR = 1e-13
 
 
@@ -351,7 +353,7 @@ def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *, cu
 
 
 def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, currents: dict | None = None,
-                  method: str = "amg-cg", rtol: float = 1e-10, floating: str = "exclude",
+                  method: str = "ac-cg", rtol: float = 1e-10, floating: str = "exclude",
                   reuse: NetworkSolution | None = None) -> NetworkSolution:
     """Solve the resistor network of ``graph`` for resistivity ``rho_e`` [ohm m].
 
@@ -401,7 +403,7 @@ def solve_network(graph, rho_e: float, potentials: dict, injected_A=None, *, cur
         _scatter(rs, u, x)
         out = _finish(rs, u.copy(), x[len(rs.free):], result, solver)
         tight = solver.rtol
-        while out.kcl_residual > KCL_TARGET and solver.method != "direct" and tight > RTOL_FLOOR:
+        while out.kcl_residual > KCL_PER_RTOL * rtol and solver.method != "direct" and tight > RTOL_FLOOR:
             # the residual relative to the right-hand side hides a Kirchhoff imbalance where conductances span
             # many decades (a near-open contact): continue from here at a tighter tolerance
             tight = max(tight * 1e-3, RTOL_FLOOR)
@@ -421,23 +423,25 @@ class Resolver:
 
     ``Kff`` and ``rhs`` are linear in the branch conductances, so each :meth:`solve` re-assembles them by one
     weighted ``bincount`` over a map made at construction (no sorting, no cluster search), and solves by CG
-    preconditioned with the first solve's factorisation (``direct``) or AMG hierarchy (``amg-cg``), from the
+    preconditioned with the first solve's factorisation (``direct``), approximate Cholesky factor (``ac-cg``) or
+    AMG hierarchy (``amg-cg``), from the
     previous potentials: for conductances that moved by a few % between solves that is a handful of iterations.
     When a re-solve needs more than ``refresh_after`` iterations, the preconditioner is rebuilt on the current
     matrix.  ``graph``, ``potentials``, ``currents``, ``floating``: as :func:`solve_network`; ``method``:
-    ``"direct"``, ``"amg-cg"`` or ``"auto"`` (direct up to 20 000 unknowns).  The answer is
+    ``"direct"``, ``"ac-cg"``, ``"amg-cg"`` or ``"auto"`` (direct up to 20 000 unknowns, ``ac-cg`` beyond).  The
+    answer is
     :func:`solve_network`'s for the same ``rho_e``, to the solver tolerance ``rtol``.
     """
 
     def __init__(self, graph, potentials: dict, currents: dict | None = None, *, method: str = "auto",
                  rtol: float = 1e-10, floating: str = "exclude", refresh_after: int = 25):
-        if method not in ("direct", "amg-cg", "auto"):
-            raise ValueError(f"Resolver: method must be 'direct', 'amg-cg' or 'auto', got {method!r}")
+        if method not in ("direct", "ac-cg", "amg-cg", "auto"):
+            raise ValueError(f"Resolver: method must be 'direct', 'ac-cg', 'amg-cg' or 'auto', got {method!r}")
         self.graph, self.rtol, self.refresh_after = graph, rtol, refresh_after
         self.rs = reduce_network(graph, 1.0, potentials, currents=currents, floating=floating)
         rs = self.rs
         nu = rs.Kff.shape[0]
-        self.method = ("direct" if nu <= DIRECT_MAX_UNKNOWNS else "amg-cg") if method == "auto" else method
+        self.method = ("direct" if nu <= DIRECT_MAX_UNKNOWNS else "ac-cg") if method == "auto" else method
         a_p, a_q, v_p, v_q = rs.ends
         both = (a_p >= 0) & (a_q >= 0) & (a_p != a_q)
         one_p = (a_p >= 0) & (a_q < 0)

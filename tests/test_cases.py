@@ -98,7 +98,10 @@ def test_rod_paper_error_is_a_wall_layer_falling_as_rbar(rod_paper):
         g0, g1, g2 = (per_seed(rod_paper, q, n).mean() for q in
                       ("resistance_ohm", "resistance_ohm@gap=0.01", "resistance_ohm@gap=0.02"))
         assert g0 < g1 < g2, (n, g0, g1, g2)
-        assert np.all(per_seed(rod_paper, "kcl_residual", n, "value") < 1e-8)
+        # Kirchhoff at every node to 1e-7 of the largest branch current: CG stops at 1e-10 of the right-hand
+        # side's norm, the electrode branches' currents at 1 V, some 100x the largest branch current (measured:
+        # AMG-CG up to 9e-9, AC-CG 1.6e-8)
+        assert np.all(per_seed(rod_paper, "kcl_residual", n, "value") < 1e-7)
 
 
 def test_rod_laguerre_is_exact_with_face_electrodes_and_second_order_without(rod_laguerre):

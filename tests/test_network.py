@@ -248,3 +248,23 @@ def test_reuse_with_a_current_drive(rod):
     a = solve_network(g, RHO, {"b": (bot, 0.0)}, currents={"t": (top, 1.0)})
     b = solve_network(g, RHO, {"b": (bot, 0.0)}, currents={"t": (top, 3.0)}, reuse=a)
     np.testing.assert_allclose(b.potential_V, 3 * a.potential_V, rtol=1e-8)
+
+
+def test_ac_cg_needs_an_m_matrix_and_is_deterministic(rod):
+    """The approximate Cholesky preconditioner (ac-cg) takes the networks' diagonally dominant M-matrices only,
+    refuses another SPD matrix by name, and gives the same digits twice (its random elimination is seeded)."""
+    import scipy.sparse as sp
+
+    from dem.network import reduce_network
+    from solvers import LinearSolver, is_sddm
+
+    d, g, bot, top = rod
+    rs = reduce_network(g, RHO, {"top": (top, 1.0), "bottom": (bot, 0.0)})
+    assert is_sddm(rs.Kff)
+    x1 = LinearSolver(rs.Kff, method="ac-cg", rtol=1e-8).solve(rs.rhs).x
+    x2 = LinearSolver(rs.Kff, method="ac-cg", rtol=1e-8).solve(rs.rhs).x
+    np.testing.assert_array_equal(x1, x2)
+    spd = sp.csr_matrix(np.array([[2.0, 0.5], [0.5, 2.0]]))  # positive definite, positive off-diagonal
+    assert not is_sddm(spd) and not is_sddm(sp.csr_matrix(np.array([[1.0, -2.0], [-2.0, 5.0]])))
+    with pytest.raises(ValueError, match="ac-cg needs a symmetric diagonally dominant M-matrix"):
+        LinearSolver(spd, method="ac-cg")

@@ -115,7 +115,7 @@ class _Coupled:
         if self.solution is not None and not self.electrical:
             return self.solution
         rho = self.material.value("rho_e", T) if self.electrical else self.material.constant("rho_e", "the network")
-        if self.electrical and self.method in ("direct", "amg-cg", "auto"):
+        if self.electrical and self.method in ("direct", "ac-cg", "amg-cg", "auto"):
             if self._resolver is None:
                 self._resolver = Resolver(self.graph, self.potentials, self.currents, method=self.method,
                                           rtol=self.rtol)
@@ -148,7 +148,7 @@ def simulate_coupled(graph, material: Material, potentials: dict, *, currents: d
                      eta: float = 1.0, t_end_s: float | None, dt_s: float | None = None,
                      scheme: str = "crank-nicolson", conduction: bool = True, fixed=None, convection=None,
                      T0_K=293.15, record_every: int = 1, records: int | None = None, probes=None,
-                     network_method: str = "amg-cg",
+                     network_method: str = "ac-cg",
                      network_rtol: float = 1e-10, method: str = "direct", rtol: float = 1e-12,
                      coupling_rtol: float = 1e-4, max_picard: int = 30, max_K: float = 3000.0,
                      on_runaway: str = "raise", guard: bool = True) -> ThermalResult:
