@@ -152,6 +152,18 @@ def _median_time(fn, repeats):
 
 #: above this 1-minute load average per core the machine is shared: no ratio is written
 LOAD_PER_CORE = 0.5
+#: how long a size waits for the machine to settle below that load before it starts [s]
+SETTLE_S = 240
+
+
+def _settle(cpus: int) -> float:
+    """Wait (up to ``SETTLE_S``) until the 1-minute load average is at most ``LOAD_PER_CORE`` per core, so that
+    both sides start on a quiet machine; returns the load average then (the table's; above the limit, no
+    ratio is written)."""
+    t0 = time.perf_counter()
+    while os.getloadavg()[0] > LOAD_PER_CORE * cpus and time.perf_counter() - t0 < SETTLE_S:
+        time.sleep(5)
+    return os.getloadavg()[0]
 
 def ours_worker(n: int, repeats: int) -> dict:
     """Our side, in a fresh process: solve_network first / warm, LinearSolver split at two tolerances."""
@@ -168,7 +180,7 @@ def ours_worker(n: int, repeats: int) -> dict:
     sol = solve_network(g, RHO_E, pots)
     first_s = time.perf_counter() - t
     log(f"  [ours] first solve_network {first_s:.3f} s, R = {sol.resistance_ohm:.12e} ohm "
-        f"({sol.solve.iterations} AMG-CG iterations, {sol.n_floating} floating)")
+        f"({sol.solve.iterations} {sol.solve.method} iterations, {sol.n_floating} floating)")
     warm, _ = _median_time(lambda: solve_network(g, RHO_E, pots), repeats)
     log(f"  [ours] warm solve_network: median {np.median(warm):.3f} s")
 
@@ -187,7 +199,7 @@ def ours_worker(n: int, repeats: int) -> dict:
         setup, first, reused, res = [], [], [], None
         for _ in range(repeats):  # a fresh solver each time: its first solve includes pyamg's lazy coarse pinv
             t = time.perf_counter()
-            solver = LinearSolver(rs.Kff, method="amg-cg", rtol=rtol)
+            solver = LinearSolver(rs.Kff, method=sol.solve.method, rtol=rtol)  # the default's method
             t1 = time.perf_counter()
             res = solver.solve(rs.rhs)
             t2 = time.perf_counter()
@@ -259,12 +271,13 @@ def write_reports(rows: list[dict], details: list[dict], out: Path, command: str
         "stored factorization dropped before each (a changed network must be factorized again). Ours = "
         "`dem.network.solve_network` (reduction, setup, CG to rtol 1e-10 with its default preconditioner, currents), "
         "first call in a fresh process and warm repeats. Ratio = OpenPNM warm / ours warm (> 1: ours is faster); "
-        f"not written where the load average exceeded {LOAD_PER_CORE} per core (a loaded machine slows "
-        "OpenPNM's two-thread PARDISO more than our one-thread solve). R relative "
+        f"each size waits up to {SETTLE_S} s for the load average to fall to {LOAD_PER_CORE} per core, and no ratio "
+        "is written where it did not (a loaded machine slows OpenPNM's two-thread PARDISO more than our one-thread "
+        "solve). R relative "
         "difference = |R_ours - R_OpenPNM| / R_OpenPNM, R_OpenPNM = dV / I from `alg.rate` at the top electrode, "
         "R_ours = dV^2 / P.", "",
         "| N | pores | throats | OpenPNM first s | OpenPNM warm s | ours first s | ours warm s | ratio warm/warm "
-        "| R relative difference | load average (1 min) |",
+        "| R relative difference | load average (1 min) before the size |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
@@ -339,7 +352,8 @@ def main(argv=None) -> int:
     mach = machine()
     rows, details, pnm, ok = [], [], {}, True
     for n in sizes:
-        log(f"n = {n} (load average {os.getloadavg()[0]:.2f})")
+        load = _settle(mach["cpus"])
+        log(f"n = {n} (load average {load:.2f} before it)")
         npz = export(n)
         ours = json.loads(subprocess.run(
             [sys.executable, "-m", "benchmarks.openpnm_compare", "--ours-worker", str(n), "--repeats",
@@ -372,7 +386,7 @@ def main(argv=None) -> int:
                "R_power_1e-6_rel": abs(sp6["R_power_ohm"] - r_pnm) / r_pnm,
                "R_current_1e-6_rel": abs(sp6["R_current_ohm"] - r_pnm) / r_pnm,
                "R_filtered_rel": ours["R_filtered_rel"], "openpnm_kcl_residual": pnm["kcl_residual"],
-               "ours_kcl_residual": ours["kcl_residual"], "load_avg_1min": os.getloadavg()[0]}
+               "ours_kcl_residual": ours["kcl_residual"], "load_avg_1min": load}
         rows.append(row)
         details.append({"n": n, "total": pnm["fresh_s"][-1], "split": pnm["fresh_split"],
                         "calls": pnm["fresh_calls"], "floating": pnm["floating_check"],
