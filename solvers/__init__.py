@@ -144,9 +144,7 @@ class LinearSolver:
                 raise ValueError("ac-cg needs a symmetric diagonally dominant M-matrix (off-diagonal entries <= 0, "
                                  "each diagonal entry >= its row's off-diagonal sum: a network's Laplacian with its "
                                  "boundary conditions); use amg-cg for this matrix")
-            with warnings.catch_warnings():
-                warnings.simplefilter("error", RuntimeWarning)  # a block factored less accurately: refuse, loudly
-                self._M = approx_chol.factorize(K, approx_chol.Config(seed=AC_SEED))
+            self._M = approx_chol.factorize(K, approx_chol.Config(seed=AC_SEED))
         elif method == "jacobi-cg":
             d = K.diagonal()
             if np.any(d <= 0):
