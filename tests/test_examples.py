@@ -157,3 +157,22 @@ def test_the_fuse_blows(tmp_path):
     assert abs(t["dem-laguerre"] / t["fem-p1"] - 1) < 0.3
     rise = df[df.quantity == "temperature_rise_K@neck"].value
     assert np.all(np.isfinite(rise)) and np.all(rise > 0.5 * (scene.joule.max_K - scene.joule.T0_K))
+
+
+def test_contact_script():
+    """examples/contact.py (the README's several-bodies snippet): dem-laguerre's R is the series law, its
+    potential jump the FEM's, its peak temperature the FEM's within 1 % at 1500 elements."""
+    import math
+
+    import contact
+
+    from cases.contact import bars_resistance
+    from materials import COPPER, STEEL_304L
+
+    out = contact.main(n=1500, h=1.5e-3)
+    exact = bars_resistance(COPPER.rho_e, STEEL_304L.rho_e, 1e-8, 10e-3, 10e-3, math.pi * 2.5e-3**2)
+    assert out["R_dem_ohm"] == pytest.approx(exact, rel=1e-8)
+    assert out["R_fem_ohm"] == pytest.approx(exact, rel=2e-3)  # the FEM's faceting of the round side
+    assert out["jump_dem_V"] == pytest.approx(out["jump_fem_V"], rel=3e-3)
+    assert out["max_dem_K"] - 293.15 == pytest.approx(out["max_fem_K"] - 293.15, rel=0.01)
+    assert out["contact_heat_fem_W"] > 0
