@@ -13,7 +13,7 @@ from materials import COPPER, STEEL_304L, Bodies, Contact
 
 
 def main(n: int = 5000, h: float = 1e-3) -> dict:
-    solid = contact_bars()                  # copper z < 10 mm, steel above: Solid(bodies={"copper": ..., "steel": None})
+    solid = contact_bars()          # copper z < 10 mm, steel above: Solid(bodies={"copper": ..., "steel": None})
     bar = solid.container()
     bodies = Bodies({"copper": COPPER, "steel": STEEL_304L},
                     {("copper", "steel"): Contact(r_c_ohm_m2=1e-8, h_c_W_m2K=2e4)})
