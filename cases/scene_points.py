@@ -287,7 +287,8 @@ def _contact_rows(scene, point: DemPoint) -> list[dict]:
     if layout is None:
         return []
     rows = [row(quantities.name("interface_area_m2", at=f"{a}|{b}"), v)
-            for (a, b), v in layout.interface_m2(graph.pairs).items()]
+            for (a, b), v in layout.interface_m2(graph.pairs).items()
+            if np.isfinite(v)]  # (an interface between bodies given by predicates has no normal, no area)
     w = np.asarray(sol.branch_current_A, float)
     power = w * w * layout.joint_ohm
     for (a, b), v in layout.jump(graph.pairs, w, "electrical").items():

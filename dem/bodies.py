@@ -25,9 +25,12 @@ carries a field that is linear in each body with the jump ``J r_c`` exactly (a c
 interface), so ``R = rho_1 l_1 / A + r_c / A + rho_2 l_2 / A`` to round-off: the patch test of one body,
 extended to two.  (``dem-paper``'s transmission surfaces carry its own calibration error to the interface.)
 
-Joule heat: each part's power goes to the element whose body it lies in, ``t rho_i / shape`` of the branch's
-resistance to ``i``; the contact's ``I^2 r_c / a`` half to each side (our rule; the heat then flows where the
-conductances take it).  Every watt lands on one element: the energy balance stays exact.
+Joule heat: each part of a branch (``t rho_i / shape`` of its resistance on ``i``'s side, ``r_c / a_ij`` the
+contact, the rest on ``j``'s) releases its heat along itself, the contact's at the film, half on each side,
+and the heat reaches the branch's two ends as its own thermal resistances carry it
+(:func:`dem.thermal.branch_shares`: the exact elimination of a node where the heat is released).  Every watt
+lands on one element: the energy balance stays exact.  :func:`heat_across` gives the heat that crosses the
+film, for the temperature jump.
 
 A joint needs the interface normal, so at least one of its two bodies must be a container (a predicate has no
 surface); a perfect joint (``r_c = 0``, ``h_c = inf``) needs none and only the crossing point.

@@ -188,17 +188,21 @@ class TriangleMesh:
     def area_m2(self) -> float:
         return float(self._area.sum())
 
+    def _closest(self, x) -> np.ndarray:
+        """(k,) the triangle closest to each point ``x`` (k, 3) [m], from libigl's AABB tree (built once)."""
+        if self._aabb is None:
+            self._aabb = igl.AABB()
+            self._aabb.init(self.v, self.t)
+        return np.ascontiguousarray(self._aabb.squared_distance(self.v, self.t, x)[1], dtype=np.int64)
+
     def _signed(self, x):
         """``(sdf, gradient)`` of points ``x`` (k, 3) [m]: the closest triangle from libigl's AABB tree (built
         once), then the closest point, the sign from the pseudo-normal of the feature hit and the gradient
         from :func:`_local_sdf` on that one triangle."""
         x = np.ascontiguousarray(_as_points(x))
-        if self._aabb is None:
-            self._aabb = igl.AABB()
-            self._aabb.init(self.v, self.t)
         s, g = np.empty(len(x)), np.empty((len(x), 3))
         if len(x):
-            tri = np.ascontiguousarray(self._aabb.squared_distance(self.v, self.t, x)[1], dtype=np.int64)
+            tri = self._closest(x)
             _local_sdf(x, np.arange(len(x) + 1, dtype=np.int64), tri, self.v, self.t, self._fn, self._en,
                        self._edge_of, self._vn, s, g)
         return s, g
@@ -211,13 +215,9 @@ class TriangleMesh:
         normal at a point on it, where the signed distance's gradient (a difference of nearly equal points) is
         noise."""
         x = np.ascontiguousarray(_as_points(x))
-        if self._aabb is None:
-            self._aabb = igl.AABB()
-            self._aabb.init(self.v, self.t)
         if not len(x):
             return np.zeros((0, 3))
-        tri = np.asarray(self._aabb.squared_distance(self.v, self.t, x)[1], dtype=np.int64)
-        n = self._fn[tri]
+        n = self._fn[self._closest(x)]
         return n / np.linalg.norm(n, axis=1, keepdims=True)
 
     def sdf_gradient(self, x) -> np.ndarray:

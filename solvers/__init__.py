@@ -12,8 +12,9 @@ Methods
 -------
 ``ac-cg``      conjugate gradient preconditioned by an approximate Cholesky factorisation for graph
                Laplacians (``approx-chol``: randomized elimination, Kyng and Sachdeva's AC, seeded): for
-               symmetric diagonally dominant M-matrices only (the DEM's networks and heat steps); 2.5x
-               faster than ``amg-cg`` at 200 000 unknowns, 1.9x at a million (``make bench``).
+               symmetric diagonally dominant M-matrices only (the DEM's networks and heat steps); setup
+               and solve 2.2x faster than ``amg-cg`` at 200 000 unknowns, 1.9x at a million (rtol 1e-6,
+               ``make bench``).
 ``amg-cg``     conjugate gradient preconditioned by smoothed-aggregation algebraic multigrid (pyamg).
 ``jacobi-cg``  conjugate gradient with the diagonal (Jacobi) preconditioner.
 ``cg``         plain conjugate gradient.

@@ -336,7 +336,7 @@ def simulate(graph, source, material: Material, *, t_end_s: float, dt_s: float |
     eta = efficiency(eta)
     _check_time(t_end_s, dt_s, record_every)
     lam = (material.constant("lam", "heat conduction (eq. 16)")
-           if conduction is True and getattr(graph, "layout", None) is not None else None)
+           if conduction and getattr(graph, "layout", None) is not None else None)
     q = heat_sources(graph, source, eta, lam)
     system = thermal_system(graph, material, q, fixed=fixed, convection=convection, conduction=conduction)
     bounds = step_bounds(system, l_min=l_min, material=material)

@@ -31,7 +31,8 @@ with them: ``h a_i`` on the diagonal).
 
 Temperature-dependent properties (:mod:`materials` laws): :func:`thermal_system` evaluates them at the
 temperatures ``T_K`` it is given, ``C_i = rho_c(T_i) c(T_i) V_i``, a pair's conductivity the mean of its two
-elements' (``lam_ij = (lam(T_i) + lam(T_j)) / 2``, a face branch its element's); :mod:`.coupled` re-assembles it
+elements' (``lam_ij = (lam(T_i) + lam(T_j)) / 2``, a face branch its element's; between two bodies, its two
+parts in series with the thermal contact, :mod:`dem.bodies`); :mod:`.coupled` re-assembles it
 as the temperature changes.  Without ``T_K`` every property must be a number (:meth:`materials.Material.constant`).
 
 Every other boundary is adiabatic.  Without conduction ``G`` is all zero, and a held face or a cooled face (a
