@@ -113,8 +113,22 @@ def one_size(n: int, repeats: int, direct_max: int, cache: Path, krylov_max: int
     bonds = _stage(rows, "contacts", n, lambda: detect_contacts(d.x, d.r), repeats)
     d = Domain(d.x, d.r, bonds, d.meta)
     g = _stage(rows, "surfaces (dem-paper)", n, lambda: build(d), repeats)
-    if n <= krylov_max:  # the tessellation model: Qhull's 4-D hull, exact clipping, volumes, face areas
+    if n <= krylov_max:  # the tessellation model: the power cells, exact clipping, volumes, face areas
+        import numba
+
+        from dem.laguerre import tessellate
+
+        for method in ("cells", "qhull"):  # compiled (or loaded from numba's cache) before the clock starts
+            tessellate(d.x[:300], d.r[:300], rod, method=method)
         gl = _stage(rows, "surfaces (dem-laguerre, tessellation)", n, lambda: build(d, "dem-laguerre", rod), 1)
+        rows[-1]["note"] = f"cells one by one, {numba.get_num_threads()} threads"
+        both = numba.get_num_threads()
+        numba.set_num_threads(1)
+        _stage(rows, "dem-laguerre tessellation, cells one by one, one thread", n,
+               lambda: tessellate(d.x, d.r, rod, method="cells"), 1)
+        numba.set_num_threads(both)
+        _stage(rows, "dem-laguerre tessellation from Qhull's 4-D hull (the method before)", n,
+               lambda: tessellate(d.x, d.r, rod, method="qhull"), 1)
         ends = electrodes(gl, d, rod, {"top": ("top", 1.0), "bottom": ("bottom", 0.0)})
         sol_l = _stage(rows, "network solve, dem-laguerre face electrodes, fresh (rtol 1e-6)", n,
                        lambda: solve_network(gl, RHO_E, ends, rtol=1e-6), repeats)
@@ -284,9 +298,14 @@ def _targets(df, openpnm_csv: Path) -> list[str]:
             fresh, warm / 5)
     if cached:
         add(f"network re-solve at 200000: faster than OpenPNM's cached re-run ({cached:.3g} s)", again, cached)
+    tess = t("surfaces (dem-laguerre, tessellation)", 200000)
     add("dem-laguerre tessellation at 200000 within one network solve (its own, fresh, rtol 1e-6)",
-        t("surfaces (dem-laguerre, tessellation)", 200000),
-        t("network solve, dem-laguerre face electrodes, fresh (rtol 1e-6)", 200000))
+        tess, t("network solve, dem-laguerre face electrodes, fresh (rtol 1e-6)", 200000))
+    qh = t("dem-laguerre tessellation from Qhull's 4-D hull (the method before)", 200000)
+    one = t("dem-laguerre tessellation, cells one by one, one thread", 200000)
+    if tess and qh and one:
+        lines.append(f"| (Qhull's hull, the method before, in this run; the cells on one thread) | {qh:.3g} s; "
+                     f"{one:.3g} s | cells {qh / tess:.2f}x faster ({qh / one:.2f}x on one thread) |")
     steps = [v for v in (t(f"heat step, implicit ({m}, 10 dt_monotone): next steps", 200000)
                          for m in ("ac-cg", "amg-cg", "jacobi-cg")) if v is not None]
     add("implicit heat step at 200000 after the first (the fastest method)", min(steps) if steps else None, 0.05)
@@ -355,7 +374,9 @@ def main(argv=None) -> int:
     cmd = "python -m benchmarks.run" + ("" if args.sizes == "5000,20000,200000" else f" --sizes {args.sizes}") \
         + ("" if args.repeats == 3 else f" --repeats {args.repeats}")
     lines = ["# DEM engine stage timings", "", provenance(cmd), "",
-             "Every stage runs with one thread (the CPU is shared); times are medians of "
+             "Every stage runs with one thread (the CPU is shared) but the dem-laguerre tessellation, whose "
+             "cells are built on numba's threads (both cores; its one-thread time is its own row); times are "
+             "medians of "
              f"{args.repeats} repeats [s], rod r = 1 mm, l = 5 mm, seed 1. 'k' is the fitted exponent of "
              "t ~ N^k over the sizes run. The 'bonds' row is the number of contacts, not a time.", "",
              "| stage | " + " | ".join(f"N = {n}" for n in table.columns) + " | k |",

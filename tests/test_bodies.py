@@ -188,9 +188,11 @@ def test_bad_bodies_refused():
 @pytest.mark.parametrize("r_c, contrast", [(1e-3, 1.0), (0.0, 1e6), (1e-3, 1e6)])
 def test_extremes_converge_and_balance(packing, graphs, model, r_c, contrast):
     """A nearly open joint and a contrast of 1e6: AMG-CG converges to the direct solution, Kirchhoff holds at
-    every node to 1e-6 of the largest branch current (the solve tightens its tolerance where the residual
-    relative to the right-hand side hides it; at a nearly open joint that is round-off: the direct solve's own
-    residual is 2e-6 there, strong branches of 1e5 S carrying 1e-5 A), and the Joule sources add up to V I."""
+    every node to 1e-6 of the largest branch current or to a few tens of the round-off of one product K u,
+    ``eps max_i K_ii max|u| / max|I|`` (the solve tightens its tolerance where the residual relative to the
+    right-hand side hides the imbalance; at a nearly open joint round-off is what is left: branches of 3e5 S
+    carry 5e-4 A there, a round-off of 1.6e-7; measured: direct 2x it, AMG-CG 18x), and the Joule sources add
+    up to V I."""
     weak = Material("weak", rho_e=COPPER.rho_e * contrast, rho_c=7900.0, c=500.0, lam=15.0)
     b = bodies(r_c, 1e4 if r_c else math.inf, steel=weak)
     g, mat = dem.join(graphs[model], packing, b, REGIONS)
@@ -198,6 +200,8 @@ def test_extremes_converge_and_balance(packing, graphs, model, r_c, contrast):
     direct = dem.solve_network(g, mat.constant("rho_e"), pot, method="direct")
     amg = dem.solve_network(g, mat.constant("rho_e"), pot, method="amg-cg")
     assert amg.resistance_ohm == pytest.approx(direct.resistance_ohm, rel=1e-9)
-    assert amg.kcl_residual < max(1e-6, 10 * direct.kcl_residual) and direct.kcl_residual < 1e-5
+    k_u = dem.network.reduce_network(g, mat.constant("rho_e"), pot).Kff.diagonal().max() * 1.0  # |u| <= 1 V
+    roundoff = np.finfo(float).eps * k_u / np.abs(direct.branch_current_A).max()
+    assert amg.kcl_residual < max(1e-6, 30 * roundoff) and direct.kcl_residual < max(1e-6, 30 * roundoff)
     q = th.joule_sources(g, amg, 1.0, mat.constant("lam"))
     assert q.sum() == pytest.approx(1.0 / amg.resistance_ohm, rel=1e-9)

@@ -272,3 +272,61 @@ def test_broken_bonds(laguerre_bar):
     assert crossing(g.pairs).sum() // 3 < removed < 0.8 * crossing(g.pairs).sum()
     # the graph of the graph: breaking the same bonds again changes nothing
     assert len(half.after_breakage(~(across & (ymid < 0.5e-3))).pairs) == len(half.pairs)
+
+
+def _agree(x, r, solid, tol_area=1e-12, tol_volume=1e-11):
+    """The cells built one by one and from Qhull's hull: the same facets (those above round-off), areas,
+    volumes, face areas and empty cells; returns the cell-built tessellation."""
+    a = tessellate(x, r, solid, method="cells")
+    b = tessellate(x, r, solid, method="qhull")
+    rbar = r.mean()
+    assert a.stats["method"] == "cells" and b.stats["method"] == "qhull"
+    key = lambda c: {(i, j): s for (i, j), s in zip(c.pairs.tolist(), c.area_m2, strict=True)  # noqa: E731
+                     if s > tol_area * rbar**2}
+    ka, kb = key(a), key(b)
+    assert set(ka) == set(kb)
+    assert max(abs(ka[p] - kb[p]) for p in ka) < tol_area * rbar**2
+    np.testing.assert_allclose(a.volume_m3, b.volume_m3, rtol=0, atol=tol_volume * rbar**3)
+    np.testing.assert_array_equal(a.empty, b.empty)
+    for face, (idx, area, _) in b.faces.items():
+        big = area > tol_area * rbar**2
+        mine = dict(zip(a.faces[face][0].tolist(), a.faces[face][1], strict=True))
+        assert sum(mine.values()) == pytest.approx(area.sum(), rel=1e-12, abs=tol_area * rbar**2), face
+        np.testing.assert_allclose([mine.get(i, 0.0) for i in idx[big]], area[big], rtol=1e-9)
+    return a
+
+
+def test_cells_one_by_one_agree_with_the_regular_triangulation(laguerre_bar, laguerre_rod, cube_mesh):
+    """The default cell builder (each cell cut from its neighbours' planes and the solid's hull planes,
+    dem.laguerre.cells) against Qhull's 4-D hull on a box, the rod (exact cylinder), a plate with a hole
+    (a difference), a dented box (non-convex surface) and a packing with radii spread 4:1: the same
+    tessellation to round-off."""
+    for (d, _), solid in ((laguerre_bar, BOX), (laguerre_rod, ROD)):
+        _agree(d.x, d.r, solid)
+    mm = 1e-3
+    hole = Cylinder((2 * mm, 2 * mm, -0.5 * mm), (0, 0, 1), 1 * mm, 2 * mm)
+    plate = Difference(Box((0, 0, 0), (4 * mm, 4 * mm, 1 * mm)), (hole,), volume_m3=(16 - np.pi) * mm**3)
+    d = pack(plate, n=800, seed=4)
+    _agree(d.x, d.r, plate)
+    d = laguerre_bar[0]
+    _agree(d.x, d.r, cube_mesh(BOX.lo, BOX.hi, dent=0.3e-3))
+    rng = np.random.default_rng(5)
+    r = d.r * rng.uniform(0.5, 2.0, d.n)  # weights far from the packing's: many cells do not hold their centre
+    c = _agree(d.x, r, BOX)
+    assert c.empty.sum() > 0  # measured: 1 of 1000
+
+
+def test_cells_of_a_lattice(cube_mesh):
+    """A simple cubic lattice of equal spheres: eight cells meet at every vertex (the most degenerate input).
+    Every cell is the lattice cube, clipped by the box; the zero-area facets between diagonal neighbours are
+    round-off, and none carries a branch."""
+    a = 0.25e-3
+    g = (np.arange(8) + 0.5) * a
+    x = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
+    x = x[x[:, 0] < 4e-3]
+    solid = Box((0, 0, 0), (8 * a, 8 * a, 8 * a))
+    r = np.full(len(x), 0.5 * a)
+    c = _agree(x, r, solid, tol_area=1e-9, tol_volume=1e-9)
+    np.testing.assert_allclose(c.volume_m3, a**3, rtol=1e-12)
+    np.testing.assert_allclose(c.area_m2, a**2, rtol=1e-12)
+    assert len(c.pairs) == 3 * 7 * 64

@@ -19,7 +19,9 @@ Modules, in the order a tessellation runs them (all geometry in units of rbar ab
 packing; SI outside):
 
 - :mod:`.parts`: the solid as signed convex parts (half-spaces and at most one cylinder each);
-- :mod:`.triangulation`: the regular triangulation (Qhull, 4-D lifted hull), power vertices, facet rings;
+- :mod:`.cells`: the power cells one by one (each cut from its neighbours' planes; the default);
+- :mod:`.triangulation`: the regular triangulation (Qhull, 4-D lifted hull), power vertices, facet rings
+  (``tessellate(..., method="qhull")``, the reference the cells are checked against);
 - :mod:`.clipping`: exact clipping of facets and cells by the parts (areas, volumes), compiled kernels;
 - :mod:`.faces`: the area of each named face of the solid inside each cell (face electrodes);
 - :mod:`.cylarea`: the exact area of a cylinder surface inside a convex polytope;

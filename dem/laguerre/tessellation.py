@@ -1,26 +1,44 @@
 """The tessellation of a packing, clipped by the solid: :func:`tessellate` and the :class:`Cells` it returns.
 
-The driver: the regular triangulation and facets (:mod:`.triangulation`), then facet areas, cell volumes and
-the named faces' areas per cell, clipped exactly, by one of two routes: a solid made of primitives as signed
-convex parts (:mod:`.parts`, :mod:`.clipping`, :mod:`.faces`: planes and exact cylinders), or a triangulated
-surface, convex or not (:mod:`.mesh`).  Qhull's 4-D hull dominates the cost (``make bench``:
-``reports/bench/bench.md``).
+The driver: the facets of the power cells (built one by one, :mod:`.cells`, or from Qhull's regular
+triangulation, :mod:`.triangulation`), then facet areas, cell volumes and the named faces' areas per cell,
+clipped exactly, by one of two routes: a solid made of primitives as signed convex parts (:mod:`.parts`,
+:mod:`.clipping`, :mod:`.faces`: planes and exact cylinders), or a triangulated surface, convex or not
+(:mod:`.mesh`).  Costs: ``make bench`` (``reports/bench/bench.md``).
 """
 
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import ConvexHull
 
 from ..surface import TriangleMesh
+from .cells import CellCapacityError, hull_planes, power_cells, void_points
 from .clipping import _TOL, AREA_FLOOR, _cell_volumes, _clipped_areas
 from .faces import DISTANCE_FLOOR, _face_plans, _run_face
 from .mesh import MeshSolid
 from .parts import _pack_parts, _parts
-from .triangulation import FRAME_MARGIN, FRAME_SPACING, _facet_geometry, _frame, _power_vertices, _rings
+from .triangulation import FRAME_MARGIN, FRAME_SPACING, _cell_lists, _facet_geometry, _frame, _power_vertices, _rings
+
+
+def _qhull_facets(pts, w, n):
+    """The facets from the regular triangulation (Qhull's lower hull of the lifted points)."""
+    lift = np.c_[pts, np.einsum("ij,ij->i", pts, pts) - w]
+    hull = ConvexHull(lift)
+    low = hull.equations[:, 3] < 0.0
+    tets = np.ascontiguousarray(hull.simplices[low].astype(np.int64))
+    remap = np.full(len(low), -1, dtype=np.int64)
+    remap[low] = np.arange(int(low.sum()))
+    nbr = np.ascontiguousarray(remap[hull.neighbors[low]])
+    pv, n_flat = _power_vertices(pts, w, tets, hull.equations[low])
+    pairs, start, ring, n_open = _rings(tets, nbr, n, pv, pts)
+    empty = np.ones(n, dtype=bool)
+    empty[tets[tets < n]] = False
+    return pairs, start, ring, pv, empty, n_open, n_flat
 
 
 @dataclass(frozen=True)
@@ -50,11 +68,19 @@ class Cells:
     boundary_m2: np.ndarray | None = None
 
 
-def tessellate(x, r, container, faces=None) -> Cells:
+#: how the power cells are built: one by one (:mod:`.cells`), or from Qhull's 4-D hull (:mod:`.triangulation`)
+METHODS = ("cells", "qhull")
+
+
+def tessellate(x, r, container, faces=None, method="cells") -> Cells:
     """Power cells of spheres (centres ``x`` (n, 3), radii ``r`` (n,) [m]) clipped by ``container``.
 
     faces : the named faces of the solid whose area per cell to compute (default: all of them; ``()``: none).
+    method : ``"cells"`` (each cell cut from its neighbours' planes, both cores) or ``"qhull"`` (the regular
+    triangulation as a 4-D lower hull); the two agree to round-off (``tests/test_laguerre.py``).
     """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     t0 = time.perf_counter()
     x = np.ascontiguousarray(x, dtype=float)
     r = np.ascontiguousarray(r, dtype=float)
@@ -75,19 +101,28 @@ def tessellate(x, r, container, faces=None) -> Cells:
     # the frame must lie farther (in power distance) from every point of the solid than the nearest element;
     # 4 rbar suffices for a packing; a sparse cloud of spheres gets a frame farther out
     attempts = 0
+    counts = None
+    n_flat = 0
     for margin in (FRAME_MARGIN, FRAME_MARGIN + extent, FRAME_MARGIN + 8.0 * extent):
         attempts += 1
-        pts = np.ascontiguousarray(np.concatenate([y, _frame(lo, hi, margin, max(FRAME_SPACING, margin))]))
-        w = np.concatenate([(r / rbar) ** 2, np.zeros(len(pts) - n)])
-        lift = np.c_[pts, np.einsum("ij,ij->i", pts, pts) - w]
-        hull = ConvexHull(lift)
-        low = hull.equations[:, 3] < 0.0
-        tets = np.ascontiguousarray(hull.simplices[low].astype(np.int64))
-        remap = np.full(len(low), -1, dtype=np.int64)
-        remap[low] = np.arange(int(low.sum()))
-        nbr = np.ascontiguousarray(remap[hull.neighbors[low]])
-        pv, n_flat = _power_vertices(pts, w, tets, hull.equations[low])
-        pairs, start, ring, n_open = _rings(tets, nbr, n, pv, pts)
+        if method == "cells":  # no frame: the cells are cut by planes that hold the solid instead
+            csd = container.sdf(x) / rbar
+            hull = hull_planes(container, centre, rbar)
+            void = void_points(container, centre, rbar, hull)
+            pts = np.concatenate([y, void])
+            try:
+                pairs, start, ring, pv, empty, mirror, _, counts = power_cells(
+                    pts, np.r_[(r / rbar) ** 2, np.zeros(len(void))], hull, np.maximum(-csd, 0.0), n_real=n)
+                pts = np.ascontiguousarray(np.concatenate([pts, mirror]))
+            except CellCapacityError:  # a pathological cell: the regular triangulation instead
+                warnings.warn("dem-laguerre: a power cell outgrew the cell builder; building the cells from "
+                              "Qhull's hull instead", RuntimeWarning, stacklevel=2)
+                return tessellate(x, r, container, faces, method="qhull")
+            n_open = 0
+        else:
+            pts = np.ascontiguousarray(np.concatenate([y, _frame(lo, hi, margin, max(FRAME_SPACING, margin))]))
+            w = np.concatenate([(r / rbar) ** 2, np.zeros(len(pts) - n)])
+            pairs, start, ring, pv, empty, n_open, n_flat = _qhull_facets(pts, w, n)
         if n_open:
             raise RuntimeError(f"dem-laguerre: {n_open} edges at a real element have an open ring of "
                                "tetrahedra (a real cell is unbounded): the dummy frame failed")
@@ -105,39 +140,27 @@ def tessellate(x, r, container, faces=None) -> Cells:
         leak = clipped[~real]
         if not (len(leak) and leak.max() > 0.0):
             break
+        if method == "cells":
+            raise RuntimeError(f"dem-laguerre: a hull plane cuts into the solid (facet area {leak.max():.3g} "
+                               "rbar^2 inside it)")
     else:
         raise RuntimeError(f"dem-laguerre: a dummy cell reaches into the solid (facet area {leak.max():.3g} "
                            "rbar^2) even with a far frame: do the spheres fill the container?")
     t_clip = time.perf_counter() - t0
 
     # volumes: pyramids from x_i on wholly interior cells, exact polyhedron clipping on the others
-    nrm = pts[pairs[:, 1]] - pts[pairs[:, 0]]
-    dist = np.linalg.norm(nrm, axis=1)
-    nrm /= dist[:, None]
-    hi_ = np.einsum("ij,ij->i", cen - pts[pairs[:, 0]], nrm)
-    hj_ = np.einsum("ij,ij->i", pts[pairs[:, 1]] - cen, nrm)
-    reach_i = np.linalg.norm(cen - pts[pairs[:, 0]], axis=1) + rad
-    reach_j = np.linalg.norm(cen - pts[pairs[:, 1]], axis=1) + rad
-    creach = np.zeros(n)
-    np.maximum.at(creach, pairs[:, 0], reach_i)
-    np.maximum.at(creach, pairs[real, 1], reach_j[real])
-    vol = (np.bincount(pairs[:, 0], area * hi_, n) + np.bincount(pairs[real, 1], area[real] * hj_[real], n)) / 3.0
-    csd = container.sdf(x) / rbar
+    nrm, dist, hi_, hj_, creach, vol, cstart, cfacet, csign = _cell_lists(pairs, pts, cen, rad, area, n)
+    if method != "cells":
+        csd = container.sdf(x) / rbar
     bcells = np.nonzero(csd > -(creach + _TOL))[0]
-    owner = np.concatenate([pairs[:, 0], pairs[real, 1]])
-    fid = np.concatenate([np.arange(len(pairs)), np.nonzero(real)[0]])
-    sgn = np.concatenate([np.ones(len(pairs)), -np.ones(int(real.sum()))])
-    order = np.argsort(owner, kind="stable")
-    cstart = np.zeros(n + 1, dtype=np.int64)
-    cstart[1:] = np.cumsum(np.bincount(owner, minlength=n))
     if surface:  # the divergence theorem over the cell's clipped facets and the surface inside it (.mesh)
-        t_cell, t_tri, t_area, t_dist = solid.cell_surfaces(bcells, cstart, fid[order], sgn[order], pairs, start,
+        t_cell, t_tri, t_area, t_dist = solid.cell_surfaces(bcells, cstart, cfacet, csign, pairs, start,
                                                             ring, pv, pts, creach)
         closed = (np.bincount(pairs[:, 0], clipped * hi_, n) + np.bincount(pairs[real, 1], clipped[real] * hj_[real], n)
                   + np.bincount(t_cell, t_area * t_dist, n)) / 3.0
         vol[bcells] = closed[bcells]
     else:
-        vol[bcells] = _cell_volumes(bcells, cstart, fid[order], sgn[order], pairs, start, ring, pv, pts, tsign,
+        vol[bcells] = _cell_volumes(bcells, cstart, cfacet, csign, pairs, start, ring, pv, pts, tsign,
                                     planes, npl, cyl, has_cyl)
     vol = np.maximum(vol, 0.0)
     t_vol = time.perf_counter() - t0 - t_clip
@@ -155,7 +178,7 @@ def tessellate(x, r, container, faces=None) -> Cells:
             hit = np.nonzero(a > AREA_FLOOR)[0]
             face_area[name] = (hit.astype(np.int64), a[hit] * rbar**2, (a[hit] / shape[hit]) * rbar)
     plans = _face_plans(container, parts, names) if names and not surface else {}
-    cell_lists = (cstart, fid[order], sgn[order])
+    cell_lists = (cstart, cfacet, csign)
     tess = (pairs, start, ring, pv, pts)
     for name, plan in plans.items():
         near_face = np.nonzero(container.face_distance(name, x) / rbar <= creach + _TOL)[0]
@@ -164,17 +187,18 @@ def tessellate(x, r, container, faces=None) -> Cells:
         face_area[name] = (near_face[hit].astype(np.int64), a[hit] * rbar**2, (a[hit] / shape[hit]) * rbar)
     t_faces = time.perf_counter() - t0 - t_clip - t_vol
 
-    empty = np.ones(n, dtype=bool)
-    empty[tets[tets < n]] = False
     keep = real & (clipped > 0.0)
     boundary = None
     if surface:
         vec = t_area[:, None] * solid.fn[t_tri] * rbar**2
         boundary = np.stack([np.bincount(t_cell, vec[:, k], n) for k in range(3)], axis=1)
-    stats = {"n_dummy": len(pts) - n, "n_tetrahedra": len(tets), "n_flat_tetrahedra": n_flat,
+    stats = {"method": method, "n_dummy": len(pts) - n, "n_power_vertices": len(pv), "n_flat_tetrahedra": n_flat,
              "n_facets": int(real.sum()), "n_branches": int(keep.sum()), "n_near_facets": len(near),
              "n_boundary_cells": len(bcells), "n_empty_cells": int(empty.sum()),
              "frame_attempts": attempts, "facets_s": t_clip, "volume_s": t_vol, "faces_s": t_faces,
              "wall_s": time.perf_counter() - t0}
+    if counts is not None:  # the cell builder's work: candidate planes, tested, cut; balls searched; restarts
+        stats["cell_counts"] = dict(zip(("candidates", "tested", "cuts", "balls", "restarts"), counts.tolist(),
+                                        strict=True))
     return Cells(pairs[keep].copy(), clipped[keep] * rbar**2, dist[keep] * rbar, vol * rbar**3, nrm[keep],
                  area[keep] * rbar**2, empty, face_area, stats, boundary)

@@ -211,3 +211,52 @@ def _facet_geometry(pairs, start, ring, pv, y):  # pragma: no cover - compiled
             r2 = max(r2, dx * dx + dy * dy + dz * dz)
         rad[f] = np.sqrt(r2)
     return area, cen, rad
+
+
+@numba.njit(cache=True)
+def _cell_lists(pairs, pts, cen, rad, area, n):  # pragma: no cover - compiled
+    """Per facet: unit normal ``(x_j - x_i) / d``, d, the distances h_i, h_j of its plane from x_i, x_j; per
+    real cell (the first n points): its bounding radius about x_i (facet centres plus radii), its pyramid
+    volume ``sum A h / 3``, and its facet list (facets as i, then as j, each in facet order; sign +1 / -1)."""
+    m = pairs.shape[0]
+    nrm = np.empty((m, 3))
+    dist = np.empty(m)
+    hi = np.empty(m)
+    hj = np.empty(m)
+    creach = np.zeros(n)
+    vol = np.zeros(n)
+    count = np.zeros(n + 1, dtype=np.int64)
+    for f in range(m):
+        i, j = pairs[f, 0], pairs[f, 1]
+        dx, dy, dz = pts[j, 0] - pts[i, 0], pts[j, 1] - pts[i, 1], pts[j, 2] - pts[i, 2]
+        d = np.sqrt(dx * dx + dy * dy + dz * dz)
+        dx, dy, dz = dx / d, dy / d, dz / d
+        nrm[f, 0], nrm[f, 1], nrm[f, 2] = dx, dy, dz
+        dist[f] = d
+        ex, ey, ez = cen[f, 0] - pts[i, 0], cen[f, 1] - pts[i, 1], cen[f, 2] - pts[i, 2]
+        hi[f] = ex * dx + ey * dy + ez * dz
+        creach[i] = max(creach[i], np.sqrt(ex * ex + ey * ey + ez * ez) + rad[f])
+        vol[i] += area[f] * hi[f] / 3.0
+        count[i + 1] += 1
+        ex, ey, ez = pts[j, 0] - cen[f, 0], pts[j, 1] - cen[f, 1], pts[j, 2] - cen[f, 2]
+        hj[f] = ex * dx + ey * dy + ez * dz
+        if j < n:
+            creach[j] = max(creach[j], np.sqrt(ex * ex + ey * ey + ez * ez) + rad[f])
+            vol[j] += area[f] * hj[f] / 3.0
+            count[j + 1] += 1
+    cstart = np.cumsum(count)
+    fill = cstart[:-1].copy()
+    cfacet = np.empty(cstart[-1], dtype=np.int64)
+    csign = np.empty(cstart[-1])
+    for f in range(m):
+        i = pairs[f, 0]
+        cfacet[fill[i]] = f
+        csign[fill[i]] = 1.0
+        fill[i] += 1
+    for f in range(m):
+        j = pairs[f, 1]
+        if j < n:
+            cfacet[fill[j]] = f
+            csign[fill[j]] = -1.0
+            fill[j] += 1
+    return nrm, dist, hi, hj, creach, vol, cstart, cfacet, csign
