@@ -119,7 +119,7 @@ class JouleRodCase(Scene):
         return self._own_sections(df, outdir) + sections(self, df, outdir, parts=("field", "files"))
 
     def _own_sections(self, df, outdir) -> str:
-        from .plots import field_picture, history_plot
+        from .plots import history_plot
 
         d = df[df.model == "dem-paper"]
         if d.empty:
@@ -170,17 +170,6 @@ class JouleRodCase(Scene):
         history_plot(outdir / "temperature_history.png", curves, "time (ms)", "temperature (K)",
                      title=self.title)
         out += ["## Temperature against time (fig. 11)", "", "![temperature history](temperature_history.png)", ""]
-        f = outdir / "fields" / "joule-rod_{}_n{}_s{}.npz".format(*self.field_point)
-        if f.exists():
-            z = np.load(f)
-            field_picture(outdir / "field_temperature.png", z["x"], z["r"], z["temperature_rise_K"] + T0,
-                          "temperature (K)", cut=(1, 0.0), cmap="inferno", view=(10, 90),
-                          title=f"element temperatures at {self.t_end_s:g} s, no conduction "
-                                f"(half rod y <= 0), N {self.field_point[1]} seed {self.field_point[2]}")
-            field_picture(outdir / "field_potential.png", z["x"], z["r"], z["potential_V"], "potential (V)",
-                          cut=(1, 0.0), view=(10, 90), title="element potentials (half rod y <= 0)")
-            out += ["## Fields", "", "![temperature](field_temperature.png)", "",
-                    "![potential](field_potential.png)", ""]
         c = quantities.stages(d).groupby("stage").value.mean()
         out += ["## Cost", "", "Mean wall time per point (s): " +
                 ", ".join(f"{stage} {v:.2f}" for stage, v in c.items()) +

@@ -49,6 +49,7 @@ Energy: ``heat_stored_J`` against ``V I t`` and the engine's ``energy_error`` (a
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -219,9 +220,19 @@ class NotchCase(Case):
                 rows += [row(quantities.profile(q, variant="centreline"), float(v), x_m=float(c))
                          for c, v in zip(xs[ok], vals[ok], strict=True)]
             rows.append(row("centreline_points_dropped", int(np.sum(~ok))))
+        if artifacts is not None and (model, h) == self.field_reference:  # the FEM field for ParaView
+            from fem_reference import write_vtu
+
+            write_vtu(cond.fem, cond.basis, Path(artifacts) / f"notch_{model}_h{1e9 * h:.0f}nm.vtu",
+                      {"potential_V": cond.potential_V, "temperature_K": np.asarray(heat.rise_K) + T0})
         for r in rows:
             r.update(n_elements=cond.ndofs, wall_s=wall)
         return rows
+
+    @property
+    def field_reference(self) -> tuple:
+        """The FEM point whose field is drawn beside the DEM's and written for ParaView: the finest P2."""
+        return self.references[-1][0], min(h for m, h in self.references if m == self.references[-1][0])
 
     def reference_values(self, ref_df) -> dict:
         if ref_df is None or ref_df.empty:
@@ -242,8 +253,44 @@ class NotchCase(Case):
         return values
 
     # -- report ------------------------------------------------------------------------------------------
+    def _pictures(self, outdir) -> list[str]:
+        """The DEM field point beside the FEM field reference, and the error at the elements."""
+        import pyvista as pv
+
+        from dem.io import load_arrays
+
+        from . import render
+
+        folder = outdir / "fields"
+        model, n, seed = self.field_point
+        f = folder / f"notch_{model}_n{n}_s{seed}.npz"
+        fem = folder / "notch_{}_h{:.0f}nm.vtu".format(self.field_reference[0], 1e9 * self.field_reference[1])
+        if not f.is_file():
+            return []
+        why = render.available()
+        if why is not None:
+            return ["## Fields", "", f"The field pictures were skipped: {why}.", ""]
+        _, a = load_arrays(f)
+        ref = pv.read(fem) if fem.is_file() else None
+        name = f"FEM P2, h = {1e3 * self.field_reference[1]:.3g} mm"
+        lo, hi = notch().container().bounds
+        out = ["## Fields", "", f"The DEM elements (N {n}, seed {seed}, {model}), the FEM field ({name}) on the same "
+               "colour scale from the same camera, and DEM minus FEM at each element (FEM interpolated at the element "
+               "centres); cut through the bar's centre.  The temperature is at 0.01 s.", ""]
+        for key, label in (("potential_V", "potential (V)"), ("temperature_K", "temperature (K)")):
+            e = None
+            if ref is not None:
+                ref.set_active_scalars(key)
+                probe = pv.PolyData(np.asarray(a["x"], float)).sample(ref)
+                e = np.where(probe["vtkValidPointMask"] > 0, a[key] - probe[key], np.nan)
+            png = f"field_{key}.png"
+            render.compare(outdir / png, a["x"], a["r"], a[key], label, reference=ref, error=e,
+                           title=f"{model}, N {n}, seed {seed}", names=("DEM", name), lo=lo, hi=hi)
+            out += [f"![{key}]({png})", ""]
+        return out
+
     def report_sections(self, df, outdir) -> str:
-        from .plots import field_picture, profile_plot
+        from .plots import profile_plot
 
         d = df[df.model.str.startswith("dem")]
         fem = df[df.model == "fem-p2"]
@@ -337,18 +384,7 @@ class NotchCase(Case):
                          "x (mm)", "potential (V)", title="potential near the notch (3.25 ... 3.75 mm)",
                          shade=shade)
             out += ["![potential near the notch](profile_potential_notch.png)", ""]
-        f = outdir / "fields" / "notch_{}_n{}_s{}.npz".format(*self.field_point)
-        if f.exists():
-            z = np.load(f)
-            cut = (2, 0.5 * MM)
-            field_picture(outdir / "field_potential.png", z["x"], z["r"], z["potential_V"], "potential (V)",
-                          cut=cut, view=(90, -90),
-                          title=f"element potentials (z <= 0.5 mm), N {n_f} seed {self.field_point[2]}")
-            field_picture(outdir / "field_temperature.png", z["x"], z["r"], z["temperature_K"], "temperature (K)",
-                          cut=cut, cmap="inferno", view=(90, -90),
-                          title=f"element temperatures at 0.01 s (z <= 0.5 mm), N {n_f} seed {self.field_point[2]}")
-            out += ["## Fields", "", "![potential](field_potential.png)", "", "![temperature](field_temperature.png)",
-                    ""]
+        out += self._pictures(outdir)
         c = quantities.stages(d).groupby(["n_target", "stage"]).value.mean().unstack()
         out += ["## Cost", "", "Mean wall time per point (s; 'point' = everything from packing to the exact-in-time "
                 "check):", "",

@@ -98,7 +98,7 @@ class PlateCase(Scene):
         return self._own_sections(df, outdir) + sections(self, df, outdir, parts=("field", "files"))
 
     def _own_sections(self, df, outdir) -> str:
-        from .plots import field_picture, profile_plot
+        from .plots import profile_plot
 
         d = df[df.model == "dem-paper"]
         fem = df[df.model == "fem-p2"]
@@ -139,12 +139,6 @@ class PlateCase(Scene):
                          shade=(3.9e-3, 4.1e-3))
             out += ["", "## Potential from ground to source through P1", "",
                     "![profile](profile_potential.png)", ""]
-        f = outdir / "fields" / "plate_{}_n{}_s{}.npz".format(*self.field_point)  # (every point's arrays)
-        if f.exists():
-            z = np.load(f)
-            field_picture(outdir / "field_potential.png", z["x"], z["r"], z["potential_V"], "potential (V)",
-                          title=f"element potentials, N {self.field_point[1]} seed {self.field_point[2]}")
-            out += ["## Field", "", "![potential](field_potential.png)", ""]
         c = quantities.stages(d).groupby(["n_target", "stage"]).value.mean().unstack()
         out += ["## Cost", "", "Mean wall time per point (s):", "", "| N | pack | network | point |",
                 "|---|---|---|---|"]

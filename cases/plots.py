@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from dem.io import atomic_path, load_arrays
+from dem.io import atomic_path
 
 
 def _plt():
@@ -137,40 +137,6 @@ def history_plot(path, curves: list, xlabel: str, ylabel: str, title: str = "") 
     _finish(fig, ax, path, xlabel, ylabel, title)
 
 
-def field_picture(path, x: np.ndarray, r: np.ndarray, values: np.ndarray, label: str, title: str = "",
-                  cut=None, cmap: str = "viridis", max_points: int = 30000, view=None) -> None:
-    """3-D scatter of the elements (mm), coloured by ``values``, rendered off-screen.
-
-    ``cut``: ``(axis, level [m])``: only the elements with ``x[:, axis] <= level`` are drawn, so that the
-    inside of the solid shows (a half-model).  At most ``max_points`` elements are drawn (a fixed subsample).
-    ``view``: ``(elevation, azimuth)`` of the camera [deg].
-    """
-    plt = _plt()
-    keep = np.isfinite(values)
-    if cut is not None:
-        keep &= x[:, cut[0]] <= cut[1]
-    idx = np.nonzero(keep)[0]
-    if len(idx) > max_points:
-        idx = np.sort(np.random.default_rng(0).choice(idx, max_points, replace=False))
-    fig = plt.figure(figsize=(7, 5))
-    ax = fig.add_subplot(projection="3d")
-    xs = 1e3 * x[idx]
-    size = 4.0 * (r[idx] / r.mean()) ** 2 * min(1.0, (3000 / max(len(idx), 1)) ** 0.5) * 3
-    sc = ax.scatter(xs[:, 0], xs[:, 1], xs[:, 2], c=values[idx], s=size, cmap=cmap, depthshade=False,
-                    linewidths=0)
-    ext = xs.max(axis=0) - xs.min(axis=0)
-    ax.set_box_aspect(np.maximum(ext, 0.05 * ext.max()))
-    if view is not None:
-        ax.view_init(*view)
-    ax.set_xlabel("x (mm)")
-    ax.set_ylabel("y (mm)")
-    ax.set_zlabel("z (mm)")
-    fig.colorbar(sc, ax=ax, shrink=0.6, label=label)
-    ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    _save(fig, path)
-
-
 def plot_quality(report: dict, path, title: str = "") -> None:
     """Coordination (fig. 2) and eccentricity (fig. 4) histograms to a PNG."""
     plt = _plt()
@@ -221,38 +187,3 @@ def fig16(df, path, theta_y: float) -> str:
     fig.tight_layout()
     _save(fig, path)
     return Path(path).name
-
-
-def torsion_fields(folder, outdir) -> list[str]:
-    """The torsion case's potential before / after cracking and the broken bonds, 3-D scatters, one PNG per
-    ``torsion_*_fields.npz`` in ``folder``; returns the PNG names."""
-    plt = _plt()
-    names = []
-    for f in sorted(Path(folder).glob("torsion_*_fields.npz")) if Path(folder).exists() else []:
-        meta, a = load_arrays(f)
-        x = 1e3 * a["x"]
-        fig = plt.figure(figsize=(12, 4.6))
-        for k, (key, title) in enumerate((("potential_before", "potential, intact (V)"),
-                                          ("potential_after", f"potential at theta = {meta['theta_after']:.4f} rad "
-                                                              "(last state before the cut)"))):
-            ax = fig.add_subplot(1, 3, k + 1, projection="3d")
-            p = ax.scatter(x[:, 0], x[:, 1], x[:, 2], c=a[key], s=3, cmap="viridis", vmin=0, vmax=1)
-            ax.set_title(title, fontsize=8)
-            fig.colorbar(p, ax=ax, shrink=0.6)
-        ax = fig.add_subplot(1, 3, 3, projection="3d")
-        b = a["bonds"][a["broken"].astype(bool)]
-        mid = 0.5 * (x[b[:, 0]] + x[b[:, 1]])
-        ax.scatter(x[:, 0], x[:, 1], x[:, 2], s=0.3, color="0.8", alpha=0.3)
-        ax.scatter(mid[:, 0], mid[:, 1], mid[:, 2], s=4, color="C3")
-        ax.set_title(f"broken bonds ({len(b)}), midpoints", fontsize=8)
-        for ax in fig.axes:
-            if hasattr(ax, "set_zlabel"):
-                ax.set_xlabel("x (mm)", fontsize=7)
-                ax.set_ylabel("y (mm)", fontsize=7)
-                ax.set_zlabel("z (mm)", fontsize=7)
-                ax.set_box_aspect((1, 1, 2.5))
-        fig.tight_layout()
-        name = f.name.replace("_fields.npz", "_fields.png")
-        _save(fig, Path(outdir) / name, dpi=100)
-        names.append(name)
-    return names

@@ -393,6 +393,9 @@ def run_sweep(spec, sizes=None, seeds=None, models=None, out=None, jobs: int = 1
         def artifacts_for(p):
             if getattr(case, "every_point_fields", False):  # a scene: every point's arrays feed its field comparison
                 return str(out / "fields")
+            if p.n == 0:  # a reference point: the one whose field the report draws
+                ref = getattr(case, "field_reference", None)
+                return str(out / "fields") if ref is not None and (p.model, p.h) == tuple(ref) else None
             return str(out / "fields") if field and (p.model, p.n, p.seed) == tuple(field) else None
 
         bar = None

@@ -336,8 +336,14 @@ def write_dem_arrays(scene, point: DemPoint, artifacts, model, n, seed) -> None:
     stem = dem_stem(scene, model, n, seed)
     save_arrays(Path(artifacts) / f"{stem}.npz", {"model": model, "n": int(n), "seed": int(seed)}, x=d.x, r=d.r,
                 volume_m3=np.asarray(g.volume_m3, float), **point.fields)
-    if (model, n, seed) in scene.field_points():
-        d.export_vtp(Path(artifacts) / f"{stem}.vtp", point_data=dict(point.fields))
+    if (model, n, seed) in scene.field_points():  # for ParaView: the fields, the current through each element
+        sol = point.p.solution
+        i = np.abs(np.asarray(sol.branch_current_A, float))
+        through = 0.5 * (np.bincount(g.pairs[:, 0], i, d.n) + np.bincount(g.pairs[:, 1], i, d.n))
+        folder = Path(artifacts)
+        d.export_vtp(folder / f"{stem}.vtp", point_data={**point.fields, "current_A": through},
+                     bonds_path=None if d.bonds is None else folder / f"{stem}_bonds.vtp",
+                     bond_data=None if d.bonds is None else {"broken": np.zeros(len(d.bonds), bool)})
 
 
 # -- FEM ------------------------------------------------------------------------------------------------------

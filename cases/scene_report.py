@@ -1,5 +1,6 @@
 """The sections a scene adds to its ``report.md``: the FEM reference, the error of every measured quantity per
-model and size, the whole-field norms, the lines, the heat history, and what was written for ParaView."""
+model and size, the whole-field norms, the lines, the heat history, the field pictures (DEM beside FEM and the
+error at the elements) and what was written for ParaView."""
 
 from __future__ import annotations
 
@@ -22,7 +23,7 @@ def _fmt(v: float) -> str:
 
 
 #: the sections, in order
-PARTS = ("declaration", "runaway", "fem", "errors", "geometry", "field", "lines", "history", "pictures", "files")
+PARTS = ("declaration", "runaway", "fem", "errors", "geometry", "field", "lines", "history", "files")
 
 
 def sections(scene, df: pd.DataFrame, outdir, parts=PARTS) -> str:
@@ -33,7 +34,7 @@ def sections(scene, df: pd.DataFrame, outdir, parts=PARTS) -> str:
             "errors": lambda: _errors(scene, df), "field": lambda: _field(scene, df),
             "geometry": lambda: cad.geometry_section(df),
             "lines": lambda: _lines(scene, df, outdir), "history": lambda: _history(scene, df, outdir),
-            "pictures": lambda: _pictures(scene, outdir), "files": lambda: _files(scene, outdir)}
+            "files": lambda: _files(scene, outdir)}
     out = [line for part in parts for line in make[part]()]
     return "\n".join(out) + "\n"
 
@@ -208,33 +209,112 @@ def _history(scene, df, outdir) -> list[str]:
     return ["## The mean temperature rise against time", "", "![mean rise](history_mean_rise.png)", ""]
 
 
+#: the pictures' colour-bar labels
+LABELS = {"potential_V": "potential (V)", "temperature_rise_K": "temperature rise (K)"}
+
+
+def _reference_dataset(scene, folder: Path):
+    """``(pyvista dataset with the reference's fields as point arrays, its name)``: the FEM field reference's
+    ``.vtu``, or a scene's exact fields on a mesh of the solid; ``(None, "")`` if neither."""
+    import pyvista as pv
+
+    ref = field_reference(scene)
+    if ref is not None:
+        from .scene_points import fem_stem
+
+        path = folder / f"{fem_stem(scene, *ref)}.vtu"
+        if path.is_file():
+            return pv.read(path), f"FEM {ref[0][4:].upper()}, h = {1e3 * ref[1]:.3g} mm"
+    if scene.knows_exact_field:
+        lo, hi = (np.asarray(v, float) for v in scene.container().bounds)
+        h = float(np.max(hi - lo)) / 30.0
+        grid = pv.read(scene.solid_object().mesh(h)).extract_cells_by_type(pv.CellType.TETRA)
+        for f, v in (scene.exact_fields(np.asarray(grid.points)) or {}).items():
+            grid[f] = np.asarray(v, float)
+        return grid, "exact"
+    return None, ""
+
+
 def _pictures(scene, outdir) -> list[str]:
+    """The DEM field beside the reference's and the error at the elements, per field point and field
+    (:func:`cases.render.compare`)."""
+    import pyvista as pv
+
     from dem.io import load_arrays
 
-    from .plots import field_picture
+    from . import render
 
-    out = []
-    for m, n, s in sorted(scene.field_points()):
-        f = outdir / "fields" / f"{dem_stem(scene, m, n, s)}.npz"
-        if not f.is_file():
-            continue
-        _, a = load_arrays(f)
-        png = f"field_potential_{m}.png"
-        field_picture(outdir / png, a["x"], a["r"], a["potential_V"], "potential (V)",
-                      title=f"{scene.title}: element potentials, {m}, N {n}, seed {s}")
-        out += [f"![potential, {m}]({png})", ""]
-    return (["## Fields", ""] + out) if out else []
+    folder = outdir / "fields"
+    points = [p for p in sorted(scene.field_points()) if (folder / f"{dem_stem(scene, *p)}.npz").is_file()]
+    if not points:
+        return []
+    why = render.available()
+    if why is not None:
+        return ["## Fields", "", f"The field pictures were skipped: {why}.", ""]
+    reference, refname = _reference_dataset(scene, folder)
+    lo, hi = (np.asarray(v, float) for v in scene.container().bounds)
+    out = ["## Fields", "",
+           f"Each picture: the DEM elements coloured by their value, the reference ({refname or 'none'}) on the "
+           "same colour scale from the same camera, and DEM minus reference at each element (a diverging scale "
+           "symmetric about zero).  The solid is cut through its centre across its thinnest extent.", ""]
+    for m, n, s in points:
+        stem = dem_stem(scene, m, n, s)
+        _, a = load_arrays(folder / f"{stem}.npz")
+        err = pv.read(folder / f"{stem}_error.vtp") if (folder / f"{stem}_error.vtp").is_file() else None
+        for f in scene.fields:
+            if f not in a:
+                continue
+            ref, e = None, None
+            if reference is not None and f in reference.point_data:
+                ref = reference.copy()
+                ref.set_active_scalars(f)
+                if err is not None and f"{f}_error" in err.point_data:
+                    e = np.asarray(err[f"{f}_error"], float)
+                else:  # the reference sampled at the element centres
+                    probe = pv.PolyData(np.asarray(a["x"], float)).sample(ref)
+                    e = np.where(probe["vtkValidPointMask"] > 0, a[f] - probe[f], np.nan)
+            png = f"field_{f}_{m}.png"
+            render.compare(outdir / png, a["x"], a["r"], a[f], LABELS.get(f, f), reference=ref, error=e,
+                           title=f"{m}, N {n}, seed {s}", names=("DEM", refname or "reference"), lo=lo, hi=hi)
+            out += [f"![{f}, {m}]({png})", ""]
+    return out
+
+
+def _pvd(folder: Path, stem: str, files: list[str]) -> str:
+    """A ParaView collection ``<stem>.pvd`` of ``files`` (one part each): open it and every one is loaded."""
+    from dem.io import atomic_write_text
+
+    parts = "".join(f'    <DataSet part="{k}" file="{f}"/>\n' for k, f in enumerate(files))
+    atomic_write_text(folder / f"{stem}.pvd", '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
+                      f"  <Collection>\n{parts}  </Collection>\n</VTKFile>\n")
+    return f"{stem}.pvd"
 
 
 def _files(scene, outdir) -> list[str]:
+    """The pictures, then the ParaView files: per field point a ``.pvd`` that loads the DEM elements, their
+    bonds, the error at the elements and the FEM field together."""
+    out = _pictures(scene, outdir)
     folder = outdir / "fields"
     if not folder.is_dir():
-        return []
-    files = sorted(p.name for p in folder.iterdir() if p.suffix in (".vtu", ".msh") or p.name.endswith("_error.vtp"))
-    if not files:
-        return []
-    return ["## Error fields for ParaView", "",
-            "Not committed; regenerate with the command above.  `*_error.vtp` holds each DEM element's value, the "
-            "reference's at its centre and their difference (Glyph -> Sphere, scale by `radius`); a `.vtu` the FEM "
-            "field on its mesh (vertex values), a `.msh` that mesh.", ""] \
-        + [f"- `fields/{f}`" for f in files] + [""]
+        return out
+    from .scene_points import fem_stem
+
+    ref = field_reference(scene)
+    fem = f"{fem_stem(scene, *ref)}.vtu" if ref is not None else None
+    collections = []
+    for m, n, s in sorted(scene.field_points()):
+        stem = dem_stem(scene, m, n, s)
+        files = [f for f in (f"{stem}.vtp", f"{stem}_bonds.vtp", f"{stem}_error.vtp", fem)
+                 if f is not None and (folder / f).is_file()]
+        if files:
+            collections.append((_pvd(folder, stem, files), files))
+    if not collections:
+        return out
+    return out + ["## Files for ParaView", "",
+                  "Not committed; the runner writes them at the case's field points.  Open the `.pvd` of a "
+                  "point: it loads the DEM elements (`<point>.vtp`: vertices with `radius`, the fields and the "
+                  "current through each element; Glyph -> Sphere, scale by `radius`, factor 1 draws the spheres), "
+                  "their bonds (`_bonds.vtp`, lines), the error at each element (`_error.vtp`: DEM value, the "
+                  "reference's at its centre, their difference) and the FEM field (`.vtu`: a P2 field on "
+                  "second-order tetrahedra, a P1 field on linear ones).", ""] \
+        + [f"- `fields/{pvd}`: " + ", ".join(f"`{f}`" for f in files) for pvd, files in collections] + [""]

@@ -176,7 +176,8 @@ class TorsionCase(Case):
         from dem.io import save_arrays
 
         save_arrays(folder / f"{stem}_fields.npz", {"theta_after": fields.get("theta_after", float("nan"))},
-                    x=domain.x, bonds=domain.bonds, broken=broken, potential_before=fields["potential_before"],
+                    x=domain.x, r=domain.r, bonds=domain.bonds, broken=broken,
+                    theta_break=np.asarray(hist.broken_at, float), potential_before=fields["potential_before"],
                     potential_after=after)
 
     def report_sections(self, df, outdir) -> str:
@@ -198,7 +199,8 @@ class TorsionCase(Case):
         out += ["", f"E_mu over seeds: mean {e.mean() / 1e9:.1f} GPa, spread (max/min - 1) "
                 f"{100 * (e.max() / e.min() - 1):.1f} %: calibrating on one packing and using another gives a "
                 "stiffness error of that order.", ""]
-        from .plots import fig16, torsion_fields
+        from .plots import fig16
+        from .render import torsion_fields
 
         png = fig16(df, outdir / "fig16_torsion.png", self.theta_y)
         out += ["## Resistance and stress against twist (fig. 16)", "", f"![fig16]({png})", ""]

@@ -307,15 +307,19 @@ def region_mean(basis, u: np.ndarray, inside) -> tuple[float, float]:
 
 
 def write_vtu(fem: FemMesh, basis, path, point_data: dict) -> Path:
-    """The mesh for ParaView (``.vtu``): its vertices and (straight) tetrahedra, each field of ``point_data``
-    (degrees of freedom of ``basis``) at the vertices; written to a temporary name, then renamed."""
+    """The field for ParaView (``.vtu``): each array of ``point_data`` (degrees of freedom of ``basis``) at its
+    nodes, on the basis' own cells: a P2 field on second-order tetrahedra (VTK's quadratic tetra, 10 nodes:
+    the vertices, then the edges 01 12 02 03 13 23, which is scikit-fem's order), so ParaView interpolates it
+    as the solver does; a P1 field on linear ones.  Written to a temporary name, then renamed.  (The nodes
+    and cells are the basis' own: ``fem`` is not read.)"""
     import os
 
     path = Path(path)
-    vert = basis.nodal_dofs[0]  # the vertices come first in mesh.p (a MeshTet2 keeps its edge nodes after them)
-    data = {k: np.asarray(v)[vert] for k, v in point_data.items()}
+    p2 = basis.elem.maxdeg == 2
+    nodes = np.asarray(basis.element_dofs[:10 if p2 else 4]).T
+    data = {k: np.asarray(v, float) for k, v in point_data.items()}
     tmp = path.with_name(f".{path.name}.{os.getpid()}.part")
-    mesh = meshio.Mesh(fem.mesh.p[:, :len(vert)].T, [("tetra", fem.mesh.t[:4].T)], point_data=data)
+    mesh = meshio.Mesh(np.asarray(basis.doflocs).T, [("tetra10" if p2 else "tetra", nodes)], point_data=data)
     meshio.write(tmp, mesh, file_format="vtu")
     tmp.replace(path)
     return path

@@ -30,11 +30,12 @@ ALLOWED = {
     "cases": {"solvers", "materials", "geometry", "dem", "fem_reference"},
 }
 #: third-party packages a layer must not reach for (each has one home: gmsh in geometry, matplotlib in
-#: cases.plots, scikit-fem and meshio in fem_reference)
+#: cases.plots, scikit-fem and meshio in fem_reference, pyvista in dem.io (VTK files, imported when one is
+#: written) and cases.render (pictures))
 FORBIDDEN = {
     "solvers": {"gmsh", "skfem", "meshio", "matplotlib", "pyvista", "pandas", "numba"},
     "materials": {"gmsh", "skfem", "meshio", "matplotlib", "pyvista", "pandas", "numba", "scipy"},
-    "dem": {"gmsh", "skfem", "meshio", "matplotlib", "pyvista", "pandas"},
+    "dem": {"gmsh", "skfem", "meshio", "matplotlib", "pandas"},
     "fem_reference": {"gmsh", "matplotlib", "pyvista", "pandas", "numba"},
     "geometry": {"skfem", "meshio", "matplotlib", "pyvista", "pandas"},
     "cases": {"gmsh"},

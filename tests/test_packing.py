@@ -80,20 +80,30 @@ def test_save_load_round_trip(tmp_path, rod2000):
     assert np.array_equal(d.x, e.x) and np.array_equal(d.r, e.r) and np.array_equal(d.bonds, e.bonds)
     assert e.meta["packing"] == d.meta["packing"]
     d.export_vtp(tmp_path / "d.vtp", point_data={"z": d.x[:, 2]}, bonds_path=tmp_path / "b.vtp")
-    assert (tmp_path / "d.vtp").read_text().count("<DataArray") == 6
-    assert not list(tmp_path.glob(".*part"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b.vtp", "d.npz", "d.vtp"]  # no temporary left
 
 
-def test_vtp_is_read_by_vtk(tmp_path):
-    pv = pytest.importorskip("pyvista")
+def test_vtp_reads_back_bit_for_bit(tmp_path):
+    """The ParaView files, read back by VTK's reader (ParaView's): the same points, vertices, bonds and arrays,
+    bit for bit (flags as 0/1)."""
+    import pyvista as pv
+
     d = pack(ROD, n=200, seed=1).with_contacts()
-    d.export_vtp(tmp_path / "d.vtp", bonds_path=tmp_path / "b.vtp", bond_data={"length": d.bond_length()})
+    broken = np.arange(len(d.bonds)) % 7 == 0
+    d.export_vtp(tmp_path / "d.vtp", point_data={"potential_V": d.x[:, 2] / 5e-3},
+                 bonds_path=tmp_path / "b.vtp", bond_data={"length": d.bond_length(), "broken": broken})
     m = pv.read(tmp_path / "d.vtp")
-    assert m.n_points == d.n
+    assert m.n_points == d.n and m.n_verts == d.n
+    np.testing.assert_array_equal(m.points, d.x)
     np.testing.assert_array_equal(m["radius"], d.r)
+    np.testing.assert_array_equal(m["potential_V"], d.x[:, 2] / 5e-3)
+    np.testing.assert_array_equal(m["neighbours"], d.neighbour_count())
     b = pv.read(tmp_path / "b.vtp")
     assert b.n_cells == len(d.bonds)
-    np.testing.assert_allclose(b["length"], d.bond_length())
+    np.testing.assert_array_equal(b.lines.reshape(-1, 3)[:, 1:], d.bonds)
+    np.testing.assert_array_equal(b["length"], d.bond_length())
+    np.testing.assert_array_equal(b["broken"], broken.astype(np.uint8))
+
 
 
 def test_contact_rule():

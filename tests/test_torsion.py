@@ -6,6 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from cases import render
 from cases.torsion import TorsionCase
 
 
@@ -52,4 +53,4 @@ def test_fields_and_report(run):
     assert 'Name="broken"' in text
     md = case.report_sections(df, folder)
     assert "fig16_torsion.png" in md and (folder / "fig16_torsion.png").stat().st_size > 0
-    assert any(p.suffix == ".png" and "fields" in p.name for p in folder.iterdir())
+    assert any(p.name.endswith("_cracks.png") for p in folder.iterdir()) or render.available() is not None

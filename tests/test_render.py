@@ -1,0 +1,99 @@
+"""Field pictures (pyvista, off-screen) and the files ParaView opens."""
+
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+from cases import render
+from dem import Box, pack
+
+WHY = render.available()
+needs_gl = pytest.mark.skipif(WHY is not None, reason=f"{WHY}")
+BOX = Box((0, 0, 0), (4e-3, 1e-3, 1e-3))
+
+
+@pytest.fixture(scope="module")
+def bar():
+    d = pack(BOX, n=600, seed=1)
+    return d, d.x[:, 0] / 4e-3  # a linear potential along x [V]
+
+
+def _image(path):
+    from PIL import Image
+
+    return np.asarray(Image.open(path).convert("RGB")).astype(int)
+
+
+@needs_gl
+def test_compare_draws_three_panels_of_the_expected_size(tmp_path, bar):
+    """DEM | reference | error: the picture has the framing's size, is mostly drawn (not a blank canvas), has
+    many colours, and its error panel shows both signs of the diverging scale."""
+    import pyvista as pv
+
+    d, u = bar
+    grid = pv.ImageData(dimensions=(21, 6, 6), spacing=(0.2e-3, 0.2e-3, 0.2e-3)).cast_to_unstructured_grid()
+    grid["potential_V"] = grid.points[:, 0] / 4e-3
+    err = np.where(d.x[:, 1] > 0.5e-3, 1e-3, -1e-3)
+    path = render.compare(tmp_path / "f.png", d.x, d.r, u, "potential (V)", reference=grid, error=err,
+                          title="test", lo=BOX.lo, hi=BOX.hi)
+    img = _image(path)
+    w, h = render.framing(BOX.lo, BOX.hi)["size"]
+    assert img.shape == (h, 3 * w, 3)
+    assert len(np.unique(img.reshape(-1, 3), axis=0)) > 200
+    for k in range(3):
+        panel = img[:, k * w:(k + 1) * w]
+        assert np.mean(np.any(panel < 235, axis=2)) > 0.1, k  # more than a tenth of each panel is drawn
+    e = img[:, 2 * w:]
+    red = (e[..., 0] > 150) & (e[..., 2] < 100)
+    blue = (e[..., 2] > 150) & (e[..., 0] < 100)
+    assert red.sum() > 100 and blue.sum() > 100
+    assert not list(tmp_path.glob("*.part*"))
+
+
+@needs_gl
+def test_cracks_are_drawn_in_red(tmp_path, bar):
+    d, _ = bar
+    b = d.with_contacts().bonds
+    broken = [np.arange(len(b)) % 50 == 0, np.arange(len(b)) % 5 == 0]
+    img = _image(render.cracks(tmp_path / "c.png", d.x, d.r, b, broken, ["a", "b"], lo=BOX.lo, hi=BOX.hi))
+    half = img.shape[1] // 2
+    red = (img[..., 0] > 180) & (img[..., 1] < 80) & (img[..., 2] < 80)
+    assert red[:, half:].sum() > red[:, :half].sum() > 0  # ten times the broken bonds: more red
+
+
+def test_framing_looks_across_the_thinnest_extent():
+    f = render.framing((0, 0, 0), (22e-3, 22e-3, 5e-3))
+    assert f["thin"] == 2 and f["size"][1] == render.PANEL_W + render.BAR_H
+    f = render.framing((0, 0, 0), (2e-3, 2e-3, 10e-3))
+    assert f["long"] == 2 and f["size"][1] == render.PANEL_H_RANGE[0] + render.BAR_H
+
+
+def test_p2_field_file_holds_the_second_order_cells(tmp_path):
+    """The FEM's ParaView file carries a P2 field on 10-node tetrahedra: every degree of freedom at its own
+    node, so a quadratic field is held exactly (checked at the nodes)."""
+    import pyvista as pv
+    from skfem import Basis, ElementTetP2, MeshTet
+
+    from fem_reference import write_vtu
+
+    mesh = MeshTet.init_tensor(*(np.linspace(0, 1e-3, 4),) * 3)
+    basis = Basis(mesh, ElementTetP2())
+    u = basis.project(lambda x: x[0] ** 2 + x[1] * x[2])
+    write_vtu(None, basis, tmp_path / "f.vtu", {"u": u})  # (the mesh is the basis')
+    m = pv.read(tmp_path / "f.vtu")
+    assert set(m.celltypes) == {pv.CellType.QUADRATIC_TETRA} and m.n_cells == mesh.t.shape[1]
+    p = m.points
+    np.testing.assert_allclose(m["u"], p[:, 0] ** 2 + p[:, 1] * p[:, 2], atol=1e-18)
+
+
+def test_paraview_collection_lists_the_files(tmp_path):
+    from cases.scene_report import _pvd
+
+    for f in ("a.vtp", "a_error.vtp", "ref.vtu"):
+        (tmp_path / f).write_text("")
+    name = _pvd(tmp_path, "a", ["a.vtp", "a_error.vtp", "ref.vtu"])
+    root = ET.parse(tmp_path / name).getroot()
+    assert root.get("type") == "Collection"
+    files = [e.get("file") for e in root.iter("DataSet")]
+    assert files == ["a.vtp", "a_error.vtp", "ref.vtu"] and all((tmp_path / f).is_file() for f in files)
