@@ -72,7 +72,7 @@ def framing(lo, hi) -> dict:
             "size": (PANEL_W, height)}
 
 
-def _camera(plotter, frame, lo, hi):
+def _camera(plotter, frame, lo, hi, zoom=1.25):
     """Look along -thin from outside, the mid axis up, tilted a little so that the solid reads as 3-D."""
     thin, mid = frame["thin"], frame["mid"]
     c = frame["centre"]
@@ -86,7 +86,7 @@ def _camera(plotter, frame, lo, hi):
     dist = 4.0 * float(np.linalg.norm(hi - lo))
     plotter.camera_position = [tuple(c + dist * view), tuple(c), tuple(up)]
     plotter.reset_camera(bounds=(lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]))
-    plotter.camera.zoom(1.25)
+    plotter.camera.zoom(zoom)
 
 
 def _spheres(x, r, values, name):
@@ -95,7 +95,7 @@ def _spheres(x, r, values, name):
     cloud = pv.PolyData(np.asarray(x, float))
     cloud["radius"] = np.asarray(r, float)
     cloud[name] = np.asarray(values, float)
-    res = 10 if len(x) <= 8000 else 6
+    res = 8 if len(x) <= 4000 else 5
     return cloud.glyph(geom=pv.Sphere(radius=1.0, theta_resolution=res, phi_resolution=res), scale="radius",
                        orient=False)
 
@@ -201,7 +201,7 @@ def cracks(path, x, r, bonds, broken_sets, titles, lo=None, hi=None) -> Path:
     frame = framing(lo, hi)
     k = len(broken_sets)
     w, h = frame["size"]
-    w = int(0.6 * w)
+    w, h = int(0.75 * w), h - BAR_H + 60  # no colour bar; a smaller panel, the solid filling it as in compare
     p = pv.Plotter(off_screen=True, shape=(1, k), window_size=(w * k, h), border=False)
     p.set_background("white")
     body = _spheres(x, 0.35 * np.asarray(r), np.zeros(len(x)), "z")
@@ -212,17 +212,17 @@ def cracks(path, x, r, bonds, broken_sets, titles, lo=None, hi=None) -> Path:
         if len(b):
             lines = pv.PolyData(x, lines=np.c_[np.full(len(b), 2), b].ravel())
             p.add_mesh(lines, color="red", line_width=3)
-        p.add_text(f"{title}: {len(b)} broken", position="upper_edge", font_size=10, color="black")
+        p.add_text(f"{title}\nbroken bonds: {len(b)}", position="upper_edge", font_size=9, color="black")
     p.link_views()
     p.subplot(0, 0)
-    _camera(p, frame, lo, hi)
+    _camera(p, frame, lo, hi, zoom=1.0)
     return _save(p, path)
 
 
 def torsion_fields(folder, outdir) -> list[str]:
     """The torsion case's pictures, one set per ``torsion_*_fields.npz`` in ``folder``: the potential intact and
-    at the last state before the cut, and the broken bonds at four twist angles (when a tenth, 40 %, 70 % and
-    all of the bonds that break have broken); returns the PNG names."""
+    at the last state before the cut, and the broken bonds at up to four twist angles (the first and the last
+    at which bonds broke, and two spread between); returns the PNG names."""
     from dem.io import load_arrays
 
     names = []
@@ -239,9 +239,9 @@ def torsion_fields(folder, outdir) -> list[str]:
                     cut=True)
             names.append(f"{base}_{key}.png")
         tb = np.asarray(a["theta_break"], float)
-        done = np.sort(tb[np.isfinite(tb)])
-        if len(done):
-            angles = [done[max(0, int(np.ceil(q * len(done))) - 1)] for q in (0.1, 0.4, 0.7, 1.0)]
+        steps = np.unique(tb[np.isfinite(tb)])  # the twist angles at which bonds broke
+        if len(steps):
+            angles = steps[np.unique(np.round(np.linspace(0, len(steps) - 1, min(4, len(steps)))).astype(int))]
             png = f"{base}_cracks.png"
             cracks(Path(outdir) / png, a["x"], a["r"], a["bonds"], [np.isfinite(tb) & (tb <= t) for t in angles],
                    [f"theta = {t:.4f} rad" for t in angles])

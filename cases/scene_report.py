@@ -313,7 +313,8 @@ def _files(scene, outdir) -> list[str]:
     return out + ["## Files for ParaView", "",
                   "Not committed; the runner writes them at the case's field points.  Open the `.pvd` of a "
                   "point: it loads the DEM elements (`<point>.vtp`: vertices with `radius`, the fields and the "
-                  "current through each element; Glyph -> Sphere, scale by `radius`, factor 1 draws the spheres), "
+                  "current through each element; Glyph -> Sphere, scale by `radius`, factor 2 draws the spheres: "
+                  "the glyph has radius 0.5), "
                   "their bonds (`_bonds.vtp`, lines), the error at each element (`_error.vtp`: DEM value, the "
                   "reference's at its centre, their difference) and the FEM field (`.vtu`: a P2 field on "
                   "second-order tetrahedra, a P1 field on linear ones).", ""] \

@@ -3,8 +3,9 @@
 Every file is written to a temporary name in the same folder and renamed into place, so an interrupted run
 leaves either the old file or the new one, never half of one.  ``.npz`` files hold plain arrays and a JSON
 string, loaded with ``allow_pickle=False``.  ``.vtp`` files are VTK XML PolyData written by VTK itself (through
-pyvista), readable by ParaView: elements as vertices with ``radius`` as point data (Glyph -> Sphere, Scale Array
-radius, factor 1 draws the spheres), bonds as lines with cell data.
+pyvista), readable by ParaView: elements as vertices with ``radius`` as point data (Glyph -> Sphere, Scale
+Array radius, factor 2 draws the spheres: ParaView's Sphere glyph has radius 0.5), bonds as lines with cell
+data.
 """
 
 from __future__ import annotations
