@@ -148,6 +148,20 @@ def _cut(A, As, Aid, sv, nf, nx, ny, nz, d, jid, B, Bs, Bid, cut, capbuf, ang): 
 
 
 @numba.njit(cache=True)
+def _offer(cand, cdist, cpd, k, c, d, pd):  # pragma: no cover - compiled
+    """Candidate k: grid index c (or -1 - hull plane), distance d, its plane's distance pd; the buffers, grown
+    when full."""
+    if k == len(cand):
+        cand = np.concatenate((cand, np.empty(len(cand), dtype=np.int64)))
+        cdist = np.concatenate((cdist, np.empty(len(cdist))))
+        cpd = np.concatenate((cpd, np.empty(len(cpd))))
+    cand[k] = c
+    cdist[k] = d
+    cpd[k] = pd
+    return cand, cdist, cpd
+
+
+@numba.njit(cache=True)
 def _cube(A, As, Aid, s):  # pragma: no cover - compiled
     """The cube [-s, s]^3, faces counter-clockwise about their outward normals, made by ``CUBE``."""
     quads = ((0, 3, 2, 1), (4, 5, 6, 7), (0, 1, 5, 4), (2, 3, 7, 6), (0, 4, 7, 3), (1, 2, 6, 5))
@@ -241,13 +255,7 @@ def _cells(c0, c1, todo, w, wmax, glo, h, dims, gstart, gorder, gpts, gw, hull, 
                                 pd = (dd * dd + w[i] - gw[q]) / (2.0 * dd)
                                 if pd >= rmax:
                                     continue
-                                if k == len(cand):
-                                    cand = np.concatenate((cand, np.empty(len(cand), dtype=np.int64)))
-                                    cdist = np.concatenate((cdist, np.empty(len(cdist))))
-                                    cpd = np.concatenate((cpd, np.empty(len(cpd))))
-                                cand[k] = q
-                                cdist[k] = dd
-                                cpd[k] = pd
+                                cand, cdist, cpd = _offer(cand, cdist, cpd, k, q, dd, pd)
                                 k += 1
                 if not hull_in:
                     hull_in = True
@@ -255,13 +263,7 @@ def _cells(c0, c1, todo, w, wmax, glo, h, dims, gstart, gorder, gpts, gw, hull, 
                         pd = hull[p, 3] - (hull[p, 0] * xi0 + hull[p, 1] * xi1 + hull[p, 2] * xi2)
                         if pd >= rmax:
                             continue
-                        if k == len(cand):
-                            cand = np.concatenate((cand, np.empty(len(cand), dtype=np.int64)))
-                            cdist = np.concatenate((cdist, np.empty(len(cdist))))
-                            cpd = np.concatenate((cpd, np.empty(len(cpd))))
-                        cand[k] = -1 - p
-                        cdist[k] = 0.0
-                        cpd[k] = pd
+                        cand, cdist, cpd = _offer(cand, cdist, cpd, k, -1 - p, 0.0, pd)
                         k += 1
                 counts[0] += k
                 counts[3] += 1
