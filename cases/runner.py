@@ -356,7 +356,11 @@ def _check_sweep(sizes, seeds, models):
     from dem import MODELS
 
     for m in models:
-        if m not in MODELS and not m.startswith("fem-"):
+        if isinstance(m, str) and m.startswith("fem-"):
+            raise ValueError(f"models: {m!r} is a FEM reference, and a sweep's models are its DEM models "
+                             f"({', '.join(MODELS)}); the FEM references run from the case's own list "
+                             "(its fem section or references), beside every sweep")
+        if m not in MODELS:
             raise ValueError(f"unknown model {m!r}; valid: {', '.join(MODELS)}")
 
 

@@ -288,6 +288,10 @@ def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *, cu
     f = np.zeros(n) if injected_A is None else np.asarray(injected_A, dtype=float).copy()
     if f.shape != (n,) or not np.all(np.isfinite(f)):
         raise ValueError(f"injected_A must be a finite array of shape ({n},)")
+    if n_pot == 1 and not currents and not np.any(f):
+        raise ValueError(f"potentials: one electrode ({names[0]!r}) and no current source drive nothing (every "
+                         "element would sit at its potential, R infinite): give a second electrode at another "
+                         "potential, or a current-driven one (currents=) or injected currents (injected_A=)")
     i, j = pairs[:, 0], pairs[:, 1]
     layout = getattr(graph, "layout", None)
     c = branch_conductances(shape, pairs, rho_i, layout)

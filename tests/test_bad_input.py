@@ -179,6 +179,8 @@ API = [
     ("electrode-selects-everything", lambda s: dem.solve_network(
         s["g"], 1e-6, {"a": (dem.where(s["d"], lambda x: x[:, 2] > -1), 1.0), "b": (s["ends"]["bottom"][0], 0.0)}),
      r"electrodes 'a' and 'b' share \d+ elements: an element can belong to one electrode only"),
+    ("one-electrode-no-source", lambda s: dem.solve_network(chain(), 1.0, {"a": ([0], 1.0)}),
+     r"potentials: one electrode \('a'\) and no current source drive nothing"),
     ("electrodes-overlap", lambda s: dem.solve_network(chain(), 1.0, {"a": ([0, 1], 1.0), "b": ([1, 3], 0.0)}),
      r"electrodes 'a' and 'b' share 1 elements"),
     ("electrode-float-indices", lambda s: dem.solve_network(chain(), 1.0, {"a": ([0.0], 1.0), "b": ([3], 0.0)}),
@@ -435,6 +437,8 @@ CASES_CLI = [  # python -m cases run ... --out <tmp>/out
     ("run-cli-seeds-negative", ["run", "{case}", "--seeds", "-1"], r"seeds must be non-negative integers, got -1"),
     ("run-cli-models-empty", ["run", "{case}", "--models", ","], r"argument --models: expected at least one name"),
     ("run-cli-jobs-negative", ["run", "{case}", "--jobs", "-2"], r"jobs must be a positive integer, got -2"),
+    ("run-cli-models-fem", ["run", "plate", "--models", "fem-p2"],
+     r"models: 'fem-p2' is a FEM reference, and a sweep's models are its DEM models"),
     ("run-cli-size-cannot-fit", ["run", "{case}", "--sizes", "1"], r"elements are larger than the container"),
     ("run-cli-case-syntax-error", ["run", "{tmp}/broken_case.py"],
      r"case file .*broken_case.py' could not be loaded: SyntaxError"),

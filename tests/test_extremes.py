@@ -46,9 +46,9 @@ def test_one_element_by_hand():
     assert d.bonds.shape == (0, 2) and d.neighbour_count().tolist() == [0] and d.eccentricity().tolist() == [0]
     g = dem.build(d)
     assert g.pairs.shape == (0, 2) and g.volume_m3[0] == pytest.approx(4 / 3 * np.pi * 1e-9 / volume_fraction(3))
-    sol = dem.solve_network(g, RHO, {"only": ([0], 1.0)}, method="direct")
-    assert sol.resistance_ohm == np.inf and sol.potential_V.tolist() == [1.0] and sol.kcl_residual == 0
-    r = th.simulate(g, sol, MAT, t_end_s=1.0, dt_s=0.1)  # no pairs: no step bound, nothing happens
+    with pytest.raises(ValueError, match=r"one electrode \('only'\) and no current source drive nothing"):
+        dem.solve_network(g, RHO, {"only": ([0], 1.0)}, method="direct")  # (it gave R = inf)
+    r = th.simulate(g, np.zeros(1), MAT, t_end_s=1.0, dt_s=0.1)  # no pairs: no step bound, nothing happens
     assert r.temperature_K.tolist() == [293.15] and r.bounds.dt_eigen_s == np.inf
     q = dem.quality(d, dem.Box((-1e-3,) * 3, (1e-3,) * 3), samples=2000)
     assert q["n_elements"] == 1 and q["isolated_elements"] == 1 and q["all_inside"]
