@@ -335,6 +335,19 @@ def _lock(out: Path):
         fh.close()
 
 
+def _remove_stale_temporaries(out: Path) -> int:
+    """Delete what an interrupted write left behind (``.<name>.<random>.part...``: the temporary files of
+    ``dem.io.atomic_path`` and the FEM and picture writers) in ``out``, its ``cache/`` and its ``fields/``.
+    Called under the folder's lock, so no run of ours is writing them now; returns how many went."""
+    gone = 0
+    for folder in (out, out / "cache", out / "fields"):
+        for f in folder.glob(".*.part*") if folder.is_dir() else ():
+            if f.is_file():
+                f.unlink(missing_ok=True)
+                gone += 1
+    return gone
+
+
 def _integers(values, name: str, low: int) -> tuple:
     """``values`` as a tuple of Python ints >= ``low`` (numpy integers accepted), or a clear error."""
     import numbers
@@ -391,6 +404,7 @@ def run_sweep(spec, sizes=None, seeds=None, models=None, out=None, jobs: int = 1
     points = [Point(spec, m, 0, 0, float(h)) for m, h in getattr(case, "references", ())]
     points += [Point(spec, m, n, s) for m in models for n in sizes for s in seeds]
     with _lock(out):
+        _remove_stale_temporaries(out)
         todo = [p for p in points if force or not (out / "cache" / f"{p.key}.csv").exists()]
         field = case.field_point
 

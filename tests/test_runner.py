@@ -48,6 +48,23 @@ def test_contract_resume_and_jobs(tmp_path):
     assert not list((tmp_path / "a").rglob("*.part"))
 
 
+def test_a_run_removes_what_a_killed_write_left(tmp_path):
+    """A SIGKILL during an atomic write leaves its temporary file: the next run into the folder removes those
+    (it holds the folder's lock, so nothing of ours is writing them), and keeps everything else."""
+    out = tmp_path / "a"
+    for sub in ("cache", "fields"):
+        (out / sub).mkdir(parents=True)
+    stale = [out / "cache" / ".dem-paper_n300_s1.csv.k2j4.part", out / "fields" / ".rod_n300.vtp.x9.part.vtp",
+             out / ".results.csv.77.part"]
+    for f in stale:
+        f.write_text("half a file")
+    (out / "fields" / "mine.txt").write_text("a user's note")
+    runner.run_sweep("rod", sizes=[300], seeds=[1], models=["dem-paper"], out=out, jobs=1, progress=False)
+    assert not any(f.exists() for f in stale) and not list(out.rglob(".*.part*"))
+    assert (out / "fields" / "mine.txt").read_text() == "a user's note"
+    assert (out / "cache" / "dem-paper_n300_s1.csv").is_file() and (out / "results.csv").is_file()
+
+
 def test_second_run_into_same_folder_is_refused(tmp_path):
     import fcntl
 
