@@ -223,7 +223,7 @@ class NotchCase(Case):
         if artifacts is not None and (model, h) == self.field_reference:  # the FEM field for ParaView
             from fem_reference import write_vtu
 
-            write_vtu(cond.fem, cond.basis, Path(artifacts) / f"notch_{model}_h{1e9 * h:.0f}nm.vtu",
+            write_vtu(cond.basis, Path(artifacts) / f"notch_{model}_h{1e9 * h:.0f}nm.vtu",
                       {"potential_V": cond.potential_V, "temperature_K": np.asarray(heat.rise_K) + T0})
         for r in rows:
             r.update(n_elements=cond.ndofs, wall_s=wall)
@@ -281,8 +281,7 @@ class NotchCase(Case):
             e = None
             if ref is not None:
                 ref.set_active_scalars(key)
-                probe = pv.PolyData(np.asarray(a["x"], float)).sample(ref)
-                e = np.where(probe["vtkValidPointMask"] > 0, a[key] - probe[key], np.nan)
+                e = render.error_at(a["x"], a[key], ref, key)
             png = f"field_{key}.png"
             render.compare(outdir / png, a["x"], a["r"], a[key], label, reference=ref, error=e,
                            title=f"{model}, N {n}, seed {seed}", names=("DEM", name), lo=lo, hi=hi)

@@ -122,6 +122,15 @@ def _save(plotter, path) -> Path:
     return path
 
 
+def error_at(x, values, reference, name):
+    """``values - reference[name]`` at the points ``x`` (n, 3) [m], the reference interpolated on its cells;
+    NaN where a point lies outside them."""
+    import pyvista as pv
+
+    probe = pv.PolyData(np.asarray(x, float)).sample(reference)
+    return np.where(probe["vtkValidPointMask"] > 0, np.asarray(values, float) - probe[name], np.nan)
+
+
 def compare(path, x, r, values, label, reference=None, error=None, title="", cut=True, lo=None, hi=None,
             names=("DEM", "reference")) -> Path:
     """DEM | reference | error, one camera, one colour scale for the first two (see the module).

@@ -516,4 +516,4 @@ def write_fem_field(scene, fp: FemPoint, folder: Path, stem: str) -> None:
         arrays["temperature_rise_K"] = heat.rise_K
     order = 2 if cond.basis.elem.maxdeg == 2 else 1
     save_arrays(folder / f"{stem}_fem.npz", {"order": order}, **arrays)
-    write_vtu(cond.fem, cond.basis, folder / f"{stem}.vtu", arrays)
+    write_vtu(cond.basis, folder / f"{stem}.vtu", arrays)

@@ -266,13 +266,12 @@ def _pictures(scene, outdir) -> list[str]:
                 continue
             ref, e = None, None
             if reference is not None and f in reference.point_data:
-                ref = reference.copy()
+                ref = reference
                 ref.set_active_scalars(f)
                 if err is not None and f"{f}_error" in err.point_data:
                     e = np.asarray(err[f"{f}_error"], float)
                 else:  # the reference sampled at the element centres
-                    probe = pv.PolyData(np.asarray(a["x"], float)).sample(ref)
-                    e = np.where(probe["vtkValidPointMask"] > 0, a[f] - probe[f], np.nan)
+                    e = render.error_at(a["x"], a[f], ref, f)
             png = f"field_{f}_{m}.png"
             render.compare(outdir / png, a["x"], a["r"], a[f], LABELS.get(f, f), reference=ref, error=e,
                            title=f"{m}, N {n}, seed {s}", names=("DEM", refname or "reference"), lo=lo, hi=hi)

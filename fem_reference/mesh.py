@@ -306,12 +306,11 @@ def region_mean(basis, u: np.ndarray, inside) -> tuple[float, float]:
     return float(np.sum(w[m] * v[m]) / np.sum(w[m])), float(np.sum(w[m]))
 
 
-def write_vtu(fem: FemMesh, basis, path, point_data: dict) -> Path:
+def write_vtu(basis, path, point_data: dict) -> Path:
     """The field for ParaView (``.vtu``): each array of ``point_data`` (degrees of freedom of ``basis``) at its
     nodes, on the basis' own cells: a P2 field on second-order tetrahedra (VTK's quadratic tetra, 10 nodes:
     the vertices, then the edges 01 12 02 03 13 23, which is scikit-fem's order), so ParaView interpolates it
-    as the solver does; a P1 field on linear ones.  Written to a temporary name, then renamed.  (The nodes
-    and cells are the basis' own: ``fem`` is not read.)"""
+    as the solver does; a P1 field on linear ones.  Written to a temporary name, then renamed."""
     import os
 
     path = Path(path)

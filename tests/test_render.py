@@ -80,7 +80,7 @@ def test_p2_field_file_holds_the_second_order_cells(tmp_path):
     mesh = MeshTet.init_tensor(*(np.linspace(0, 1e-3, 4),) * 3)
     basis = Basis(mesh, ElementTetP2())
     u = basis.project(lambda x: x[0] ** 2 + x[1] * x[2])
-    write_vtu(None, basis, tmp_path / "f.vtu", {"u": u})  # (the mesh is the basis')
+    write_vtu(basis, tmp_path / "f.vtu", {"u": u})
     m = pv.read(tmp_path / "f.vtu")
     assert set(m.celltypes) == {pv.CellType.QUADRATIC_TETRA} and m.n_cells == mesh.t.shape[1]
     p = m.points

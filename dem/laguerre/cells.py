@@ -460,7 +460,7 @@ def power_cells(y, w, hull, depth=None, n_real=None, n_threads=None):
     the ``hull`` planes (``depth``: each point's depth in the solid, a lower bound of its distance to them;
     default 0), as :func:`.triangulation._rings` gives them: ``pairs, start, ring, pv, empty``; a face on a
     hull plane is the facet toward a point of its own, the cell's mirror image in the plane (``mirror``
-    (k, 3), point ``N + q``; ``of`` (k,) whose image), so every cell is closed by its facets; and the kernel's
+    (k, 3), point ``N + q``), so every cell is closed by its facets; and the kernel's
     counts (candidates gathered, tested, cuts, balls widened, cells restarted)."""
     y = np.ascontiguousarray(y, dtype=float)
     w = np.ascontiguousarray(w, dtype=float)
@@ -513,4 +513,4 @@ def power_cells(y, w, hull, depth=None, n_real=None, n_threads=None):
     u, h = hull[plane, :3], hull[plane, 3]
     mirror = y[cell] + 2.0 * (h - np.einsum("ij,ij->i", u, y[cell]))[:, None] * u
     pairs[on, 1] = len(y) + np.arange(len(on))
-    return pairs, new_start, ring, pv, empty, mirror, cell, sum(p[5] for p in parts)
+    return pairs, new_start, ring, pv, empty, mirror, sum(p[5] for p in parts)

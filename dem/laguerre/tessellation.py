@@ -100,18 +100,18 @@ def tessellate(x, r, container, faces=None, method="cells") -> Cells:
     extent = float(np.max(hi - lo))
     # the frame must lie farther (in power distance) from every point of the solid than the nearest element;
     # 4 rbar suffices for a packing; a sparse cloud of spheres gets a frame farther out
+    csd = container.sdf(x) / rbar  # each element's signed distance to the surface [rbar]
     attempts = 0
     counts = None
     n_flat = 0
     for margin in (FRAME_MARGIN, FRAME_MARGIN + extent, FRAME_MARGIN + 8.0 * extent):
         attempts += 1
         if method == "cells":  # no frame: the cells are cut by planes that hold the solid instead
-            csd = container.sdf(x) / rbar
             hull = hull_planes(container, centre, rbar)
             void = void_points(container, centre, rbar, hull)
             pts = np.concatenate([y, void])
             try:
-                pairs, start, ring, pv, empty, mirror, _, counts = power_cells(
+                pairs, start, ring, pv, empty, mirror, counts = power_cells(
                     pts, np.r_[(r / rbar) ** 2, np.zeros(len(void))], hull, np.maximum(-csd, 0.0), n_real=n)
                 pts = np.ascontiguousarray(np.concatenate([pts, mirror]))
             except CellCapacityError:  # a pathological cell: the regular triangulation instead
@@ -150,8 +150,6 @@ def tessellate(x, r, container, faces=None, method="cells") -> Cells:
 
     # volumes: pyramids from x_i on wholly interior cells, exact polyhedron clipping on the others
     nrm, dist, hi_, hj_, creach, vol, cstart, cfacet, csign = _cell_lists(pairs, pts, cen, rad, area, n)
-    if method != "cells":
-        csd = container.sdf(x) / rbar
     bcells = np.nonzero(csd > -(creach + _TOL))[0]
     if surface:  # the divergence theorem over the cell's clipped facets and the surface inside it (.mesh)
         t_cell, t_tri, t_area, t_dist = solid.cell_surfaces(bcells, cstart, cfacet, csign, pairs, start,
