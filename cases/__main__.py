@@ -91,48 +91,54 @@ def main(argv=None) -> int:
                   f"models {list(c.models)}, physics {sorted(c.physics)}")
         return 0
     try:
-        if args.command == "run":
-            try:
-                case = runner.load_case(args.case)
-            except (ValueError, FileNotFoundError):
-                raise
-            except Exception as exc:  # the user's file failed to import: say so, without its traceback
-                raise ValueError(f"case file {args.case!r} could not be loaded: {type(exc).__name__}: {exc}") \
-                    from exc
-            if hasattr(case, "check"):  # a scene: what needs the CAD kernel, checked before any work
-                try:
-                    case.check()
-                except ValueError as exc:
-                    if args.case.endswith(".toml") and getattr(exc, "key", None) is not None:
-                        from .scene_file import SceneFileError, locate
-
-                        raise SceneFileError(args.case, locate(Path(args.case).read_text(), exc.key), exc.key,
-                                             exc.message) from None
-                    raise
-            df = runner.run_sweep(case if args.case.endswith(".toml") else args.case, args.sizes, args.seeds,
-                                  args.models, args.out, args.jobs, progress=not args.quiet, force=args.force,
-                                  scheduler=args.scheduler)
-            out = args.out or runner.REPORTS / case.name
-            print(f"wrote {write_case_report(case, df, out)} and {out / 'results.csv'} ({len(df)} rows)")
-        elif args.command == "report":
-            import time
-
-            t0 = time.perf_counter()
-            done = []
-            for name in runner.BUILTIN:
-                case = runner.load_case(name)
-                df = runner.run_sweep(name, jobs=args.jobs, scheduler=args.scheduler)
-                print(f"wrote {write_case_report(case, df, runner.REPORTS / name, 'make report')}")
-                done.append((case, df))
-            index = write_index(done, runner.REPORTS / "README.md", wall_s=time.perf_counter() - t0)
-            print(f"wrote {index}")
+        with runner.stop_on_signals():  # SIGTERM and SIGHUP stop a command as Ctrl-C does
+            return _run_or_report(args)
     except (ValueError, FileNotFoundError, PermissionError, RuntimeError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:  # Ctrl-C: every finished point is already cached (atomically)
-        print("interrupted: the finished points are cached; run the same command again to resume",
-              file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM, SIGHUP: every finished point is already cached
+        how = str(exc) if isinstance(exc, runner.Stopped) else "interrupted"
+        print(f"{how}: the finished points are cached; run the same command again to resume", file=sys.stderr)
+        return 128 + (exc.signum if isinstance(exc, runner.Stopped) else 2)
+
+
+def _run_or_report(args) -> int:
+    """``python -m cases run`` and ``python -m cases report``."""
+    if args.command == "run":
+        try:
+            case = runner.load_case(args.case)
+        except (ValueError, FileNotFoundError):
+            raise
+        except Exception as exc:  # the user's file failed to import: say so, without its traceback
+            raise ValueError(f"case file {args.case!r} could not be loaded: {type(exc).__name__}: {exc}") \
+                from exc
+        if hasattr(case, "check"):  # a scene: what needs the CAD kernel, checked before any work
+            try:
+                case.check()
+            except ValueError as exc:
+                if args.case.endswith(".toml") and getattr(exc, "key", None) is not None:
+                    from .scene_file import SceneFileError, locate
+
+                    raise SceneFileError(args.case, locate(Path(args.case).read_text(), exc.key), exc.key,
+                                         exc.message) from None
+                raise
+        df = runner.run_sweep(case if args.case.endswith(".toml") else args.case, args.sizes, args.seeds,
+                              args.models, args.out, args.jobs, progress=not args.quiet, force=args.force,
+                              scheduler=args.scheduler)
+        out = args.out or runner.REPORTS / case.name
+        print(f"wrote {write_case_report(case, df, out)} and {out / 'results.csv'} ({len(df)} rows)")
+    elif args.command == "report":
+        import time
+
+        t0 = time.perf_counter()
+        done = []
+        for name in runner.BUILTIN:
+            case = runner.load_case(name)
+            df = runner.run_sweep(name, jobs=args.jobs, scheduler=args.scheduler)
+            print(f"wrote {write_case_report(case, df, runner.REPORTS / name, 'make report')}")
+            done.append((case, df))
+        index = write_index(done, runner.REPORTS / "README.md", wall_s=time.perf_counter() - t0)
+        print(f"wrote {index}")
     return 0
 
 

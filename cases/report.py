@@ -9,7 +9,6 @@ from __future__ import annotations
 import datetime as _dt
 import os
 import platform
-import subprocess
 import sys
 from pathlib import Path
 
@@ -19,22 +18,14 @@ import pandas as pd
 from dem.io import atomic_write_text
 
 from . import plots
+from .provenance import commit_text
 
 #: relative errors below this are round-off: no convergence rate is fitted to them
 ROUND_OFF = 1e-9
 
 
 def provenance(command: str | None = None) -> str:
-    root = Path(__file__).resolve().parent.parent
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True,
-                                text=True, check=True).stdout.strip()
-        # the reports being written are not the code that writes them: changes under reports/ do not count
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":!reports"],
-                               cwd=root, capture_output=True, text=True, check=True).stdout.strip()
-        commit += " (with uncommitted changes)" if dirty else ""
-    except (OSError, subprocess.CalledProcessError):
-        commit = "unknown"
+    commit = commit_text()
     cpu = platform.processor() or platform.machine()
     try:
         with open("/proc/cpuinfo") as fh:
@@ -45,6 +36,41 @@ def provenance(command: str | None = None) -> str:
     date = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     return (f"- command: `{command}`\n- commit: {commit}\n- date: {date}\n"
             f"- machine: {cpu}, {os.cpu_count()} cores, Python {platform.python_version()}\n")
+
+
+def points_table(outdir) -> pd.DataFrame | None:
+    """``<outdir>/points.csv`` (the runner's record of every point: commit, dependencies, compute time, from
+    the cache or not), None where there is none."""
+    path = Path(outdir) / "points.csv"
+    return pd.read_csv(path, dtype={"commit": str, "sources": str}) if path.is_file() else None
+
+
+def points_provenance(points: pd.DataFrame | None) -> str:
+    """Markdown lines: how many points, how many from the cache, their compute time and what they were
+    computed with (commits and dependency versions, from each point's own record)."""
+    if points is None or points.empty:
+        return ""
+    n, cached = len(points), int(points.from_cache.sum())
+    known = points[points.commit.notna()]
+    t_all, t_run = known.compute_s.sum(), known[~known.from_cache].compute_s.sum()
+    lines = [f"- points: {n}, {n - cached} computed by this run and {cached} from the cache; compute time "
+             f"{_duration(t_all)} in all, {_duration(t_run)} of it in this run"]
+    if len(known) < n:
+        lines[-1] += f" ({n - len(known)} cached points predate the per-point records: not counted)"
+    if len(known):
+        dirty = known.uncommitted_changes.astype(str).str.lower() == "true"
+        commits = ", ".join(f"{c} ({k} point{'s' if k > 1 else ''}"
+                            f"{', with uncommitted changes' if dirty[known.commit == c].any() else ''})"
+                            for c, k in known.commit.value_counts().items())
+        deps = known.dependencies.dropna().unique()
+        lines += [f"- points computed at commit {commits}",
+                  f"- dependencies: {deps[0]}" if len(deps) == 1 else
+                  f"- dependencies: {len(deps)} different sets (see `points.csv`)"]
+    return "\n".join(lines) + "\n"
+
+
+def _duration(seconds: float) -> str:
+    return f"{seconds:.1f} s" if seconds < 120 else f"{seconds / 60:.1f} min"
 
 
 def error_table(df: pd.DataFrame, quantity: str, paper: dict | None = None) -> str:
@@ -137,7 +163,8 @@ def _mean_abs(errors) -> float:
 
 def write_case_report(case, df: pd.DataFrame, outdir, command: str | None = None) -> Path:
     outdir = Path(outdir)
-    parts = [f"# {case.title or case.name}", "", provenance(command), "", (case.description or "").strip(), ""]
+    parts = [f"# {case.title or case.name}", "", provenance(command) + points_provenance(points_table(outdir)), "",
+             (case.description or "").strip(), ""]
     for quantity, paper in (case.paper or {None: None}).items():
         if quantity is None:
             continue
@@ -181,7 +208,10 @@ def write_index(cases_and_results, path, command: str = "make report", wall_s: f
     (seed means, DEM models), its trade plot, and a link to its report."""
     lines = ["# Validation reports", "", provenance(command)]
     if wall_s is not None:
-        lines += [f"- wall time of the whole run: {wall_s / 60:.1f} min", ""]
+        lines += [f"- wall time of this run: {_duration(wall_s)}"]
+    tables = [points_table(Path(path).parent / case.name) for case, _ in cases_and_results]
+    tables = [t for t in tables if t is not None]
+    lines += [points_provenance(pd.concat(tables, ignore_index=True)) if tables else "", ""]
     lines += ["## Summary", "",
               "Signed relative error at each case's largest DEM size (mean over packing seeds), the paper's "
               "figure at that size where it gives one, and the cheapest point of each model (DEM or FEM) whose "

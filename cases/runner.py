@@ -18,6 +18,20 @@ numerical dependencies against the client's and refuses to run on a mismatch); a
 as source text with each task, so its path need not exist on the workers.  Each task runs with one
 BLAS/OpenMP/numba thread (``threadpoolctl``), as the local workers do; field files (``artifacts``) are
 written on the worker into a temporary folder and sent back to ``<out>/fields`` on the client.
+
+Stopping: SIGINT (Ctrl-C), SIGTERM (``kill PID``, a batch scheduler) and SIGHUP (a closed terminal) stop a
+run the same way, whether they reach the runner alone or its whole process group: the points still running are
+killed at once, the queued ones dropped, the finished ones kept in the cache; :class:`Stopped` (a
+``KeyboardInterrupt``) names the signal, and the command line exits with ``128 + signal number``.  Worker
+processes ignore these signals (the runner decides) and die with the runner even when it is killed by SIGKILL
+(``PR_SET_PDEATHSIG`` on Linux).  A point that fails stops new points from starting; the ones running finish
+and are cached, then the error names the point.  A worker that dies (killed, out of memory) ends the run with
+an error saying so; a re-run resumes.
+
+Provenance: beside each cached point, ``cache/<point>.json`` records the commit (and whether the code had
+uncommitted changes), a hash of the project's sources, the numerical dependencies' versions, the point's
+compute time [s] and when it finished; ``<out>/points.csv`` lists every point of the last run with these and
+whether it came from the cache.
 """
 
 from __future__ import annotations
@@ -29,11 +43,15 @@ import hashlib
 import importlib
 import importlib.util
 import io
+import json
 import os
+import signal
 import sys
 import tempfile
 import threading
+import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -115,13 +133,108 @@ def _single_threaded_children():
                 os.environ[v] = old
 
 
+class Stopped(KeyboardInterrupt):
+    """The run was stopped by a signal (SIGTERM, SIGHUP) and handled as Ctrl-C is; ``signum`` names it."""
+
+    def __init__(self, signum: int):
+        super().__init__(f"stopped by {signal.Signals(signum).name}")
+        self.signum = int(signum)
+
+
+#: signals that stop a run as Ctrl-C does (SIGINT raises KeyboardInterrupt already)
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+
+
+@contextlib.contextmanager
+def stop_on_signals():
+    """SIGTERM and SIGHUP raise :class:`Stopped` in the main thread while the sweep runs.  A signal whose
+    handler is not the default one (``nohup`` ignores SIGHUP; an application may have its own) is left as
+    it is, and so is everything outside the main thread (signal handlers can only be set there)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum, frame):
+        raise Stopped(signum)
+
+    old = {}
+    for sig in STOP_SIGNALS:
+        if signal.getsignal(sig) is signal.SIG_DFL:
+            old[sig] = signal.signal(sig, stop)
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+def _worker_init(parent: int) -> None:
+    """A local worker process: it dies with the runner (even one killed by SIGKILL) and leaves the stop
+    signals to the runner, which kills the running points itself."""
+    for sig in (signal.SIGINT, *STOP_SIGNALS):
+        signal.signal(sig, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:  # the runner died before the line above
+        os._exit(1)
+
+
+def _start_resource_tracker() -> None:
+    """Start multiprocessing's resource tracker (a helper process in our process group) with the stop
+    signals ignored, as it ignores SIGINT and SIGTERM itself: a SIGHUP to the group must not kill it (it
+    would be relaunched with a warning and tracebacks).  An ignored signal stays ignored across exec."""
+    from multiprocessing import resource_tracker
+
+    if threading.current_thread() is not threading.main_thread():
+        resource_tracker.ensure_running()
+        return
+    old = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, *STOP_SIGNALS)}
+    try:
+        resource_tracker.ensure_running()
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+def _kill_pool(pool: ProcessPoolExecutor) -> None:
+    """Stop a pool now: queued points dropped, running ones killed, the processes reaped."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        with contextlib.suppress(OSError, ValueError):
+            proc.kill()
+    for proc in procs:
+        with contextlib.suppress(OSError, ValueError, AssertionError):
+            proc.join(timeout=10)
+
+
+def _compute(point: "Point", artifacts: str | None, case) -> tuple[pd.DataFrame, float]:
+    """One point and its compute time [s] (what a worker runs)."""
+    t0 = time.perf_counter()
+    try:
+        df = run_point(point, artifacts, case=case)
+    except Exception as exc:  # say which point failed, keeping the exception's type
+        if _reraisable(exc):
+            raise type(exc)(f"point {point.key}: {exc.args[0]}") from exc
+        raise
+    return df, time.perf_counter() - t0
+
+
 def run_point(point: Point, artifacts: str | None = None, case=None) -> pd.DataFrame:
     """Compute one sweep point; return its rows as a DataFrame in the output-contract columns.
 
-    ``case``: the case object, or the bytes of one (``cloudpickle``: a case made in Python, sent to a worker
-    process); default: ``load_case(point.case)``."""
+    ``case``: the case object, the bytes of one (``cloudpickle``: a case made in Python, sent to a worker
+    process) or the source text of a user's case file (``("source", text)``: executed once per process);
+    default: ``load_case(point.case)``."""
     if isinstance(case, bytes):
         case = _case_from_bytes(case)
+    elif isinstance(case, tuple) and len(case) == 2 and case[0] == "source":
+        case = _case_from_source(point.case, case[1])
     case = load_case(point.case) if case is None else case
     art = Path(artifacts) if artifacts else None
     if point.h:
@@ -170,6 +283,42 @@ def _environment_fingerprint() -> dict:
         except PackageNotFoundError:
             fp[dist] = "not installed"
     return fp
+
+
+def _point_record(point: Point, compute_s: float) -> dict:
+    """The provenance of a point just computed (``cache/<point>.json``)."""
+    import datetime as dt
+
+    from .provenance import commit
+
+    head, dirty = commit()
+    fp = _environment_fingerprint()
+    return {"point": point.key, "model": point.model, "n_target": point.n, "seed": point.seed, "h_m": point.h,
+            "compute_s": round(float(compute_s), 3), "commit": head, "uncommitted_changes": dirty,
+            "sources": fp["project sources"], "dependencies": {k: v for k, v in fp.items() if k != "project sources"},
+            "finished_utc": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")}
+
+
+def _points_table(points, cache: Path, computed: set) -> pd.DataFrame:
+    """One row per point of the run: its provenance record (empty where a cached point predates them) and
+    whether it came from the cache."""
+    rows = []
+    for p in points:
+        try:
+            rec = json.loads((cache / f"{p.key}.json").read_text())
+        except (OSError, ValueError):
+            rec = {"point": p.key, "model": p.model, "n_target": p.n, "seed": p.seed, "h_m": p.h}
+        deps = rec.pop("dependencies", None)
+        rec["dependencies"] = "; ".join(f"{k} {v}" for k, v in deps.items()) if isinstance(deps, dict) else ""
+        rec["from_cache"] = p.key not in computed
+        rows.append(rec)
+    cols = ["point", "model", "n_target", "seed", "h_m", "from_cache", "compute_s", "commit", "uncommitted_changes",
+            "sources", "dependencies", "finished_utc"]
+    df = pd.DataFrame(rows)
+    for c in cols:
+        if c not in df:
+            df[c] = None
+    return df[cols]
 
 
 def _user_case_source(spec) -> str | None:
@@ -231,8 +380,8 @@ def _numba_threads(n: int):
 def _run_point_on_worker(point: Point, want_fields: bool, source: str | None, expected: dict, obj=None):
     """The task a Dask worker runs: one point, single-threaded, in this worker's copy of the project.
 
-    Returns ``(rows, files)``: the point's DataFrame and, when ``want_fields``, the field files it wrote
-    (``{relative path: bytes}``), for the client to store under ``<out>/fields``."""
+    Returns ``(rows, files, compute_s)``: the point's DataFrame, when ``want_fields`` the field files it wrote
+    (``{relative path: bytes}``, for the client to store under ``<out>/fields``), and its compute time [s]."""
     import numba  # noqa: F401  (load numba's and scipy's thread pools now, so that the limits below reach them)
     import scipy.linalg  # noqa: F401
     from threadpoolctl import threadpool_limits
@@ -250,11 +399,12 @@ def _run_point_on_worker(point: Point, want_fields: bool, source: str | None, ex
         case = _case_from_source(point.case, source) if source is not None else load_case(point.case)
     with _WORKER_LOCK, _single_threaded_children(), threadpool_limits(limits=1), _numba_threads(1):
         if not want_fields:
-            return run_point(point, None, case=case), {}
+            df, compute_s = _compute(point, None, case)
+            return df, {}, compute_s
         with tempfile.TemporaryDirectory(prefix="demfem-fields-") as tmp:
-            df = run_point(point, tmp, case=case)
+            df, compute_s = _compute(point, tmp, case)
             files = {f.relative_to(tmp).as_posix(): f.read_bytes() for f in sorted(Path(tmp).rglob("*")) if f.is_file()}
-    return df, files
+    return df, files, compute_s
 
 
 def _connect(address: str, timeout: float):
@@ -285,7 +435,8 @@ def _connect(address: str, timeout: float):
 
 
 def _run_on_scheduler(address: str, timeout: float, spec, case, todo, want_fields, done) -> None:
-    """Run ``todo`` on the Dask scheduler at ``address``; ``done(point, rows, files)`` as each one finishes."""
+    """Run ``todo`` on the Dask scheduler at ``address``; ``done(point, rows, files, compute_s)`` as each one
+    finishes."""
     import uuid
     import warnings
 
@@ -307,8 +458,7 @@ def _run_on_scheduler(address: str, timeout: float, spec, case, todo, want_field
                                  key=f"demfem-{case_name}-{p.key}-{run}"): p for p in todo}
         try:
             for fut in completed(list(futures), loop=client.loop):
-                rows, files = fut.result()
-                done(futures[fut], rows, files)
+                done(futures[fut], *fut.result())
                 fut.release()
         finally:
             client.cancel([f for f in futures if not f.done()])
@@ -421,42 +571,96 @@ def run_sweep(spec, sizes=None, seeds=None, models=None, out=None, jobs: int = 1
             from tqdm import tqdm
 
             bar = tqdm(total=len(todo), desc=f"{case.name}: {len(points) - len(todo)} cached", unit="point")
-        if scheduler is not None and todo:
-            def done(p, rows, files):
-                for rel, data in files.items():  # the fields first: a cached point has its fields
-                    (out / "fields" / rel).parent.mkdir(parents=True, exist_ok=True)
-                    with atomic_path(out / "fields" / rel) as tmp:
-                        tmp.write_bytes(data)
-                _write_csv(out / "cache" / f"{p.key}.csv", rows)
-                if bar:
-                    bar.update()
+        computed = set()
 
-            _run_on_scheduler(scheduler, SCHEDULER_TIMEOUT_S if scheduler_timeout is None else scheduler_timeout,
-                              spec or case, case, todo, lambda p: artifacts_for(p) is not None, done)
-        elif jobs == 1 or len(todo) <= 1:
-            for p in todo:
-                _write_csv(out / "cache" / f"{p.key}.csv", run_point(p, artifacts_for(p), case=case))
-                if bar:
-                    bar.update()
-        elif todo:
-            import multiprocessing as mp
+        def store(p, rows, compute_s):  # the record first: a cached point (its .csv) has its provenance
+            atomic_write_text(out / "cache" / f"{p.key}.json", json.dumps(_point_record(p, compute_s), indent=1))
+            _write_csv(out / "cache" / f"{p.key}.csv", rows)
+            computed.add(p.key)
+            if bar:
+                bar.update()
 
-            payload = None if spec and not spec.endswith(".toml") else _case_bytes(case)  # scenes travel whole
-            with _single_threaded_children(), ProcessPoolExecutor(max_workers=jobs,
-                                                                  mp_context=mp.get_context("spawn")) as pool:
-                futures = {pool.submit(run_point, p, artifacts_for(p), payload): p for p in todo}
-                for fut in as_completed(futures):
-                    _write_csv(out / "cache" / f"{futures[fut].key}.csv", fut.result())
-                    if bar:
-                        bar.update()
+        with stop_on_signals():
+            if scheduler is not None and todo:
+                def done(p, rows, files, compute_s):
+                    for rel, data in files.items():  # the fields first: a cached point has its fields
+                        (out / "fields" / rel).parent.mkdir(parents=True, exist_ok=True)
+                        with atomic_path(out / "fields" / rel) as tmp:
+                            tmp.write_bytes(data)
+                    store(p, rows, compute_s)
+
+                _run_on_scheduler(scheduler, SCHEDULER_TIMEOUT_S if scheduler_timeout is None else scheduler_timeout,
+                                  spec or case, case, todo, lambda p: artifacts_for(p) is not None, done)
+            elif jobs == 1 or len(todo) <= 1:
+                for p in todo:
+                    store(p, *_compute(p, artifacts_for(p), case))
+            elif todo:
+                _run_in_pool(jobs, todo, artifacts_for, _payload(spec, case), store)
         if bar:
             bar.close()
         frames = [pd.read_csv(out / "cache" / f"{p.key}.csv") for p in points]
         df = _fill_references(case, pd.concat(frames, ignore_index=True))
         if hasattr(case, "assemble"):  # what needs every point at once (a scene's field comparison)
             df = case.assemble(df, out)
+        _write_csv(out / "points.csv", _points_table(points, out / "cache", computed))
         _write_csv(out / "results.csv", df)
     return df
+
+
+def _payload(spec: str, case):
+    """What a local worker needs to make the case: nothing for a built-in name (imported once per process),
+    a user's case file's source text (executed once per process), or the case object pickled (a scene)."""
+    if spec in BUILTIN:
+        return None
+    if spec.endswith(".py"):
+        return ("source", Path(spec).read_text())
+    return _case_bytes(case)
+
+
+def _run_in_pool(jobs: int, todo, artifacts_for, payload, store) -> None:
+    """The points in ``jobs`` local worker processes; ``store(point, rows, compute_s)`` as each finishes.
+
+    A failing point stops the queued ones from starting; those running finish and are stored; then its error
+    is raised, naming the point.  A stop (Ctrl-C, :class:`Stopped`) kills the running points at once."""
+    import multiprocessing as mp
+
+    _start_resource_tracker()
+    with _single_threaded_children():
+        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_worker_init,
+                                   initargs=(os.getpid(),))
+    failed = None
+    try:
+        futures = {pool.submit(_compute, p, artifacts_for(p), payload): p for p in todo}
+        for fut in as_completed(futures):
+            p = futures[fut]
+            if fut.cancelled():
+                continue
+            exc = fut.exception()
+            if exc is None:
+                store(p, *fut.result())
+                continue
+            if isinstance(exc, BrokenProcessPool):
+                raise RuntimeError("a worker process died while computing points (killed by a signal, or out of "
+                                   "memory); the finished points are cached: run the same command again to "
+                                   "resume") from exc
+            if failed is None:
+                failed = (p, exc)  # exc names the point (_compute)
+                for other in futures:
+                    other.cancel()  # the queued points do not start; the running ones finish
+    except BaseException:
+        _kill_pool(pool)
+        raise
+    pool.shutdown(wait=True)
+    if failed is not None:
+        raise failed[1]
+
+
+def _reraisable(exc: BaseException) -> bool:
+    """Whether ``type(exc)(message)`` rebuilds ``exc`` (plain exceptions with one message)."""
+    try:
+        return type(exc)("x").args == ("x",) and len(exc.args) == 1 and isinstance(exc.args[0], str)
+    except Exception:
+        return False
 
 
 def _fill_references(case, df: pd.DataFrame) -> pd.DataFrame:

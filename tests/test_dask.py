@@ -133,7 +133,7 @@ def test_task_is_single_threaded_and_needs_no_case_file(cluster):
     point = runner.Point("/nowhere/probe_case.py", "dem-paper", 1, 1)
     with distributed.Client(cluster.scheduler_address, set_as_default=False) as client:
         fut = client.submit(runner._run_point_on_worker, point, False, PROBE_CASE, runner._environment_fingerprint())
-        rows, files = fut.result(timeout=60)
+        rows, files, _ = fut.result(timeout=60)
     got = dict(zip(rows.quantity, rows.value, strict=True))
     assert got == {"blas_threads": 1, "numba_threads": 1, "omp_env": 1} and files == {}
     assert set(rows.case) == {"probe"}

@@ -1,5 +1,6 @@
-"""Interrupted and concurrent sweeps: ``python -m cases run`` killed (SIGINT, SIGKILL) after its first point,
-resumed, run twice into one folder, and run with one or two worker processes.
+"""Interrupted and concurrent sweeps: ``python -m cases run`` stopped (SIGINT, SIGTERM, SIGHUP, to the runner
+alone or its process group) or killed (SIGKILL) after its first point, resumed, run twice into one folder, and
+run with one or two worker processes; a case file imported once per worker.
 
 The case is a user case file written here (after examples/my_case.py): a 1 x 1 x 2 mm bar of 30-50
 elements, its resistance from the engine; each point also sleeps ``SLOW_CASE_SLEEP`` seconds (0 unless set)
@@ -30,6 +31,8 @@ import dem
 from cases.case import Case, row
 
 LOG = {log!r}
+with open(LOG + ".imports", "a") as fh:  # one line per import of this file
+    fh.write(f"{{os.getpid()}}\\n")
 
 
 class SlowBar(Case):
@@ -176,3 +179,93 @@ def test_jobs_one_and_two_give_identical_numbers(case, reference, tmp_path):
     two = runner.run_sweep(str(case), out=tmp_path / "two", jobs=2, progress=False)
     pd.testing.assert_frame_equal(numbers(two), numbers(reference))
     assert np.all(np.isfinite(two.value))
+
+
+SIX = ["--sizes", "30,31,32,33,34,35", "--jobs", "2"]  # six points on two workers: four still queued at first
+
+
+@pytest.fixture(scope="module")
+def reference_six(case, tmp_path_factory):
+    return runner.run_sweep(str(case), sizes=range(30, 36), out=tmp_path_factory.mktemp("six"), progress=False)
+
+
+def descendants(pid):
+    import psutil
+
+    return psutil.Process(pid).children(recursive=True)
+
+
+def gone_within(procs, seconds):
+    """Whether every process of ``procs`` has ended (or is a zombie) within ``seconds``."""
+    import psutil
+
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < seconds:
+        alive = []
+        for p in procs:
+            with_status = None
+            try:
+                with_status = p.status()
+            except psutil.NoSuchProcess:
+                continue
+            if with_status != psutil.STATUS_ZOMBIE:
+                alive.append(p)
+        if not alive:
+            return True
+        time.sleep(0.05)
+    return False
+
+
+STOPS = [(sig, target) for sig in (signal.SIGTERM, signal.SIGHUP) for target in ("parent", "group")]
+STOPS.append((signal.SIGINT, "parent"))  # Ctrl-C reaches the group: test_ctrl_c_with_two_workers
+
+
+@pytest.mark.parametrize("sig, target", STOPS, ids=[f"{s.name}-{t}" for s, t in STOPS])
+def test_stop_signal_kills_the_workers_at_once(case, reference_six, tmp_path, sig, target):
+    """SIGTERM, SIGHUP and SIGINT, to the runner alone or to its process group, with two workers: the exit
+    status names the signal, no worker outlives the runner (each would sleep 4 s more), the queued points
+    do not run, the finished ones are kept, and a resume gives the uninterrupted run's numbers."""
+    out = tmp_path / "out"
+    before = len(log_lines(case))
+    proc = start(case, out, *SIX, sleep=4.0)
+    wait_for_cache(out, proc)
+    workers = descendants(proc.pid)
+    assert workers, "no worker processes"
+    t0 = time.monotonic()
+    (os.killpg if target == "group" else os.kill)(proc.pid, sig)
+    _, err = proc.communicate(timeout=60)
+    stopped_in = time.monotonic() - t0
+    assert proc.returncode == 128 + sig and "the finished points are cached" in err and "Traceback" not in err, err
+    assert gone_within(workers, 2.0), [w.pid for w in workers]
+    assert stopped_in < 3.0  # the runner did not wait for the running points (4 s each) or the queued ones
+    assert len(log_lines(case)) - before < 6  # the queued points never started
+    assert_clean(out, finished=False)
+    df = runner.run_sweep(str(case), sizes=range(30, 36), out=out, progress=False)
+    assert_clean(out, finished=True)
+    pd.testing.assert_frame_equal(numbers(df), numbers(reference_six))
+
+
+def test_workers_die_with_a_killed_runner(case, tmp_path):
+    """SIGKILL cannot be handled: the workers follow the runner (PR_SET_PDEATHSIG) instead of finishing
+    their points as orphans."""
+    if not sys.platform.startswith("linux"):
+        pytest.skip("PR_SET_PDEATHSIG is Linux's")
+    out = tmp_path / "out"
+    proc = start(case, out, *SIX, sleep=4.0)
+    wait_for_cache(out, proc)
+    workers = descendants(proc.pid)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.communicate(timeout=60)
+    assert gone_within(workers, 2.0), [w.pid for w in workers]
+
+
+def test_a_case_file_is_imported_once_per_worker(case, tmp_path):
+    """Six points on two workers: each worker process executes the user's case file once, not per point."""
+    from collections import Counter
+
+    imports = Path(str(case.parent / "computed.log") + ".imports")
+    before = imports.read_text().splitlines() if imports.exists() else []
+    runner.run_sweep(str(case), sizes=range(30, 36), out=tmp_path / "out", jobs=2, progress=False)
+    new = imports.read_text().splitlines()[len(before):]
+    workers = Counter(pid for pid in new if int(pid) != os.getpid())
+    assert workers and max(workers.values()) == 1, workers

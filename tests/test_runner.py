@@ -175,3 +175,31 @@ def test_compare_tells_the_same_numbers_from_changed_ones(tmp_path, capsys):
     assert cli(["compare", str(tmp_path / "fewer"), str(tmp_path / "old"), "--allow-new"]) == 0
     assert cli(["compare", str(tmp_path / "old"), str(tmp_path / "fewer"), "--allow-new"]) == 1
     assert cli(["compare", str(tmp_path / "nowhere"), str(tmp_path / "nothing")]) == 2
+
+
+def test_every_point_records_what_computed_it(tmp_path):
+    """Per point: the commit, the dependencies and the compute time it was computed with; a resumed run says
+    how many points came from the cache and keeps their own records (not this run's)."""
+    from cases.provenance import commit
+    from cases.report import points_provenance, points_table
+
+    kw = dict(sizes=[300, 400], seeds=[1], models=["dem-paper"], out=tmp_path / "a", progress=False)
+    runner.run_sweep("rod", **kw)
+    first = points_table(tmp_path / "a")
+    assert len(first) == 2 and not first.from_cache.any() and (first.compute_s > 0).all()
+    assert set(first.commit) == {commit()[0]} and first.dependencies.str.contains("numpy ").all()
+    assert "2 computed by this run and 0 from the cache" in points_provenance(first)
+    (tmp_path / "a" / "cache" / "dem-paper_n400_s1.csv").unlink()
+    runner.run_sweep("rod", **kw)
+    again = points_table(tmp_path / "a").set_index("point")
+    assert again.from_cache.to_dict() == {"dem-paper_n300_s1": True, "dem-paper_n400_s1": False}
+    assert again.loc["dem-paper_n300_s1", "finished_utc"] == first.set_index("point").loc["dem-paper_n300_s1",
+                                                                                         "finished_utc"]
+    text = points_provenance(again.reset_index())
+    assert "1 computed by this run and 1 from the cache" in text and f"commit {commit()[0]} (2 points" in text
+    # a cached point without its record (made before the records existed) is said to be so, not counted
+    (tmp_path / "a" / "cache" / "dem-paper_n300_s1.json").unlink()
+    runner.run_sweep("rod", **kw)
+    assert "1 cached points predate the per-point records" in points_provenance(points_table(tmp_path / "a"))
+    report = (tmp_path / "a").joinpath("report.md")
+    assert not report.exists()  # run_sweep writes results and points; the report is the CLI's or the caller's
