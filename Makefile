@@ -5,7 +5,7 @@ JOBS    ?= 2
 TORSION_SIZES ?= 5000
 BENCH_SIZES ?= 5000,20000,200000,1000000  # the million is packed once (~12-20 min here), then cached
 
-.PHONY: help venv test lint report bench bench-openpnm rod plate joule-rod notch torsion stability bus-bar ring \
+.PHONY: help venv test lint report bench bench-openpnm soak rod plate joule-rod notch torsion stability bus-bar ring \
         joule-rod-coupled fin notch-coupled contact two-metal-plate clean
 
 help:
@@ -26,6 +26,7 @@ help:
 	@echo "make two-metal-plate  a steel plate with a copper insert: two metals along a curved interface vs FEM"
 	@echo "make bench    stage timings and the OpenPNM comparison, writes reports/bench/"
 	@echo "make bench-openpnm  our network solve beside OpenPNM's (own venv .venv-bench, from PyPI)"
+	@echo "make soak     a 200-point sweep killed 16 times and resumed, against an uninterrupted run (reports/soak/)"
 	@echo "make lint     ruff"
 
 $(STAMP): pyproject.toml
@@ -57,6 +58,9 @@ bench: $(STAMP)
 
 bench-openpnm: $(STAMP)
 	$(PY) -m benchmarks.openpnm_compare
+
+soak: $(STAMP)
+	$(PY) -m benchmarks.soak
 
 clean:
 	rm -rf .venv .pytest_cache build *.egg-info

@@ -424,6 +424,10 @@ class Sweep:
     models: tuple = ("dem-paper", "dem-laguerre")
 
 
+#: explicit FEM mesh sizes may give up to this many times ``FemPlan.max_dofs`` (estimated) degrees of freedom
+FEM_DOFS_FACTOR = 10
+
+
 @dataclass(frozen=True)
 class FemPlan:
     """The FEM reference: Lagrange ``orders`` (1, 2) on the meshes ``h_m`` ``{order: (h [m], ...)}``.
@@ -1033,6 +1037,7 @@ class Scene(Case):
                     raise SceneError(f"electrodes.{faces[b]}.face", f"faces {a!r} and {b!r} share an edge: electrodes "
                                                                     f"{faces[a]!r} and {faces[b]!r} would meet at "
                                                                     "different potentials (a singular field)")
+        self._check_fem_size(solid)
         pts = {f"measure.points.{k}": p for k, p in self.measure.points.items()}
         for k, ln in self.measure.lines.items():
             pts[f"measure.lines.{k}.start_m"], pts[f"measure.lines.{k}.end_m"] = ln.start_m, ln.end_m
@@ -1043,6 +1048,27 @@ class Scene(Case):
                     d = float(self.container().sdf(np.asarray([p], float))[0])
                     raise SceneError(key, f"{np.round(np.asarray(p) * 1e3, 4).tolist()} mm lies {d * 1e3:.3g} mm "
                                           "outside the solid")
+
+    def _check_fem_size(self, solid) -> None:
+        """Mesh sizes given in ``fem.h_m`` that would make a mesh far above ``fem.max_dofs`` (a length in mm
+        given as m, or a part in mm drawn in m) are refused before any mesh is made."""
+        from .scene_points import DOFS_PER_VOLUME
+
+        plan = self.fem
+        if plan.h_m is None:
+            return
+        cap = FEM_DOFS_FACTOR * plan.max_dofs
+        vol = float(solid.volume)
+        lo, hi = (np.asarray(b, float) for b in self.container().bounds)
+        for order in plan.orders:
+            for h in plan.h_m[order]:
+                dofs = DOFS_PER_VOLUME * vol / h**3 / (8.0 if order == 1 else 1.0)
+                if dofs > cap:
+                    raise SceneError("fem.h_m", f"h = {h:g} m gives about {dofs:.2g} P{order} degrees of freedom on "
+                                                f"this solid ({' x '.join(f'{e:.3g}' for e in hi - lo)} m, volume "
+                                                f"{vol:.3g} m^3), above {cap:.3g} ({FEM_DOFS_FACTOR} x fem.max_dofs): "
+                                                "lengths are in m (is a length in mm?); raise fem.max_dofs to "
+                                                "allow it")
 
     # -- the points ------------------------------------------------------------------------------------------
     def run_point(self, model, n, seed, artifacts=None):

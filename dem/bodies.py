@@ -312,6 +312,8 @@ def join(graph, domain, bodies: Bodies, regions: dict):
         joint[cross] = np.asarray(graph.shape_m, dtype=float)[cross] * length * cos  # NaN without a normal
         bi, bj = a, body[j]
         for (na, nb), c in bodies.contacts.items():
+            if c.perfect:  # r_c = 0, h_c = inf: a contact that adds nothing (and needs no normal)
+                continue
             ka, kb = names.index(na), names.index(nb)
             sel = ((bi == ka) & (bj == kb)) | ((bi == kb) & (bj == ka))
             if not sel.any():

@@ -11,6 +11,7 @@ data.
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
 import tempfile
@@ -19,11 +20,16 @@ from pathlib import Path
 
 import numpy as np
 
+#: errors of a write that say the disk, not the program, failed: re-raised naming the file being written
+DISK_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO, errno.EROFS)
+
 
 @contextlib.contextmanager
 def atomic_path(path, suffix=".part"):
     """Yield a temporary path next to ``path`` (ending in ``suffix``: a writer that goes by the extension gets
-    one it knows); rename it onto ``path`` only if the block succeeds."""
+    one it knows); rename it onto ``path`` only if the block succeeds.  On any failure the temporary file is
+    removed and ``path`` is left as it was; a full disk (ENOSPC, a quota, EIO) raises an ``OSError`` of the
+    same errno that names ``path``."""
     path = Path(path)
     if not path.parent.exists():
         raise FileNotFoundError(f"output folder {str(path.parent)!r} does not exist")
@@ -32,14 +38,18 @@ def atomic_path(path, suffix=".part"):
     try:
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
     except OSError as exc:
-        raise PermissionError(f"output folder {str(path.parent)!r} cannot be written: {exc.strerror}") from exc
+        kind = PermissionError if exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS) else OSError
+        raise kind(exc.errno, f"output folder {str(path.parent)!r} cannot be written: {exc.strerror}") from exc
     os.close(fd)
     try:
         yield Path(tmp)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
+        if isinstance(exc, OSError) and exc.errno in DISK_ERRNOS:
+            raise OSError(exc.errno, f"writing {str(path)!r} failed: {exc.strerror or exc}; the file is left as it "
+                                     "was (free some space and run again)") from exc
         raise
 
 

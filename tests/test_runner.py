@@ -203,3 +203,36 @@ def test_every_point_records_what_computed_it(tmp_path):
     assert "1 cached points predate the per-point records" in points_provenance(points_table(tmp_path / "a"))
     report = (tmp_path / "a").joinpath("report.md")
     assert not report.exists()  # run_sweep writes results and points; the report is the CLI's or the caller's
+
+
+@pytest.mark.parametrize("fail_at", [1, 3, 6])
+def test_a_full_disk_leaves_the_cache_consistent(tmp_path, monkeypatch, fail_at):
+    """ENOSPC injected into the ``fail_at``-th file write of a sweep (half the text written first): the error
+    names the file and its errno, no temporary file or results.csv is left, every cached point is whole
+    (its record beside it), and the run resumes, once there is room, to the uninterrupted run's numbers."""
+    import errno
+    import json
+
+    kw = dict(sizes=[300, 400], seeds=[1, 2], models=["dem-paper"], progress=False)
+    reference = runner.run_sweep("rod", out=tmp_path / "ref", **kw)
+    writes, real = [], Path.write_text
+
+    def full_disk(self, text, *args, **kwargs):
+        writes.append(self)
+        if len(writes) == fail_at:
+            real(self, text[:len(text) // 2], *args, **kwargs)
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(self, text, *args, **kwargs)
+
+    out = tmp_path / "out"
+    monkeypatch.setattr(Path, "write_text", full_disk)
+    with pytest.raises(OSError) as info:
+        runner.run_sweep("rod", out=out, **kw)
+    monkeypatch.undo()
+    target = writes[fail_at - 1].name.split(".")[1]  # .<name>.<random>.part
+    assert info.value.errno == errno.ENOSPC and target in str(info.value) and "failed: No space left" in str(info.value)
+    assert not [p for p in out.rglob("*") if ".part" in p.name] and not (out / "results.csv").exists()
+    for f in (out / "cache").glob("*.csv"):
+        assert len(pd.read_csv(f)) and json.loads(f.with_suffix(".json").read_text())["point"] == f.stem
+    resumed = runner.run_sweep("rod", out=out, **kw)
+    pd.testing.assert_frame_equal(numbers(resumed), numbers(reference))

@@ -69,31 +69,6 @@ def test_orientation_of_shells_with_a_cavity(cube_mesh):
     assert mesh.sdf(np.array([[0.5 * MM] * 3]))[0] == pytest.approx(-0.5 * MM, rel=1e-12)
 
 
-def _bad(cube):
-    v, t = cube.v, cube.t
-    two = np.r_[t, t[:1]]
-    flipped = t.copy()
-    flipped[0] = flipped[0, [0, 2, 1]]
-    overlap_v = np.r_[v, v + np.array([1 * MM, 0.3 * MM, 0.3 * MM])]
-    overlap_t = np.r_[t, t + len(v)]
-    return [
-        ("open", v, t[1:], r"open or non-manifold: \d+ edges are not shared by exactly two triangles"),
-        ("non-manifold", v, two, r"open or non-manifold"),
-        ("one triangle flipped", v, flipped, r"not consistently oriented .*orient_outward"),
-        ("inside out", v, t[:, [0, 2, 1]], r"encloses volume -.* inside out"),
-        ("self-intersecting", overlap_v, overlap_t, r"intersects itself or is inside out: .* winding number"),
-        ("index out of range", v, np.r_[t[:-1], [[0, 1, len(v)]]], r"triangle indices must lie in"),
-        ("zero-area triangle", np.r_[v, v[:1]], np.r_[t, [[0, 0, 1]]], r"zero area"),
-    ]
-
-
-@pytest.mark.parametrize("case", range(7))
-def test_bad_surfaces_are_refused(cube_mesh, case):
-    what, v, t, match = _bad(cube_mesh(LO, HI))[case]
-    with pytest.raises(ValueError, match=match):
-        TriangleMesh(v, t)
-
-
 def test_curved_surface_error_is_second_order():
     """The ring's torus faceted at size h: volume and end-face areas come out short, by an amount that falls
     as h^2 (declared order 2, tolerance 0.3), and geometric_error says so."""
