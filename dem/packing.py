@@ -291,8 +291,8 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
 
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
-    if isinstance(max_iter, bool) or not (isinstance(max_iter, (int, np.integer)) and max_iter >= 0):
-        raise ValueError(f"max_iter must be a non-negative integer, got {max_iter!r}")
+    if isinstance(max_iter, bool) or not (isinstance(max_iter, (int, np.integer)) and max_iter >= 1):
+        raise ValueError(f"max_iter must be a positive integer (iterations of the minimisation), got {max_iter!r}")
     for name, v, lo, hi in (("ftol", ftol, 0.0, np.inf), ("etol", etol, 0.0, 1.0), ("skin", skin, 0.0, np.inf)):
         if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
                 or not (np.isfinite(v) and lo <= v < hi) or (name == "ftol" and v == 0):
@@ -384,7 +384,7 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
     if bar is not None:
         bar.close()
     converged = bool(fmax < ftol or stalled)
-    if not converged and max_iter > 0:
+    if not converged:
         warnings.warn(f"packing of {n} elements stopped at max_iter = {max_iter} before settling (largest "
                       f"residual force {fmax:.2e} rbar, energy {energy / max(n, 1):.2e} rbar^2 per element); "
                       "raise max_iter or accept the overlaps reported in the quality report", RuntimeWarning,

@@ -161,6 +161,8 @@ API = [
     ("pack-rbar-too-large", lambda s: dem.pack(BOX, rbar=1.0), r"rbar = 1 m is too large"),
     ("pack-rbar-nan", lambda s: dem.pack(BOX, rbar=float("nan")), r"rbar must be a positive length in m"),
     ("pack-seed-float", lambda s: dem.pack(BOX, n=10, seed=1.5), r"seed must be an integer >= 0"),
+    ("pack-max-iter-zero", lambda s: dem.pack(BOX, n=10, max_iter=0),
+     r"max_iter must be a positive integer \(iterations of the minimisation\), got 0"),
     ("pack-seed-negative", lambda s: dem.pack(BOX, n=10, seed=-1), r"seed must be an integer >= 0"),
     ("pack-seed-bool", lambda s: dem.pack(BOX, n=10, seed=True), r"seed must be an integer >= 0"),
     ("pack-dispersion-nan", lambda s: dem.pack(BOX, n=10, dispersion=float("nan")), r"dispersion must be in \[0, 1\)"),
