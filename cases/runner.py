@@ -625,9 +625,13 @@ def _run_in_pool(jobs: int, todo, artifacts_for, payload, store) -> None:
     import multiprocessing as mp
 
     _start_resource_tracker()
-    with _single_threaded_children():
-        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_worker_init,
-                                   initargs=(os.getpid(),))
+    with _single_threaded_children():  # held while submitting: the workers start at the first submits
+        _pool_points(jobs, mp.get_context("spawn"), todo, artifacts_for, payload, store)
+
+
+def _pool_points(jobs, context, todo, artifacts_for, payload, store) -> None:
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_worker_init,
+                               initargs=(os.getpid(),))
     failed = None
     try:
         futures = {pool.submit(_compute, p, artifacts_for(p), payload): p for p in todo}

@@ -236,3 +236,15 @@ def test_a_full_disk_leaves_the_cache_consistent(tmp_path, monkeypatch, fail_at)
         assert len(pd.read_csv(f)) and json.loads(f.with_suffix(".json").read_text())["point"] == f.stem
     resumed = runner.run_sweep("rod", out=out, **kw)
     pd.testing.assert_frame_equal(numbers(resumed), numbers(reference))
+
+
+def test_local_workers_run_single_threaded(tmp_path):
+    """Each of ``jobs`` local workers computes with one BLAS, numba and OpenMP thread (``jobs`` processes on
+    ``jobs`` cores); a worker started with the machine's default threads ran the reports 1.4x slower."""
+    from test_dask import PROBE_CASE
+
+    case = tmp_path / "probe_case.py"
+    case.write_text(PROBE_CASE.replace('name = "probe"', 'name = "probe"\n    sizes = (1, 2, 3, 4)\n    seeds = (1,)'))
+    df = runner.run_sweep(str(case), out=tmp_path / "out", jobs=2, progress=False)
+    assert set(df.quantity) == {"blas_threads", "numba_threads", "omp_env"} and len(df) == 12
+    assert (df.value == 1).all(), df[["n_target", "quantity", "value"]]
