@@ -145,7 +145,7 @@ def _check(out: Path, reference: Path) -> dict:
 
 
 def soak(folder: Path, points: int = 200, parent_kills: int = 8, worker_kills: int = 8, jobs: int = 2,
-         seed: int = 0, sleep: float = 0.05, say=print) -> dict:
+         seed: int = 0, sleep: float = 0.15, say=print) -> dict:
     """The local soak (see the module docstring); returns its figures."""
     folder = Path(folder)
     case, sizes = write_case(folder), _sizes(points)
@@ -254,7 +254,7 @@ def main(argv=None) -> int:
     ap.add_argument("--parent-kills", type=int, default=8, help="SIGKILLs of the runner (default 8)")
     ap.add_argument("--worker-kills", type=int, default=8, help="SIGKILLs of a worker process (default 8)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the kill times and targets (default 0)")
-    ap.add_argument("--sleep", type=float, default=0.05, help="seconds each point sleeps first (default 0.05)")
+    ap.add_argument("--sleep", type=float, default=0.15, help="seconds each point sleeps first (default 0.15)")
     ap.add_argument("--dask-points", type=int, default=20, help="points of the Dask part (default 20)")
     ap.add_argument("--out", type=Path, default=ROOT / "reports" / "soak", help="where soak.md goes")
     args = ap.parse_args(argv)
