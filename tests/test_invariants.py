@@ -193,7 +193,10 @@ def test_joule_energy_with_three_electrodes(net, frac):
     sol = dem.solve_network(g, 1e-6, {k: (idx, volts[k]) for k, idx in (("a", a), ("b", b), ("c", c))},
                             method="direct")
     delivered = sum(v * sol.electrode_current_A[k] for k, v in volts.items())
-    assert th.joule_sources(g, sol).sum() == pytest.approx(delivered, rel=1e-10)
+    # electrode currents are reactions: they lose digits with the conductance contrast (see the test above)
+    contrast = float(np.max(g.shape_m) / np.min(g.shape_m))
+    assert th.joule_sources(g, sol).sum() == pytest.approx(delivered, rel=max(1e-10, 1e3 * np.finfo(float).eps
+                                                                              * contrast))
 
 
 def test_joule_energy_on_the_packed_rod(rod300):

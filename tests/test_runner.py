@@ -240,8 +240,7 @@ def test_a_full_disk_leaves_the_cache_consistent(tmp_path, monkeypatch, fail_at)
 
 def test_local_workers_run_single_threaded(tmp_path):
     """Each of ``jobs`` local workers computes with one BLAS, numba and OpenMP thread (``jobs`` processes on
-    ``jobs`` cores): workers started with the machine's default threads took ``make report`` from 18.7 to
-    20.8 min."""
+    ``jobs`` cores); workers started with the machine's default threads oversubscribe the cores."""
     from test_dask import PROBE_CASE
 
     case = tmp_path / "probe_case.py"
