@@ -248,3 +248,48 @@ def test_local_workers_run_single_threaded(tmp_path):
     df = runner.run_sweep(str(case), out=tmp_path / "out", jobs=2, progress=False)
     assert set(df.quantity) == {"blas_threads", "numba_threads", "omp_env"} and len(df) == 12
     assert (df.value == 1).all(), df[["n_target", "quantity", "value"]]
+
+
+FAILING_CASE = '''
+import os, time
+from cases.case import Case, row
+
+LOG = {log!r}
+
+
+class Failing(Case):
+    name = "failing"
+    sizes = tuple(range(10, 18))
+    seeds = (1,)
+
+    def run_point(self, model, n, seed, artifacts=None):
+        with open(LOG, "a") as fh:
+            fh.write(f"{{n}}\\n")
+        if n == 10:  # fails once the point beside it has started (up to 60 s: no race under load)
+            t0 = time.monotonic()
+            while "11" not in open(LOG).read().split() and time.monotonic() - t0 < 60:
+                time.sleep(0.01)
+            raise ValueError("no room for ten")
+        time.sleep(1.5)
+        return [row("size", n)]
+
+
+CASE = Failing()
+'''
+
+
+def test_a_failing_point_stops_new_ones_and_keeps_the_running_one(tmp_path):
+    """Two workers, eight points, the first fails: its error names it, the point running beside it finishes
+    and is cached, and the queued points do not all run (before, every queued point ran and none was kept)."""
+    log = tmp_path / "computed.log"
+    case = tmp_path / "failing_case.py"
+    case.write_text(FAILING_CASE.format(log=str(log)))
+    with pytest.raises(ValueError, match=r"point dem-paper_n10_s1: no room for ten"):
+        runner.run_sweep(str(case), out=tmp_path / "out", jobs=2, progress=False)
+    cached = sorted(p.stem for p in (tmp_path / "out" / "cache").glob("*.csv"))
+    assert "dem-paper_n11_s1" in cached, cached  # it was running when n = 10 failed
+    started = log.read_text().split()
+    # of 8 points, at most 6 started: the failing one, the one beside it, and the 2 + 1 the pool had already
+    # moved into its call queue (those cannot be cancelled); the last ones never start
+    assert len(started) <= 6, started
+    assert not (tmp_path / "out" / "results.csv").exists()
