@@ -610,10 +610,9 @@ def run_sweep(spec, sizes=None, seeds=None, models=None, out=None, jobs: int = 1
 def _payload(spec: str, case):
     """What a local worker needs to make the case: nothing for a built-in name (imported once per process),
     a user's case file's source text (executed once per process), or the case object pickled (a scene)."""
-    if spec in BUILTIN:
-        return None
-    if spec.endswith(".py"):
-        return ("source", Path(spec).read_text())
+    if spec and not spec.endswith(".toml"):
+        source = _user_case_source(spec)
+        return None if source is None else ("source", source)
     return _case_bytes(case)
 
 

@@ -1059,16 +1059,14 @@ class Scene(Case):
             return
         cap = FEM_DOFS_FACTOR * plan.max_dofs
         vol = float(solid.volume)
-        lo, hi = (np.asarray(b, float) for b in self.container().bounds)
         for order in plan.orders:
             for h in plan.h_m[order]:
                 dofs = DOFS_PER_VOLUME * vol / h**3 / (8.0 if order == 1 else 1.0)
                 if dofs > cap:
                     raise SceneError("fem.h_m", f"h = {h:g} m gives about {dofs:.2g} P{order} degrees of freedom on "
-                                                f"this solid ({' x '.join(f'{e:.3g}' for e in hi - lo)} m, volume "
-                                                f"{vol:.3g} m^3), above {cap:.3g} ({FEM_DOFS_FACTOR} x fem.max_dofs): "
-                                                "lengths are in m (is a length in mm?); raise fem.max_dofs to "
-                                                "allow it")
+                                                f"this solid (volume {vol:.3g} m^3, a cube of {vol ** (1 / 3):.3g} m), "
+                                                f"above {cap:.3g} ({FEM_DOFS_FACTOR} x fem.max_dofs): lengths are in "
+                                                "m (is a length in mm?); raise fem.max_dofs to allow it")
 
     # -- the points ------------------------------------------------------------------------------------------
     def run_point(self, model, n, seed, artifacts=None):

@@ -582,7 +582,7 @@ SCENES = [  # (id, scene file text, match): python -m cases run <file>; refused 
      r"shape 'box' takes corner_m, size_m; unknown: \['size_mm'\]"),
     ("scene-unit-mm-given-as-m", SCENE.replace("size_m = [4e-3, 1e-3, 1e-3]", "size_m = [4, 1, 1]")
      .replace("b = {x_m = 4e-3}", "b = {x_m = 4.0}"),
-     r"fem.h_m: h = 0.001 m gives about 4e\+09 P1 degrees of freedom on this solid \(4 x 1 x 1 m.*is a length in mm"),
+     r"fem.h_m: h = 0.001 m gives about 4e\+09 P1 degrees of freedom on this solid \(volume 4 m\^3.*is a length in mm"),
     ("scene-unit-ms", SCENE + "[joule]\nt_end_ms = 10\n", r"joule.t_end_ms: unknown key \(units are SI: did you mean "
                                                          r"'t_end_s'\?\)"),
     ("scene-unit-mV", SCENE.replace("potential_V = 1.0}", "potential_mV = 1000.0}"),
@@ -685,7 +685,9 @@ SURFACES = [
 def test_cad_surfaces_refused(cube_mesh, which):
     from dem.surface import TriangleMesh
 
-    v, t, match = _cube_surfaces(cube_mesh(np.zeros(3), np.array([1e-3, 1e-3, 2e-3])))[which]
+    cases = _cube_surfaces(cube_mesh(np.zeros(3), np.array([1e-3, 1e-3, 2e-3])))
+    assert sorted(cases) == sorted(SURFACES)  # every bad surface is a test
+    v, t, match = cases[which]
     raises_ours(lambda: TriangleMesh(v, t), match)
 
 
