@@ -8,7 +8,13 @@ A container is anything with
   exact for points inside (the packing keeps a sphere of radius r inside by ``sdf(x) <= -r``); outside it
   only needs the right sign;
 - ``face_names`` -> the named faces, and ``face_distance(name, x)`` -> unsigned distance [m] of points to
-  that face's surface, used to choose electrodes ("the elements touching face 'top'").
+  that face's surface, used to choose electrodes ("the elements touching face 'top'");
+- optionally ``scaled(factor, grid=0.0)`` -> the same solid with every length multiplied by ``factor`` and
+  rounded to a multiple of ``grid``.  :func:`dem.pack` works in units of the mean radius on
+  ``container.scaled(1 / rbar, 2**-20)``, so that the same seed gives the same packing at every scale, to
+  round-off (the quench is chaotic: without the rounding, a last-bit difference between 5 um and 5 m grows
+  to per-cent differences in the positions).  A container without it packs in a frame that divides by rbar
+  at every query: correct, but scale-invariant only to the quench's chaos.
 
 The primitives here (``Box``, ``Cylinder``) and their constructive combination (``Difference``) are exact.
 :class:`dem.surface.TriangleMesh` is the container of a closed triangulated surface (from gmsh, so from any CAD
@@ -28,6 +34,13 @@ def _as_points(x) -> np.ndarray:
     if x.ndim != 2 or x.shape[1] != 3:
         raise ValueError(f"points must have shape (k, 3), got {x.shape}")
     return x
+
+
+def snap(v, grid: float = 0.0):
+    """``v`` rounded to the nearest multiple of ``grid`` (a power of two keeps it exact); ``grid = 0``:
+    unchanged."""
+    v = np.asarray(v, dtype=float)
+    return np.round(v / grid) * grid if grid else v
 
 
 def _vec3(v, name: str) -> np.ndarray:
@@ -87,6 +100,10 @@ class Box(_Faces):
         inside = np.minimum(q.max(axis=1), 0.0)
         return outside + inside
 
+    def scaled(self, factor: float, grid: float = 0.0) -> Box:
+        """The box with its lengths times ``factor``, rounded to multiples of ``grid``."""
+        return Box(snap(self.lo * factor, grid), snap(self.hi * factor, grid), rename=dict(self.rename))
+
     def face_distance(self, name: str, x) -> np.ndarray:
         x = _as_points(x)
         canon = self._canonical(name)
@@ -145,6 +162,13 @@ class Cylinder(_Faces):
         q = np.stack([rho - self.radius, np.abs(z - 0.5 * self.length) - 0.5 * self.length], axis=1)
         return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
 
+    def scaled(self, factor: float, grid: float = 0.0) -> Cylinder:
+        """The cylinder with its lengths times ``factor``, rounded to multiples of ``grid`` (the unit axis to
+        multiples of ``grid * 2**-20``)."""
+        return Cylinder(snap(self.base * factor, grid), snap(self.axis, grid * 2.0**-20),
+                        float(snap(self.radius * factor, grid)), float(snap(self.length * factor, grid)),
+                        rename=dict(self.rename))
+
     def face_distance(self, name: str, x) -> np.ndarray:
         rho, z = self._local(_as_points(x))
         canon = self._canonical(name)
@@ -201,6 +225,11 @@ class Difference:
         for c in self.cutters:
             d = np.maximum(d, -c.sdf(x))
         return d
+
+    def scaled(self, factor: float, grid: float = 0.0) -> Difference:
+        """The solid with its lengths times ``factor`` (each part's rounded to multiples of ``grid``)."""
+        return Difference(self.base.scaled(factor, grid), tuple(c.scaled(factor, grid) for c in self.cutters),
+                          volume_m3=self.volume_m3 * factor**3)
 
     @property
     def face_names(self) -> tuple[str, ...]:

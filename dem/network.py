@@ -51,8 +51,10 @@ from .electrodes import FaceElectrode
 #: current) exceeds ``KCL_PER_RTOL`` times its tolerance ``rtol`` (a relative residual: of the right-hand
 #: side's norm, which the electrodes' strong branches can make ~100x the largest branch current on our cases,
 #: and 1e6x across a nearly open contact) is continued at a 1e-3 tighter tolerance, down to ``RTOL_FLOOR``
+#: (each continuation restarts from the true residual; stopping at 1e-13 left a nearly open joint at 36x the
+#: round-off of one product K u, 1e-15 reaches 1.9x, the direct solve's 2.2x)
 KCL_PER_RTOL = 1e4
-RTOL_FLOOR = 1e-13
+RTOL_FLOOR = 1e-15
 
 
 def incidence(n: int, pairs: np.ndarray) -> sp.csr_matrix:

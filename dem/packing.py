@@ -23,7 +23,8 @@ primitive (``make bench``).
 
 The target density (0.63 by eq. 1, 0.64 with the 25 % dispersion's <r^3>) sits at jamming, so the final state
 keeps small residual overlaps: they are returned in the statistics, never hidden.
-All lengths are worked in units of ``rbar`` internally, SI [m] outside.
+All lengths are worked in units of ``rbar`` internally, SI [m] outside: the container is rescaled once, its
+lengths rounded to 2^-20 rbar, so that a packing is the same at every scale (see :func:`_in_rbar_units`).
 """
 
 from __future__ import annotations
@@ -301,24 +302,12 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
     n, rbar = _check_inputs(container, n, rbar, dispersion)
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
-    lo, hi = (np.asarray(b, float) / rbar for b in container.bounds)
-
-    def sdf(p):  # container distance in rbar units
-        return container.sdf(p * rbar) / rbar
-
-    if hasattr(container, "sdf_gradient"):
-        sdf.gradient = lambda p: container.sdf_gradient(p * rbar)
+    frame = _in_rbar_units(container, rbar)
+    lo, hi = (np.asarray(b, float) for b in frame.bounds)
+    sdf = _sdf_of(frame)
 
     def wall_list(p, skin_rbar, d):  # the container's own wall list for the elements at p, if it has one
-        if not hasattr(container, "near"):
-            return None
-        local = container.near(p * rbar, skin_rbar * rbar, d * rbar)
-
-        def wall(q):
-            s_m, g = local(q * rbar)
-            return s_m / rbar, g
-
-        return wall
+        return frame.near(p, skin_rbar, d) if hasattr(frame, "near") else None
 
     r = 1.0 + dispersion * (rng.random(n) - 0.5)
     x = _initial_positions(sdf, lo, hi, r, rng)
@@ -346,7 +335,7 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
             x_ref = x.copy()
             # sdf is 1-Lipschitz and no element moves more than skin/2 before the next rebuild, so only
             # these can reach the wall until then
-            if not hasattr(container, "near"):
+            if not hasattr(frame, "near"):
                 d = sdf(x)
             elif d_known is None:
                 d = d_known = sdf(x)
@@ -391,11 +380,59 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
                       stacklevel=2)
     x_out, r_out = np.empty_like(x), np.empty_like(r)
     x_out[ids], r_out[ids] = x, r
-    x, r = _project_inside(sdf, x_out, r_out)
+    x, r = _project_inside(_sdf_of(_Rescaled(container, rbar)), x_out, r_out)  # inside the solid as given
     stats = PackingStats(n, rbar, it, converged, fmax, float(energy / max(n, 1)), time.perf_counter() - t0)
     return Domain(x=x * rbar, r=r * rbar, meta={"packing": stats.as_dict(), "seed": int(seed),
                                                   "dispersion": float(dispersion),
                                                   "container_volume_m3": float(container.volume)})
+
+
+CANONICAL_GRID = 2.0**-20  # [rbar]: the container's lengths in units of rbar are rounded to multiples of it
+
+
+def _in_rbar_units(container, rbar):
+    """The container in units of ``rbar``, its lengths rounded to multiples of :data:`CANONICAL_GRID`: the
+    same solid at any scale gives the same bits, so the quench (chaotic: a last-bit difference grows ~e-fold
+    every 6.5 iterations to per-cent differences in the positions) gives the same packing, to round-off.  The
+    rounding moves the walls by at most 2**-21 rbar; the final projection puts every sphere inside the solid
+    as given.  A container without ``scaled`` is divided by rbar at each query instead."""
+    if callable(getattr(container, "scaled", None)):
+        return container.scaled(1.0 / rbar, CANONICAL_GRID)
+    return _Rescaled(container, rbar)
+
+
+class _Rescaled:
+    """A container seen in units of ``rbar``: each query scaled to metres and back."""
+
+    def __init__(self, container, rbar):
+        self.container, self.rbar = container, rbar
+        self.bounds = tuple(np.asarray(b, float) / rbar for b in container.bounds)
+        if hasattr(container, "sdf_gradient"):
+            self.sdf_gradient = lambda p: container.sdf_gradient(p * rbar)
+        if hasattr(container, "near"):
+            self.near = self._near
+
+    def sdf(self, p):
+        return self.container.sdf(p * self.rbar) / self.rbar
+
+    def _near(self, p, skin, d):
+        local = self.container.near(p * self.rbar, skin * self.rbar, d * self.rbar)
+
+        def wall(q):
+            s_m, g = local(q * self.rbar)
+            return s_m / self.rbar, g
+
+        return wall
+
+
+def _sdf_of(frame):
+    """``frame.sdf`` as a function, with the frame's exact gradient attached when it has one."""
+    def sdf(p):
+        return frame.sdf(p)
+
+    if hasattr(frame, "sdf_gradient"):
+        sdf.gradient = frame.sdf_gradient
+    return sdf
 
 
 def _project_inside(sdf, x, r, rounds=100):

@@ -27,6 +27,8 @@ import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .containers import snap
+
 #: |winding number - 1| (inside) or |winding number| (outside) above this, just off the surface: refused
 WINDING_TOL = 0.25
 
@@ -176,6 +178,19 @@ class TriangleMesh:
         self._vn = nv / np.linalg.norm(nv, axis=1, keepdims=True)
 
     # -- the container protocol ------------------------------------------------------------------------------
+    def scaled(self, factor: float, grid: float = 0.0) -> TriangleMesh:
+        """The surface with its vertices times ``factor``, rounded to multiples of ``grid`` (unrounded if the
+        rounding would flatten a triangle: a sliver finer than ``grid``)."""
+        cad = dict(cad_volume_m3=None if self.cad_volume_m3 is None else self.cad_volume_m3 * factor**3,
+                   cad_face_areas_m2={k: a * factor**2 for k, a in self.cad_face_areas_m2.items()})
+        args = (self.t, self.labels, self.label_names)
+        if grid:
+            try:
+                return TriangleMesh(snap(self.v * factor, grid), *args, **cad)
+            except ValueError:
+                pass
+        return TriangleMesh(self.v * factor, *args, **cad)
+
     @property
     def bounds(self):
         return self.v.min(axis=0), self.v.max(axis=0)

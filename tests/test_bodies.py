@@ -191,7 +191,7 @@ def test_extremes_converge_and_balance(packing, graphs, model, r_c, contrast):
     every node to 1e-6 of the largest branch current or to a few tens of the round-off of one product K u,
     ``eps max_i K_ii max|u| / max|I|`` (the solve tightens its tolerance where the residual relative to the
     right-hand side hides the imbalance; at a nearly open joint round-off is what is left: branches of 3e5 S
-    carry 5e-4 A there, a round-off of 1.6e-7; measured: direct 2x it, AMG-CG 18x), and the Joule sources add
+    carry 5e-4 A there, a round-off of 1.0e-7; measured: direct 2.2x it, AMG-CG 1.9x), and the Joule sources add
     up to V I."""
     weak = Material("weak", rho_e=COPPER.rho_e * contrast, rho_c=7900.0, c=500.0, lam=15.0)
     b = bodies(r_c, 1e4 if r_c else math.inf, steel=weak)

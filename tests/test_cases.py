@@ -225,7 +225,10 @@ def test_joule_rod_laguerre_exact_and_paper_wall_elements(joule):
 
 
 # -- notch (paper 3.3, figs. 12-14) ---------------------------------------------------------------------------
-NOTCH_SIZES = (1000, 3000)
+# four sizes for the rates: three seeds at 1000 scatter by 17 % in their mean, so a rate fitted to two sizes a
+# factor 3 apart moves by +-0.15 with the packings alone (1000 and 3000 alone gave -0.53 on one set of seeds,
+# 1000 to 5000 by least squares -0.34; the report's 5000-40000: -0.31)
+NOTCH_SIZES = (1000, 2000, 3000, 5000)
 NOTCH_HS = (0.4 * MM, 0.28 * MM, NOTCH.references[-3][1])  # the last: the case's coarsest P2 mesh
 
 
@@ -279,11 +282,11 @@ def test_notch_temperature_and_gradient(notch_dem, notch_fem):
     for model, df in notch_dem.items():
         t = [np.abs(against(df, "temperature_rise_K@notch", ref["temperature_rise_K@notch"], n)).mean()
              for n in NOTCH_SIZES]
-        assert t[1] < t[0], (model, t)
+        assert t[-1] < t[0], (model, t)
         q = "potential_gradient_V_per_m@notch+-0.1mm"
         assert abs(against(df, q, ref[q], NOTCH_SIZES[-1]).mean()) < 0.145, model
         slab = df[df.quantity == "notch_slab_elements"].groupby("n_target").value.mean()
-        assert slab[NOTCH_SIZES[1]] > slab[NOTCH_SIZES[0]]
+        assert slab[NOTCH_SIZES[-1]] > slab[NOTCH_SIZES[0]]
 
 
 # -- torsion (paper 4, fig. 16): the calibration ------------------------------------------------------------

@@ -7,6 +7,8 @@
 - the whole pipeline (contacts, transmission surfaces, electrodes by face, solve) on a packed rod is
   invariant under rotation and translation of the domain *and* its container, and scales exactly as 1/s;
   relabelling the elements changes nothing;
+- the packing itself is scale-invariant: the same seed in the same solid at 5 um and at 5 m gives the same
+  positions in units of the solid's size, to round-off, for every kind of container;
 - Joule heating conserves energy: sum of branch powers = dV^2 / R = sum of element sources = sum V_e I_e;
 - explicit and implicit heat stepping agree at small steps and converge to the exact solution (explicit at
   first order);
@@ -74,6 +76,50 @@ def test_rotation_translation_and_scaling_of_the_whole_pipeline(rod300, quat, sh
     np.testing.assert_allclose(got["g"].volume_m3, s**3 * ref["g"].volume_m3, rtol=1e-11)
     assert got["R"] * s == pytest.approx(ref["R"], rel=1e-10)
     np.testing.assert_allclose(got["sol"].potential_V, ref["sol"].potential_V, rtol=0, atol=1e-10)
+
+
+def _sphere_mesh(s):
+    """A closed triangulated sphere of radius 2 mm * s (the convex hull of 300 points)."""
+    from scipy.spatial import ConvexHull
+
+    from dem.surface import TriangleMesh, orient_outward
+
+    p = np.random.default_rng(0).normal(size=(300, 3))
+    p *= 2e-3 * s / np.linalg.norm(p, axis=1, keepdims=True)
+    return TriangleMesh(p, orient_outward(p, ConvexHull(p).simplices))
+
+
+SOLIDS = {
+    "cylinder": lambda s: dem.Cylinder((0, 0, 0), (0, 0, 1), RADIUS * s, L * s),
+    "box": lambda s: dem.Box((1e-3 * s, 0, 0), (5e-3 * s, 2e-3 * s, 1e-3 * s)),
+    "difference": lambda s: dem.Difference(
+        dem.Box((0, 0, 0), (4e-3 * s, 2e-3 * s, 1e-3 * s)),
+        (dem.Cylinder((2e-3 * s, 1e-3 * s, -1e-3 * s), (0, 0, 1), 0.5e-3 * s, 3e-3 * s),),
+        volume_m3=(8e-9 - np.pi * 0.25e-6 * 1e-3) * s**3),
+    "triangle mesh": _sphere_mesh,
+}
+
+
+@pytest.mark.parametrize("solid", SOLIDS)
+def test_the_same_seed_packs_the_same_at_every_scale(solid):
+    """5 um to 5 m (s = 1e-3 .. 1e3): the positions agree in units of the solid's size to 1e-12 and R * s to
+    1e-12 (before the container was rescaled once, rounded, the quench's chaos gave 0.6-1.8 % in R * s)."""
+    got = {}
+    for s in (1e-3, 1.0, 1e3):
+        container = SOLIDS[solid](s)
+        d = dem.pack(container, n=400, seed=3).with_contacts()
+        g = dem.build(d)
+        lo, hi = container.bounds
+        u = (d.x[:, 0] - lo[0]) / (hi[0] - lo[0])  # the ends of the solid along x as electrodes
+        a, b = np.nonzero(u < 0.2)[0], np.nonzero(u > 0.8)[0]
+        sol = dem.solve_network(g, RHO, {"a": (a, 1.0), "b": (b, 0.0)}, method="direct")
+        got[s] = d.x / s, sol.resistance_ohm * s, d.meta["packing"]["iterations"], len(d.bonds)
+        assert np.all(container.sdf(d.x) <= -d.r)  # inside the solid as given
+    x1, r1, it1, bonds1 = got[1.0]
+    for s, (x, r, it, bonds) in got.items():
+        assert (it, bonds) == (it1, bonds1), s
+        assert np.abs(x - x1).max() <= 1e-12 * np.abs(x1).max(), s
+        assert r == pytest.approx(r1, rel=1e-12), s
 
 
 @FEW

@@ -44,11 +44,15 @@ def test_wall_list_packing_is_the_plain_packing(cube_mesh):
     dented = cube_mesh(LO, HI, dent=0.4 * MM)
 
     class Plain:  # the same solid without its wall list
-        bounds, volume = dented.bounds, dented.volume
-        sdf, sdf_gradient = staticmethod(dented.sdf), staticmethod(dented.sdf_gradient)
+        def __init__(self, mesh):
+            self.mesh, self.bounds, self.volume = mesh, mesh.bounds, mesh.volume
+            self.sdf, self.sdf_gradient = mesh.sdf, mesh.sdf_gradient
+
+        def scaled(self, factor, grid=0.0):  # the packing's frame, as the mesh's own
+            return Plain(self.mesh.scaled(factor, grid))
 
     a = dem.pack(dented, n=600, seed=4)
-    b = dem.pack(Plain(), n=600, seed=4)
+    b = dem.pack(Plain(dented), n=600, seed=4)
     assert a.meta["packing"]["iterations"] == b.meta["packing"]["iterations"]
     assert np.max(np.abs(a.x - b.x)) < 1e-9 * a.rbar
     assert np.all(dented.sdf(a.x) <= -a.r * (1 - 1e-9))
