@@ -11,7 +11,10 @@ peak memory is per size, the stages a user waits for:
   fresh, and re-solved after 0.05 % of the bonds break with the previous solution reused
   (``solve_network(..., reuse=previous)``: the torsion increments' pattern);
 - one explicit heat step, and one implicit (backward Euler) heat step at 10x the explicit step bound: the
-  first (with setup) and the next ones (setup reused, previous increment as the initial guess);
+  first (with setup) and the next ones (setup reused, the last two increments extrapolated as the initial
+  guess); and the step's tolerance chosen from its accuracy: 20 steps at rtol 1e-10, 1e-6 and 1e-4, the
+  solver's error beside the scheme's own time error (the loosest tolerance whose error stays below 1 % of
+  the time error is the one a user should ask for);
 - a Crank-Nicolson step with ``rho_e(T)`` (the network re-solved each step, ``dem.thermal.simulate_coupled``)
   beside one with constant properties (the network solved once), both marginal costs per step.
 
@@ -204,9 +207,48 @@ def one_size(n: int, repeats: int, direct_max: int, cache: Path, krylov_max: int
 
         step()  # the first step (no initial guess yet)
         _stage(rows, f"heat step, implicit ({method}, 10 dt_monotone): next steps", n, step, max(repeats, 3))
+    if n <= krylov_max:
+        _step_tolerance(rows, n, system, T0, 10 * dt_monotone)
     if n <= krylov_max:  # 30 coupled steps a repeat: at 1e6 elements that is half an hour
         _coupled_steps(rows, n, g, el, ref, fixed, direct_max, repeats)
     return rows
+
+
+#: the tolerances of the implicit heat step's accuracy study, and its length in steps
+STEP_RTOLS, STUDY_STEPS = (1e-10, 1e-6, 1e-4), 20
+
+
+def _step_tolerance(rows, n, system, T0, dt):
+    """The implicit step's solver tolerance chosen from its accuracy: ``STUDY_STEPS`` backward-Euler steps
+    (jacobi-cg, 10 dt_monotone) at each of ``STEP_RTOLS``; the algebraic error (against rtol 1e-10) beside the
+    scheme's own time error after as many steps (against Crank-Nicolson at dt / 4)."""
+    from dem.thermal.stepping import SCHEMES, Stepper
+
+    def march(scheme, step_s, rtol, k):
+        st = Stepper(system, T0, step_s, SCHEMES[scheme], "jacobi-cg" if scheme == "backward-euler" else "ac-cg",
+                     rtol)
+        D, _ = st.step(np.zeros(system.n))  # the first step: no initial guess yet
+        t0, first = time.perf_counter(), st.iterations
+        for _ in range(k - 1):
+            D, _ = st.step(D)
+        return D, (time.perf_counter() - t0) / (k - 1), (st.iterations - first) / (k - 1)
+
+    cn, _, _ = march("crank-nicolson", dt / 4, 1e-10, 4 * STUDY_STEPS)
+    ref = None
+    for rtol in STEP_RTOLS:
+        _reset_peak()
+        D, per_step, its = march("backward-euler", dt, rtol, STUDY_STEPS)
+        ref = D if ref is None else ref
+        scale = np.abs(ref).max()
+        note = (f"{its:.1f} PCG iterations a step; after {STUDY_STEPS} steps max|D - D(rtol 1e-10)| / max D = "
+                f"{np.abs(D - ref).max() / scale:.1e}, backward Euler's time error (against Crank-Nicolson at "
+                f"dt/4) {np.abs(ref - cn).max() / scale:.1e}")
+        rows.append(_row(n, f"heat step, implicit (jacobi-cg, 10 dt_monotone, rtol {rtol:g}): next steps",
+                         [per_step], note))
+        rows[-1]["algebraic_error"] = float(np.abs(D - ref).max() / scale)
+        rows[-1]["time_error"] = float(np.abs(ref - cn).max() / scale)
+        print(f"  n={n:>8d} {'heat step, rtol ' + format(rtol, 'g'):52s} {per_step:9.4f} s  ({note})",
+              file=sys.stderr, flush=True)
 
 
 def _coupled_steps(rows, n, g, el, sol, fixed, direct_max, repeats):
@@ -308,7 +350,15 @@ def _targets(df, openpnm_csv: Path) -> list[str]:
                      f"{one:.3g} s | cells {qh / tess:.2f}x faster ({qh / one:.2f}x on one thread) |")
     steps = [v for v in (t(f"heat step, implicit ({m}, 10 dt_monotone): next steps", 200000)
                          for m in ("ac-cg", "amg-cg", "jacobi-cg")) if v is not None]
-    add("implicit heat step at 200000 after the first (the fastest method)", min(steps) if steps else None, 0.05)
+    add("implicit heat step at 200000 after the first (the fastest method, rtol 1e-10)", min(steps) if steps else None,
+        0.05)
+    study = df[(df.n == 200000) & df.stage.str.contains("10 dt_monotone, rtol")] if "time_error" in df else df[:0]
+    fine = study[study.algebraic_error <= 0.01 * study.time_error]
+    if len(fine):  # the loosest tolerance whose algebraic error stays below 1 % of the scheme's time error
+        best = fine.loc[fine.median_s.idxmin()]
+        add(f"implicit heat step at 200000 after the first, jacobi-cg at {best.stage.split('rtol ')[1].split(')')[0]}"
+            f" (solver error {best.algebraic_error:.1e} of max D: <= 1 % of the scheme's time error, "
+            f"{best.time_error:.1e})", float(best.median_s), 0.05)
     for n in sorted(df.n.unique()):
         c = t("heat step, Crank-Nicolson, rho_e(T), network re-solved (marginal)", n)
         u = t("heat step, Crank-Nicolson, constant properties, network solved once (marginal)", n)

@@ -138,7 +138,10 @@ class Stepper:
             K = sp.diags(system.C[self.fi] / dt_s) + theta * Gff
             self.solver = LinearSolver(K, method=method, rtol=rtol)
         self.iterations, self.max_residual, self.setup_s = 0, 0.0, getattr(self.solver, "setup_s", 0.0)
-        self._last = None  # the previous increment: the iterative solvers' initial guess (increments vary slowly)
+        # the last two increments: the iterative solvers' initial guess extrapolates them linearly (increments
+        # vary slowly; against the last one alone at 200 000 elements, jacobi-cg: 22.6 iterations a step instead
+        # of 24.9 at rtol 1e-10, 4.7 instead of 6.5 at 1e-4)
+        self._last = self._before = None
 
     def step(self, D: np.ndarray) -> tuple[np.ndarray, float]:
         """``D^{k+1}`` and the heat that left in this step [J]: passed on to the fixed elements,
@@ -149,8 +152,11 @@ class Stepper:
         if self.solver is None:
             dD[fi] = dt * r[fi] / s.C[fi]
         else:
-            res = self.solver.solve(r[fi], x0=None if self.solver.method == "direct" else self._last)
-            self._last = res.x
+            x0 = None
+            if self.solver.method != "direct" and self._last is not None:
+                x0 = self._last if self._before is None else 2.0 * self._last - self._before
+            res = self.solver.solve(r[fi], x0=x0)
+            self._before, self._last = self._last, res.x
             self.iterations += res.iterations
             self.max_residual = max(self.max_residual, res.residual)
             dD[fi] = res.x
