@@ -43,6 +43,17 @@ def snap(v, grid: float = 0.0):
     return np.round(v / grid) * grid if grid else v
 
 
+def _gradient(part, x, h: float = 1e-7) -> np.ndarray:
+    """A part's unit sdf gradient: its own, or central differences with step ``h`` times its size."""
+    if hasattr(part, "sdf_gradient"):
+        return part.sdf_gradient(x)
+    lo, hi = part.bounds
+    step = h * float(np.max(np.asarray(hi) - np.asarray(lo)))
+    g = np.stack([(part.sdf(x + step * e) - part.sdf(x - step * e)) / (2 * step) for e in np.eye(3)], axis=1)
+    norm = np.linalg.norm(g, axis=1, keepdims=True)
+    return g / np.where(norm > 0, norm, 1.0)
+
+
 def _vec3(v, name: str) -> np.ndarray:
     a = np.asarray(v, dtype=float).reshape(-1)
     if a.shape != (3,) or not np.all(np.isfinite(a)):
@@ -99,6 +110,22 @@ class Box(_Faces):
         outside = np.linalg.norm(np.maximum(q, 0.0), axis=1)
         inside = np.minimum(q.max(axis=1), 0.0)
         return outside + inside
+
+    def sdf_gradient(self, x) -> np.ndarray:
+        """(k, 3) the unit gradient of :meth:`sdf`: outside, away from the nearest point of the box; inside, the
+        outward normal of the nearest face (the first of equally near ones)."""
+        x = _as_points(x)
+        c, h = 0.5 * (self.lo + self.hi), 0.5 * (self.hi - self.lo)
+        side = np.where(x >= c, 1.0, -1.0)
+        q = np.abs(x - c) - h
+        out = np.maximum(q, 0.0)
+        norm = np.linalg.norm(out, axis=1)
+        g = np.zeros_like(x)
+        inside = norm == 0
+        k = np.argmax(q[inside], axis=1)
+        g[np.nonzero(inside)[0], k] = side[inside, k]
+        g[~inside] = side[~inside] * out[~inside] / norm[~inside, None]
+        return g
 
     def scaled(self, factor: float, grid: float = 0.0) -> Box:
         """The box with its lengths times ``factor``, rounded to multiples of ``grid``."""
@@ -161,6 +188,27 @@ class Cylinder(_Faces):
         rho, z = self._local(_as_points(x))
         q = np.stack([rho - self.radius, np.abs(z - 0.5 * self.length) - 0.5 * self.length], axis=1)
         return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+
+    def sdf_gradient(self, x) -> np.ndarray:
+        """(k, 3) the unit gradient of :meth:`sdf`: outside, away from the nearest point of the cylinder;
+        inside, the outward normal of the nearest of the side and the caps."""
+        x = _as_points(x)
+        d = x - self.base
+        z = d @ self.axis
+        radial = d - np.outer(z, self.axis)
+        rho = np.linalg.norm(radial, axis=1)
+        # the unit radial direction; on the axis itself any normal to it (the side is then never the nearest)
+        any_normal = np.cross(self.axis, np.eye(3)[np.argmin(np.abs(self.axis))])
+        e_rho = np.where(rho[:, None] > 0, radial / np.where(rho > 0, rho, 1.0)[:, None],
+                         any_normal / np.linalg.norm(any_normal))
+        e_z = np.where(z >= 0.5 * self.length, 1.0, -1.0)[:, None] * self.axis
+        q_r, q_z = rho - self.radius, np.abs(z - 0.5 * self.length) - 0.5 * self.length
+        o_r, o_z = np.maximum(q_r, 0.0), np.maximum(q_z, 0.0)
+        norm = np.hypot(o_r, o_z)
+        inside = norm == 0
+        g = np.where((q_r >= q_z)[:, None], e_rho, e_z)
+        g[~inside] = (o_r[~inside, None] * e_rho[~inside] + o_z[~inside, None] * e_z[~inside]) / norm[~inside, None]
+        return g
 
     def scaled(self, factor: float, grid: float = 0.0) -> Cylinder:
         """The cylinder with its lengths times ``factor``, rounded to multiples of ``grid`` (the unit axis to
@@ -225,6 +273,19 @@ class Difference:
         for c in self.cutters:
             d = np.maximum(d, -c.sdf(x))
         return d
+
+    def sdf_gradient(self, x) -> np.ndarray:
+        """(k, 3) the unit gradient of :meth:`sdf`: the base's, or the negated gradient of the cutter that
+        decides the distance."""
+        x = _as_points(x)
+        d, g = self.base.sdf(x), _gradient(self.base, x)
+        for c in self.cutters:
+            dc = -c.sdf(x)
+            take = dc > d
+            if np.any(take):
+                d = np.where(take, dc, d)
+                g[take] = -_gradient(c, x[take])
+        return g
 
     def scaled(self, factor: float, grid: float = 0.0) -> Difference:
         """The solid with its lengths times ``factor`` (each part's rounded to multiples of ``grid``)."""

@@ -17,7 +17,9 @@ Algorithm (a quench of soft spheres, O'Hern et al. 2003):
 4. every element is projected back inside the container, so that all spheres lie inside exactly.
 
 The wall forces ask the container's signed distance for the elements near its surface only (those that can
-reach it before the next Verlet rebuild); a container with a wall list (``near``: a triangulated surface)
+reach it before the next Verlet rebuild), and its exact gradient (``sdf_gradient``; central differences for
+a container without one: six more distance queries, 40 % of a 50 000-element rod's packing time before the
+primitives had theirs) for those that touch it; a container with a wall list (``near``: a triangulated surface)
 gives them their candidate triangles at each rebuild instead, so that a CAD solid packs at the speed of a
 primitive (``make bench``).
 
@@ -228,6 +230,16 @@ def _cell_pairs(x, r, skin, cid, nc):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
+def _fire_step(x, v, f, keep, mix, dt):  # pragma: no cover - compiled
+    """``v <- keep v + mix f``, then the semi-implicit Euler step ``v += dt f``, ``x += dt v``, in one pass."""
+    for i in range(x.shape[0]):
+        for k in range(3):
+            vik = keep * v[i, k] + mix * f[i, k] + dt * f[i, k]
+            v[i, k] = vik
+            x[i, k] += dt * vik
+
+
+@numba.njit(cache=True)
 def _fire_sums(f, v, x, x_ref):  # pragma: no cover - compiled
     """f.v, |f|^2, |v|^2, max_i |f_i|^2, max_i |x_i - x_ref_i|^2 in one pass (no BLAS threads)."""
     fv = ff = vv = fmax2 = dmax2 = 0.0
@@ -359,17 +371,15 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
                 stalled = True
                 break
             energy_ref = energy
-        if power > 0:
-            v *= 1 - alpha
-            v += (alpha * np.sqrt(vv / ff)) * f
+        if power > 0:  # FIRE's mixing v <- (1 - alpha) v + alpha |v| f / |f|, with the step that follows
+            keep, mix = 1.0 - alpha, alpha * np.sqrt(vv / ff)
             n_pos += 1
             if n_pos > 5:
                 dt, alpha = min(dt * 1.1, dt_max), alpha * 0.99
-        else:
-            v[:] = 0.0
+        else:  # uphill: stop, and take a shorter step
+            keep, mix = 0.0, 0.0
             dt, alpha, n_pos = dt * 0.5, alpha0, 0
-        v += dt * f
-        x += dt * v
+        _fire_step(x, v, f, keep, mix, dt)
     if bar is not None:
         bar.close()
     converged = bool(fmax < ftol or stalled)

@@ -59,6 +59,23 @@ def test_sdf_sign_and_value():
     assert c.sdf(np.array([[0.5 * MM, 0, 0.5 * MM]]))[0] > 0
 
 
+@pytest.mark.parametrize("name", sorted(SOLIDS))
+def test_sdf_gradient_is_the_derivative_of_the_sdf(name):
+    """Every container's exact gradient (the packing's wall force direction) is a unit vector and the central
+    difference of its signed distance (h = 1e-9 of the solid's size), at random points in and around it, away
+    from the ridges where the nearest feature changes (|g - fd| > 1e-3 there: allowed on < 1 % of points)."""
+    c = SOLIDS[name]().container()
+    lo, hi = c.bounds
+    size = float(np.max(hi - lo))
+    x = lo - 0.1 * size + (hi - lo + 0.2 * size) * np.random.default_rng(0).random((4000, 3))
+    g = c.sdf_gradient(x)
+    h = 1e-9 * size
+    fd = np.stack([(c.sdf(x + h * e) - c.sdf(x - h * e)) / (2 * h) for e in np.eye(3)], axis=1)
+    np.testing.assert_allclose(np.linalg.norm(g, axis=1), 1.0, atol=1e-12)
+    off = np.linalg.norm(g - fd, axis=1)
+    assert np.mean(off > 1e-3) < 0.01 and np.median(off) < 1e-5, (np.mean(off > 1e-3), np.median(off))
+
+
 def test_face_distance():
     p = plate().container()
     x = np.array([[11, 4, 2.5]]) * MM
