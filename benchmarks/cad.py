@@ -47,6 +47,9 @@ class _Plain:
     def sdf_gradient(self, x):
         return self.c.sdf_gradient(x)
 
+    def scaled(self, factor, grid=0.0):  # the packing's frame, as the surface's own: the same packing
+        return _Plain(self.c.scaled(factor, grid))
+
 
 def _timed(fn):
     t0 = time.perf_counter()
