@@ -12,7 +12,7 @@ peak memory is per size, the stages a user waits for:
   (``solve_network(..., reuse=previous)``: the torsion increments' pattern);
 - one explicit heat step, and one implicit (backward Euler) heat step at 10x the explicit step bound: the
   first (with setup) and the next ones (setup reused, the last two increments extrapolated as the initial
-  guess); and the step's tolerance chosen from its accuracy: 20 steps at rtol 1e-10, 1e-6 and 1e-4, the
+  guess); and the step's tolerance chosen from its accuracy: 20 steps at rtol 1e-10, 1e-6, 1e-5 and 1e-4, the
   solver's error beside the scheme's own time error (the loosest tolerance whose error stays below 1 % of
   the time error is the one a user should ask for);
 - a Crank-Nicolson step with ``rho_e(T)`` (the network re-solved each step, ``dem.thermal.simulate_coupled``)
@@ -215,7 +215,7 @@ def one_size(n: int, repeats: int, direct_max: int, cache: Path, krylov_max: int
 
 
 #: the tolerances of the implicit heat step's accuracy study, and its length in steps
-STEP_RTOLS, STUDY_STEPS = (1e-10, 1e-6, 1e-4), 20
+STEP_RTOLS, STUDY_STEPS = (1e-10, 1e-6, 1e-5, 1e-4), 20
 
 
 def _step_tolerance(rows, n, system, T0, dt):
