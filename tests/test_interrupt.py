@@ -83,12 +83,25 @@ def numbers(df):
     return df[keep].sort_values(["model", "n_target", "seed", "quantity"]).reset_index(drop=True)
 
 
-def start(case, out, *extra, sleep=0.8):
+def start(case, out, *extra, sleep=0.8, ignore_hup=False):
     env = dict(os.environ, SLOW_CASE_SLEEP=str(sleep), OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
                NUMBA_NUM_THREADS="1", PYTHONUNBUFFERED="1")
+    # the runner as a terminal starts it: SIGTERM and SIGHUP at their default handlers (a suite run under nohup
+    # would pass its ignored SIGHUP on, and the runner rightly leaves an ignored signal ignored)
     return subprocess.Popen([sys.executable, "-m", "cases", "run", str(case), "--out", str(out), "--quiet", *extra],
                             cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True,
+                            preexec_fn=_nohup if ignore_hup else _default_stop_signals)
+
+
+def _default_stop_signals():
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_DFL)
+
+
+def _nohup():  # as `nohup` starts it
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
 
 
 def wait_for_cache(out, proc, count=1, timeout=90.0):
@@ -243,6 +256,19 @@ def test_stop_signal_kills_the_workers_at_once(case, reference_six, tmp_path, si
     df = runner.run_sweep(str(case), sizes=range(30, 36), out=out, progress=False)
     assert_clean(out, finished=True)
     pd.testing.assert_frame_equal(numbers(df), numbers(reference_six))
+
+
+def test_a_runner_started_under_nohup_keeps_running_on_sighup(case, reference_six, tmp_path):
+    """An ignored SIGHUP (``nohup``) is left ignored: a hang-up of the terminal does not stop the sweep, which
+    finishes with the uninterrupted run's numbers."""
+    out = tmp_path / "out"
+    proc = start(case, out, *SIX, sleep=0.8, ignore_hup=True)
+    wait_for_cache(out, proc)
+    os.killpg(proc.pid, signal.SIGHUP)
+    _, err = proc.communicate(timeout=90)
+    assert proc.returncode == 0, err
+    assert_clean(out, finished=True)
+    pd.testing.assert_frame_equal(numbers(pd.read_csv(out / "results.csv")), numbers(reference_six))
 
 
 def test_workers_die_with_a_killed_runner(case, tmp_path):
