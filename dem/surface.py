@@ -22,6 +22,8 @@ A curved CAD face is represented by its triangles: the triangulation size sets t
 
 from __future__ import annotations
 
+from itertools import chain
+
 import igl
 import numba
 import numpy as np
@@ -51,9 +53,9 @@ def triangles_near(tree, centroid, reach, points, radius) -> tuple[np.ndarray, n
     """CSR lists ``(ptr, cand)`` of the triangles whose bounding sphere (``centroid``, ``reach``; ``tree`` a
     k-d tree of the centroids) meets each ball (``points`` (k, 3), ``radius`` (k,))."""
     lists = tree.query_ball_point(points, radius + float(reach.max()))
-    counts = np.fromiter((len(a) for a in lists), dtype=np.int64, count=len(lists))
+    counts = np.fromiter(map(len, lists), dtype=np.int64, count=len(lists))
     owner = np.repeat(np.arange(len(points)), counts)
-    cand = np.fromiter((j for a in lists for j in a), dtype=np.int64, count=int(counts.sum()))
+    cand = np.fromiter(chain.from_iterable(lists), dtype=np.int64, count=int(counts.sum()))  # no Python loop
     keep = np.linalg.norm(centroid[cand] - points[owner], axis=1) <= radius[owner] + reach[cand]
     cand, owner = cand[keep], owner[keep]
     ptr = np.zeros(len(points) + 1, dtype=np.int64)
