@@ -9,7 +9,9 @@ A container is anything with
   only needs the right sign;
 - ``face_names`` -> the named faces, and ``face_distance(name, x)`` -> unsigned distance [m] of points to
   that face's surface, used to choose electrodes ("the elements touching face 'top'");
-- optionally ``scaled(factor, grid=0.0)`` -> the same solid with every length multiplied by ``factor`` and
+- optionally ``sdf_gradient(x)`` -> the unit gradient of ``sdf`` (the packing's wall-force direction;
+  :func:`sdf_gradient_of` takes central differences for a container without one), and
+  ``scaled(factor, grid=0.0)`` -> the same solid with every length multiplied by ``factor`` and
   rounded to a multiple of ``grid``.  :func:`dem.pack` works in units of the mean radius on
   ``container.scaled(1 / rbar, 2**-20)``, so that the same seed gives the same packing at every scale, to
   round-off (the quench is chaotic: without the rounding, a last-bit difference between 5 um and 5 m grows
@@ -43,8 +45,9 @@ def snap(v, grid: float = 0.0):
     return np.round(v / grid) * grid if grid else v
 
 
-def _gradient(part, x, h: float = 1e-7) -> np.ndarray:
-    """A part's unit sdf gradient: its own, or central differences with step ``h`` times its size."""
+def sdf_gradient_of(part, x, h: float = 1e-7) -> np.ndarray:
+    """(k, 3) the unit gradient of a container's signed distance at ``x``: its own ``sdf_gradient``, or
+    central differences with a step of ``h`` times its size (a container that has none)."""
     if hasattr(part, "sdf_gradient"):
         return part.sdf_gradient(x)
     lo, hi = part.bounds
@@ -278,13 +281,13 @@ class Difference:
         """(k, 3) the unit gradient of :meth:`sdf`: the base's, or the negated gradient of the cutter that
         decides the distance."""
         x = _as_points(x)
-        d, g = self.base.sdf(x), _gradient(self.base, x)
+        d, g = self.base.sdf(x), sdf_gradient_of(self.base, x)
         for c in self.cutters:
             dc = -c.sdf(x)
             take = dc > d
             if np.any(take):
                 d = np.where(take, dc, d)
-                g[take] = -_gradient(c, x[take])
+                g[take] = -sdf_gradient_of(c, x[take])
         return g
 
     def scaled(self, factor: float, grid: float = 0.0) -> Difference:

@@ -38,6 +38,8 @@ from dataclasses import asdict, dataclass
 import numba
 import numpy as np
 
+from .containers import sdf_gradient_of
+
 RCP_FRACTION = 0.63  # eq. (1)
 
 
@@ -121,19 +123,6 @@ def _initial_positions(sdf, lo, hi, r, rng, max_draws=200):
     raise ValueError(
         f"{len(todo)} of {n} elements found no place inside the container after {21 * max_draws} draws: "
         f"the radii (up to {r.max():.3g} rbar) do not fit; choose a smaller rbar or a larger n")
-
-
-def _sdf_gradient(sdf, x, h=1e-4):
-    """Unit outward gradient of the signed distance: the container's own, or central differences."""
-    if hasattr(sdf, "gradient"):
-        return sdf.gradient(x)
-    g = np.empty_like(x)
-    for k in range(3):
-        e = np.zeros(3)
-        e[k] = h
-        g[:, k] = (sdf(x + e) - sdf(x - e)) / (2 * h)
-    norm = np.linalg.norm(g, axis=1, keepdims=True)
-    return g / np.where(norm > 0, norm, 1.0)
 
 
 @numba.njit(cache=True, fastmath=False)
@@ -258,19 +247,20 @@ def _fire_sums(f, v, x, x_ref):  # pragma: no cover - compiled
     return fv, ff, vv, fmax2, dmax2
 
 
-def _forces(x, r, pairs, sdf, near, f, wall=None):
+def _forces(x, r, pairs, frame, near, f, wall=None):
     """Forces ``-dE/dx`` (into ``f``) and the energy ``E`` of pair overlaps and wall penetrations.
 
     Only the elements in ``near`` can touch a wall (see the Verlet update in :func:`pack`).  ``wall``: the
-    container's wall list for them (``x -> (sdf, gradient)``, in rbar units), or ``None`` to ask ``sdf``.
+    container's wall list for them (``x -> (sdf, gradient)``, in rbar units), or ``None`` to ask ``frame``
+    (the container in rbar units) its distance and gradient.
     """
     energy = _pair_forces(x, r, pairs, f)
     if len(near):
         if wall is None:
-            pen = sdf(x[near]) + r[near]
+            pen = frame.sdf(x[near]) + r[near]
             hit = pen > 0
             near, pen = near[hit], pen[hit]
-            grad = _sdf_gradient(sdf, x[near]) if len(near) else None
+            grad = sdf_gradient_of(frame, x[near]) if len(near) else None
         else:
             s, g = wall(x[near])
             pen = s + r[near]
@@ -316,7 +306,7 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
     rng = np.random.default_rng(seed)
     frame = _in_rbar_units(container, rbar)
     lo, hi = (np.asarray(b, float) for b in frame.bounds)
-    sdf = _sdf_of(frame)
+    sdf = frame.sdf
 
     def wall_list(p, skin_rbar, d):  # the container's own wall list for the elements at p, if it has one
         return frame.near(p, skin_rbar, d) if hasattr(frame, "near") else None
@@ -358,7 +348,7 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
                 d = d_known + moved
             near = np.nonzero(d + r > -0.5 * skin)[0]
             wall = wall_list(x[near], skin, d[near]) if len(near) else None
-        energy = _forces(x, r, pairs, sdf, near, f, wall)
+        energy = _forces(x, r, pairs, frame, near, f, wall)
         power, ff, vv, fmax2, dmax2 = _fire_sums(f, v, x, x_ref)
         fmax = float(np.sqrt(fmax2))
         if fmax < ftol:
@@ -390,7 +380,7 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
                       stacklevel=2)
     x_out, r_out = np.empty_like(x), np.empty_like(r)
     x_out[ids], r_out[ids] = x, r
-    x, r = _project_inside(_sdf_of(_Rescaled(container, rbar)), x_out, r_out)  # inside the solid as given
+    x, r = _project_inside(_Rescaled(container, rbar), x_out, r_out)  # inside the solid as given
     stats = PackingStats(n, rbar, it, converged, fmax, float(energy / max(n, 1)), time.perf_counter() - t0)
     return Domain(x=x * rbar, r=r * rbar, meta={"packing": stats.as_dict(), "seed": int(seed),
                                                   "dispersion": float(dispersion),
@@ -435,18 +425,9 @@ class _Rescaled:
         return wall
 
 
-def _sdf_of(frame):
-    """``frame.sdf`` as a function, with the frame's exact gradient attached when it has one."""
-    def sdf(p):
-        return frame.sdf(p)
-
-    if hasattr(frame, "sdf_gradient"):
-        sdf.gradient = frame.sdf_gradient
-    return sdf
-
-
-def _project_inside(sdf, x, r, rounds=100):
-    """Move every element whose sphere pokes out back inside: ``sdf(x_i) <= -r_i`` for all i.
+def _project_inside(frame, x, r, rounds=100):
+    """Move every element whose sphere pokes out back inside ``frame`` (a container in rbar units):
+    ``sdf(x_i) <= -r_i`` for all i.
 
     Each round steps the protruding elements along the gradient by their protrusion and a margin.  In a wedge
     between two faces (the corners of a box, the edges of a CAD part) the steps alternate between the faces and
@@ -456,14 +437,14 @@ def _project_inside(sdf, x, r, rounds=100):
     x = x.copy()
     margin = 1e-9
     for k in range(rounds + 20):
-        pen = sdf(x) + r
+        pen = frame.sdf(x) + r
         out = np.nonzero(pen > -margin)[0]
         if len(out) == 0:
             return x, r
         if k >= rounds:
             margin = min(3.0 * margin, 1e-3)
-        x[out] -= (pen[out] + 2 * margin)[:, None] * _sdf_gradient(sdf, x[out])
-    pen = sdf(x) + r
+        x[out] -= (pen[out] + 2 * margin)[:, None] * sdf_gradient_of(frame, x[out])
+    pen = frame.sdf(x) + r
     if np.any(pen > 0):
         raise RuntimeError(f"{int(np.sum(pen > 0))} elements could not be moved inside the container "
                            f"(largest protrusion {pen.max():.3g} rbar): is its signed distance exact inside?")
