@@ -23,6 +23,14 @@ primitives had theirs) for those that touch it; a container with a wall list (``
 gives them their candidate triangles at each rebuild instead, so that a CAD solid packs at the speed of a
 primitive (``make bench``).
 
+Speed, with every packing the same to the last bit (the quench is chaotic: any change of a sum's order would
+grow to per-cent differences in the positions): the Verlet list is each element's partners as int32 rows,
+built in one pass from a counting sort of the cells; the pair forces are summed without a branch on the
+overlap; above :data:`TEAM_MIN_ELEMENTS` elements per thread both run on numba's threads, each thread summing
+a contiguous share of the elements in the sequential pass's order (:func:`_pair_scatter_part`) while the
+calling thread asks the walls, the cut between the shares following the load (:class:`_Team`).  A 200 000-
+element rod packs in 42 s against 63 s before (the same packing; ``make bench``).
+
 The target density (0.63 by eq. 1, 0.64 with the 25 % dispersion's <r^3>) sits at jamming, so the final state
 keeps small residual overlaps: they are returned in the statistics, never hidden.
 All lengths are worked in units of ``rbar`` internally, SI [m] outside: the container is rescaled once, its
@@ -126,31 +134,223 @@ def _initial_positions(sdf, lo, hi, r, rng, max_draws=200):
 
 
 @numba.njit(cache=True, fastmath=False)
-def _pair_forces(x, r, pairs, f):  # pragma: no cover - compiled
-    """Add the pair-overlap forces to ``f`` (zeroed here); return the pair energy 1/2 sum delta^2."""
+def _pair_scatter(x, r, ptr, nb, f):  # pragma: no cover - compiled
+    """The pair-overlap forces into ``f`` (zeroed here), one pass over the pairs ``(i, nb[ptr[i]:ptr[i + 1]])``
+    in order: ``f[j] += w (x_j - x_i)``, ``f[i] -= w (x_j - x_i)``, ``w = max(delta, 0) / dist``.
+
+    Without a branch on ``delta > 0`` (a pair of the Verlet list overlaps or not about as often: the branch
+    was mispredicted half the time) the pass is 2.1x faster at 200 000 elements; a pair that does not
+    overlap adds a zero, which changes no sum.
+    """
     f[:] = 0.0
-    energy = 0.0
-    for k in range(pairs.shape[0]):
-        i, j = pairs[k, 0], pairs[k, 1]
-        dx, dy, dz = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1], x[j, 2] - x[i, 2]
-        dist = np.sqrt(dx * dx + dy * dy + dz * dz)
-        delta = r[i] + r[j] - dist
-        if delta > 0.0:
-            energy += 0.5 * delta * delta
-            w = delta / max(dist, 1e-12)
+    for i in range(ptr.shape[0] - 1):
+        a0, a1, a2 = f[i, 0], f[i, 1], f[i, 2]  # no partner j > i writes to f[i]
+        for t in range(ptr[i], ptr[i + 1]):
+            j = nb[t]
+            dx, dy, dz = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1], x[j, 2] - x[i, 2]
+            dist = np.sqrt(dx * dx + dy * dy + dz * dz)
+            w = max(r[i] + r[j] - dist, 0.0) / max(dist, 1e-12)
             f[j, 0] += w * dx
             f[j, 1] += w * dy
             f[j, 2] += w * dz
-            f[i, 0] -= w * dx
-            f[i, 1] -= w * dy
-            f[i, 2] -= w * dz
+            a0 -= w * dx
+            a1 -= w * dy
+            a2 -= w * dz
+        f[i, 0], f[i, 1], f[i, 2] = a0, a1, a2
+
+
+@numba.njit(cache=True, nogil=True)
+def _pair_scatter_part(x, r, ptr, nb, lo, hi, first, f):  # pragma: no cover - compiled
+    """:func:`_pair_scatter`'s sums for the elements ``lo <= p < hi`` only, written by one thread: first the
+    pairs ``(i, p)`` with ``first <= i < lo`` (an earlier share's elements; ``first``: the lowest ``i`` with a
+    partner at or above ``lo``), then the share's own pairs in order, adding to ``f[j]`` only for ``j < hi``.
+    Each element then receives the same terms in the same order as in the one sequential pass: the same bits,
+    whatever the number of shares.  The pairs that straddle a share's start are evaluated twice."""
+    for p in range(lo, hi):
+        f[p, 0] = 0.0
+        f[p, 1] = 0.0
+        f[p, 2] = 0.0
+    for i in range(first, lo):
+        for t in range(ptr[i], ptr[i + 1]):
+            j = nb[t]
+            if j < lo or j >= hi:
+                continue
+            dx, dy, dz = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1], x[j, 2] - x[i, 2]
+            dist = np.sqrt(dx * dx + dy * dy + dz * dz)
+            w = max(r[i] + r[j] - dist, 0.0) / max(dist, 1e-12)
+            f[j, 0] += w * dx
+            f[j, 1] += w * dy
+            f[j, 2] += w * dz
+    for i in range(lo, hi):
+        a0, a1, a2 = f[i, 0], f[i, 1], f[i, 2]
+        for t in range(ptr[i], ptr[i + 1]):
+            j = nb[t]
+            dx, dy, dz = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1], x[j, 2] - x[i, 2]
+            dist = np.sqrt(dx * dx + dy * dy + dz * dz)
+            w = max(r[i] + r[j] - dist, 0.0) / max(dist, 1e-12)
+            if j < hi:
+                f[j, 0] += w * dx
+                f[j, 1] += w * dy
+                f[j, 2] += w * dz
+            a0 -= w * dx
+            a1 -= w * dy
+            a2 -= w * dz
+        f[i, 0], f[i, 1], f[i, 2] = a0, a1, a2
+
+
+@numba.njit(cache=True)
+def _pair_energy(x, r, ptr, nb):  # pragma: no cover - compiled
+    """The pair energy 1/2 sum delta^2, summed in :func:`_pair_scatter`'s order."""
+    energy = 0.0
+    for i in range(ptr.shape[0] - 1):
+        for t in range(ptr[i], ptr[i + 1]):
+            j = nb[t]
+            dx, dy, dz = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1], x[j, 2] - x[i, 2]
+            delta = max(r[i] + r[j] - np.sqrt(dx * dx + dy * dy + dz * dz), 0.0)
+            energy += 0.5 * delta * delta
     return energy
 
 
 @numba.njit(cache=True)
+def _first_reaching(ptr, nb, edges):  # pragma: no cover - compiled
+    """For each share start ``edges[t]``: the lowest element ``i < edges[t]`` with a partner ``j >= edges[t]``
+    (``edges[t]`` if none)."""
+    first = edges.copy()
+    for i in range(ptr.shape[0] - 1):
+        for t in range(ptr[i], ptr[i + 1]):
+            j = nb[t]
+            for s in range(edges.shape[0]):
+                if i < edges[s] <= j and i < first[s]:
+                    first[s] = i
+    return first
+
+
+class _Team:
+    """Kernels that release the GIL, run over index ranges ("shares") split between ``k`` threads: the calling
+    thread takes share 0, a pool the others.
+
+    Every kernel it runs writes each output once, from one thread, in a fixed order: the results are the same
+    to the last bit whatever ``k`` is (numba's thread count, 1 in the runner's workers) and wherever the shares
+    are cut.  So the cut can follow the load: :meth:`start` hands shares 1..k-1 to the pool, the caller does
+    other work (the walls' distance queries) and then its own share in :meth:`finish`, and :meth:`rebalance`
+    moves the cut so that both end together.  Below :data:`TEAM_MIN_ELEMENTS` elements per thread the threads'
+    start costs more than they save.
+    """
+
+    def __init__(self, n: int):
+        self.n = n
+        self.k = max(1, min(_threads(), n // TEAM_MIN_ELEMENTS))
+        self._pool = None
+        self.n0 = n // self.k  # the caller's share of the balanced cut
+        self._busy = np.zeros(3)  # since the last rebalance: the caller's other work [s], its share's time [s]
+        self._pool_s = 0.0  # and the pool's busiest share [s]
+        if self.k > 1:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._pool = ThreadPoolExecutor(self.k - 1)
+
+    def edges(self, n, balanced=False):
+        """The shares' bounds over ``[0, n)`` (k + 1,): equal, or share 0 of :attr:`n0` (``balanced``)."""
+        if not balanced or self.k == 1:
+            return np.linspace(0, n, self.k + 1).astype(np.int64)
+        return np.concatenate([[0], np.linspace(self.n0, n, self.k).astype(np.int64)])
+
+    def start(self, kernel, n, *args, per_share=None, balanced=False):
+        """Start ``kernel(*head, lo, hi, *tail)`` on shares 1..k-1 of ``[0, n)`` (``args`` holds ``...`` where
+        ``lo, hi`` go; ``per_share[t]``, if given, follows ``hi`` for share ``t``); the caller's share runs in
+        :meth:`finish`, which waits for the others."""
+        cut = next(k for k, a in enumerate(args) if a is Ellipsis)
+        head, tail = args[:cut], args[cut + 1:]
+        edges = self.edges(n, balanced)
+        calls = [(*head, int(edges[t]), int(edges[t + 1]), *(() if per_share is None else (per_share[t],)), *tail)
+                 for t in range(self.k)]
+
+        def timed(call):
+            t0 = time.perf_counter()
+            kernel(*call)
+            return time.perf_counter() - t0
+
+        jobs = [self._pool.submit(timed, call) for call in calls[1:]] if self._pool is not None else []
+        return kernel, calls[0], jobs, time.perf_counter()
+
+    def finish(self, handle):
+        """Run the caller's share of :meth:`start`'s ``handle``, wait for the others; note how long each took."""
+        kernel, call, jobs, t_start = handle
+        t0 = time.perf_counter()
+        kernel(*call)
+        t1 = time.perf_counter()
+        self._busy += (t0 - t_start, t1 - t0, 1.0)
+        self._pool_s += max((job.result() for job in jobs), default=0.0)
+
+    def run(self, kernel, n, *args, per_share=None):
+        """:meth:`start` on equal shares, then :meth:`finish` (nothing else to do meanwhile)."""
+        handle = self.start(kernel, n, *args, per_share=per_share)
+        other = self._busy.copy(), self._pool_s
+        self.finish(handle)
+        self._busy, self._pool_s = other  # not a balanced run: leave the balance's record alone
+
+    def rebalance(self):
+        """Move the balanced cut so that the caller's other work plus its share takes as long as a pool
+        thread's share, from the times noted since the last call."""
+        other_s, _, calls = self._busy
+        if self.k > 1 and calls and self._pool_s > 0:
+            per = self._pool_s / calls / max((self.n - self.n0) / (self.k - 1), 1)  # a pool share's [s] per element
+            # other + n0 per = (n - n0) per / (k - 1)
+            n0 = (self.n * per - (self.k - 1) * other_s / calls) / (self.k * per)
+            self.n0 = int(np.clip(n0, 0, self.n // self.k))
+        self._busy[:] = 0.0
+        self._pool_s = 0.0
+
+    def close(self):
+        if self._pool is not None:
+            self._pool.shutdown()
+
+
+#: elements per thread below which the packing's kernels run on one thread
+TEAM_MIN_ELEMENTS = 10_000
+
+
+def _threads() -> int:
+    """The packing's threads: numba's thread count (``NUMBA_NUM_THREADS``, ``numba.set_num_threads``)."""
+    return max(1, int(numba.get_num_threads()))
+
+
+class _PairList:
+    """The Verlet list: each element's partners ``j > i``, ``nb[ptr[i]:ptr[i + 1]]`` (int32, half the memory
+    traffic of ``(m, 2)`` int64 pairs).  On one thread the forces are one scatter pass over it; on several,
+    each thread sums a contiguous share of the elements (:func:`_pair_scatter_part`), the same bits either
+    way."""
+
+    def __init__(self, ptr, nb, team):
+        self.ptr, self.nb, self.team = ptr, nb, team
+        n = len(ptr) - 1
+        team.rebalance()
+        self.first = _first_reaching(ptr, nb, team.edges(n, balanced=True)[:-1]) if team.k > 1 else None
+        self._energy = None
+
+    def start_forces(self, x, r, f):
+        """Start the pair-overlap forces into ``f`` (overwritten); ``team.finish`` the handle returned (the
+        caller's share) before reading ``f``.  On one thread they are done on return (handle ``None``)."""
+        self._energy = None
+        if self.team.k == 1:
+            _pair_scatter(x, r, self.ptr, self.nb, f)
+            return None
+        return self.team.start(_pair_scatter_part, len(x), x, r, self.ptr, self.nb, ..., f, per_share=self.first,
+                               balanced=True)
+
+    def energy(self, x, r) -> float:
+        """The pair energy at ``x`` (the positions of the last :meth:`forces`): a pass of its own, asked for
+        every 50 iterations."""
+        if self._energy is None:
+            self._energy = _pair_energy(x, r, self.ptr, self.nb)
+        return self._energy
+
+
+@numba.njit(cache=True)
 def _cell_order(x, cell):  # pragma: no cover - compiled
-    """Cell of each point on a grid of spacing ``cell``: (order sorting points by cell, sorted cell ids,
-    grid shape)."""
+    """Cell of each point on a grid of spacing ``cell``: (the stable order sorting the points by cell id, the
+    sorted cell ids, the grid shape, where each cell's points start in that order (ncell + 1,)).  A counting
+    sort: the permutation of a stable sort (``argsort(kind="mergesort")``), in O(n + ncell)."""
     n = x.shape[0]
     lo = np.empty(3)
     nc = np.empty(3, dtype=np.int64)
@@ -163,65 +363,114 @@ def _cell_order(x, cell):  # pragma: no cover - compiled
         iy = int((x[i, 1] - lo[1]) / cell)
         iz = int((x[i, 2] - lo[2]) / cell)
         cid[i] = ix + nc[0] * (iy + nc[1] * iz)
-    order = np.argsort(cid, kind="mergesort")
-    return order, cid[order], nc
-
-
-@numba.njit(cache=True)
-def _cell_pairs(x, r, skin, cid, nc):  # pragma: no cover - compiled
-    """Pairs ``i < j`` with ``|x_i - x_j| < r_i + r_j + skin``; points sorted by cell id ``cid``."""
-    n = x.shape[0]
     ncell = nc[0] * nc[1] * nc[2]
     start = np.zeros(ncell + 1, dtype=np.int64)
     for i in range(n):
         start[cid[i] + 1] += 1
     for c in range(ncell):
         start[c + 1] += start[c]
-    counts = np.zeros(n, dtype=np.int64)
-    for sweep in range(2):
-        if sweep == 1:
-            offs = np.zeros(n + 1, dtype=np.int64)
-            for i in range(n):
-                offs[i + 1] = offs[i] + counts[i]
-            pairs = np.empty((offs[n], 2), dtype=np.int64)
-            fill = offs[:-1].copy()
-        for i in range(n):
-            c = cid[i]
-            iz = c // (nc[0] * nc[1])
-            iy = (c // nc[0]) % nc[1]
-            ix = c % nc[0]
-            for dz in range(-1, 2):
-                jz = iz + dz
-                if jz < 0 or jz >= nc[2]:
-                    continue
-                for dy in range(-1, 2):
-                    jy = iy + dy
-                    if jy < 0 or jy >= nc[1]:
-                        continue
-                    for dx in range(-1, 2):
-                        jx = ix + dx
-                        if jx < 0 or jx >= nc[0]:
-                            continue
-                        cj = jx + nc[0] * (jy + nc[1] * jz)
-                        for j in range(max(start[cj], i + 1), start[cj + 1]):
-                            d0 = x[j, 0] - x[i, 0]
-                            d1 = x[j, 1] - x[i, 1]
-                            d2 = x[j, 2] - x[i, 2]
-                            lim = r[i] + r[j] + skin
-                            if d0 * d0 + d1 * d1 + d2 * d2 < lim * lim:
-                                if sweep == 0:
-                                    counts[i] += 1
-                                else:
-                                    pairs[fill[i], 0] = i
-                                    pairs[fill[i], 1] = j
-                                    fill[i] += 1
-    return pairs
+    fill = start[:-1].copy()
+    order = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        order[fill[cid[i]]] = i
+        fill[cid[i]] += 1
+    return order, cid[order], nc, start
 
 
 @numba.njit(cache=True)
-def _fire_step(x, v, f, keep, mix, dt):  # pragma: no cover - compiled
-    """``v <- keep v + mix f``, then the semi-implicit Euler step ``v += dt f``, ``x += dt v``, in one pass."""
-    for i in range(x.shape[0]):
+def _reorder(order, x, r, v, f, ids):  # pragma: no cover - compiled
+    """``x[order], r[order], v[order], f[order], ids[order]`` in one pass (fancy indexing: 10x slower)."""
+    n = order.shape[0]
+    x2, v2, f2 = np.empty_like(x), np.empty_like(v), np.empty_like(f)
+    r2, ids2 = np.empty_like(r), np.empty_like(ids)
+    for t in range(n):
+        i = order[t]
+        for k in range(3):
+            x2[t, k] = x[i, k]
+            v2[t, k] = v[i, k]
+            f2[t, k] = f[i, k]
+        r2[t] = r[i]
+        ids2[t] = ids[i]
+    return x2, r2, v2, f2, ids2
+
+
+@numba.njit(cache=True, nogil=True)
+def _cell_scan(x, r, skin, cid, nc, start, lo, hi, counts, rows):  # pragma: no cover - compiled
+    """For the points ``lo <= i < hi`` (sorted by cell id): their partners ``j > i`` within
+    ``r_i + r_j + skin``, into ``rows[i, :counts[i]]`` in the cells' order; ``counts[i]`` is the number found,
+    more than ``rows.shape[1]`` if the row overflowed (then only the count is right)."""
+    cap = rows.shape[1]
+    for i in range(lo, hi):
+        c = cid[i]
+        iz = c // (nc[0] * nc[1])
+        iy = (c // nc[0]) % nc[1]
+        ix = c % nc[0]
+        at = 0
+        for dz in range(-1, 2):
+            jz = iz + dz
+            if jz < 0 or jz >= nc[2]:
+                continue
+            for dy in range(-1, 2):
+                jy = iy + dy
+                if jy < 0 or jy >= nc[1]:
+                    continue
+                for dx in range(-1, 2):
+                    jx = ix + dx
+                    if jx < 0 or jx >= nc[0]:
+                        continue
+                    cj = jx + nc[0] * (jy + nc[1] * jz)
+                    for j in range(max(start[cj], i + 1), start[cj + 1]):
+                        d0 = x[j, 0] - x[i, 0]
+                        d1 = x[j, 1] - x[i, 1]
+                        d2 = x[j, 2] - x[i, 2]
+                        lim = r[i] + r[j] + skin
+                        # no branch on the test (taken about as often as not): a slot is written, and kept
+                        # only if the pair is in
+                        if at < cap:
+                            rows[i, at] = j
+                        at += d0 * d0 + d1 * d1 + d2 * d2 < lim * lim
+        counts[i] = at
+
+
+@numba.njit(cache=True)
+def _compact(rows, counts):  # pragma: no cover - compiled
+    """The rows' first ``counts[i]`` entries, concatenated: ``(ptr (n + 1,), nb (m,))``."""
+    n = counts.shape[0]
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    for i in range(n):
+        ptr[i + 1] = ptr[i] + counts[i]
+    nb = np.empty(ptr[n], dtype=rows.dtype)
+    for i in range(n):
+        for t in range(counts[i]):
+            nb[ptr[i] + t] = rows[i, t]
+    return ptr, nb
+
+
+#: partners ``j > i`` kept per element in the Verlet list's one pass (a jammed packing has about 5, at most ~15;
+#: if an element has more, the scan runs again with room for all)
+ROW_CAP = 24
+
+
+def _cell_pairs(team, x, r, skin, cid, nc, start):
+    """The pairs ``i < j`` with ``|x_i - x_j| < r_i + r_j + skin`` (points sorted by cell id ``cid``, cells
+    starting at ``start``), as each ``i``'s partners ``nb[ptr[i]:ptr[i + 1]]``: ``(ptr (n + 1,), nb (m,)
+    int32)``."""
+    n = len(x)
+    counts = np.zeros(n, dtype=np.int64)
+    rows = np.empty((n, ROW_CAP), dtype=np.int32)
+    team.run(_cell_scan, n, x, r, skin, cid, nc, start, ..., counts, rows)
+    most = int(counts.max()) if n else 0
+    if most > ROW_CAP:  # a dense spot (the first iterations, from random positions): again with room for all
+        rows = np.empty((n, most), dtype=np.int32)
+        team.run(_cell_scan, n, x, r, skin, cid, nc, start, ..., counts, rows)
+    return _compact(rows, counts)
+
+
+@numba.njit(cache=True, nogil=True)
+def _fire_step(x, v, f, keep, mix, dt, lo, hi):  # pragma: no cover - compiled
+    """``v <- keep v + mix f``, then the semi-implicit Euler step ``v += dt f``, ``x += dt v``, in one pass over
+    the elements ``lo <= i < hi``."""
+    for i in range(lo, hi):
         for k in range(3):
             vik = keep * v[i, k] + mix * f[i, k] + dt * f[i, k]
             v[i, k] = vik
@@ -247,29 +496,34 @@ def _fire_sums(f, v, x, x_ref):  # pragma: no cover - compiled
     return fv, ff, vv, fmax2, dmax2
 
 
-def _forces(x, r, pairs, frame, near, f, wall=None):
-    """Forces ``-dE/dx`` (into ``f``) and the energy ``E`` of pair overlaps and wall penetrations.
+def _forces(team, x, r, plist, frame, near, f, wall=None):
+    """Forces ``-dE/dx`` (into ``f``) of pair overlaps and wall penetrations; return the walls' energy (the
+    pairs' is ``plist.energy()``, from the same pass: the total is asked for only every few iterations).
 
     Only the elements in ``near`` can touch a wall (see the Verlet update in :func:`pack`).  ``wall``: the
     container's wall list for them (``x -> (sdf, gradient)``, in rbar units), or ``None`` to ask ``frame``
     (the container in rbar units) its distance and gradient.
     """
-    energy = _pair_forces(x, r, pairs, f)
-    if len(near):
-        if wall is None:
-            pen = frame.sdf(x[near]) + r[near]
-            hit = pen > 0
-            near, pen = near[hit], pen[hit]
-            grad = sdf_gradient_of(frame, x[near]) if len(near) else None
-        else:
-            s, g = wall(x[near])
-            pen = s + r[near]
-            hit = pen > 0
-            near, pen, grad = near[hit], pen[hit], g[hit]
+    handle = plist.start_forces(x, r, f)  # on the team's other threads, while this one asks the walls
+    try:
         if len(near):
-            f[near] -= pen[:, None] * grad
-            energy += 0.5 * float(pen @ pen)
-    return energy
+            if wall is None:
+                pen = frame.sdf(x[near]) + r[near]
+                hit = pen > 0
+                near, pen = near[hit], pen[hit]
+                grad = sdf_gradient_of(frame, x[near]) if len(near) else None
+            else:
+                s, g = wall(x[near])
+                pen = s + r[near]
+                hit = pen > 0
+                near, pen, grad = near[hit], pen[hit], g[hit]
+    finally:
+        if handle is not None:
+            team.finish(handle)  # this thread's share of the pairs
+    if len(near):
+        f[near] -= pen[:, None] * grad
+        return 0.5 * float(pen @ pen)
+    return 0.0
 
 
 def pack(container, n: int | None = None, rbar: float | None = None, dispersion: float = 0.25,
@@ -320,58 +574,66 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
     f = np.zeros_like(x)
     cell = 2 * r.max() + skin
     ids = np.arange(n)  # original index of the element in each slot (slots are kept sorted by cell)
-    x_ref, pairs, dmax2 = None, None, 0.0
-    # with a wall list: each element's signed distance at its last exact query and how far it has moved since,
-    # so that elements provably deep inside are not asked again
+    x_ref, plist, dmax2 = None, None, 0.0
+    # each element's signed distance at its last exact query and how far it has moved since, so that elements
+    # provably deep inside are not asked again (the same elements come out near the wall as with exact distances)
     d_known, moved = None, np.zeros(n)
     it, fmax, energy_ref, stalled, check_every = 0, np.inf, None, False, 50
     bar = _progress(progress, max_iter, n)
-    for it in range(1, max_iter + 1):
-        if x_ref is None or dmax2 > (0.5 * skin) ** 2:
-            # Verlet list from a cell grid; elements re-ordered by cell so that neighbours sit close in memory
-            if d_known is not None:
-                moved += np.linalg.norm(x - x_ref, axis=1)  # how far each element went since the last rebuild
-            order, cid, nc = _cell_order(x, cell)
-            x, r, v, f, ids = x[order], r[order], v[order], f[order], ids[order]
-            pairs = _cell_pairs(x, r, skin, cid, nc)
-            x_ref = x.copy()
-            # sdf is 1-Lipschitz and no element moves more than skin/2 before the next rebuild, so only
-            # these can reach the wall until then
-            if not hasattr(frame, "near"):
-                d = sdf(x)
-            elif d_known is None:
-                d = d_known = sdf(x)
-            else:  # an upper bound d_known + moved (sdf is 1-Lipschitz); exact where it might be near a wall
-                d_known, moved = d_known[order], moved[order]
-                ask = np.nonzero(d_known + moved + r > -0.5 * skin)[0]
-                d_known[ask], moved[ask] = sdf(x[ask]), 0.0
-                d = d_known + moved
-            near = np.nonzero(d + r > -0.5 * skin)[0]
-            wall = wall_list(x[near], skin, d[near]) if len(near) else None
-        energy = _forces(x, r, pairs, frame, near, f, wall)
-        power, ff, vv, fmax2, dmax2 = _fire_sums(f, v, x, x_ref)
-        fmax = float(np.sqrt(fmax2))
-        if fmax < ftol:
-            break
-        if it % check_every == 0:
-            if bar is not None:
-                bar.update(check_every)
-                bar.set_postfix(energy=f"{energy:.3e}")
-            if energy_ref is not None and energy > (1.0 - etol) * energy_ref:
-                stalled = True
+    team = _Team(n)  # the kernels on numba's threads (the same bits on any number)
+    try:
+        for it in range(1, max_iter + 1):
+            if x_ref is None or dmax2 > (0.5 * skin) ** 2:
+                # Verlet list from a cell grid; elements re-ordered by cell so that neighbours sit close in memory
+                if d_known is not None:
+                    moved += np.linalg.norm(x - x_ref, axis=1)  # how far each element went since the last rebuild
+                order, cid, nc, start = _cell_order(x, cell)
+                x, r, v, f, ids = _reorder(order, x, r, v, f, ids)
+                plist = _PairList(*_cell_pairs(team, x, r, skin, cid, nc, start), team)
+                x_ref = x.copy()
+                # sdf is 1-Lipschitz and no element moves more than skin/2 before the next rebuild, so only
+                # these can reach the wall until then
+                if d_known is None:
+                    d = d_known = sdf(x)
+                else:  # an upper bound d_known + moved (sdf is 1-Lipschitz); exact where it might be near a wall
+                    d_known, moved = d_known[order], moved[order]
+                    ask = np.nonzero(d_known + moved + r > -0.5 * skin)[0]
+                    d_known[ask], moved[ask] = sdf(x[ask]), 0.0
+                    d = d_known + moved
+                near = np.nonzero(d + r > -0.5 * skin)[0]
+                wall = wall_list(x[near], skin, d[near]) if len(near) else None
+            wall_energy = _forces(team, x, r, plist, frame, near, f, wall)
+            energy = None
+            power, ff, vv, fmax2, dmax2 = _fire_sums(f, v, x, x_ref)
+            fmax = float(np.sqrt(fmax2))
+            if fmax < ftol:
                 break
-            energy_ref = energy
-        if power > 0:  # FIRE's mixing v <- (1 - alpha) v + alpha |v| f / |f|, with the step that follows
-            keep, mix = 1.0 - alpha, alpha * np.sqrt(vv / ff)
-            n_pos += 1
-            if n_pos > 5:
-                dt, alpha = min(dt * 1.1, dt_max), alpha * 0.99
-        else:  # uphill: stop, and take a shorter step
-            keep, mix = 0.0, 0.0
-            dt, alpha, n_pos = dt * 0.5, alpha0, 0
-        _fire_step(x, v, f, keep, mix, dt)
-    if bar is not None:
-        bar.close()
+            if it % check_every == 0:
+                energy = plist.energy(x, r) + wall_energy
+                if bar is not None:
+                    bar.update(check_every)
+                    bar.set_postfix(energy=f"{energy:.3e}")
+                if energy_ref is not None and energy > (1.0 - etol) * energy_ref:
+                    stalled = True
+                    break
+                energy_ref = energy
+            if it == max_iter:  # the energy of the last forces, before the step moves the elements
+                energy = plist.energy(x, r) + wall_energy
+            if power > 0:  # FIRE's mixing v <- (1 - alpha) v + alpha |v| f / |f|, with the step that follows
+                keep, mix = 1.0 - alpha, alpha * np.sqrt(vv / ff)
+                n_pos += 1
+                if n_pos > 5:
+                    dt, alpha = min(dt * 1.1, dt_max), alpha * 0.99
+            else:  # uphill: stop, and take a shorter step
+                keep, mix = 0.0, 0.0
+                dt, alpha, n_pos = dt * 0.5, alpha0, 0
+            _fire_step(x, v, f, keep, mix, dt, 0, n)  # memory-bound: threads would not pay
+    finally:
+        team.close()
+        if bar is not None:
+            bar.close()
+    if energy is None:  # stopped at equilibrium: the elements are where the last forces were computed
+        energy = plist.energy(x, r) + wall_energy
     converged = bool(fmax < ftol or stalled)
     if not converged:
         warnings.warn(f"packing of {n} elements stopped at max_iter = {max_iter} before settling (largest "

@@ -67,6 +67,39 @@ def test_seed_reproducible_and_seeds_differ():
     assert not np.allclose(a.x, c.x)
 
 
+def _sphere_mesh():
+    from scipy.spatial import ConvexHull
+
+    from dem.surface import TriangleMesh, orient_outward
+
+    p = np.random.default_rng(2).normal(size=(400, 3))
+    p *= 1e-3 / np.linalg.norm(p, axis=1, keepdims=True)
+    return TriangleMesh(p, orient_outward(p, ConvexHull(p).simplices))
+
+
+@pytest.mark.parametrize("solid", ["rod", "box minus cylinder", "triangle mesh"])
+def test_the_packing_is_the_same_on_one_thread_and_on_several(monkeypatch, solid):
+    """The pair forces and the Verlet list run on several threads above TEAM_MIN_ELEMENTS per thread, each
+    thread on a share of the elements whose cut follows the load; a row of the list that overflows ROW_CAP is
+    scanned again.  None of it may change a bit of the packing (the quench is chaotic: a last-bit difference
+    would grow to per-cent differences in the positions)."""
+    from dem import packing
+
+    container = {"rod": ROD,
+                 "box minus cylinder": Difference(Box((0, 0, 0), (2e-3, 2e-3, 1e-3)),
+                                                  [Cylinder((1e-3, 1e-3, 0.2e-3), (0, 0, 1), 0.4e-3, 0.6e-3)]),
+                 "triangle mesh": _sphere_mesh()}[solid]
+    monkeypatch.setattr(packing, "_threads", lambda: 1)
+    one = pack(container, n=1500, seed=5)
+    monkeypatch.setattr(packing, "_threads", lambda: 3)
+    monkeypatch.setattr(packing, "TEAM_MIN_ELEMENTS", 100)
+    monkeypatch.setattr(packing, "ROW_CAP", 3)  # most rows overflow: the second scan
+    several = pack(container, n=1500, seed=5)
+    assert one.meta["packing"]["iterations"] == several.meta["packing"]["iterations"]
+    assert np.array_equal(one.x, several.x) and np.array_equal(one.r, several.r)
+    assert one.meta["packing"]["energy_per_element"] == several.meta["packing"]["energy_per_element"]
+
+
 def test_count_from_mean_radius():
     box = Box((0, 0, 0), (1e-3, 1e-3, 1e-3))
     d = pack(box, rbar=0.1e-3, seed=1)
