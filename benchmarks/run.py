@@ -19,8 +19,10 @@ peak memory is per size, the stages a user waits for:
   beside one with constant properties (the network solved once), both marginal costs per step.
 
 Times are medians of ``--repeats`` runs (packing: one run); peak memory is the process's resident-set
-high-water mark (VmHWM), reset before each stage.  Packings are cached in ``reports/bench/cache/`` with the
-time they took: a re-run reports the packing time measured when the cache was made (flagged).  The report
+high-water mark (VmHWM), reset before each stage; the solvers and solutions a stage leaves behind are dropped
+before the next (a stage's peak is its own, on top of the domain, graph and boundary conditions it runs on).
+Packings are cached in ``reports/bench/cache/`` with the time they took: a re-run reports the packing time
+measured when the cache was made (flagged).  The report
 fits ``t ~ N^k`` per stage and checks the targets of the issue tracker.  Compare variants by their ratios in
 the same run: the machine is shared and noisy.
 """
@@ -33,6 +35,7 @@ import os
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -153,16 +156,20 @@ def one_size(n: int, repeats: int, direct_max: int, cache: Path, krylov_max: int
         solver = _stage(rows, f"{label}: setup", n, lambda m=method, t=rtol: LinearSolver(
             Kff, method=m, rtol=t, maxiter=None if m.startswith("amg") else 20 * int(np.sqrt(n)) + 1000), repeats)
         _stage(rows, f"{label}: solve (reused setup)", n, lambda s=solver: s.solve(b), repeats)
+        del solver  # each stage's peak memory counts what it needs, not what an earlier one left behind
+    rs = Kff = b = None  # nor the boundary conditions' system
 
     # the whole network solve, as a user calls it (the default method, ac-cg; amg-cg, the one before, beside it)
-    ref = solve_network(g, RHO_E, el, rtol=1e-12)
+    ref = replace(solve_network(g, RHO_E, el, rtol=1e-12), solver=None)  # the reference: its factor not kept
     for rtol in (1e-10, 1e-6, 1e-3):
         sol = _stage(rows, f"network solve, fresh (rtol {rtol:g})", n,
                      lambda t=rtol: solve_network(g, RHO_E, el, rtol=t), repeats)
         rows[-1]["note"] = f"R - R(rtol 1e-12): {(sol.resistance_ohm / ref.resistance_ohm - 1):.1e} relative"
+        del sol
     sol = _stage(rows, "network solve, fresh, amg-cg (rtol 1e-06)", n,
                  lambda: solve_network(g, RHO_E, el, rtol=1e-6, method="amg-cg"), repeats)
     rows[-1]["note"] = f"R - R(rtol 1e-12): {(sol.resistance_ohm / ref.resistance_ohm - 1):.1e} relative"
+    del sol
     # re-solves: 0.05 % of the bonds break between solves, the previous solution is reused
     rng = np.random.default_rng(1)
     alive = np.ones(len(g.pairs), dtype=bool)
@@ -177,6 +184,8 @@ def one_size(n: int, repeats: int, direct_max: int, cache: Path, krylov_max: int
         times.append(time.perf_counter() - t0)
         tight = solve_network(gi, RHO_E, el, rtol=1e-12)
         errs.append(abs(prev.resistance_ohm / tight.resistance_ohm - 1))
+        del tight
+    del prev
     rows.append(_row(n, "network re-solve, 0.05 % bonds broken (reuse, rtol 1e-6)", times,
                      f"max |R - R(rtol 1e-12)|: {max(errs):.1e} relative"))
     print(f"  n={n:>8d} {'network re-solve (reuse)':52s} {np.median(times):9.4f} s", file=sys.stderr, flush=True)
@@ -207,6 +216,7 @@ def one_size(n: int, repeats: int, direct_max: int, cache: Path, krylov_max: int
 
         step()  # the first step (no initial guess yet)
         _stage(rows, f"heat step, implicit ({method}, 10 dt_monotone): next steps", n, step, max(repeats, 3))
+        del st, state, step
     if n <= krylov_max:
         _step_tolerance(rows, n, system, T0, 10 * dt_monotone)
     if n <= krylov_max:  # 30 coupled steps a repeat: at 1e6 elements that is half an hour

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from dem import Cylinder, Domain, TransportGraph, build, on_face, solve_network
 from dem.surfaces import alpha, paper_surfaces, volume_fraction
@@ -268,3 +269,32 @@ def test_ac_cg_needs_an_m_matrix_and_is_deterministic(rod):
     assert not is_sddm(spd) and not is_sddm(sp.csr_matrix(np.array([[1.0, -2.0], [-2.0, 5.0]])))
     with pytest.raises(ValueError, match="ac-cg needs a symmetric diagonally dominant M-matrix"):
         LinearSolver(spd, method="ac-cg")
+
+
+@pytest.mark.parametrize("parallel", [False, True])
+def test_the_assembly_and_the_clusters_are_scipys(parallel):
+    """``Kff`` is assembled without scipy's COO sort and the clusters found by union-find (both for speed,
+    ``make bench``): the same matrix to the last bit (parallel branches, summed, included) and the same labels
+    as scipy's conversion and ``connected_components``, on a random graph of many clusters."""
+    from scipy.sparse.csgraph import connected_components
+
+    from dem.network import _clusters, _reduced_matrix
+
+    rng = np.random.default_rng(4)
+    nu, m = 400, 500
+    a_p, a_q = rng.integers(0, nu, m), rng.integers(0, nu, m)
+    keep = a_p != a_q
+    if not parallel:  # one branch per pair of unknowns
+        _, first = np.unique(np.sort(np.stack([a_p, a_q], 1), axis=1), axis=0, return_index=True)
+        keep &= np.isin(np.arange(m), first)
+    a_p, a_q = a_p[keep], a_q[keep]
+    c, diag = rng.random(len(a_p)), 2 + rng.random(nu)
+    K = _reduced_matrix(nu, a_p, a_q, c, diag)
+    ref = sp.csr_matrix((np.concatenate([-c, -c, diag]), (np.concatenate([a_p, a_q, np.arange(nu)]),
+                                                          np.concatenate([a_q, a_p, np.arange(nu)]))), shape=(nu, nu))
+    assert np.array_equal(K.indptr, ref.indptr) and np.array_equal(K.indices, ref.indices)
+    assert np.array_equal(K.data, ref.data)
+    n_comp, label = connected_components(sp.csr_matrix((np.ones(len(a_p)), (a_p, a_q)), shape=(nu, nu)),
+                                         directed=False)
+    ours = _clusters(nu, a_p, a_q)
+    assert n_comp > 20 and np.array_equal(ours, label)
