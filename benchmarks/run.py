@@ -434,9 +434,10 @@ def main(argv=None) -> int:
     cmd = "python -m benchmarks.run" + ("" if args.sizes == "5000,20000,200000" else f" --sizes {args.sizes}") \
         + ("" if args.repeats == 3 else f" --repeats {args.repeats}")
     lines = ["# DEM engine stage timings", "", provenance(cmd), "",
-             "Every stage runs with one thread (the CPU is shared) but the dem-laguerre tessellation, whose "
-             "cells are built on numba's threads (both cores; its one-thread time is its own row); times are "
-             "medians of "
+             "Every stage runs with one thread (the CPU is shared) but the packing from 20 000 elements (its "
+             "pair forces and Verlet list on numba's threads, the same packing on any number) and the "
+             "dem-laguerre tessellation, whose cells are built on numba's threads (both cores; its one-thread "
+             "time is its own row); times are medians of "
              f"{args.repeats} repeats [s], rod r = 1 mm, l = 5 mm, seed 1. 'k' is the fitted exponent of "
              "t ~ N^k over the sizes run. The 'bonds' row is the number of contacts, not a time.", "",
              "| stage | " + " | ".join(f"N = {n}" for n in table.columns) + " | k |",
