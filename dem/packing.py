@@ -27,7 +27,7 @@ Speed, with every packing the same to the last bit (the quench is chaotic: any c
 grow to per-cent differences in the positions): the Verlet list is each element's partners as int32 rows,
 built in one pass from a counting sort of the cells; the pair forces are summed without a branch on the
 overlap; above :data:`TEAM_MIN_ELEMENTS` elements per thread both run on numba's threads, each thread summing
-a contiguous share of the elements in the sequential pass's order (:func:`_pair_scatter_part`) while the
+a contiguous share of the elements in the sequential pass's order (:func:`_pair_scatter`) while the
 calling thread asks the walls, the cut between the shares following the load (:class:`_Team`).  A 200 000-
 element rod packs in 42 s against 63 s before (the same packing; ``make bench``).
 
@@ -133,39 +133,29 @@ def _initial_positions(sdf, lo, hi, r, rng, max_draws=200):
         f"the radii (up to {r.max():.3g} rbar) do not fit; choose a smaller rbar or a larger n")
 
 
-@numba.njit(cache=True, fastmath=False)
-def _pair_scatter(x, r, ptr, nb, f):  # pragma: no cover - compiled
-    """The pair-overlap forces into ``f`` (zeroed here), one pass over the pairs ``(i, nb[ptr[i]:ptr[i + 1]])``
-    in order: ``f[j] += w (x_j - x_i)``, ``f[i] -= w (x_j - x_i)``, ``w = max(delta, 0) / dist``.
+@numba.njit(cache=True, inline="always")
+def _push(x, r, i, j):  # pragma: no cover - compiled
+    """``w (x_j - x_i)``, ``w = max(delta, 0) / dist``: pair ``(i, j)``'s overlap force on ``j`` (on ``i``: minus)."""
+    dx, dy, dz = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1], x[j, 2] - x[i, 2]
+    dist = np.sqrt(dx * dx + dy * dy + dz * dz)
+    w = max(r[i] + r[j] - dist, 0.0) / max(dist, 1e-12)
+    return w * dx, w * dy, w * dz
+
+
+@numba.njit(cache=True, nogil=True)
+def _pair_scatter(x, r, ptr, nb, lo, hi, first, f):  # pragma: no cover - compiled
+    """The pair-overlap forces on the elements ``lo <= p < hi`` into ``f`` (zeroed here), as one sequential
+    pass over the pairs ``(i, nb[ptr[i]:ptr[i + 1]])`` in order sums them (``f[j] += push``, ``f[i] -= push``),
+    written by one thread: first the pairs ``(i, p)`` with ``first <= i < lo`` (an earlier share's elements;
+    ``first``: the lowest ``i`` with a partner at or above ``lo``), then the share's own pairs in order, adding
+    to ``f[j]`` only for ``j < hi``.  Each element receives the same terms in the same order as in the one
+    pass over everything (``lo, hi, first = 0, n, 0``): the same bits, whatever the number of shares.  The
+    pairs that straddle a share's start are evaluated twice.
 
     Without a branch on ``delta > 0`` (a pair of the Verlet list overlaps or not about as often: the branch
     was mispredicted half the time) the pass is 2.1x faster at 200 000 elements; a pair that does not
     overlap adds a zero, which changes no sum.
     """
-    f[:] = 0.0
-    for i in range(ptr.shape[0] - 1):
-        a0, a1, a2 = f[i, 0], f[i, 1], f[i, 2]  # no partner j > i writes to f[i]
-        for t in range(ptr[i], ptr[i + 1]):
-            j = nb[t]
-            dx, dy, dz = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1], x[j, 2] - x[i, 2]
-            dist = np.sqrt(dx * dx + dy * dy + dz * dz)
-            w = max(r[i] + r[j] - dist, 0.0) / max(dist, 1e-12)
-            f[j, 0] += w * dx
-            f[j, 1] += w * dy
-            f[j, 2] += w * dz
-            a0 -= w * dx
-            a1 -= w * dy
-            a2 -= w * dz
-        f[i, 0], f[i, 1], f[i, 2] = a0, a1, a2
-
-
-@numba.njit(cache=True, nogil=True)
-def _pair_scatter_part(x, r, ptr, nb, lo, hi, first, f):  # pragma: no cover - compiled
-    """:func:`_pair_scatter`'s sums for the elements ``lo <= p < hi`` only, written by one thread: first the
-    pairs ``(i, p)`` with ``first <= i < lo`` (an earlier share's elements; ``first``: the lowest ``i`` with a
-    partner at or above ``lo``), then the share's own pairs in order, adding to ``f[j]`` only for ``j < hi``.
-    Each element then receives the same terms in the same order as in the one sequential pass: the same bits,
-    whatever the number of shares.  The pairs that straddle a share's start are evaluated twice."""
     for p in range(lo, hi):
         f[p, 0] = 0.0
         f[p, 1] = 0.0
@@ -173,28 +163,23 @@ def _pair_scatter_part(x, r, ptr, nb, lo, hi, first, f):  # pragma: no cover - c
     for i in range(first, lo):
         for t in range(ptr[i], ptr[i + 1]):
             j = nb[t]
-            if j < lo or j >= hi:
-                continue
-            dx, dy, dz = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1], x[j, 2] - x[i, 2]
-            dist = np.sqrt(dx * dx + dy * dy + dz * dz)
-            w = max(r[i] + r[j] - dist, 0.0) / max(dist, 1e-12)
-            f[j, 0] += w * dx
-            f[j, 1] += w * dy
-            f[j, 2] += w * dz
+            if lo <= j < hi:
+                px, py, pz = _push(x, r, i, j)
+                f[j, 0] += px
+                f[j, 1] += py
+                f[j, 2] += pz
     for i in range(lo, hi):
-        a0, a1, a2 = f[i, 0], f[i, 1], f[i, 2]
+        a0, a1, a2 = f[i, 0], f[i, 1], f[i, 2]  # no partner j > i writes to f[i]
         for t in range(ptr[i], ptr[i + 1]):
             j = nb[t]
-            dx, dy, dz = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1], x[j, 2] - x[i, 2]
-            dist = np.sqrt(dx * dx + dy * dy + dz * dz)
-            w = max(r[i] + r[j] - dist, 0.0) / max(dist, 1e-12)
+            px, py, pz = _push(x, r, i, j)
             if j < hi:
-                f[j, 0] += w * dx
-                f[j, 1] += w * dy
-                f[j, 2] += w * dz
-            a0 -= w * dx
-            a1 -= w * dy
-            a2 -= w * dz
+                f[j, 0] += px
+                f[j, 1] += py
+                f[j, 2] += pz
+            a0 -= px
+            a1 -= py
+            a2 -= pz
         f[i, 0], f[i, 1], f[i, 2] = a0, a1, a2
 
 
@@ -318,7 +303,7 @@ def _threads() -> int:
 class _PairList:
     """The Verlet list: each element's partners ``j > i``, ``nb[ptr[i]:ptr[i + 1]]`` (int32, half the memory
     traffic of ``(m, 2)`` int64 pairs).  On one thread the forces are one scatter pass over it; on several,
-    each thread sums a contiguous share of the elements (:func:`_pair_scatter_part`), the same bits either
+    each thread sums a contiguous share of the elements (:func:`_pair_scatter`), the same bits either
     way."""
 
     def __init__(self, ptr, nb, team):
@@ -333,9 +318,9 @@ class _PairList:
         caller's share) before reading ``f``.  On one thread they are done on return (handle ``None``)."""
         self._energy = None
         if self.team.k == 1:
-            _pair_scatter(x, r, self.ptr, self.nb, f)
+            _pair_scatter(x, r, self.ptr, self.nb, 0, len(x), 0, f)
             return None
-        return self.team.start(_pair_scatter_part, len(x), x, r, self.ptr, self.nb, ..., f, per_share=self.first,
+        return self.team.start(_pair_scatter, len(x), x, r, self.ptr, self.nb, ..., f, per_share=self.first,
                                balanced=True)
 
     def energy(self, x, r) -> float:
