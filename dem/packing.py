@@ -487,24 +487,34 @@ def _forces(team, x, r, plist, frame, near, f, wall=None):
 
     Only the elements in ``near`` can touch a wall (see the Verlet update in :func:`pack`).  ``wall``: the
     container's wall list for them (``x -> (sdf, gradient)``, in rbar units), or ``None`` to ask ``frame``
-    (the container in rbar units) its distance and gradient.
+    (the container in rbar units) its distance and gradient.  On several threads the pair forces run beside
+    the caller's distance queries, or, for a wall list that shares its points out (``shares_points``: a
+    triangulated surface's, compiled), after them on all threads.
     """
-    handle = plist.start_forces(x, r, f)  # on the team's other threads, while this one asks the walls
-    try:
-        if len(near):
-            if wall is None:
-                pen = frame.sdf(x[near]) + r[near]
-                hit = pen > 0
-                near, pen = near[hit], pen[hit]
-                grad = sdf_gradient_of(frame, x[near]) if len(near) else None
-            else:
-                s, g = wall(x[near])
-                pen = s + r[near]
-                hit = pen > 0
-                near, pen, grad = near[hit], pen[hit], g[hit]
-    finally:
-        if handle is not None:
-            team.finish(handle)  # this thread's share of the pairs
+    if wall is not None and team.k > 1 and getattr(wall, "shares_points", False):
+        # a wall list that runs on the team's threads itself: it first, then the pairs on all threads
+        s, g = wall(x[near], team=team)
+        pen = s + r[near]
+        hit = pen > 0
+        near, pen, grad = near[hit], pen[hit], g[hit]
+        team.finish(plist.start_forces(x, r, f))
+    else:
+        handle = plist.start_forces(x, r, f)  # on the team's other threads, while this one asks the walls
+        try:
+            if len(near):
+                if wall is None:
+                    pen = frame.sdf(x[near]) + r[near]
+                    hit = pen > 0
+                    near, pen = near[hit], pen[hit]
+                    grad = sdf_gradient_of(frame, x[near]) if len(near) else None
+                else:
+                    s, g = wall(x[near])
+                    pen = s + r[near]
+                    hit = pen > 0
+                    near, pen, grad = near[hit], pen[hit], g[hit]
+        finally:
+            if handle is not None:
+                team.finish(handle)  # this thread's share of the pairs
     if len(near):
         f[near] -= pen[:, None] * grad
         return 0.5 * float(pen @ pen)

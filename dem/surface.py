@@ -51,8 +51,10 @@ def _edges(t: np.ndarray):
 
 def triangles_near(tree, centroid, reach, points, radius) -> tuple[np.ndarray, np.ndarray]:
     """CSR lists ``(ptr, cand)`` of the triangles whose bounding sphere (``centroid``, ``reach``; ``tree`` a
-    k-d tree of the centroids) meets each ball (``points`` (k, 3), ``radius`` (k,))."""
-    lists = tree.query_ball_point(points, radius + float(reach.max()))
+    k-d tree of the centroids) meets each ball (``points`` (k, 3), ``radius`` (k,)), each list sorted (the
+    same on any number of the k-d tree's workers: numba's thread count, 1 in the runner's workers)."""
+    workers = max(1, int(numba.get_num_threads())) if len(points) >= 20_000 else 1
+    lists = tree.query_ball_point(points, radius + float(reach.max()), workers=workers, return_sorted=True)
     counts = np.fromiter(map(len, lists), dtype=np.int64, count=len(lists))
     owner = np.repeat(np.arange(len(points)), counts)
     cand = np.fromiter(chain.from_iterable(lists), dtype=np.int64, count=int(counts.sum()))  # no Python loop
@@ -221,7 +223,7 @@ class TriangleMesh:
         if len(x):
             tri = self._closest(x)
             _local_sdf(x, np.arange(len(x) + 1, dtype=np.int64), tri, self.v, self.t, self._fn, self._en,
-                       self._edge_of, self._vn, s, g)
+                       self._edge_of, self._vn, 0, len(x), s, g)
         return s, g
 
     def sdf(self, x) -> np.ndarray:
@@ -292,23 +294,34 @@ class LocalSurface:
     """The triangles near each of k points, from :meth:`TriangleMesh.near`; ``(sdf, gradient)`` of the points'
     new positions, exact while each is within ``skin / 2`` of where the list was made."""
 
+    #: its queries can be shared out between threads (``team=``): :func:`dem.packing.pack` does so
+    shares_points = True
+
     def __init__(self, mesh: TriangleMesh, start: np.ndarray, cand: np.ndarray):
         self.mesh, self.start, self.cand = mesh, start, cand
 
-    def __call__(self, x) -> tuple[np.ndarray, np.ndarray]:
+    def __call__(self, x, team=None) -> tuple[np.ndarray, np.ndarray]:
+        """``(sdf, gradient)`` at ``x`` (the points' new positions, in the order they were listed).
+        ``team``: a runner of GIL-free kernels over index ranges (``team.run(kernel, n, *args)``, the packing's
+        threads) that shares the points out; each point's answer is the same either way."""
         m = self.mesh
         x = np.ascontiguousarray(x, dtype=float)
         s, g = np.empty(len(x)), np.empty((len(x), 3))
-        _local_sdf(x, self.start, self.cand, m.v, m.t, m._fn, m._en, m._edge_of, m._vn, s, g)
+        args = (x, self.start, self.cand, m.v, m.t, m._fn, m._en, m._edge_of, m._vn)
+        if team is None:
+            _local_sdf(*args, 0, len(x), s, g)
+        else:
+            team.run(_local_sdf, len(x), *args, ..., s, g)
         return s, g
 
 
-@numba.njit(cache=True)
-def _local_sdf(x, start, cand, v, t, fn, en, edge_of, vn, s_out, g_out):  # pragma: no cover - compiled
-    """For each point: the closest point over its candidate triangles (Ericson, Real-Time Collision
-    Detection, 5.1.5), the sign from the pseudo-normal of the feature hit (0 face, 1-3 vertex a/b/c, 4-6 edge
-    ab/bc/ca), and the unit gradient (away from the closest point; the pseudo-normal on the surface)."""
-    for i in range(x.shape[0]):
+@numba.njit(cache=True, nogil=True)
+def _local_sdf(x, start, cand, v, t, fn, en, edge_of, vn, lo, hi, s_out, g_out):  # pragma: no cover - compiled
+    """For each point ``lo <= i < hi``: the closest point over its candidate triangles (Ericson, Real-Time
+    Collision Detection, 5.1.5), the sign from the pseudo-normal of the feature hit (0 face, 1-3 vertex a/b/c,
+    4-6 edge ab/bc/ca), and the unit gradient (away from the closest point; the pseudo-normal on the
+    surface)."""
+    for i in range(lo, hi):
         px, py, pz = x[i, 0], x[i, 1], x[i, 2]
         best = np.inf
         tri_b, feat_b = -1, 0
