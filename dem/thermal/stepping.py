@@ -142,6 +142,9 @@ class Stepper:
         # vary slowly; against the last one alone at 200 000 elements, jacobi-cg: 22.6 iterations a step instead
         # of 24.9 at rtol 1e-10, 4.7 instead of 6.5 at 1e-4)
         self._last = self._before = None
+        # the heat balance needs the rate after the step at the fixed elements only: their rows of G (a full
+        # product a step saved, 6 % of a Jacobi-CG step at 200 000 elements; the same numbers)
+        self._G_fixed = system.G[system.fixed]
 
     def step(self, D: np.ndarray) -> tuple[np.ndarray, float]:
         """``D^{k+1}`` and the heat that left in this step [J]: passed on to the fixed elements,
@@ -160,9 +163,9 @@ class Stepper:
             self.iterations += res.iterations
             self.max_residual = max(self.max_residual, res.residual)
             dD[fi] = res.x
-            r = r - self.theta * (s.G @ dD)
+        r_fixed = r[s.fixed] if self.solver is None else r[s.fixed] - self.theta * (self._G_fixed @ dD)
         faces = s.face_heat_W(self.T0 + D + self.theta * dD) if len(s.face_i) else 0.0
-        return D + dD, dt * (float(np.sum(r[s.fixed])) + faces)
+        return D + dD, dt * (float(np.sum(r_fixed)) + faces)
 
 
 def _check_time(t_end_s, dt_s, record_every):
