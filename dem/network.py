@@ -275,8 +275,8 @@ def _root(parent, v):  # pragma: no cover - compiled
 def _clusters(n_nodes, ei, ej):  # pragma: no cover - compiled
     """Connected components of the graph with edges ``(ei[k], ej[k])`` on ``n_nodes`` nodes: each node's
     label, the components numbered in the order of their lowest node (as ``scipy.sparse.csgraph.
-    connected_components`` numbers them).  Union-find, each root its set's lowest node: 8x faster than building
-    scipy's adjacency matrix and searching it (265 -> 33 ms at a million elements)."""
+    connected_components`` numbers them).  Union-find, each root its set's lowest node: 4.6x faster than building
+    scipy's adjacency matrix and searching it (484 -> 105 ms at a million elements, one after the other)."""
     parent = np.arange(n_nodes)
     for k in range(ei.shape[0]):
         a, b = _root(parent, ei[k]), _root(parent, ej[k])
@@ -301,7 +301,8 @@ def _laplacian_csr(nu, a_p, a_q, c, diag, indptr, indices, data):  # pragma: no 
     """Fill the CSR arrays (``indptr`` zeroed, ``indices``, ``data``: ``2 len(a_p) + nu`` entries) of the
     matrix with ``-c[k]`` at ``(a_p[k], a_q[k])`` and ``(a_q[k], a_p[k])`` and ``diag`` on the diagonal,
     columns sorted; return False if two entries share a place (then the caller sums them, as scipy does).
-    The same matrix as scipy's COO to CSR conversion, without its sort of the whole entry list."""
+    The same matrix as scipy's COO to CSR conversion, without its sort of the whole entry list (1.7x faster at
+    a million elements: 480 -> 290 ms)."""
     for k in range(a_p.shape[0]):
         indptr[a_p[k] + 1] += 1
         indptr[a_q[k] + 1] += 1

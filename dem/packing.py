@@ -227,8 +227,9 @@ class _Team:
         self.k = max(1, min(_threads(), n // TEAM_MIN_ELEMENTS))
         self._pool = None
         self.n0 = n // self.k  # the caller's share of the balanced cut
-        self._busy = np.zeros(3)  # since the last rebalance: the caller's other work [s], its share's time [s]
-        self._pool_s = 0.0  # and the pool's busiest share [s]
+        # since the last rebalance, over the balanced runs: their count, the caller's other work before its
+        # share [s], the pool's busiest share [s]
+        self._runs, self._other_s, self._pool_s = 0, 0.0, 0.0
         if self.k > 1:
             from concurrent.futures import ThreadPoolExecutor
 
@@ -256,35 +257,33 @@ class _Team:
             return time.perf_counter() - t0
 
         jobs = [self._pool.submit(timed, call) for call in calls[1:]] if self._pool is not None else []
-        return kernel, calls[0], jobs, time.perf_counter()
+        return kernel, calls[0], jobs, time.perf_counter(), balanced
 
     def finish(self, handle):
-        """Run the caller's share of :meth:`start`'s ``handle``, wait for the others; note how long each took."""
-        kernel, call, jobs, t_start = handle
-        t0 = time.perf_counter()
+        """Run the caller's share of :meth:`start`'s ``handle``, wait for the others; for a balanced run, note
+        how long the caller worked before its share and how long the busiest pool share took."""
+        kernel, call, jobs, t_start, balanced = handle
+        t_own = time.perf_counter()
         kernel(*call)
-        t1 = time.perf_counter()
-        self._busy += (t0 - t_start, t1 - t0, 1.0)
-        self._pool_s += max((job.result() for job in jobs), default=0.0)
+        pool_s = max((job.result() for job in jobs), default=0.0)
+        if balanced:
+            self._runs += 1
+            self._other_s += t_own - t_start
+            self._pool_s += pool_s
 
     def run(self, kernel, n, *args, per_share=None):
         """:meth:`start` on equal shares, then :meth:`finish` (nothing else to do meanwhile)."""
-        handle = self.start(kernel, n, *args, per_share=per_share)
-        other = self._busy.copy(), self._pool_s
-        self.finish(handle)
-        self._busy, self._pool_s = other  # not a balanced run: leave the balance's record alone
+        self.finish(self.start(kernel, n, *args, per_share=per_share))
 
     def rebalance(self):
         """Move the balanced cut so that the caller's other work plus its share takes as long as a pool
-        thread's share, from the times noted since the last call."""
-        other_s, _, calls = self._busy
-        if self.k > 1 and calls and self._pool_s > 0:
-            per = self._pool_s / calls / max((self.n - self.n0) / (self.k - 1), 1)  # a pool share's [s] per element
+        thread's share, from the balanced runs since the last call."""
+        if self.k > 1 and self._runs and self._pool_s > 0:
+            per = self._pool_s / self._runs / max((self.n - self.n0) / (self.k - 1), 1)  # pool [s] per element
             # other + n0 per = (n - n0) per / (k - 1)
-            n0 = (self.n * per - (self.k - 1) * other_s / calls) / (self.k * per)
+            n0 = (self.n * per - (self.k - 1) * self._other_s / self._runs) / (self.k * per)
             self.n0 = int(np.clip(n0, 0, self.n // self.k))
-        self._busy[:] = 0.0
-        self._pool_s = 0.0
+        self._runs, self._other_s, self._pool_s = 0, 0.0, 0.0
 
     def close(self):
         if self._pool is not None:
@@ -324,8 +323,8 @@ class _PairList:
                                balanced=True)
 
     def energy(self, x, r) -> float:
-        """The pair energy at ``x`` (the positions of the last :meth:`forces`): a pass of its own, asked for
-        every 50 iterations."""
+        """The pair energy at ``x`` (the positions of the last :meth:`start_forces`): a pass of its own, asked
+        for every 50 iterations."""
         if self._energy is None:
             self._energy = _pair_energy(x, r, self.ptr, self.nb)
         return self._energy
@@ -491,30 +490,21 @@ def _forces(team, x, r, plist, frame, near, f, wall=None):
     the caller's distance queries, or, for a wall list that shares its points out (``shares_points``: a
     triangulated surface's, compiled), after them on all threads.
     """
-    if wall is not None and team.k > 1 and getattr(wall, "shares_points", False):
-        # a wall list that runs on the team's threads itself: it first, then the pairs on all threads
+    shared = wall is not None and team.k > 1 and getattr(wall, "shares_points", False)
+    if shared:  # a wall list that shares its points out between the team's threads: it first, the pairs after
         s, g = wall(x[near], team=team)
-        pen = s + r[near]
-        hit = pen > 0
-        near, pen, grad = near[hit], pen[hit], g[hit]
-        team.finish(plist.start_forces(x, r, f))
-    else:
-        handle = plist.start_forces(x, r, f)  # on the team's other threads, while this one asks the walls
-        try:
-            if len(near):
-                if wall is None:
-                    pen = frame.sdf(x[near]) + r[near]
-                    hit = pen > 0
-                    near, pen = near[hit], pen[hit]
-                    grad = sdf_gradient_of(frame, x[near]) if len(near) else None
-                else:
-                    s, g = wall(x[near])
-                    pen = s + r[near]
-                    hit = pen > 0
-                    near, pen, grad = near[hit], pen[hit], g[hit]
-        finally:
-            if handle is not None:
-                team.finish(handle)  # this thread's share of the pairs
+    handle = plist.start_forces(x, r, f)  # on the team's other threads, while this one asks the walls
+    try:
+        if len(near):
+            if not shared:
+                s, g = (frame.sdf(x[near]), None) if wall is None else wall(x[near])
+            pen = s + r[near]
+            hit = pen > 0
+            near, pen = near[hit], pen[hit]
+            grad = g[hit] if g is not None else (sdf_gradient_of(frame, x[near]) if len(near) else None)
+    finally:
+        if handle is not None:
+            team.finish(handle)  # this thread's share of the pairs
     if len(near):
         f[near] -= pen[:, None] * grad
         return 0.5 * float(pen @ pen)

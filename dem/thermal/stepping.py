@@ -143,7 +143,7 @@ class Stepper:
         # of 24.9 at rtol 1e-10, 4.7 instead of 6.5 at 1e-4)
         self._last = self._before = None
         # the heat balance needs the rate after the step at the fixed elements only: their rows of G (a full
-        # product a step saved, 6 % of a Jacobi-CG step at 200 000 elements; the same numbers)
+        # product a step saved: a Jacobi-CG step at rtol 1e-5, 200 000 elements, 48 -> 40 ms; the same numbers)
         self._G_fixed = system.G[system.fixed]
 
     def step(self, D: np.ndarray) -> tuple[np.ndarray, float]:
