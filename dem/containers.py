@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 
@@ -43,6 +44,97 @@ def snap(v, grid: float = 0.0):
     unchanged."""
     v = np.asarray(v, dtype=float)
     return np.round(v / grid) * grid if grid else v
+
+
+# The primitives' distances and gradients, compiled: each one pass over the points, 4-6x faster than the numpy
+# expressions they replace, and the same bits: the operations, their order and numpy's comparison semantics are
+# kept (a 3-vector's norm sums as numpy's ``norm(axis=1)`` does, (a0 + a1) + a2; the cylinder's axial
+# coordinate is numpy's own product ``d @ axis``).  The packing asks them at every iteration for the elements
+# near a wall; its quench is chaotic, so a last-bit change would change the packing.
+# ``tests/test_containers.py::test_the_compiled_distances_are_numpys`` holds them to the numpy expressions.
+
+@numba.njit(cache=True, nogil=True)
+def _box_sdf(x, c, h):  # pragma: no cover - compiled
+    out = np.empty(x.shape[0])
+    for i in range(x.shape[0]):
+        q0, q1, q2 = abs(x[i, 0] - c[0]) - h[0], abs(x[i, 1] - c[1]) - h[1], abs(x[i, 2] - c[2]) - h[2]
+        m0, m1, m2 = max(q0, 0.0), max(q1, 0.0), max(q2, 0.0)
+        mx = q0 if q0 >= q1 else q1
+        mx = mx if mx >= q2 else q2
+        out[i] = np.sqrt((m0 * m0 + m1 * m1) + m2 * m2) + min(mx, 0.0)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _box_gradient(x, c, h):  # pragma: no cover - compiled
+    g = np.zeros_like(x)
+    for i in range(x.shape[0]):
+        q = np.empty(3)
+        side = np.empty(3)
+        o = np.empty(3)
+        for k in range(3):
+            side[k] = 1.0 if x[i, k] >= c[k] else -1.0
+            q[k] = abs(x[i, k] - c[k]) - h[k]
+            o[k] = max(q[k], 0.0)
+        norm = np.sqrt((o[0] * o[0] + o[1] * o[1]) + o[2] * o[2])
+        if norm == 0:  # inside: the outward normal of the nearest face (the first of equally near ones)
+            k = 0
+            for m in range(1, 3):
+                if q[m] > q[k]:
+                    k = m
+            g[i, k] = side[k]
+        else:
+            for k in range(3):
+                g[i, k] = side[k] * o[k] / norm
+    return g
+
+
+@numba.njit(cache=True, nogil=True)
+def _cylinder_local(d, z, axis):  # pragma: no cover - compiled
+    """(k, 3) the radial parts ``d - z axis`` and (k,) their lengths."""
+    radial = np.empty_like(d)
+    rho = np.empty(d.shape[0])
+    for i in range(d.shape[0]):
+        t0, t1, t2 = d[i, 0] - z[i] * axis[0], d[i, 1] - z[i] * axis[1], d[i, 2] - z[i] * axis[2]
+        radial[i, 0], radial[i, 1], radial[i, 2] = t0, t1, t2
+        rho[i] = np.sqrt((t0 * t0 + t1 * t1) + t2 * t2)
+    return radial, rho
+
+
+@numba.njit(cache=True, nogil=True)
+def _cylinder_sdf(d, z, axis, radius, half):  # pragma: no cover - compiled
+    out = np.empty(d.shape[0])
+    for i in range(d.shape[0]):
+        zi = z[i]
+        t0, t1, t2 = d[i, 0] - zi * axis[0], d[i, 1] - zi * axis[1], d[i, 2] - zi * axis[2]
+        q0 = np.sqrt((t0 * t0 + t1 * t1) + t2 * t2) - radius
+        q1 = abs(zi - half) - half
+        m0, m1 = max(q0, 0.0), max(q1, 0.0)
+        mx = q0 if q0 >= q1 else q1
+        out[i] = np.sqrt(m0 * m0 + m1 * m1) + min(mx, 0.0)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _cylinder_gradient(d, z, axis, radius, half, any_normal):  # pragma: no cover - compiled
+    radial, rho = _cylinder_local(d, z, axis)
+    g = np.empty_like(d)
+    e_rho = np.empty(3)
+    for i in range(d.shape[0]):
+        ri = rho[i]
+        for k in range(3):
+            e_rho[k] = radial[i, k] / ri if ri > 0 else any_normal[k]
+        s = 1.0 if z[i] >= half else -1.0
+        q_r, q_z = ri - radius, abs(z[i] - half) - half
+        o_r, o_z = max(q_r, 0.0), max(q_z, 0.0)
+        norm = np.hypot(o_r, o_z)
+        for k in range(3):
+            e_z = s * axis[k]
+            if norm == 0:
+                g[i, k] = e_rho[k] if q_r >= q_z else e_z
+            else:
+                g[i, k] = (o_r * e_rho[k] + o_z * e_z) / norm
+    return g
 
 
 def sdf_gradient_of(part, x, h: float = 1e-7) -> np.ndarray:
@@ -107,28 +199,14 @@ class Box(_Faces):
         return float(np.prod(self.hi - self.lo))
 
     def sdf(self, x) -> np.ndarray:
-        x = _as_points(x)
-        c, h = 0.5 * (self.lo + self.hi), 0.5 * (self.hi - self.lo)
-        q = np.abs(x - c) - h
-        outside = np.linalg.norm(np.maximum(q, 0.0), axis=1)
-        inside = np.minimum(q.max(axis=1), 0.0)
-        return outside + inside
+        # |max(q, 0)| + min(max_k q_k, 0), q = |x - c| - h
+        return _box_sdf(np.ascontiguousarray(_as_points(x)), 0.5 * (self.lo + self.hi), 0.5 * (self.hi - self.lo))
 
     def sdf_gradient(self, x) -> np.ndarray:
         """(k, 3) the unit gradient of :meth:`sdf`: outside, away from the nearest point of the box; inside, the
         outward normal of the nearest face (the first of equally near ones)."""
-        x = _as_points(x)
-        c, h = 0.5 * (self.lo + self.hi), 0.5 * (self.hi - self.lo)
-        side = np.where(x >= c, 1.0, -1.0)
-        q = np.abs(x - c) - h
-        out = np.maximum(q, 0.0)
-        norm = np.linalg.norm(out, axis=1)
-        g = np.zeros_like(x)
-        inside = norm == 0
-        k = np.argmax(q[inside], axis=1)
-        g[np.nonzero(inside)[0], k] = side[inside, k]
-        g[~inside] = side[~inside] * out[~inside] / norm[~inside, None]
-        return g
+        x = np.ascontiguousarray(_as_points(x))
+        return _box_gradient(x, 0.5 * (self.lo + self.hi), 0.5 * (self.hi - self.lo))
 
     def scaled(self, factor: float, grid: float = 0.0) -> Box:
         """The box with its lengths times ``factor``, rounded to multiples of ``grid``."""
@@ -171,10 +249,9 @@ class Cylinder(_Faces):
             setattr(self, name, v)
 
     def _local(self, x):
-        d = x - self.base
-        z = d @ self.axis
-        rho = np.linalg.norm(d - np.outer(z, self.axis), axis=1)
-        return rho, z
+        d = np.ascontiguousarray(x - self.base)
+        z = d @ self.axis  # numpy's product (BLAS): the compiled kernels take it as given
+        return _cylinder_local(d, z, self.axis)[1], z
 
     @property
     def bounds(self):
@@ -188,30 +265,18 @@ class Cylinder(_Faces):
         return float(np.pi * self.radius**2 * self.length)
 
     def sdf(self, x) -> np.ndarray:
-        rho, z = self._local(_as_points(x))
-        q = np.stack([rho - self.radius, np.abs(z - 0.5 * self.length) - 0.5 * self.length], axis=1)
-        return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+        # |max(q, 0)| + min(max(q), 0), q = (rho - radius, |z - length/2| - length/2)
+        d = np.ascontiguousarray(_as_points(x) - self.base)  # C order: the product's bits do not follow the layout
+        return _cylinder_sdf(d, d @ self.axis, self.axis, self.radius, 0.5 * self.length)
 
     def sdf_gradient(self, x) -> np.ndarray:
         """(k, 3) the unit gradient of :meth:`sdf`: outside, away from the nearest point of the cylinder;
         inside, the outward normal of the nearest of the side and the caps."""
-        x = _as_points(x)
-        d = x - self.base
-        z = d @ self.axis
-        radial = d - np.outer(z, self.axis)
-        rho = np.linalg.norm(radial, axis=1)
+        d = np.ascontiguousarray(_as_points(x) - self.base)  # C order: the product's bits do not follow the layout
         # the unit radial direction; on the axis itself any normal to it (the side is then never the nearest)
         any_normal = np.cross(self.axis, np.eye(3)[np.argmin(np.abs(self.axis))])
-        e_rho = np.where(rho[:, None] > 0, radial / np.where(rho > 0, rho, 1.0)[:, None],
-                         any_normal / np.linalg.norm(any_normal))
-        e_z = np.where(z >= 0.5 * self.length, 1.0, -1.0)[:, None] * self.axis
-        q_r, q_z = rho - self.radius, np.abs(z - 0.5 * self.length) - 0.5 * self.length
-        o_r, o_z = np.maximum(q_r, 0.0), np.maximum(q_z, 0.0)
-        norm = np.hypot(o_r, o_z)
-        inside = norm == 0
-        g = np.where((q_r >= q_z)[:, None], e_rho, e_z)
-        g[~inside] = (o_r[~inside, None] * e_rho[~inside] + o_z[~inside, None] * e_z[~inside]) / norm[~inside, None]
-        return g
+        return _cylinder_gradient(d, d @ self.axis, self.axis, self.radius, 0.5 * self.length,
+                                  any_normal / np.linalg.norm(any_normal))
 
     def scaled(self, factor: float, grid: float = 0.0) -> Cylinder:
         """The cylinder with its lengths times ``factor``, rounded to multiples of ``grid`` (the unit axis to

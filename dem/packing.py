@@ -28,8 +28,11 @@ grow to per-cent differences in the positions): the Verlet list is each element'
 built in one pass from a counting sort of the cells; the pair forces are summed without a branch on the
 overlap; above :data:`TEAM_MIN_ELEMENTS` elements per thread both run on numba's threads, each thread summing
 a contiguous share of the elements in the sequential pass's order (:func:`_pair_scatter`) while the
-calling thread asks the walls, the cut between the shares following the load (:class:`_Team`).  A 200 000-
-element rod packs in 42 s against 63 s before (the same packing; ``make bench``).
+calling thread asks the walls, the cut between the shares following the load (:class:`_Team`); the
+primitives' distances are compiled (:mod:`dem.containers`); a rebuild writes into arrays allocated once
+(:class:`_Arrays`); the FIRE step reads the displacement since the rebuild in its own pass, so that the sums
+need not read the positions.  A 200 000-element rod packs in 32 s, 63 s two stops before, and a million in
+214 s (the same packings; ``make bench``).
 
 The target density (0.63 by eq. 1, 0.64 with the 25 % dispersion's <r^3>) sits at jamming, so the final state
 keeps small residual overlaps: they are returned in the statistics, never hidden.
@@ -362,11 +365,10 @@ def _cell_order(x, cell):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _reorder(order, x, r, v, f, ids):  # pragma: no cover - compiled
-    """``x[order], r[order], v[order], f[order], ids[order]`` in one pass (fancy indexing: 10x slower)."""
+def _reorder(order, x, r, v, f, ids, x2, r2, v2, f2, ids2):  # pragma: no cover - compiled
+    """``x[order], r[order], v[order], f[order], ids[order]`` into ``x2 ...`` in one pass (fancy indexing: 10x
+    slower)."""
     n = order.shape[0]
-    x2, v2, f2 = np.empty_like(x), np.empty_like(v), np.empty_like(f)
-    r2, ids2 = np.empty_like(r), np.empty_like(ids)
     for t in range(n):
         i = order[t]
         for k in range(3):
@@ -375,7 +377,6 @@ def _reorder(order, x, r, v, f, ids):  # pragma: no cover - compiled
             f2[t, k] = f[i, k]
         r2[t] = r[i]
         ids2[t] = ids[i]
-    return x2, r2, v2, f2, ids2
 
 
 @numba.njit(cache=True, nogil=True)
@@ -417,17 +418,16 @@ def _cell_scan(x, r, skin, cid, nc, start, lo, hi, counts, rows):  # pragma: no 
 
 
 @numba.njit(cache=True)
-def _compact(rows, counts):  # pragma: no cover - compiled
-    """The rows' first ``counts[i]`` entries, concatenated: ``(ptr (n + 1,), nb (m,))``."""
+def _compact(rows, counts, ptr, nb):  # pragma: no cover - compiled
+    """The rows' first ``counts[i]`` entries, concatenated into ``nb`` (at least their sum long), their starts
+    into ``ptr (n + 1,)``."""
     n = counts.shape[0]
-    ptr = np.zeros(n + 1, dtype=np.int64)
+    ptr[0] = 0
     for i in range(n):
         ptr[i + 1] = ptr[i] + counts[i]
-    nb = np.empty(ptr[n], dtype=rows.dtype)
     for i in range(n):
         for t in range(counts[i]):
             nb[ptr[i] + t] = rows[i, t]
-    return ptr, nb
 
 
 #: partners ``j > i`` kept per element in the Verlet list's one pass (a jammed packing has about 5, at most ~15;
@@ -435,49 +435,89 @@ def _compact(rows, counts):  # pragma: no cover - compiled
 ROW_CAP = 24
 
 
-def _cell_pairs(team, x, r, skin, cid, nc, start):
-    """The pairs ``i < j`` with ``|x_i - x_j| < r_i + r_j + skin`` (points sorted by cell id ``cid``, cells
-    starting at ``start``), as each ``i``'s partners ``nb[ptr[i]:ptr[i + 1]]``: ``(ptr (n + 1,), nb (m,)
-    int32)``."""
-    n = len(x)
-    counts = np.zeros(n, dtype=np.int64)
-    rows = np.empty((n, ROW_CAP), dtype=np.int32)
-    team.run(_cell_scan, n, x, r, skin, cid, nc, start, ..., counts, rows)
-    most = int(counts.max()) if n else 0
-    if most > ROW_CAP:  # a dense spot (the first iterations, from random positions): again with room for all
-        rows = np.empty((n, most), dtype=np.int32)
+@numba.njit(cache=True, nogil=True)
+def _add_moved(moved, x, x_ref):  # pragma: no cover - compiled
+    """``moved += |x - x_ref|`` per element (the norm summed as numpy's ``norm(axis=1)``: the same bits)."""
+    for i in range(x.shape[0]):
+        d0, d1, d2 = x[i, 0] - x_ref[i, 0], x[i, 1] - x_ref[i, 1], x[i, 2] - x_ref[i, 2]
+        moved[i] += np.sqrt((d0 * d0 + d1 * d1) + d2 * d2)
+
+
+class _Arrays:
+    """The arrays a packing's Verlet rebuilds write, allocated once and reused.
+
+    A rebuild used to allocate ~90 bytes per element afresh (the Verlet rows alone 96 MB at a million
+    elements); arrays that large are fresh pages from the system, and their first touch cost more than the
+    scan that fills them: at a million elements the scan took 150 ms on reused memory and 150-800 ms on
+    fresh (``make bench``'s packing rows).  Two sets of the per-element arrays take turns: the reorder reads
+    one and writes the other.
+    """
+
+    def __init__(self, x, r, v, f, ids):
+        n = len(x)
+        self.rows = np.empty((n, ROW_CAP), dtype=np.int32)
+        self.counts = np.empty(n, dtype=np.int64)
+        self.ptr = np.empty(n + 1, dtype=np.int64)
+        self.nb = np.empty(0, dtype=np.int32)
+        self.x_ref = np.empty_like(x)
+        self.spare = tuple(np.empty_like(a) for a in (x, r, v, f, ids))
+
+    def reorder(self, order, *arrays):
+        """``a[order]`` for ``x, r, v, f, ids``, into the spare set (the given one becomes the spare)."""
+        out = self.spare
+        _reorder(order, *arrays, *out)
+        self.spare = arrays
+        return out
+
+    def pairs(self, team, x, r, skin, cid, nc, start):
+        """The pairs ``i < j`` with ``|x_i - x_j| < r_i + r_j + skin`` (points sorted by cell id ``cid``, cells
+        starting at ``start``), as each ``i``'s partners ``nb[ptr[i]:ptr[i + 1]]``: ``(ptr (n + 1,), nb (m,)
+        int32)``, views of this object's arrays (valid until the next call)."""
+        n = len(x)
+        rows, counts = self.rows, self.counts
         team.run(_cell_scan, n, x, r, skin, cid, nc, start, ..., counts, rows)
-    return _compact(rows, counts)
+        most = int(counts.max()) if n else 0
+        if most > ROW_CAP:  # a dense spot (the first iterations, from random positions): again with room for all
+            rows = np.empty((n, most), dtype=np.int32)
+            team.run(_cell_scan, n, x, r, skin, cid, nc, start, ..., counts, rows)
+        m = int(counts.sum())
+        if len(self.nb) < m:
+            self.nb = np.empty(m + m // 8, dtype=np.int32)  # room for the list to grow as the packing settles
+        _compact(rows, counts, self.ptr, self.nb)
+        return self.ptr, self.nb[:m]
 
 
 @numba.njit(cache=True, nogil=True)
-def _fire_step(x, v, f, keep, mix, dt, lo, hi):  # pragma: no cover - compiled
-    """``v <- keep v + mix f``, then the semi-implicit Euler step ``v += dt f``, ``x += dt v``, in one pass over
-    the elements ``lo <= i < hi``."""
-    for i in range(lo, hi):
+def _fire_step(x, v, f, x_ref, keep, mix, dt):  # pragma: no cover - compiled
+    """``v <- keep v + mix f``, then the semi-implicit Euler step ``v += dt f``, ``x += dt v``, in one pass;
+    return ``max_i |x_i - x_ref_i|^2`` before the step (read in the same pass: the sums need not read the
+    positions)."""
+    dmax2 = 0.0
+    for i in range(x.shape[0]):
+        di2 = 0.0
         for k in range(3):
+            d = x[i, k] - x_ref[i, k]
+            di2 += d * d
             vik = keep * v[i, k] + mix * f[i, k] + dt * f[i, k]
             v[i, k] = vik
             x[i, k] += dt * vik
+        dmax2 = max(dmax2, di2)
+    return dmax2
 
 
 @numba.njit(cache=True)
-def _fire_sums(f, v, x, x_ref):  # pragma: no cover - compiled
-    """f.v, |f|^2, |v|^2, max_i |f_i|^2, max_i |x_i - x_ref_i|^2 in one pass (no BLAS threads)."""
-    fv = ff = vv = fmax2 = dmax2 = 0.0
+def _fire_sums(f, v):  # pragma: no cover - compiled
+    """f.v, |f|^2, |v|^2, max_i |f_i|^2 in one pass (no BLAS threads)."""
+    fv = ff = vv = fmax2 = 0.0
     for i in range(f.shape[0]):
         fi2 = 0.0
-        di2 = 0.0
         for k in range(3):
             fv += f[i, k] * v[i, k]
             fi2 += f[i, k] * f[i, k]
             vv += v[i, k] * v[i, k]
-            d = x[i, k] - x_ref[i, k]
-            di2 += d * d
         ff += fi2
         fmax2 = max(fmax2, fi2)
-        dmax2 = max(dmax2, di2)
-    return fv, ff, vv, fmax2, dmax2
+    return fv, ff, vv, fmax2
 
 
 def _forces(team, x, r, plist, frame, near, f, wall=None):
@@ -559,6 +599,7 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
     f = np.zeros_like(x)
     cell = 2 * r.max() + skin
     ids = np.arange(n)  # original index of the element in each slot (slots are kept sorted by cell)
+    arrays = _Arrays(x, r, v, f, ids)  # the rebuilds' arrays, reused
     x_ref, plist, dmax2 = None, None, 0.0
     # each element's signed distance at its last exact query and how far it has moved since, so that elements
     # provably deep inside are not asked again (the same elements come out near the wall as with exact distances)
@@ -571,11 +612,12 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
             if x_ref is None or dmax2 > (0.5 * skin) ** 2:
                 # Verlet list from a cell grid; elements re-ordered by cell so that neighbours sit close in memory
                 if d_known is not None:
-                    moved += np.linalg.norm(x - x_ref, axis=1)  # how far each element went since the last rebuild
+                    _add_moved(moved, x, x_ref)  # how far each element went since the last rebuild
                 order, cid, nc, start = _cell_order(x, cell)
-                x, r, v, f, ids = _reorder(order, x, r, v, f, ids)
-                plist = _PairList(*_cell_pairs(team, x, r, skin, cid, nc, start), team)
-                x_ref = x.copy()
+                x, r, v, f, ids = arrays.reorder(order, x, r, v, f, ids)
+                plist = _PairList(*arrays.pairs(team, x, r, skin, cid, nc, start), team)
+                x_ref = arrays.x_ref
+                x_ref[:] = x
                 # sdf is 1-Lipschitz and no element moves more than skin/2 before the next rebuild, so only
                 # these can reach the wall until then
                 if d_known is None:
@@ -589,7 +631,7 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
                 wall = wall_list(x[near], skin, d[near]) if len(near) else None
             wall_energy = _forces(team, x, r, plist, frame, near, f, wall)
             energy = None
-            power, ff, vv, fmax2, dmax2 = _fire_sums(f, v, x, x_ref)
+            power, ff, vv, fmax2 = _fire_sums(f, v)
             fmax = float(np.sqrt(fmax2))
             if fmax < ftol:
                 break
@@ -612,7 +654,8 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
             else:  # uphill: stop, and take a shorter step
                 keep, mix = 0.0, 0.0
                 dt, alpha, n_pos = dt * 0.5, alpha0, 0
-            _fire_step(x, v, f, keep, mix, dt, 0, n)  # memory-bound: threads would not pay
+            # how far the elements went since the rebuild, before this step: the next iteration's rebuild test
+            dmax2 = _fire_step(x, v, f, x_ref, keep, mix, dt)  # memory-bound: threads would not pay
     finally:
         team.close()
         if bar is not None:
