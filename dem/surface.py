@@ -22,12 +22,9 @@ A curved CAD face is represented by its triangles: the triangulation size sets t
 
 from __future__ import annotations
 
-from itertools import chain
-
 import igl
 import numba
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .containers import snap
 
@@ -49,20 +46,72 @@ def _edges(t: np.ndarray):
     return inv.reshape(3, -1).T, counts
 
 
-def triangles_near(tree, centroid, reach, points, radius) -> tuple[np.ndarray, np.ndarray]:
-    """CSR lists ``(ptr, cand)`` of the triangles whose bounding sphere (``centroid``, ``reach``; ``tree`` a
-    k-d tree of the centroids) meets each ball (``points`` (k, 3), ``radius`` (k,)), each list sorted (the
-    same on any number of the k-d tree's workers: numba's thread count, 1 in the runner's workers)."""
-    workers = max(1, int(numba.get_num_threads())) if len(points) >= 20_000 else 1
-    lists = tree.query_ball_point(points, radius + float(reach.max()), workers=workers, return_sorted=True)
-    counts = np.fromiter(map(len, lists), dtype=np.int64, count=len(lists))
-    owner = np.repeat(np.arange(len(points)), counts)
-    cand = np.fromiter(chain.from_iterable(lists), dtype=np.int64, count=int(counts.sum()))  # no Python loop
-    keep = np.linalg.norm(centroid[cand] - points[owner], axis=1) <= radius[owner] + reach[cand]
-    cand, owner = cand[keep], owner[keep]
+class SphereGrid:
+    """Bounding spheres (``centre`` (m, 3), ``reach`` (m,)) binned by centre on a grid of cells
+    ``2 max(reach)`` wide, for :func:`triangles_near`."""
+
+    def __init__(self, centre, reach):
+        self.centre = np.ascontiguousarray(centre, dtype=float)
+        self.reach = np.ascontiguousarray(reach, dtype=float)
+        self.reach_max = float(self.reach.max()) if len(self.reach) else 0.0
+        self.h = 2.0 * self.reach_max if self.reach_max > 0 else 1.0
+        self.lo = self.centre.min(axis=0) if len(self.centre) else np.zeros(3)
+        cell = np.floor((self.centre - self.lo) / self.h).astype(np.int64)
+        self.dims = cell.max(axis=0) + 1 if len(cell) else np.ones(3, dtype=np.int64)
+        keys = cell[:, 0] + self.dims[0] * (cell[:, 1] + self.dims[1] * cell[:, 2])
+        self.order = np.argsort(keys, kind="stable")
+        self.keys = np.ascontiguousarray(keys[self.order])
+
+
+def triangles_near(grid: SphereGrid, points, radius) -> tuple[np.ndarray, np.ndarray]:
+    """CSR lists ``(ptr, cand)`` of the triangles whose bounding sphere (``grid``) meets each ball (``points``
+    (k, 3), ``radius`` (k,)): ``cand[ptr[i]:ptr[i + 1]]``, each list sorted.
+
+    Compiled: the grid's cells within ``radius + max(reach)`` of each point, then the exact test
+    ``|centre - point| <= radius + reach``.  It replaced a k-d tree's ball query with the same test after it
+    (the same lists), 8-20x slower for the packing's wall lists (Python lists per point)."""
+    points = np.ascontiguousarray(points, dtype=float)
+    radius = np.ascontiguousarray(np.broadcast_to(np.asarray(radius, dtype=float), (len(points),)))
+    g = grid
+    args = (points, radius, g.centre, g.reach, g.reach_max, g.lo, g.h, g.dims, g.order, g.keys)
     ptr = np.zeros(len(points) + 1, dtype=np.int64)
-    ptr[1:] = np.cumsum(np.bincount(owner, minlength=len(points)))
-    return ptr, np.ascontiguousarray(cand)
+    _spheres_meeting(*args, ptr, np.empty(0, dtype=np.int64), True)
+    np.cumsum(ptr, out=ptr)
+    cand = np.empty(int(ptr[-1]), dtype=np.int64)
+    _spheres_meeting(*args, ptr, cand, False)
+    return ptr, cand
+
+
+@numba.njit(cache=True)
+def _spheres_meeting(points, radius, centre, reach, reach_max, lo, h, dims, order, keys, ptr, cand,
+                     count):  # pragma: no cover - compiled
+    """``count``: the number of spheres meeting each ball into ``ptr[1:]``; else those spheres, sorted, into
+    ``cand[ptr[i]:ptr[i + 1]]``."""
+    c0 = np.empty(3, dtype=np.int64)
+    c1 = np.empty(3, dtype=np.int64)
+    for i in range(points.shape[0]):
+        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
+        big = (radius[i] + reach_max) * (1.0 + 1e-9)  # the cells' bounds, a little wide against round-off
+        for k in range(3):
+            c0[k] = max(int(np.floor((points[i, k] - big - lo[k]) / h)), 0)
+            c1[k] = min(int(np.floor((points[i, k] + big - lo[k]) / h)), dims[k] - 1)
+        at = 0 if count else ptr[i]
+        for jz in range(c0[2], c1[2] + 1):
+            for jy in range(c0[1], c1[1] + 1):
+                row = dims[0] * (jy + dims[1] * jz)  # cells c0[0]..c1[0] of this row: one run of keys
+                a = np.searchsorted(keys, row + c0[0])
+                b = np.searchsorted(keys, row + c1[0], side="right")
+                for s in range(a, b):
+                    t = order[s]
+                    d0, d1, d2 = centre[t, 0] - px, centre[t, 1] - py, centre[t, 2] - pz
+                    if np.sqrt((d0 * d0 + d1 * d1) + d2 * d2) <= radius[i] + reach[t]:
+                        if not count:
+                            cand[at] = t
+                        at += 1
+        if count:
+            ptr[i + 1] = at
+        else:
+            cand[ptr[i]:at].sort()
 
 
 def orient_outward(vertices, triangles) -> np.ndarray:
@@ -134,7 +183,7 @@ class TriangleMesh:
         self._pseudo_normals(a, b, c)
         self._centroid = (a + b + c) / 3.0
         self._reach = np.max(np.linalg.norm(np.stack([a, b, c]) - self._centroid, axis=2), axis=0)
-        self._tree = self._aabb = None
+        self._grid = self._aabb = None
         self._check_winding()
         self.cad_volume_m3 = cad_volume_m3
         self.cad_face_areas_m2 = dict(cad_face_areas_m2 or {})
@@ -283,10 +332,10 @@ class TriangleMesh:
         exact up to ``skin`` (a Verlet rebuild is detected a step late) (``sdf``: their signed distances, if
         already known)."""
         x0 = _as_points(x0)
-        if self._tree is None:
-            self._tree = cKDTree(self._centroid)
+        if self._grid is None:
+            self._grid = SphereGrid(self._centroid, self._reach)
         bound = np.abs(self.sdf(x0) if sdf is None else np.asarray(sdf)) + 2 * skin  # nearer triangles: candidates
-        start, cand = triangles_near(self._tree, self._centroid, self._reach, x0, bound)
+        start, cand = triangles_near(self._grid, x0, bound)
         return LocalSurface(self, start, cand)
 
 

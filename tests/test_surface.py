@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import dem
-from dem.surface import LocalSurface, TriangleMesh, orient_outward
+from dem.surface import LocalSurface, SphereGrid, TriangleMesh, orient_outward, triangles_near
 from fem_reference import fit_order
 from geometry import Solid, bus_bar, ring
 
@@ -36,6 +36,22 @@ def test_distances_are_exact(cube_mesh):
     w = np.asarray(igl.winding_number(dented.v, dented.t, x)).ravel()
     far = np.abs(s) > 1e-9 * MM
     np.testing.assert_array_equal((s < 0)[far], (w > 0.5)[far])
+
+
+@pytest.mark.parametrize("spread", [0.0, 1.0, 30.0])
+def test_the_spheres_near_a_ball_are_every_one_that_meets_it(spread):
+    """triangles_near's grid against the test over every sphere: the same lists, sorted; radii from none to
+    30x the spheres' own, points inside, outside and far from them, spheres of equal and of spread sizes."""
+    rng = np.random.default_rng(int(spread))
+    centre = rng.uniform(-1, 1, (3000, 3)) * [4, 1, 2]
+    reach = 0.05 * (1 + spread * rng.random(3000)) if spread else np.full(3000, 0.05)
+    points = np.concatenate([rng.uniform(-6, 6, (800, 3)), centre[:200], [[50.0, 0, 0]]])
+    radius = np.concatenate([rng.uniform(0, 1.5, 800), np.zeros(100), np.full(101, 0.3)])
+    ptr, cand = triangles_near(SphereGrid(centre, reach), points, radius)
+    assert ptr[0] == 0 and len(cand) == ptr[-1] > 1000
+    for i in range(len(points)):
+        every = np.nonzero(np.linalg.norm(centre - points[i], axis=1) <= radius[i] + reach)[0]
+        np.testing.assert_array_equal(cand[ptr[i]:ptr[i + 1]], every)
 
 
 def test_wall_list_packing_is_the_plain_packing(cube_mesh):

@@ -30,9 +30,8 @@ from __future__ import annotations
 
 import numba
 import numpy as np
-from scipy.spatial import cKDTree
 
-from ..surface import triangles_near
+from ..surface import SphereGrid, triangles_near
 from .clipping import _clip_halfspace
 from .faces import _load_halfspaces
 
@@ -48,11 +47,11 @@ class MeshSolid:
         c = self.V[self.T].mean(axis=1)
         self.reach = np.max(np.linalg.norm(self.V[self.T] - c[:, None, :], axis=2), axis=1)
         self.centroid = c
-        self.tree = cKDTree(c)
+        self.grid = SphereGrid(c, self.reach)
 
     def _candidates(self, points, radius) -> tuple[np.ndarray, np.ndarray]:
         """CSR lists ``(ptr, cand)`` of the triangles whose bounding sphere meets the ball (point, radius)."""
-        return triangles_near(self.tree, self.centroid, self.reach, points, radius)
+        return triangles_near(self.grid, points, radius)
 
     def facet_areas(self, fidx, pairs, start, ring, pv, y, cen, rad) -> np.ndarray:
         """Area of each listed facet inside the solid [scale^2]."""
