@@ -31,8 +31,8 @@ a contiguous share of the elements in the sequential pass's order (:func:`_pair_
 calling thread asks the walls, the cut between the shares following the load (:class:`_Team`); the
 primitives' distances are compiled (:mod:`dem.containers`); a rebuild writes into arrays allocated once
 (:class:`_Arrays`); the FIRE step reads the displacement since the rebuild in its own pass, so that the sums
-need not read the positions.  A 200 000-element rod packs in 32 s, 63 s two stops before, and a million in
-214 s (the same packings; ``make bench``).
+need not read the positions.  In ``make bench`` a 200 000-element rod packs in 34 s (63 s two stops before)
+and a million in 154 s (439 s), the same packings.
 
 The target density (0.63 by eq. 1, 0.64 with the 25 % dispersion's <r^3>) sits at jamming, so the final state
 keeps small residual overlaps: they are returned in the statistics, never hidden.
