@@ -66,6 +66,8 @@ def measure(n: int, folder: Path) -> list[dict]:
     rows = []
     ends = {"top": ("top", 1.0), "bottom": ("bottom", 0.0)}
     for label, c in (("Cylinder", cyl), ("STEP, triangulated", mesh)):
+        # compiled (or loaded from numba's cache) before the clock starts: a packing and a tessellation of 300
+        dem.build(dem.pack(c, n=300, seed=2).with_contacts(), "dem-laguerre", c)
         d, t_pack = _timed(lambda c=c: dem.pack(c, n=n, seed=1))
         d = d.with_contacts()
         g, t_tess = _timed(lambda d=d, c=c: dem.build(d, "dem-laguerre", c))

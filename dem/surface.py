@@ -336,7 +336,10 @@ class TriangleMesh:
             self._grid = SphereGrid(self._centroid, self._reach)
         bound = np.abs(self.sdf(x0) if sdf is None else np.asarray(sdf)) + 2 * skin  # nearer triangles: candidates
         start, cand = triangles_near(self._grid, x0, bound)
-        return LocalSurface(self, start, cand)
+        # of those, the triangles within the bound themselves (a bounding sphere reaches past its triangle);
+        # a margin of 1e-9 of the bound against round-off
+        return LocalSurface(self, *_within(np.ascontiguousarray(x0), bound * (1 + 1e-9), start, cand, self.v,
+                                           self.t))
 
 
 class LocalSurface:
@@ -364,6 +367,63 @@ class LocalSurface:
         return s, g
 
 
+@numba.njit(cache=True, inline="always")
+def _closest_on(px, py, pz, tri, v, t):  # pragma: no cover - compiled
+    """The closest point of triangle ``tri`` to ``p`` (Ericson, Real-Time Collision Detection, 5.1.5):
+    ``(distance, feature (0 face, 1-3 vertex a/b/c, 4-6 edge ab/bc/ca), qx, qy, qz)``."""
+    ia, ib, ic = t[tri, 0], t[tri, 1], t[tri, 2]
+    ax, ay, az = v[ia, 0], v[ia, 1], v[ia, 2]
+    abx, aby, abz = v[ib, 0] - ax, v[ib, 1] - ay, v[ib, 2] - az
+    acx, acy, acz = v[ic, 0] - ax, v[ic, 1] - ay, v[ic, 2] - az
+    apx, apy, apz = px - ax, py - ay, pz - az
+    d1 = abx * apx + aby * apy + abz * apz
+    d2 = acx * apx + acy * apy + acz * apz
+    bpx, bpy, bpz = apx - abx, apy - aby, apz - abz
+    d3 = abx * bpx + aby * bpy + abz * bpz
+    d4 = acx * bpx + acy * bpy + acz * bpz
+    cpx, cpy, cpz = apx - acx, apy - acy, apz - acz
+    d5 = abx * cpx + aby * cpy + abz * cpz
+    d6 = acx * cpx + acy * cpy + acz * cpz
+    vc = d1 * d4 - d3 * d2
+    vb = d5 * d2 - d1 * d6
+    va = d3 * d6 - d5 * d4
+    if d1 <= 0 and d2 <= 0:
+        u, w, feat = 0.0, 0.0, 1
+    elif d3 >= 0 and d4 <= d3:
+        u, w, feat = 1.0, 0.0, 2
+    elif d6 >= 0 and d5 <= d6:
+        u, w, feat = 0.0, 1.0, 3
+    elif vc <= 0 and d1 >= 0 and d3 <= 0:
+        u, w, feat = d1 / (d1 - d3), 0.0, 4
+    elif vb <= 0 and d2 >= 0 and d6 <= 0:
+        u, w, feat = 0.0, d2 / (d2 - d6), 6
+    elif va <= 0 and (d4 - d3) >= 0 and (d5 - d6) >= 0:
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        u, feat = 1.0 - w, 5
+    else:
+        den = 1.0 / (va + vb + vc)
+        u, w, feat = vb * den, vc * den, 0
+    qx, qy, qz = ax + abx * u + acx * w, ay + aby * u + acy * w, az + abz * u + acz * w
+    dd = np.sqrt((px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2)
+    return dd, feat, qx, qy, qz
+
+
+@numba.njit(cache=True, nogil=True)
+def _within(x, bound, start, cand, v, t):  # pragma: no cover - compiled
+    """The candidate lists ``(start, cand)`` (point ``i``'s ``cand[start[i]:start[i + 1]]``) cut to the
+    triangles that lie within ``bound[i]`` of point ``i``, in their order."""
+    out_start = np.zeros(x.shape[0] + 1, dtype=np.int64)
+    out = np.empty_like(cand)
+    m = 0
+    for i in range(x.shape[0]):
+        for jj in range(start[i], start[i + 1]):
+            if _closest_on(x[i, 0], x[i, 1], x[i, 2], cand[jj], v, t)[0] <= bound[i]:
+                out[m] = cand[jj]
+                m += 1
+        out_start[i + 1] = m
+    return out_start, out[:m].copy()
+
+
 @numba.njit(cache=True, nogil=True)
 def _local_sdf(x, start, cand, v, t, fn, en, edge_of, vn, lo, hi, s_out, g_out):  # pragma: no cover - compiled
     """For each point ``lo <= i < hi``: the closest point over its candidate triangles (Ericson, Real-Time
@@ -377,40 +437,7 @@ def _local_sdf(x, start, cand, v, t, fn, en, edge_of, vn, lo, hi, s_out, g_out):
         qbx = qby = qbz = 0.0
         for jj in range(start[i], start[i + 1]):
             tri = cand[jj]
-            ia, ib, ic = t[tri, 0], t[tri, 1], t[tri, 2]
-            ax, ay, az = v[ia, 0], v[ia, 1], v[ia, 2]
-            abx, aby, abz = v[ib, 0] - ax, v[ib, 1] - ay, v[ib, 2] - az
-            acx, acy, acz = v[ic, 0] - ax, v[ic, 1] - ay, v[ic, 2] - az
-            apx, apy, apz = px - ax, py - ay, pz - az
-            d1 = abx * apx + aby * apy + abz * apz
-            d2 = acx * apx + acy * apy + acz * apz
-            bpx, bpy, bpz = apx - abx, apy - aby, apz - abz
-            d3 = abx * bpx + aby * bpy + abz * bpz
-            d4 = acx * bpx + acy * bpy + acz * bpz
-            cpx, cpy, cpz = apx - acx, apy - acy, apz - acz
-            d5 = abx * cpx + aby * cpy + abz * cpz
-            d6 = acx * cpx + acy * cpy + acz * cpz
-            vc = d1 * d4 - d3 * d2
-            vb = d5 * d2 - d1 * d6
-            va = d3 * d6 - d5 * d4
-            if d1 <= 0 and d2 <= 0:
-                u, w, feat = 0.0, 0.0, 1
-            elif d3 >= 0 and d4 <= d3:
-                u, w, feat = 1.0, 0.0, 2
-            elif d6 >= 0 and d5 <= d6:
-                u, w, feat = 0.0, 1.0, 3
-            elif vc <= 0 and d1 >= 0 and d3 <= 0:
-                u, w, feat = d1 / (d1 - d3), 0.0, 4
-            elif vb <= 0 and d2 >= 0 and d6 <= 0:
-                u, w, feat = 0.0, d2 / (d2 - d6), 6
-            elif va <= 0 and (d4 - d3) >= 0 and (d5 - d6) >= 0:
-                w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-                u, feat = 1.0 - w, 5
-            else:
-                den = 1.0 / (va + vb + vc)
-                u, w, feat = vb * den, vc * den, 0
-            qx, qy, qz = ax + abx * u + acx * w, ay + aby * u + acy * w, az + abz * u + acz * w
-            dd = np.sqrt((px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2)
+            dd, feat, qx, qy, qz = _closest_on(px, py, pz, tri, v, t)
             if dd < best:
                 best, tri_b, feat_b = dd, tri, feat
                 qbx, qby, qbz = qx, qy, qz

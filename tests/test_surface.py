@@ -54,6 +54,28 @@ def test_the_spheres_near_a_ball_are_every_one_that_meets_it(spread):
         np.testing.assert_array_equal(cand[ptr[i]:ptr[i + 1]], every)
 
 
+@pytest.mark.parametrize("name", ["dented box", "ring"])
+def test_a_wall_list_answers_as_every_triangle_within_its_reach(cube_mesh, name):
+    """A wall list made at ``x0`` gives, at any point within ``skin`` of ``x0``, the distance and gradient of
+    the search over every triangle, to the last bit (the closest triangle, and the first of equally close
+    ones, is always among its candidates), on a non-convex box and a curved CAD part."""
+    mesh = cube_mesh(LO, HI, dent=0.4 * MM) if name == "dented box" else ring().container(0.2 * MM)
+    rng = np.random.default_rng(5)
+    lo, hi = mesh.bounds
+    x0 = lo + (hi - lo) * rng.uniform(-0.1, 1.1, (3000, 3))
+    skin = 0.05 * float(np.min(hi - lo))
+    wall = mesh.near(x0, skin)
+    if len(mesh.t) > 1000:  # a few candidates each, not every triangle
+        assert len(wall.cand) < 0.05 * len(x0) * len(mesh.t)
+    step = rng.normal(size=x0.shape)
+    for reach in (0.0, 0.5, 1.0):  # up to skin from x0
+        x = x0 + reach * skin * step / np.linalg.norm(step, axis=1, keepdims=True)
+        s, g = wall(x)
+        sb, gb = brute(mesh, x)
+        np.testing.assert_array_equal(s, sb)
+        np.testing.assert_array_equal(g, gb)
+
+
 def test_wall_list_packing_is_the_plain_packing(cube_mesh):
     """The packing's wall list gives the same packing as asking the surface's exact distance every iteration
     (the elements' positions to round-off), on a non-convex solid."""
