@@ -448,9 +448,10 @@ class _Arrays:
 
     A rebuild used to allocate ~90 bytes per element afresh (the Verlet rows alone 96 MB at a million
     elements); arrays that large are fresh pages from the system, and their first touch cost more than the
-    scan that fills them: at a million elements the scan took 150 ms on reused memory and 150-800 ms on
-    fresh (``make bench``'s packing rows).  Two sets of the per-element arrays take turns: the reorder reads
-    one and writes the other.
+    scan that fills them: at a million elements a scan took 145-165 ms on reused memory and 150-800 ms
+    inside the packing (on this machine a fresh page costs about 4 ms a MB at its first touch, reused memory
+    0.16 ms a MB).  Two sets of the per-element arrays take turns: the reorder reads one and writes the
+    other.
     """
 
     def __init__(self, x, r, v, f, ids):

@@ -68,8 +68,8 @@ def triangles_near(grid: SphereGrid, points, radius) -> tuple[np.ndarray, np.nda
     (k, 3), ``radius`` (k,)): ``cand[ptr[i]:ptr[i + 1]]``, each list sorted.
 
     Compiled: the grid's cells within ``radius + max(reach)`` of each point, then the exact test
-    ``|centre - point| <= radius + reach``.  It replaced a k-d tree's ball query with the same test after it
-    (the same lists), 8-20x slower for the packing's wall lists (Python lists per point)."""
+    ``|centre - point| <= radius + reach``.  It replaced a k-d tree's ball query (a Python list per point)
+    with the same test after it: the same lists, 0.55 -> 0.25 s of a 20 000-element STEP rod's packing."""
     points = np.ascontiguousarray(points, dtype=float)
     radius = np.ascontiguousarray(np.broadcast_to(np.asarray(radius, dtype=float), (len(points),)))
     g = grid
