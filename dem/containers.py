@@ -51,7 +51,7 @@ def snap(v, grid: float = 0.0):
 # kept (a 3-vector's norm sums as numpy's ``norm(axis=1)`` does, (a0 + a1) + a2; the cylinder's axial
 # coordinate is numpy's own product ``d @ axis``).  The packing asks them at every iteration for the elements
 # near a wall; its quench is chaotic, so a last-bit change would change the packing.
-# ``tests/test_containers.py::test_the_compiled_distances_are_numpys`` holds them to the numpy expressions.
+# ``tests/test_containers.py`` holds them to the numpy expressions.
 
 @numba.njit(cache=True, nogil=True)
 def _box_sdf(x, c, h):  # pragma: no cover - compiled
@@ -68,10 +68,8 @@ def _box_sdf(x, c, h):  # pragma: no cover - compiled
 @numba.njit(cache=True, nogil=True)
 def _box_gradient(x, c, h):  # pragma: no cover - compiled
     g = np.zeros_like(x)
+    q, side, o = np.empty(3), np.empty(3), np.empty(3)
     for i in range(x.shape[0]):
-        q = np.empty(3)
-        side = np.empty(3)
-        o = np.empty(3)
         for k in range(3):
             side[k] = 1.0 if x[i, k] >= c[k] else -1.0
             q[k] = abs(x[i, k] - c[k]) - h[k]
@@ -89,15 +87,20 @@ def _box_gradient(x, c, h):  # pragma: no cover - compiled
     return g
 
 
+@numba.njit(cache=True, inline="always")
+def _radial(d, z, axis, i):  # pragma: no cover - compiled
+    """Point ``i``'s radial part ``d_i - z_i axis`` and its length."""
+    t0, t1, t2 = d[i, 0] - z[i] * axis[0], d[i, 1] - z[i] * axis[1], d[i, 2] - z[i] * axis[2]
+    return t0, t1, t2, np.sqrt((t0 * t0 + t1 * t1) + t2 * t2)
+
+
 @numba.njit(cache=True, nogil=True)
 def _cylinder_local(d, z, axis):  # pragma: no cover - compiled
     """(k, 3) the radial parts ``d - z axis`` and (k,) their lengths."""
     radial = np.empty_like(d)
     rho = np.empty(d.shape[0])
     for i in range(d.shape[0]):
-        t0, t1, t2 = d[i, 0] - z[i] * axis[0], d[i, 1] - z[i] * axis[1], d[i, 2] - z[i] * axis[2]
-        radial[i, 0], radial[i, 1], radial[i, 2] = t0, t1, t2
-        rho[i] = np.sqrt((t0 * t0 + t1 * t1) + t2 * t2)
+        radial[i, 0], radial[i, 1], radial[i, 2], rho[i] = _radial(d, z, axis, i)
     return radial, rho
 
 
@@ -105,10 +108,8 @@ def _cylinder_local(d, z, axis):  # pragma: no cover - compiled
 def _cylinder_sdf(d, z, axis, radius, half):  # pragma: no cover - compiled
     out = np.empty(d.shape[0])
     for i in range(d.shape[0]):
-        zi = z[i]
-        t0, t1, t2 = d[i, 0] - zi * axis[0], d[i, 1] - zi * axis[1], d[i, 2] - zi * axis[2]
-        q0 = np.sqrt((t0 * t0 + t1 * t1) + t2 * t2) - radius
-        q1 = abs(zi - half) - half
+        q0 = _radial(d, z, axis, i)[3] - radius
+        q1 = abs(z[i] - half) - half
         m0, m1 = max(q0, 0.0), max(q1, 0.0)
         mx = q0 if q0 >= q1 else q1
         out[i] = np.sqrt(m0 * m0 + m1 * m1) + min(mx, 0.0)

@@ -344,7 +344,7 @@ class TriangleMesh:
 
 class LocalSurface:
     """The triangles near each of k points, from :meth:`TriangleMesh.near`; ``(sdf, gradient)`` of the points'
-    new positions, exact while each is within ``skin / 2`` of where the list was made."""
+    new positions, exact while each is within ``skin`` of where the list was made."""
 
     #: its queries can be shared out between threads (``team=``): :func:`dem.packing.pack` does so
     shares_points = True
