@@ -330,3 +330,28 @@ def test_cells_of_a_lattice(cube_mesh):
     np.testing.assert_allclose(c.volume_m3, a**3, rtol=1e-12)
     np.testing.assert_allclose(c.area_m2, a**2, rtol=1e-12)
     assert len(c.pairs) == 3 * 7 * 64
+
+
+def test_the_cells_are_the_same_on_any_number_of_threads():
+    """The cells are built in parts, one per thread, and merged by cell: one part or three give the same
+    facets, rings and vertices to the last bit, the facets by cell and, within a cell, by neighbour."""
+    from dem.laguerre.cells import hull_planes, power_cells
+
+    rng = np.random.default_rng(3)
+    box = Box((0, 0, 0), (1e-3, 1e-3, 1e-3))
+    x = rng.uniform(0.0, 1e-3, (6500, 3))
+    r = rng.uniform(0.02e-3, 0.04e-3, len(x))
+    rbar, centre = r.mean(), x.mean(axis=0)
+    hull = hull_planes(box, centre, rbar)
+    one, three = (power_cells((x - centre) / rbar, (r / rbar) ** 2, hull, n_threads=k) for k in (1, 3))
+    for a, b in zip(one, three, strict=True):
+        assert a.dtype == b.dtype and a.shape == b.shape
+        np.testing.assert_array_equal(a, b)
+    pairs, start, ring, pv = one[:4]
+    real = pairs[:, 1] < len(x)
+    key = np.where(real, pairs[:, 1], len(x) + pairs[:, 1])  # a cell's faces toward points, then hull faces
+    assert np.all(np.diff(pairs[:, 0]) >= 0) and np.all(pairs[real, 0] < pairs[real, 1])
+    same = np.diff(pairs[:, 0]) == 0
+    assert np.all(np.diff(key)[same & real[1:] & real[:-1]] > 0)
+    assert start[0] == 0 and start[-1] == len(ring) and np.all(np.diff(start) >= 3)
+    assert ring.min() >= 0 and ring.max() < len(pv)

@@ -384,6 +384,32 @@ def _cells(c0, c1, todo, w, wmax, glo, h, dims, gstart, gorder, gpts, gw, hull, 
     return pairs[:nfacet], start[:nfacet + 1], ring[:nring], pv[:npv], empty, counts, 0
 
 
+@numba.njit(cache=True, nogil=True)
+def _facet_counts(pairs, start, n_cell, n_vert):  # pragma: no cover - compiled
+    """Add each cell's facets and ring entries in one part of the cells to ``n_cell`` and ``n_vert``."""
+    for f in range(len(pairs)):
+        n_cell[pairs[f, 0]] += 1
+        n_vert[pairs[f, 0]] += start[f + 1] - start[f]
+
+
+@numba.njit(cache=True, nogil=True)
+def _place(pairs, start, ring, pv_offset, first, at, out_pairs, out_start, out_ring):  # pragma: no cover
+    """Copy one part's facets to their rows, cell ``i``'s from ``first[i]`` (its ring from ``at[i]``), in the
+    order the part gave them, and its ring's vertices shifted by ``pv_offset`` (the part's place in ``pv``)."""
+    for f in range(len(pairs)):
+        i = pairs[f, 0]
+        d = first[i]
+        first[i] = d + 1
+        out_pairs[d, 0] = i
+        out_pairs[d, 1] = pairs[f, 1]
+        r = at[i]
+        out_start[d] = r
+        for s in range(start[f], start[f + 1]):
+            out_ring[r] = ring[s] + pv_offset
+            r += 1
+        at[i] = r
+
+
 def _planes(container, rbar):
     """(k, 4) planes ``u . z <= h`` [m] whose intersection holds the solid, close to its convex hull."""
     from ..containers import Cylinder, Difference
@@ -492,25 +518,33 @@ def power_cells(y, w, hull, depth=None, n_real=None, n_threads=None):
             raise ValueError("dem-laguerre: two elements have the same centre; their power cells are not defined")
         if p[6] == 4:
             raise RuntimeError("dem-laguerre: the solid's hull planes do not close a cell")
-    offs_r = np.cumsum([0] + [len(p[3]) for p in parts])
-    offs_s = np.cumsum([0] + [p[1][-1] for p in parts])
-    pairs = np.concatenate([p[0] for p in parts])
-    ring = np.concatenate([p[2] + o for p, o in zip(parts, offs_r[:-1], strict=True)])
-    start = np.concatenate([[0]] + [p[1][1:] + o for p, o in zip(parts, offs_s[:-1], strict=True)]).astype(np.int64)
+    # the facets by (i, j): each cell gave its own by j, in one part, so a counting sort by i keeps them so
+    offs = np.cumsum([0] + [len(p[3]) for p in parts])
+    n_cell = np.zeros(n, dtype=np.int64)
+    n_vert = np.zeros(n, dtype=np.int64)
+    for p in parts:
+        _facet_counts(p[0], p[1], n_cell, n_vert)
+    first = np.zeros(n, dtype=np.int64)
+    np.cumsum(n_cell[:-1], out=first[1:])
+    at = np.zeros(n, dtype=np.int64)
+    np.cumsum(n_vert[:-1], out=at[1:])
+    m, n_ring = int(n_cell.sum()), int(n_vert.sum())
+    pairs = np.empty((m, 2), dtype=np.int64)
+    start = np.empty(m + 1, dtype=np.int64)
+    start[m] = n_ring
+    ring = np.empty(n_ring, dtype=np.int64)
+    if k == 1:
+        _place(*parts[0][:3], 0, first, at, pairs, start, ring)
+    else:  # the parts hold disjoint cells: each fills its own rows
+        with ThreadPoolExecutor(k) as ex:
+            list(ex.map(lambda q: _place(*parts[q][:3], offs[q], first, at, pairs, start, ring), range(k)))
     pv = np.concatenate([p[3] for p in parts])
     empty = np.zeros(n, dtype=bool)
     empty[gorder[todo]] = np.concatenate([p[4] for p in parts])
-    # the facets by (i, j): each cell gave its own by j, so a stable sort by i
-    perm = np.argsort(pairs[:, 0], kind="stable")
-    length = np.diff(start)[perm]
-    new_start = np.zeros(len(perm) + 1, dtype=np.int64)
-    np.cumsum(length, out=new_start[1:])
-    ring = ring[np.repeat(start[perm] - new_start[:-1], length) + np.arange(new_start[-1])]
-    pairs = pairs[perm]
     # a face on hull plane p: the facet toward x_i's mirror image in it (same weight), a point of its own
     on = np.nonzero(pairs[:, 1] < 0)[0]
     cell, plane = pairs[on, 0], HULL - pairs[on, 1]
     u, h = hull[plane, :3], hull[plane, 3]
     mirror = y[cell] + 2.0 * (h - np.einsum("ij,ij->i", u, y[cell]))[:, None] * u
     pairs[on, 1] = len(y) + np.arange(len(on))
-    return pairs, new_start, ring, pv, empty, mirror, sum(p[5] for p in parts)
+    return pairs, start, ring, pv, empty, mirror, sum(p[5] for p in parts)
