@@ -569,6 +569,10 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
         last 50 iterations (a jammed packing keeps a finite energy; it has then settled).
     max_iter : iteration cap of the minimisation; reaching it is reported (``stats.converged``), not fatal.
     skin : Verlet-list skin, in units of rbar.
+
+    The elements are numbered in grid order (cells of :data:`NUMBERING_CELL` rbar), not in their random order
+    of insertion: a contact's two elements then lie close in memory, which makes the network's assembly,
+    factorisation and solve faster on large domains (``reports/bench/bench.md``).
     """
     from .domain import Domain
 
@@ -672,11 +676,18 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
     x_out, r_out = np.empty_like(x), np.empty_like(r)
     x_out[ids], r_out[ids] = x, r
     x, r = _project_inside(_Rescaled(container, rbar), x_out, r_out)  # inside the solid as given
+    # numbered in grid order, so that neighbours sit close in memory for every later sparse product,
+    # assembly and factorisation (the order of insertion is random)
+    order = _cell_order(x, NUMBERING_CELL)[0]
+    x, r = x[order], r[order]
     stats = PackingStats(n, rbar, it, converged, fmax, float(energy / max(n, 1)), time.perf_counter() - t0)
     return Domain(x=x * rbar, r=r * rbar, meta={"packing": stats.as_dict(), "seed": int(seed),
                                                   "dispersion": float(dispersion),
                                                   "container_volume_m3": float(container.volume)})
 
+
+#: [rbar]: the returned elements are numbered cell by cell on a grid of this spacing (x fastest, z slowest)
+NUMBERING_CELL = 4.0
 
 CANONICAL_GRID = 2.0**-20  # [rbar]: the container's lengths in units of rbar are rounded to multiples of it
 

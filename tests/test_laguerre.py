@@ -312,8 +312,14 @@ def test_cells_one_by_one_agree_with_the_regular_triangulation(laguerre_bar, lag
     _agree(d.x, d.r, cube_mesh(BOX.lo, BOX.hi, dent=0.3e-3))
     rng = np.random.default_rng(5)
     r = d.r * rng.uniform(0.5, 2.0, d.n)  # weights far from the packing's: many cells do not hold their centre
+    # and one cell hidden: the element nearest the middle shrunk, its neighbours grown until their radical
+    # planes pass beyond its centre on every side
+    i = int(np.argmin(np.linalg.norm(d.x - 0.5 * (BOX.lo + BOX.hi), axis=1)))
+    near = np.linalg.norm(d.x - d.x[i], axis=1) < 1.2 * (d.r + d.r[i])
+    r[near] = 2.5 * d.r[near]
+    r[i] = 0.25 * d.r[i]
     c = _agree(d.x, r, BOX)
-    assert c.empty.sum() > 0  # measured: 1 of 1000
+    assert c.empty[i]
 
 
 def test_cells_of_a_lattice(cube_mesh):
