@@ -361,3 +361,13 @@ def test_the_cells_are_the_same_on_any_number_of_threads():
     assert np.all(np.diff(key)[same & real[1:] & real[:-1]] > 0)
     assert start[0] == 0 and start[-1] == len(ring) and np.all(np.diff(start) >= 3)
     assert ring.min() >= 0 and ring.max() < len(pv)
+
+
+def test_the_cells_of_a_cluster_in_a_corner_of_the_solid(laguerre_rod):
+    """Ten spheres in a corner of the rod only: their cells reach across the whole solid, several times the
+    spheres' own extent, and are closed by the solid's hull all the same (the cells and Qhull's hull agree,
+    and the cells fill the rod)."""
+    d = laguerre_rod[0]
+    end = np.argsort(np.linalg.norm(d.x - [0.6e-3, 0.0, 0.4e-3], axis=1))[:10]
+    c = _agree(d.x[end], d.r[end], ROD)
+    assert c.volume_m3.sum() == pytest.approx(ROD.volume, rel=1e-12)

@@ -183,14 +183,16 @@ _LAST = 1 << 40
 
 
 @numba.njit(cache=True, nogil=True)
-def _cells(c0, c1, todo, w, wmax, glo, h, dims, gstart, gorder, gpts, gw, hull, depth):  # pragma: no cover
+def _cells(c0, c1, todo, w, wmax, glo, h, dims, gstart, gorder, gpts, gw, hull, depth, extent):  # pragma: no cover
     """The cells of points gorder[todo[c0:c1]]; returns (pairs, start, ring, pv, empty flags, counts, error
     code).
     The grid: bin b holds points gorder[gstart[b]:gstart[b + 1]], whose centres and weights are copied in that
     order into gpts, gw (the neighbours of a cell are then close in memory).
 
     hull (k, 4): planes ``u . z <= h`` that hold the solid (the cells are cut by them: nothing inside the
-    solid changes); depth (n,): a lower bound of each point's distance to them, in grid order."""
+    solid changes); depth (n,): a lower bound of each point's distance to them, in grid order; extent: the
+    diameter of a box that holds the points and the region the hull planes bound (a cell still open from a
+    cube of twice that side is never closed by them)."""
     nfacet = 0
     nring = 0
     npv = 0
@@ -327,7 +329,7 @@ def _cells(c0, c1, todo, w, wmax, glo, h, dims, gstart, gorder, gpts, gw, hull, 
                     restart = True
             if not restart:
                 break
-            if side > 2.0 * span:
+            if side > 2.0 * max(span, extent):
                 return pairs[:0], start[:1], ring[:0], pv[:0], empty, counts, 4  # the hull does not close
             side *= 2.0
             counts[4] += 1
@@ -480,14 +482,16 @@ def threads() -> int:
     return max(1, int(numba.get_num_threads()))
 
 
-def power_cells(y, w, hull, depth=None, n_real=None, n_threads=None):
+def power_cells(y, w, hull, depth=None, n_real=None, n_threads=None, extent=None):
     """Facets of the power cells of the first ``n_real`` (default: all) of the points ``y`` (N, 3) with
     weights ``w`` (N,) (units of rbar; the others are dummies that only bound the cells), cut by
     the ``hull`` planes (``depth``: each point's depth in the solid, a lower bound of its distance to them;
     default 0), as :func:`.triangulation._rings` gives them: ``pairs, start, ring, pv, empty``; a face on a
     hull plane is the facet toward a point of its own, the cell's mirror image in the plane (``mirror``
     (k, 3), point ``N + q``), so every cell is closed by its facets; and the kernel's
-    counts (candidates gathered, tested, cuts, balls widened, cells restarted)."""
+    counts (candidates gathered, tested, cuts, balls widened, cells restarted).  ``extent``: the diameter of a
+    box holding the points and the solid (default: the points' own box; a cluster of points in a corner of a
+    large solid needs the solid's)."""
     y = np.ascontiguousarray(y, dtype=float)
     w = np.ascontiguousarray(w, dtype=float)
     n = len(y) if n_real is None else n_real
@@ -504,7 +508,7 @@ def power_cells(y, w, hull, depth=None, n_real=None, n_threads=None):
     dep = np.zeros(len(y)) if depth is None else np.r_[np.asarray(depth, float), np.zeros(len(y) - n)]
     args = (todo, w, float(w.max()), lo, BIN, dims, gstart, gorder, np.ascontiguousarray(y[gorder]),
             np.ascontiguousarray(w[gorder]), np.ascontiguousarray(hull, dtype=float),
-            np.ascontiguousarray(dep[gorder]))
+            np.ascontiguousarray(dep[gorder]), float(np.linalg.norm(hi - lo) if extent is None else extent))
     if k == 1:
         parts = [_cells(0, n, *args)]
     else:

@@ -112,7 +112,8 @@ def tessellate(x, r, container, faces=None, method="cells") -> Cells:
             pts = np.concatenate([y, void])
             try:
                 pairs, start, ring, pv, empty, mirror, counts = power_cells(
-                    pts, np.r_[(r / rbar) ** 2, np.zeros(len(void))], hull, np.maximum(-csd, 0.0), n_real=n)
+                    pts, np.r_[(r / rbar) ** 2, np.zeros(len(void))], hull, np.maximum(-csd, 0.0), n_real=n,
+                    extent=float(np.linalg.norm(hi - lo)))
                 pts = np.ascontiguousarray(np.concatenate([pts, mirror]))
             except CellCapacityError:  # a pathological cell: the regular triangulation instead
                 warnings.warn("dem-laguerre: a power cell outgrew the cell builder; building the cells from "
