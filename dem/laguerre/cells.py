@@ -395,6 +395,14 @@ def _facet_counts(pairs, start, n_cell, n_vert):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True)
+def _copy_rows(src, dst, offset):  # pragma: no cover - compiled
+    """``dst[offset:offset + len(src)] = src`` (off the GIL, so that the parts copy theirs side by side)."""
+    for q in range(src.shape[0]):
+        for c in range(src.shape[1]):
+            dst[offset + q, c] = src[q, c]
+
+
+@numba.njit(cache=True, nogil=True)
 def _place(pairs, start, ring, pv_offset, first, at, out_pairs, out_start, out_ring):  # pragma: no cover
     """Copy one part's facets to their rows, cell ``i``'s from ``first[i]`` (its ring from ``at[i]``), in the
     order the part gave them, and its ring's vertices shifted by ``pv_offset`` (the part's place in ``pv``)."""
@@ -537,12 +545,14 @@ def power_cells(y, w, hull, depth=None, n_real=None, n_threads=None, extent=None
     start = np.empty(m + 1, dtype=np.int64)
     start[m] = n_ring
     ring = np.empty(n_ring, dtype=np.int64)
-    if k == 1:
+    if k == 1:  # its vertices as they are
+        pv = parts[0][3]
         _place(*parts[0][:3], 0, first, at, pairs, start, ring)
-    else:  # the parts hold disjoint cells: each fills its own rows
+    else:  # the parts hold disjoint cells and vertices: each fills its own rows
+        pv = np.empty((offs[-1], 3))
         with ThreadPoolExecutor(k) as ex:
-            list(ex.map(lambda q: _place(*parts[q][:3], offs[q], first, at, pairs, start, ring), range(k)))
-    pv = np.concatenate([p[3] for p in parts])
+            list(ex.map(lambda q: _place(*parts[q][:3], offs[q], first, at, pairs, start, ring)
+                        or _copy_rows(parts[q][3], pv, offs[q]), range(k)))
     empty = np.zeros(n, dtype=bool)
     empty[gorder[todo]] = np.concatenate([p[4] for p in parts])
     # a face on hull plane p: the facet toward x_i's mirror image in it (same weight), a point of its own
