@@ -297,24 +297,65 @@ def _clusters(n_nodes, ei, ej):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _laplacian_csr(nu, a_p, a_q, c, diag, indptr, indices, data):  # pragma: no cover - compiled
-    """Fill the CSR arrays (``indptr`` zeroed, ``indices``, ``data``: ``2 len(a_p) + nu`` entries) of the
-    matrix with ``-c[k]`` at ``(a_p[k], a_q[k])`` and ``(a_q[k], a_p[k])`` and ``diag`` on the diagonal,
-    columns sorted; return False if two entries share a place (then the caller sums them, as scipy does).
-    The same matrix as scipy's COO to CSR conversion, without its sort of the whole entry list (1.7x faster at
-    a million elements: 480 -> 290 ms)."""
+def _branch_sums(nu, a_p, a_q, c, v_p, v_q):  # pragma: no cover - compiled
+    """One pass over the conductances ``c`` between unknowns ``a_p``, ``a_q`` (-1: an imposed potential,
+    ``v_p`` or ``v_q``): the diagonal of ``Kff``, the right-hand side's share of the imposed potentials, and
+    the number of branches between two distinct unknowns.  The same bits as the numpy expressions
+    ``0 + (bincount(p, c) + bincount(q, c)) + (bincount(p1, c1) + bincount(q1, c1))`` over the branches
+    between unknowns and those with one end imposed, and ``bincount(p1, c1 v_q1) + bincount(q1, c1 v_p1)``:
+    each sum keeps its terms and their order."""
+    both_p = np.zeros(nu)
+    both_q = np.zeros(nu)
+    one_p = np.zeros(nu)
+    one_q = np.zeros(nu)
+    src_p = np.zeros(nu)
+    src_q = np.zeros(nu)
+    n_both = 0
     for k in range(a_p.shape[0]):
-        indptr[a_p[k] + 1] += 1
-        indptr[a_q[k] + 1] += 1
+        p, q, ck = a_p[k], a_q[k], c[k]
+        if p >= 0 and q >= 0:
+            if p != q:
+                both_p[p] += ck
+                both_q[q] += ck
+                n_both += 1
+        elif p >= 0:
+            one_p[p] += ck
+            src_p[p] += ck * v_q[k]
+        elif q >= 0:
+            one_q[q] += ck
+            src_q[q] += ck * v_p[k]
+    diag = np.zeros(nu)
+    src = np.empty(nu)
+    for t in range(nu):
+        diag[t] += both_p[t] + both_q[t]
+        diag[t] += one_p[t] + one_q[t]
+        src[t] = src_p[t] + src_q[t]
+    return diag, src, n_both
+
+
+@numba.njit(cache=True)
+def _laplacian_csr(nu, a_p, a_q, c, diag, indptr, indices, data):  # pragma: no cover - compiled
+    """Fill the CSR arrays (``indptr`` zeroed, ``indices``, ``data``: twice the branches between two distinct
+    unknowns, plus ``nu`` entries) of the matrix with ``-c[k]`` at ``(a_p[k], a_q[k])`` and ``(a_q[k],
+    a_p[k])`` for every ``k`` with ``a_p[k] >= 0``, ``a_q[k] >= 0`` and ``a_p[k] != a_q[k]`` (the others are
+    left out) and ``diag`` on the diagonal, columns sorted; return False if two entries share a place (then
+    the caller sums them, as scipy does).  The same matrix as scipy's COO to CSR conversion, without its sort
+    of the whole entry list (1.7x faster at a million elements: 480 -> 290 ms)."""
+    for k in range(a_p.shape[0]):
+        p, q = a_p[k], a_q[k]
+        if p >= 0 and q >= 0 and p != q:
+            indptr[p + 1] += 1
+            indptr[q + 1] += 1
     for i in range(nu):
         indptr[i + 1] += indptr[i] + 1
     fill = indptr[:-1].copy()
     for k in range(a_p.shape[0]):
         p, q = a_p[k], a_q[k]
-        indices[fill[p]], data[fill[p]] = q, -c[k]
-        fill[p] += 1
-        indices[fill[q]], data[fill[q]] = p, -c[k]
-        fill[q] += 1
+        if p >= 0 and q >= 0 and p != q:
+            indices[fill[p]], data[fill[p]] = q, -c[k]
+            fill[p] += 1
+            indices[fill[q]], data[fill[q]] = p, -c[k]
+            fill[q] += 1
     for i in range(nu):
         indices[fill[i]], data[fill[i]] = i, diag[i]
         fill[i] += 1
@@ -332,13 +373,20 @@ def _laplacian_csr(nu, a_p, a_q, c, diag, indptr, indices, data):  # pragma: no 
     return ok
 
 
-def _reduced_matrix(nu, a_p, a_q, c, diag) -> sp.csr_matrix:
-    """``Kff`` [S] from its off-diagonal conductances and its diagonal (see :func:`_laplacian_csr`)."""
-    nnz = 2 * len(a_p) + nu
+def _reduced_matrix(nu, a_p, a_q, c, diag, n_both=None) -> sp.csr_matrix:
+    """``Kff`` [S] from the conductances ``c`` between unknowns ``a_p``, ``a_q`` (those with an end at -1, an
+    imposed potential, or both ends the same, are left out; ``n_both``: how many are not, if known) and its
+    diagonal (see :func:`_laplacian_csr`)."""
+    a_p, a_q = np.asarray(a_p), np.asarray(a_q)
+    if n_both is None:
+        n_both = int(np.count_nonzero((a_p >= 0) & (a_q >= 0) & (a_p != a_q)))
+    nnz = 2 * n_both + nu
     it = np.int32 if max(nu, nnz) < 2**31 else np.int64  # scipy's choice
     indptr, indices, data = np.zeros(nu + 1, dtype=it), np.empty(nnz, dtype=it), np.empty(nnz)
     if not _laplacian_csr(nu, a_p, a_q, c, diag, indptr, indices, data):
         # parallel branches between two unknowns (to a driven electrode's elements): scipy sums them
+        both = (a_p >= 0) & (a_q >= 0) & (a_p != a_q)
+        a_p, a_q, c = a_p[both], a_q[both], c[both]
         rows = np.concatenate([a_p, a_q, np.arange(nu)])
         cols = np.concatenate([a_q, a_p, np.arange(nu)])
         return sp.csr_matrix((np.concatenate([-c, -c, diag]), (rows, cols)), shape=(nu, nu))
@@ -424,16 +472,12 @@ def reduce_network(graph, rho_e: float, potentials: dict, injected_A=None, *, cu
     a_c = np.concatenate([c, face_c])
     v_p = np.concatenate([u[i], u[face_i]])  # the imposed potential at either end, where it is imposed
     v_q = np.concatenate([u[j], volts[face_k]])
-    both = (a_p >= 0) & (a_q >= 0) & (a_p != a_q)
-    one_p = (a_p >= 0) & (a_q < 0)  # p an unknown, q imposed
-    one_q = (a_q >= 0) & (a_p < 0)
-    diag = np.zeros(nu)
-    diag += np.bincount(a_p[both], a_c[both], nu) + np.bincount(a_q[both], a_c[both], nu)
-    diag += np.bincount(a_p[one_p], a_c[one_p], nu) + np.bincount(a_q[one_q], a_c[one_q], nu)
-    Kff = _reduced_matrix(nu, a_p[both], a_q[both], a_c[both], diag)
+    # the diagonal, and the imposed potentials' share of the right-hand side, in one pass
+    diag, src, n_both = _branch_sums(nu, a_p, a_q, a_c, v_p, v_q)
+    Kff = _reduced_matrix(nu, a_p, a_q, a_c, diag, n_both)
     rhs = np.zeros(nu)
     rhs += np.bincount(pos[pos >= 0], f[pos >= 0], nu)
-    rhs += np.bincount(a_p[one_p], a_c[one_p] * v_q[one_p], nu) + np.bincount(a_q[one_q], a_c[one_q] * v_p[one_q], nu)
+    rhs += src
     rhs[nf:] += values[n_pot:]
     return ReducedSystem(Kff, rhs, free, u, f, c, pairs, owner, names, values, label, is_floating, face_i, face_k,
                          face_c, n_pot, pos, (a_p, a_q, v_p, v_q), branch_parts(shape, pairs, rho_i, layout))

@@ -298,3 +298,31 @@ def test_the_assembly_and_the_clusters_are_scipys(parallel):
                                          directed=False)
     ours = _clusters(nu, a_p, a_q)
     assert n_comp > 20 and np.array_equal(ours, label)
+
+
+def test_the_branch_sums_are_numpys():
+    """The diagonal and the imposed potentials' share of the right-hand side come from one compiled pass
+    (``dem.network._branch_sums``): the same bits as the bincounts they replaced, over branches between two
+    unknowns, with one end imposed (-1) on either side, and with both ends the same unknown (left out); and
+    ``Kff`` leaves out the branches that are not between two distinct unknowns."""
+    from dem.network import _branch_sums, _reduced_matrix
+
+    rng = np.random.default_rng(8)
+    nu, m = 300, 2000
+    a_p, a_q = rng.integers(0, nu, m), rng.integers(0, nu, m)
+    a_p[rng.random(m) < 0.2] = -1  # an end at an imposed potential
+    a_q[rng.random(m) < 0.2] = -1
+    a_p[:40] = a_q[:40] = np.arange(40)  # a branch from an unknown to itself
+    c, v_p, v_q = rng.random(m), rng.normal(size=m), rng.normal(size=m)
+    both = (a_p >= 0) & (a_q >= 0) & (a_p != a_q)
+    one_p, one_q = (a_p >= 0) & (a_q < 0), (a_q >= 0) & (a_p < 0)
+    diag = np.zeros(nu)
+    diag += np.bincount(a_p[both], c[both], nu) + np.bincount(a_q[both], c[both], nu)
+    diag += np.bincount(a_p[one_p], c[one_p], nu) + np.bincount(a_q[one_q], c[one_q], nu)
+    src = np.bincount(a_p[one_p], c[one_p] * v_q[one_p], nu) + np.bincount(a_q[one_q], c[one_q] * v_p[one_q], nu)
+    ours, our_src, n_both = _branch_sums(nu, a_p, a_q, c, v_p, v_q)
+    assert n_both == both.sum() and one_p.sum() > 100 and one_q.sum() > 100
+    assert np.array_equal(ours, diag) and np.array_equal(our_src, src)
+    a, b = _reduced_matrix(nu, a_p, a_q, c, diag), _reduced_matrix(nu, a_p[both], a_q[both], c[both], diag)
+    assert np.array_equal(a.indptr, b.indptr) and np.array_equal(a.indices, b.indices)
+    assert np.array_equal(a.data, b.data)
