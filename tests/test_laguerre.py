@@ -5,6 +5,7 @@ import pytest
 
 from dem import Box, Cylinder, Difference, Domain, TransportGraph, TriangleMesh, build, on_face, pack, solve_network
 from dem.laguerre import LaguerreGraph, conducting, tessellate
+from dem.laguerre.cells import FIRST_RADIUS
 
 RHO = 0.73e-6  # [ohm m]
 BOX = Box((0, 0, 0), (4e-3, 1e-3, 1e-3))
@@ -371,3 +372,27 @@ def test_the_cells_of_a_cluster_in_a_corner_of_the_solid(laguerre_rod):
     end = np.argsort(np.linalg.norm(d.x - [0.6e-3, 0.0, 0.4e-3], axis=1))[:10]
     c = _agree(d.x[end], d.r[end], ROD)
     assert c.volume_m3.sum() == pytest.approx(ROD.volume, rel=1e-12)
+
+
+def test_a_cell_with_more_candidates_than_the_builder_holds_at_first():
+    """One sphere four times the others' radius in a packed cube: its first ball holds every other element,
+    more than the cell builder's candidate buffers (1024), which grow; the facets and the volumes agree with
+    Qhull's hull.  (A cell it squeezes to nothing may be flagged empty by one method and not the other: both
+    give it no facet and no volume.)"""
+    cube = Box((0, 0, 0), (1e-3, 1e-3, 1e-3))
+    d = pack(cube, n=3000, seed=2)
+    r = d.r.copy()
+    big = int(np.argmin(np.linalg.norm(d.x - 0.5e-3, axis=1)))
+    r[big] = 4.0 * d.r.mean()
+    rbar = r.mean()
+    # its first ball (FIRST_RADIUS times its radius): every element there is a candidate (its plane is nearer
+    # than the starting cube's corner)
+    ball = np.linalg.norm(d.x - d.x[big], axis=1) <= FIRST_RADIUS * r[big]
+    assert ball.sum() > 1025
+    a, b = tessellate(d.x, r, cube, method="cells"), tessellate(d.x, r, cube, method="qhull")
+    assert a.stats["method"] == "cells"
+    ka = {tuple(p): s for p, s in zip(a.pairs.tolist(), a.area_m2, strict=True) if s > 1e-12 * rbar**2}
+    kb = {tuple(p): s for p, s in zip(b.pairs.tolist(), b.area_m2, strict=True) if s > 1e-12 * rbar**2}
+    assert set(ka) == set(kb) and max(abs(ka[p] - kb[p]) for p in ka) < 1e-12 * rbar**2
+    np.testing.assert_allclose(a.volume_m3, b.volume_m3, rtol=0, atol=1e-11 * rbar**3)
+    assert a.volume_m3.sum() == pytest.approx(cube.volume, rel=1e-12)

@@ -148,17 +148,12 @@ def _cut(A, As, Aid, sv, nf, nx, ny, nz, d, jid, B, Bs, Bid, cut, capbuf, ang): 
 
 
 @numba.njit(cache=True)
-def _offer(cand, cdist, cpd, k, c, d, pd):  # pragma: no cover - compiled
-    """Candidate k: grid index c (or -1 - hull plane), distance d, its plane's distance pd; the buffers, grown
-    when full."""
-    if k == len(cand):
-        cand = np.concatenate((cand, np.empty(len(cand), dtype=np.int64)))
-        cdist = np.concatenate((cdist, np.empty(len(cdist))))
-        cpd = np.concatenate((cpd, np.empty(len(cpd))))
-    cand[k] = c
-    cdist[k] = d
-    cpd[k] = pd
-    return cand, cdist, cpd
+def _grown(cand, cdist, cpd):  # pragma: no cover - compiled
+    """The candidate buffers (grid index or -1 - hull plane, distance, plane distance), twice as long.  The
+    kernel writes a candidate in place and calls this only when they are full: a call that returned the
+    three arrays for every candidate cost 8 % of the kernel in reference counts."""
+    return (np.concatenate((cand, np.empty(len(cand), dtype=np.int64))),
+            np.concatenate((cdist, np.empty(len(cdist)))), np.concatenate((cpd, np.empty(len(cpd)))))
 
 
 @numba.njit(cache=True)
@@ -257,7 +252,9 @@ def _cells(c0, c1, todo, w, wmax, glo, h, dims, gstart, gorder, gpts, gw, hull, 
                                 pd = (dd * dd + w[i] - gw[q]) / (2.0 * dd)
                                 if pd >= rmax:
                                     continue
-                                cand, cdist, cpd = _offer(cand, cdist, cpd, k, q, dd, pd)
+                                if k == len(cand):
+                                    cand, cdist, cpd = _grown(cand, cdist, cpd)
+                                cand[k], cdist[k], cpd[k] = q, dd, pd
                                 k += 1
                 if not hull_in:
                     hull_in = True
@@ -265,7 +262,9 @@ def _cells(c0, c1, todo, w, wmax, glo, h, dims, gstart, gorder, gpts, gw, hull, 
                         pd = hull[p, 3] - (hull[p, 0] * xi0 + hull[p, 1] * xi1 + hull[p, 2] * xi2)
                         if pd >= rmax:
                             continue
-                        cand, cdist, cpd = _offer(cand, cdist, cpd, k, -1 - p, 0.0, pd)
+                        if k == len(cand):
+                            cand, cdist, cpd = _grown(cand, cdist, cpd)
+                        cand[k], cdist[k], cpd[k] = -1 - p, 0.0, pd
                         k += 1
                 counts[0] += k
                 counts[3] += 1
