@@ -151,7 +151,7 @@ def _cut(A, As, Aid, sv, nf, nx, ny, nz, d, jid, B, Bs, Bid, cut, capbuf, ang): 
 def _grown(cand, cdist, cpd):  # pragma: no cover - compiled
     """The candidate buffers (grid index or -1 - hull plane, distance, plane distance), twice as long.  The
     kernel writes a candidate in place and calls this only when they are full: a call that returned the
-    three arrays for every candidate cost 8 % of the kernel in reference counts."""
+    three arrays for every candidate cost their reference counts (the kernel at 200 000: 3.8-4.4 -> 3.7 s)."""
     return (np.concatenate((cand, np.empty(len(cand), dtype=np.int64))),
             np.concatenate((cdist, np.empty(len(cdist)))), np.concatenate((cpd, np.empty(len(cpd)))))
 
