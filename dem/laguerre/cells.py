@@ -33,7 +33,7 @@ import numpy as np
 CUT_SLACK = 1e-12
 
 #: grid bin [rbar], first search radius [rbar] of the neighbour balls, half-side [rbar] of the starting cube
-BIN, FIRST_RADIUS, START_CUBE = 2.0, 4.0, 2.0
+BIN, FIRST_RADIUS, START_CUBE = 2.0, 3.5, 2.0
 
 #: the hull planes are pushed out by HULL_SLACK [rbar]; a cylinder's prism stays within SIDE_GAP [rbar]; a
 #: triangulated solid gives its bounding box and its hull's MAX_HULL_PLANES largest planes (any subset of the
