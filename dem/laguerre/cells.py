@@ -549,9 +549,13 @@ def power_cells(y, w, hull, depth=None, n_real=None, n_threads=None, extent=None
         _place(*parts[0][:3], 0, first, at, pairs, start, ring)
     else:  # the parts hold disjoint cells and vertices: each fills its own rows
         pv = np.empty((offs[-1], 3))
+
+        def fill(q):
+            _place(*parts[q][:3], offs[q], first, at, pairs, start, ring)
+            _copy_rows(parts[q][3], pv, offs[q])
+
         with ThreadPoolExecutor(k) as ex:
-            list(ex.map(lambda q: _place(*parts[q][:3], offs[q], first, at, pairs, start, ring)
-                        or _copy_rows(parts[q][3], pv, offs[q]), range(k)))
+            list(ex.map(fill, range(k)))
     empty = np.zeros(n, dtype=bool)
     empty[gorder[todo]] = np.concatenate([p[4] for p in parts])
     # a face on hull plane p: the facet toward x_i's mirror image in it (same weight), a point of its own
