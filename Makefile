@@ -4,6 +4,10 @@ STAMP   := .venv/.installed
 JOBS    ?= 2
 TORSION_SIZES ?= 5000
 BENCH_SIZES ?= 5000,20000,200000,1000000  # the million is packed once (~12-20 min here), then cached
+# numpy's transparent-huge-page advice off: where the kernel's THP defrag policy is "madvise" and no huge
+# page is free (this machine), each first touch of an array >= 4 MB stalls in a compaction: a fresh 100 MB
+# array 0.9 s instead of 0.05 s (reports/bench/hugepages.md). A value set by the caller is kept.
+export NUMPY_MADVISE_HUGEPAGE ?= 0
 
 .PHONY: help venv test lint report bench bench-openpnm soak rod plate joule-rod notch torsion stability bus-bar ring \
         joule-rod-coupled fin notch-coupled contact two-metal-plate clean
@@ -55,6 +59,7 @@ bench: $(STAMP)
 	$(PY) -m benchmarks.run --sizes $(BENCH_SIZES)
 	$(PY) -m benchmarks.torsion --sizes $(TORSION_SIZES)
 	$(PY) -m benchmarks.cad --sizes 5000,20000
+	$(PY) -m benchmarks.hugepages
 
 bench-openpnm: $(STAMP)
 	$(PY) -m benchmarks.openpnm_compare

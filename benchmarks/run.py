@@ -433,7 +433,10 @@ def main(argv=None) -> int:
         f"N={n}: {v}" for n, v in zip(df.loc[s.index, "n"], s, strict=True)))
     cmd = "python -m benchmarks.run" + ("" if args.sizes == "5000,20000,200000" else f" --sizes {args.sizes}") \
         + ("" if args.repeats == 3 else f" --repeats {args.repeats}")
+    from .hugepages import policy
+
     lines = ["# DEM engine stage timings", "", provenance(cmd), "",
+             f"Memory: {policy()} (reports/bench/hugepages.md).", "",
              "Every stage runs with one thread (the CPU is shared) but the packing from 20 000 elements (its "
              "pair forces and Verlet list on numba's threads, the same packing on any number) and the "
              "dem-laguerre tessellation, whose cells are built on numba's threads (both cores; its one-thread "

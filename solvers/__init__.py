@@ -262,13 +262,16 @@ def is_sddm(K) -> bool:
     diagonal entry at least its row's off-diagonal sum (to 1e-12 of the diagonal): the matrices of resistor and
     heat networks, which :mod:`approx_chol` factorises."""
     K = sp.csr_matrix(K)
-    coo = K.tocoo()
-    off = coo.row != coo.col
-    if np.any(coo.data[off] > 0):
-        return False
+    if not K.has_canonical_format:
+        K = K.copy()
+        K.sum_duplicates()
     d = K.diagonal()
-    s = np.asarray(np.bincount(coo.row[off], -coo.data[off], K.shape[0]))
-    return bool(np.all(d > 0) and np.all(d >= s * (1 - 1e-12)))
+    if not np.all(d > 0):
+        return False
+    if np.count_nonzero(K.data > 0) != len(d):  # a positive entry beside the (positive) diagonal ones
+        return False
+    s = d - K @ np.ones(K.shape[1])  # the row's off-diagonal sum, negated (no COO copy: 30 -> 8 ms at 200 000)
+    return bool(np.all(d >= s * (1 - 1e-12)))
 
 
 def solve(K, b, method: str = "amg-cg", rtol: float = 1e-10, **kw) -> SolveResult:

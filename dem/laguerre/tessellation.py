@@ -199,5 +199,5 @@ def tessellate(x, r, container, faces=None, method="cells") -> Cells:
     if counts is not None:  # the cell builder's work: candidate planes, tested, cut; balls searched; restarts
         stats["cell_counts"] = dict(zip(("candidates", "tested", "cuts", "balls", "restarts"), counts.tolist(),
                                         strict=True))
-    return Cells(pairs[keep].copy(), clipped[keep] * rbar**2, dist[keep] * rbar, vol * rbar**3, nrm[keep],
+    return Cells(pairs[keep], clipped[keep] * rbar**2, dist[keep] * rbar, vol * rbar**3, nrm[keep],
                  area[keep] * rbar**2, empty, face_area, stats, boundary)
