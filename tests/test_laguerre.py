@@ -364,6 +364,33 @@ def test_the_cells_are_the_same_on_any_number_of_threads():
     assert ring.min() >= 0 and ring.max() < len(pv)
 
 
+def test_the_clipping_volumes_and_faces_are_the_same_on_any_number_of_threads(laguerre_rod, monkeypatch):
+    """The exact clipping of the facets near the surface, the boundary cells' volumes and the named faces'
+    areas are computed on threads, each on a share of the facets or cells (``on_threads``): one thread and
+    three give the same tessellation to the last bit (shares forced down to 10 cells so that the rod's
+    thousand elements are split)."""
+    import numba
+
+    from dem.laguerre import cells
+
+    d = laguerre_rod[0]
+    monkeypatch.setattr(cells, "PART_MIN", 10)
+    was = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = tessellate(d.x, d.r, ROD)
+        numba.set_num_threads(min(3, numba.config.NUMBA_NUM_THREADS))
+        many = tessellate(d.x, d.r, ROD)
+    finally:
+        numba.set_num_threads(was)
+    for name in ("pairs", "area_m2", "distance_m", "volume_m3", "normal", "full_area_m2", "empty"):
+        np.testing.assert_array_equal(getattr(one, name), getattr(many, name))
+    assert one.faces.keys() == many.faces.keys() == {"top", "bottom", "side"}
+    for name in one.faces:
+        for a, b in zip(one.faces[name], many.faces[name], strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
 def test_the_cells_of_a_cluster_in_a_corner_of_the_solid(laguerre_rod):
     """Ten spheres in a corner of the rod only: their cells reach across the whole solid, several times the
     spheres' own extent, and are closed by the solid's hull all the same (the cells and Qhull's hull agree,

@@ -489,6 +489,22 @@ def threads() -> int:
     return max(1, int(numba.get_num_threads()))
 
 
+#: the fewest cells (or facets) a thread of :func:`on_threads` takes
+PART_MIN = 2000
+
+
+def on_threads(kernel, idx, *args) -> np.ndarray:
+    """``kernel(idx, *args)``, a compiled kernel (without the GIL) giving one value per index of ``idx`` from
+    that index alone, on :func:`threads` threads, each on a contiguous share of ``idx``: the same numbers as
+    one call."""
+    k = max(1, min(threads(), len(idx) // PART_MIN))
+    if k == 1:
+        return kernel(idx, *args)
+    cuts = np.linspace(0, len(idx), k + 1).astype(int)
+    with ThreadPoolExecutor(k) as ex:
+        return np.concatenate(list(ex.map(lambda q: kernel(idx[cuts[q]:cuts[q + 1]], *args), range(k))))
+
+
 def power_cells(y, w, hull, depth=None, n_real=None, n_threads=None, extent=None):
     """Facets of the power cells of the first ``n_real`` (default: all) of the points ``y`` (N, 3) with
     weights ``w`` (N,) (units of rbar; the others are dummies that only bound the cells), cut by

@@ -278,7 +278,7 @@ def _clip_part(poly, k, n, planes, npl, cyl, has_cyl, bufa, bufb, bufc, cut, map
     return area
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _clipped_areas(fidx, pairs, start, ring, pv, y, tsign, planes, npl, cyl, has_cyl):  # pragma: no cover
     out = np.zeros(len(fidx))
     kmax = 3
@@ -370,7 +370,7 @@ def _cut_polyhedron(fv, fs, fn, nf, nx, ny, nz, d, gv, gs, gn, cut, capbuf):  # 
     return ng
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _cell_volumes(cells, cstart, cfacet, csign, pairs, start, ring, pv, y, tsign, planes, npl, cyl,
                   has_cyl):  # pragma: no cover - compiled
     """Exact volume of each listed cell ∩ the solid (sum of signed parts).  Buffers grow as needed."""

@@ -27,6 +27,7 @@ import numba
 import numpy as np
 
 from ..containers import Difference
+from .cells import on_threads
 from .clipping import _clip_part, _sort_about
 from .cylarea import cylinder_area
 from .parts import _pack_parts, _Part
@@ -91,7 +92,7 @@ def _section(i, cstart, cfacet, pairs, start, ring, pv, n, dd, cut, poly):  # pr
     return nc
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _face_areas(cells, cstart, cfacet, csign, pairs, start, ring, pv, y, is_plane, surf, psign, pplanes, pnpl,
                 pcyl, phas):  # pragma: no cover - compiled
     """Area of the face surface inside each listed cell ∩ the solid.
@@ -218,8 +219,8 @@ def _run_face(plan, cells, cell_lists, tess, parts, centre, scale, y, rad) -> tu
             # at a cylindrical equipotential; the straight distance for centres nearer the axis than R / 2
             h = np.where(rho > 0.5 * R, R * np.abs(np.log(np.maximum(rho, 0.5 * R) / R)), np.abs(rho - R))
         h = np.maximum(h, DISTANCE_FLOOR * rad[cells])
-        a_s = _face_areas(cells, cstart, cfacet, csign, pairs, start, ring, pv, pts, is_plane, surf, psign, pplanes,
-                          pnpl, pcyl, phas)
+        a_s = on_threads(_face_areas, cells, cstart, cfacet, csign, pairs, start, ring, pv, pts, is_plane, surf,
+                         psign, pplanes, pnpl, pcyl, phas)
         area += a_s
         shape += a_s / h
     return area, shape

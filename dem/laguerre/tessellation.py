@@ -17,7 +17,7 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from ..surface import TriangleMesh
-from .cells import CellCapacityError, hull_planes, power_cells, void_points
+from .cells import CellCapacityError, hull_planes, on_threads, power_cells, void_points
 from .clipping import _TOL, AREA_FLOOR, _cell_volumes, _clipped_areas
 from .faces import DISTANCE_FLOOR, _face_plans, _run_face
 from .mesh import MeshSolid
@@ -135,7 +135,8 @@ def tessellate(x, r, container, faces=None, method="cells") -> Cells:
         if surface:
             clipped[near] = solid.facet_areas(near, pairs, start, ring, pv, pts, cen, rad)
         else:
-            clipped[near] = _clipped_areas(near, pairs, start, ring, pv, pts, tsign, planes, npl, cyl, has_cyl)
+            clipped[near] = on_threads(_clipped_areas, near, pairs, start, ring, pv, pts, tsign, planes, npl, cyl,
+                                       has_cyl)
         clipped[clipped < AREA_FLOOR] = 0.0
         real = pairs[:, 1] < n
         leak = clipped[~real]
@@ -159,8 +160,8 @@ def tessellate(x, r, container, faces=None, method="cells") -> Cells:
                   + np.bincount(t_cell, t_area * t_dist, n)) / 3.0
         vol[bcells] = closed[bcells]
     else:
-        vol[bcells] = _cell_volumes(bcells, cstart, cfacet, csign, pairs, start, ring, pv, pts, tsign,
-                                    planes, npl, cyl, has_cyl)
+        vol[bcells] = on_threads(_cell_volumes, bcells, cstart, cfacet, csign, pairs, start, ring, pv, pts, tsign,
+                                 planes, npl, cyl, has_cyl)
     vol = np.maximum(vol, 0.0)
     t_vol = time.perf_counter() - t0 - t_clip
 
