@@ -36,7 +36,24 @@ _SCHEDULER_HELP = ("address of a running Dask scheduler, e.g. tcp://10.0.0.5:878
                    "numbers come out (default: run locally, no server needed)")
 
 
+def no_huge_page_advice() -> bool:
+    """Switch numpy's transparent-huge-page advice off for this command and the workers it spawns, unless
+    the caller set ``NUMPY_MADVISE_HUGEPAGE`` (README, "Performance": where the kernel's THP defrag policy is
+    ``madvise`` and no huge page is free, every first touch of a numpy array of 4 MB or more stalls in a
+    compaction). Returns whether it switched it."""
+    if "NUMPY_MADVISE_HUGEPAGE" in os.environ:
+        return False
+    os.environ["NUMPY_MADVISE_HUGEPAGE"] = "0"  # the workers read it when they import numpy
+    try:
+        from numpy._core.multiarray import _set_madvise_hugepage
+    except ImportError:  # numpy < 2
+        from numpy.core.multiarray import _set_madvise_hugepage
+    _set_madvise_hugepage(False)  # this process: numpy's runtime switch for the same flag
+    return True
+
+
 def main(argv=None) -> int:
+    no_huge_page_advice()
     ap = argparse.ArgumentParser(prog="python -m cases", description=(
         "Validation cases of the DEM electrical/thermal model against theory and FEM. Results go to "
         "reports/<case>/ (results.csv, report.md, plots, fields/ for ParaView)."))

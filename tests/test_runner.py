@@ -293,3 +293,24 @@ def test_a_failing_point_stops_new_ones_and_keeps_the_running_one(tmp_path):
     # moved into its call queue (those cannot be cancelled); the last ones never start
     assert len(started) <= 6, started
     assert not (tmp_path / "out" / "results.csv").exists()
+
+
+def test_the_command_switches_numpys_huge_page_advice_off_unless_told(monkeypatch):
+    """``python -m cases`` runs without numpy's huge-page advice (README, "Performance"), in its own process
+    and in the workers it spawns (through the environment), unless the caller chose a setting."""
+    try:
+        from numpy._core.multiarray import _set_madvise_hugepage
+    except ImportError:  # numpy < 2
+        from numpy.core.multiarray import _set_madvise_hugepage
+
+    from cases.__main__ import no_huge_page_advice
+
+    was = _set_madvise_hugepage(True)
+    try:
+        monkeypatch.setenv("NUMPY_MADVISE_HUGEPAGE", "1")
+        assert not no_huge_page_advice() and _set_madvise_hugepage(True)  # the caller's choice stands
+        monkeypatch.delenv("NUMPY_MADVISE_HUGEPAGE")
+        assert no_huge_page_advice()
+        assert os.environ["NUMPY_MADVISE_HUGEPAGE"] == "0" and not _set_madvise_hugepage(False)
+    finally:
+        _set_madvise_hugepage(was)
