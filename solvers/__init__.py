@@ -270,7 +270,7 @@ def is_sddm(K) -> bool:
         return False
     if np.count_nonzero(K.data > 0) != len(d):  # a positive entry beside the (positive) diagonal ones
         return False
-    s = d - K @ np.ones(K.shape[1])  # the row's off-diagonal sum, negated (no COO copy: 30 -> 8 ms at 200 000)
+    s = d - K @ np.ones(K.shape[1])  # the row's off-diagonal sum, negated (no COO copy: 30 -> 10 ms at 200 000)
     return bool(np.all(d >= s * (1 - 1e-12)))
 
 

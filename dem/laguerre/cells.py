@@ -489,7 +489,7 @@ def threads() -> int:
     return max(1, int(numba.get_num_threads()))
 
 
-#: the fewest cells (or facets) a thread of :func:`on_threads` takes
+#: the fewest cells (or facets) a thread takes, in :func:`power_cells` and :func:`on_threads`
 PART_MIN = 2000
 
 
@@ -525,7 +525,7 @@ def power_cells(y, w, hull, depth=None, n_real=None, n_threads=None, extent=None
     gorder = np.argsort(key, kind="stable").astype(np.int64)
     gstart = np.zeros(int(np.prod(dims)) + 1, dtype=np.int64)
     gstart[1:] = np.cumsum(np.bincount(key, minlength=int(np.prod(dims))))
-    k = max(1, min(n_threads or threads(), n // 2000 or 1))
+    k = max(1, min(n_threads or threads(), n // PART_MIN or 1))
     cuts = np.linspace(0, n, k + 1).astype(int)
     todo = np.nonzero(gorder < n)[0]  # the real points, in grid order
     dep = np.zeros(len(y)) if depth is None else np.r_[np.asarray(depth, float), np.zeros(len(y) - n)]
