@@ -225,17 +225,55 @@ def _compute(point: "Point", artifacts: str | None, case) -> tuple[pd.DataFrame,
     return df, time.perf_counter() - t0
 
 
-def run_point(point: Point, artifacts: str | None = None, case=None) -> pd.DataFrame:
+#: elements of the point a process computes, once per case and DEM model, before its first point of them
+WARM_N = 300
+#: no warm-up for a DEM point of fewer than twice this many elements (a test's toy points)
+WARM_MIN = 50
+_WARMED: set = set()  # (case name, model) a process has warmed up
+
+
+def warm_up(case, point: Point) -> bool:
+    """Pay what a process pays once before ``point`` is timed: the imports, numba's compiled kernels (loaded
+    from its cache or compiled), the solid's CAD container (built once per process), the FEM's first mesh.
+
+    A point's ``wall_s`` is what a user waits for it in a process that has run the case before: without this,
+    the first point of each model in each worker carried 0.6-1.5 s of these (a scene's 1000-element points
+    took 2.3 s against 0.8 s when run again in the same process), which put the smallest sizes above larger
+    ones in the trade plots.  The warm-up is the same model on the same case, smaller (``case.warm_n``
+    elements, default :data:`WARM_N`, 0 for none, at most half the point's; a FEM point at twice its mesh
+    size), its rows dropped.
+    Once per process, case and model; returns whether it ran.  A warm-up that fails is dropped too: the point
+    itself then meets (and reports) whatever went wrong."""
+    key = (getattr(case, "name", ""), point.model)
+    size = int(getattr(case, "warm_n", WARM_N) or 0)
+    warm_n = min(size, point.n // 2)
+    if key in _WARMED or size <= 0 or (not point.h and warm_n < WARM_MIN):
+        return False
+    _WARMED.add(key)
+    try:
+        if point.h:
+            case.run_reference(point.model, 2 * point.h, artifacts=None)
+        else:
+            case.run_point(point.model, warm_n, point.seed, artifacts=None)
+    except Exception:  # noqa: BLE001 (only the point's own run may fail the run: it raises the same error)
+        return True
+    return True
+
+
+def run_point(point: Point, artifacts: str | None = None, case=None, warm: bool = True) -> pd.DataFrame:
     """Compute one sweep point; return its rows as a DataFrame in the output-contract columns.
 
     ``case``: the case object, the bytes of one (``cloudpickle``: a case made in Python, sent to a worker
     process) or the source text of a user's case file (``("source", text)``: executed once per process);
-    default: ``load_case(point.case)``."""
+    default: ``load_case(point.case)``.  ``warm``: first run :func:`warm_up` (once per process, case and
+    model), so that the point's wall times hold no one-time cost; the rows are the same either way."""
     if isinstance(case, bytes):
         case = _case_from_bytes(case)
     elif isinstance(case, tuple) and len(case) == 2 and case[0] == "source":
         case = _case_from_source(point.case, case[1])
     case = load_case(point.case) if case is None else case
+    if warm:
+        warm_up(case, point)
     art = Path(artifacts) if artifacts else None
     if point.h:
         rows = case.run_reference(point.model, point.h, artifacts=art)

@@ -11,7 +11,7 @@ import pytest
 
 from cases import runner
 from cases.__main__ import main as cli
-from cases.case import COLUMNS
+from cases.case import COLUMNS, Case, row
 
 ROOT = Path(__file__).resolve().parent.parent
 USER_CASE = str(ROOT / "examples" / "my_case.py")
@@ -314,3 +314,63 @@ def test_the_command_switches_numpys_huge_page_advice_off_unless_told(monkeypatc
         assert os.environ["NUMPY_MADVISE_HUGEPAGE"] == "0" and not _set_madvise_hugepage(False)
     finally:
         _set_madvise_hugepage(was)
+
+
+class Recording(Case):
+    """Records each call; ``fail_below``: a DEM point of fewer elements raises (a warm-up that fails)."""
+
+    name = "recording"
+
+    def __init__(self, fail_below=0):
+        self.calls, self.fail_below = [], fail_below
+
+    def run_point(self, model, n, seed, artifacts=None):
+        self.calls.append((model, n, seed))
+        if n < self.fail_below:
+            raise ValueError("too few elements")
+        return [row("size", float(n), wall_s=1.0)]
+
+    def run_reference(self, model, h, artifacts=None):
+        self.calls.append((model, h))
+        return [row("h", h, wall_s=1.0)]
+
+
+def test_a_process_warms_up_each_model_once_before_timing_its_first_point(monkeypatch):
+    """The first point of each model in a process is preceded by the same model on the same case, smaller
+    (``WARM_N`` elements, at most half the point's; a FEM point at twice its mesh size), whose rows are
+    dropped: so a point's wall time holds no import, compilation or container build.  Toy points (under
+    twice ``WARM_MIN``) and ``warm=False`` get none; a warm-up that fails leaves the point to run (and fail
+    or not) on its own."""
+    monkeypatch.setattr(runner, "_WARMED", set())
+    case = Recording()
+    a = runner.run_point(runner.Point("recording", "dem-paper", 1000, 2), case=case)
+    runner.run_point(runner.Point("recording", "dem-paper", 2000, 1), case=case)
+    runner.run_point(runner.Point("recording", "dem-laguerre", 400, 1), case=case)
+    runner.run_point(runner.Point("recording", "fem-p1", 0, 0, h=1e-4), case=case)
+    runner.run_point(runner.Point("recording", "fem-p1", 0, 0, h=5e-5), case=case)
+    assert case.calls == [("dem-paper", runner.WARM_N, 2), ("dem-paper", 1000, 2), ("dem-paper", 2000, 1),
+                          ("dem-laguerre", 200, 1), ("dem-laguerre", 400, 1), ("fem-p1", 2e-4), ("fem-p1", 1e-4),
+                          ("fem-p1", 5e-5)]
+    assert a.value.tolist() == [1000.0] and a.n_target.tolist() == [1000]
+    toy, cold = Recording(), Recording()
+    toy.name, cold.name = "toy", "cold"
+    runner.run_point(runner.Point("toy", "dem-paper", 2 * runner.WARM_MIN - 1, 1), case=toy)
+    runner.run_point(runner.Point("cold", "dem-paper", 1000, 1), case=cold, warm=False)
+    assert toy.calls == [("dem-paper", 2 * runner.WARM_MIN - 1, 1)] and cold.calls == [("dem-paper", 1000, 1)]
+    failing = Recording(fail_below=500)
+    failing.name = "failing-warm-up"
+    b = runner.run_point(runner.Point("failing-warm-up", "dem-paper", 1000, 1), case=failing)
+    assert failing.calls == [("dem-paper", runner.WARM_N, 1), ("dem-paper", 1000, 1)] and b.value.tolist() == [1000.0]
+    with pytest.raises(ValueError, match="too few"):  # the point's own failure is not swallowed
+        runner.run_point(runner.Point("failing-warm-up", "dem-paper", 400, 1), case=failing)
+
+
+def test_a_warmed_up_point_gives_the_numbers_of_a_cold_one(monkeypatch):
+    """The warm-up leaves nothing behind that a point reads: the rod's point (packing, contacts, network)
+    after a warm-up is the one computed cold, to the last bit."""
+    monkeypatch.setattr(runner, "_WARMED", set())
+    p = runner.Point("rod", "dem-laguerre", 600, 2)
+    cold = runner.run_point(p, warm=False)
+    assert runner.warm_up(runner.load_case("rod"), p)
+    warm = runner.run_point(p)
+    pd.testing.assert_frame_equal(numbers(cold), numbers(warm))
