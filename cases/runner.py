@@ -250,13 +250,12 @@ def warm_up(case, point: Point) -> bool:
     if key in _WARMED or size <= 0 or (not point.h and warm_n < WARM_MIN):
         return False
     _WARMED.add(key)
-    try:
+    # only the point's own run may fail the run: it raises the same error itself
+    with contextlib.suppress(Exception):
         if point.h:
             case.run_reference(point.model, 2 * point.h, artifacts=None)
         else:
             case.run_point(point.model, warm_n, point.seed, artifacts=None)
-    except Exception:  # noqa: BLE001 (only the point's own run may fail the run: it raises the same error)
-        return True
     return True
 
 
