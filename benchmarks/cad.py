@@ -91,8 +91,8 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", default="5000,20000", help="element counts (default 5000,20000)")
     ap.add_argument("--out", type=Path, default=ROOT / "reports" / "bench")
     args = ap.parse_args(argv)
-    from cases.report import provenance
-    from dem.io import atomic_write_text
+    from common.files import atomic_write_text
+    from workbench.report import provenance
 
     args.out.mkdir(parents=True, exist_ok=True)
     rows = []

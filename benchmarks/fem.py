@@ -62,8 +62,8 @@ def refine(case_name: str, sizes_m, model: str) -> list[str]:
     """The case's reference quantities on each mesh, their observed order and Richardson limit."""
     import pandas as pd
 
-    from cases.runner import load_case
     from fem_reference import refinement_study
+    from workbench.runner import load_case
 
     case = load_case(case_name)
     frames = []
@@ -86,7 +86,7 @@ def refine(case_name: str, sizes_m, model: str) -> list[str]:
 
 def dt_check(case_name: str, h: float, dt: float) -> list[str]:
     """The case's reference at mesh size ``h`` with its own time step and with ``dt``: the time step's share."""
-    from cases.runner import load_case
+    from workbench.runner import load_case
 
     case = load_case(case_name)
     if not hasattr(case, "fem_dt_s"):
@@ -127,8 +127,8 @@ def main(argv=None) -> int:
     if args.what == "bench-one":
         print(json.dumps(bench_one(args.order, args.h)))
         return 0
-    from cases.report import provenance
-    from dem.io import atomic_write_text
+    from common.files import atomic_write_text
+    from workbench.report import provenance
 
     if args.what == "bench":
         body = bench([int(o) for o in args.orders.split(",")])

@@ -97,8 +97,8 @@ def main(argv=None) -> int:
     if args.worker:
         print(json.dumps(_worker(args.n, args.calls, args.out / "cache")))
         return 0
-    from cases.report import provenance
-    from dem.io import atomic_write_text
+    from common.files import atomic_write_text
+    from workbench.report import provenance
 
     runs = {s: [] for s in SETTINGS}
     for r in range(args.rounds):

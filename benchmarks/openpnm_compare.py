@@ -62,7 +62,7 @@ def log(msg: str) -> None:
 
 def _atomic_write(path: Path, write) -> None:
     """``write(tmp)`` then rename onto ``path`` (dem.io.atomic_path), creating the folder first."""
-    from dem.io import atomic_path
+    from common.files import atomic_path
 
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp:

@@ -99,7 +99,7 @@ def packed_rod(rows, n, cache: Path):
     d = _stage(rows, "packing", n, lambda: pack(rod, n=n, seed=1))
     cache.mkdir(parents=True, exist_ok=True)
     d.save(path)
-    from dem.io import atomic_write_text
+    from common.files import atomic_write_text
 
     atomic_write_text(meta, json.dumps({"packing_s": rows[-1]["median_s"], "peak_rss_mb": rows[-1]["peak_rss_mb"],
                                         "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}))
@@ -411,8 +411,8 @@ def main(argv=None) -> int:
         return 0
     import pandas as pd
 
-    from cases.report import provenance
-    from dem.io import atomic_write_text
+    from common.files import atomic_write_text
+    from workbench.report import provenance
 
     rows = []
     env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")

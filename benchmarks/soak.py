@@ -39,7 +39,7 @@ CASE = '''
 import os, time
 
 import dem
-from cases.case import Case, row
+from workbench.case import Case, row
 
 LOG = {log!r}
 
@@ -130,7 +130,7 @@ def _check(out: Path, reference: Path) -> dict:
     """The soak's result against the uninterrupted run's."""
     import pandas as pd
 
-    from cases.case import COLUMNS
+    from workbench.case import COLUMNS
 
     parts = [str(p.relative_to(out)) for p in out.rglob("*") if ".part" in p.name]
     unreadable = 0
@@ -200,7 +200,7 @@ def dask_soak(folder: Path, points: int = 20, sleep: float = 0.5, say=print) -> 
     """The Dask part (see the module docstring): one worker killed mid-point; returns its figures."""
     from distributed import LocalCluster
 
-    from cases import runner
+    from workbench import runner
 
     folder = Path(folder)
     case = write_case(folder)
@@ -260,8 +260,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     import tempfile
 
-    from cases.report import provenance
-    from dem.io import atomic_write_text
+    from common.files import atomic_write_text
+    from workbench.report import provenance
 
     with tempfile.TemporaryDirectory(prefix="demfem-soak-") as tmp:
         local = soak(Path(tmp) / "local", args.points, args.parent_kills, args.worker_kills, seed=args.seed,

@@ -21,9 +21,9 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", default="5000", help="element counts (default 5000; 20000 takes ~25 min)")
     ap.add_argument("--out", type=Path, default=ROOT / "reports" / "bench")
     args = ap.parse_args(argv)
-    from cases.report import provenance
     from cases.torsion import CASE
-    from dem.io import atomic_write_text
+    from common.files import atomic_write_text
+    from workbench.report import provenance
 
     lines = ["# Torsion case: cost of a run", "", provenance(f"python -m benchmarks.torsion --sizes {args.sizes}"),
              "", "Seed 1; quasi-static loading to the cut or 0.08 rad; mechanics: jacobi-CG from the previous "

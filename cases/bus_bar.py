@@ -21,10 +21,9 @@ from __future__ import annotations
 
 from geometry import bus_bar
 from materials import STEEL_304L
-
-from . import cad, quantities
-from .case import refer
-from .scene import BuiltinSolid, Electrode, FemPlan, Measure, Scene, Sweep
+from workbench import cad, quantities
+from workbench.case import refer
+from workbench.scene import BuiltinSolid, Electrode, FemPlan, Measure, Scene, Sweep
 
 
 class BusBarCase(Scene):
@@ -42,7 +41,7 @@ class BusBarCase(Scene):
         return refer(rows, {"potential_V@base": 0.5 * self.voltage_V})
 
     def report_sections(self, df, outdir) -> str:
-        from .scene_report import sections
+        from workbench.scene_report import sections
 
         fem = quantities.scalar(df[df.model == "fem-p2"])
         out = ["## The FEM reference", "", "| h (mm) | DOFs | R (ohm) | V(base) (V) | wall (s) |",

@@ -37,9 +37,8 @@ import numpy as np
 
 import dem
 from materials import COPPER, STEEL_304L, Bodies, Contact
-
-from .case import refer, row
-from .scene import BuiltinSolid, Electrode, FemPlan, Joule, Measure, Scene, Sweep
+from workbench.case import refer, row
+from workbench.scene import BuiltinSolid, Electrode, FemPlan, Joule, Measure, Scene, Sweep
 
 T0 = 293.15
 R_C, H_C, CURRENT = 1e-8, 2e4, 100.0
@@ -203,7 +202,7 @@ class ContactCase(Scene):
                 yield (model, f"h {1e3 * key:.2g} mm" if fem else str(key)), gg
 
     def report_sections(self, df, outdir) -> str:
-        from .scene_report import sections
+        from workbench.scene_report import sections
 
         l_1, length, area = self.geometry
         _, jump, flux, t_max = self.exact_temperature(0.0)

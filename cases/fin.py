@@ -33,12 +33,11 @@ import numpy as np
 import dem
 from dem import thermal as th
 from materials import STEEL_304L
-
-from . import quantities
-from .case import row
-from .fields import point_value
-from .scene import BuiltinSolid, Convection, Electrode, FemPlan, Joule, Measure, Scene, Sweep
-from .scene_points import FIT_RADIUS
+from workbench import quantities
+from workbench.case import row
+from workbench.fields import point_value
+from workbench.scene import BuiltinSolid, Convection, Electrode, FemPlan, Joule, Measure, Scene, Sweep
+from workbench.scene_points import FIT_RADIUS
 
 T0 = 293.15
 CENTRE = (0.0, 0.0, 2.5e-3)
@@ -121,7 +120,7 @@ class FinCase(Scene):
         return rows + extra
 
     def report_sections(self, df, outdir) -> str:
-        from .scene_report import sections
+        from workbench.scene_report import sections
 
         ref = df[df.model == "reference"].set_index("quantity").value
         out = ["## The fin against the 1-D closed form", "",

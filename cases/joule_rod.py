@@ -46,10 +46,9 @@ import numpy as np
 
 from dem import thermal as th
 from materials import STEEL_304L
-
-from . import quantities
-from .case import refer, row
-from .scene import BuiltinSolid, Electrode, FemPlan, Joule, Scene, Sweep
+from workbench import quantities
+from workbench.case import refer, row
+from workbench.scene import BuiltinSolid, Electrode, FemPlan, Joule, Scene, Sweep
 
 T0 = 293.15  # initial temperature [K]
 
@@ -114,12 +113,12 @@ class JouleRodCase(Scene):
         return rows
 
     def report_sections(self, df, outdir) -> str:
-        from .scene_report import sections
+        from workbench.scene_report import sections
 
         return self._own_sections(df, outdir) + sections(self, df, outdir, parts=("field", "files"))
 
     def _own_sections(self, df, outdir) -> str:
-        from .plots import history_plot
+        from workbench.plots import history_plot
 
         d = df[df.model == "dem-paper"]
         if d.empty:

@@ -31,10 +31,9 @@ from scipy.optimize import brentq
 import dem
 from dem import thermal as th
 from materials import STEEL_304L_RHO_T
-
-from . import quantities
-from .case import refer, row
-from .scene import BuiltinSolid, Electrode, FemPlan, Joule, Scene, Sweep
+from workbench import quantities
+from workbench.case import refer, row
+from workbench.scene import BuiltinSolid, Electrode, FemPlan, Joule, Scene, Sweep
 
 T0 = 293.15
 TIME_STEPS = (5, 10, 20, 40)  # steps of the time-order runs
@@ -136,7 +135,7 @@ class JouleRodCoupledCase(Scene):
         return rows
 
     def report_sections(self, df, outdir) -> str:
-        from .scene_report import sections
+        from workbench.scene_report import sections
 
         d = df[df.model.str.startswith("dem")]
         t_end = self.joule.t_end_s

@@ -56,10 +56,9 @@ import numpy as np
 from dem import thermal as th
 from geometry import MM, notch
 from materials import STEEL_304L
-
-from . import pipeline, quantities
-from .case import Case, row
-from .fields import binned, slope
+from workbench import pipeline, quantities
+from workbench.case import Case, row
+from workbench.fields import binned, slope
 
 T0 = 293.15  # initial temperature [K]
 NOTCH_X = 3.5 * MM
@@ -258,8 +257,7 @@ class NotchCase(Case):
         import pyvista as pv
 
         from dem.io import load_arrays
-
-        from . import render
+        from workbench import render
 
         folder = outdir / "fields"
         model, n, seed = self.field_point
@@ -289,7 +287,7 @@ class NotchCase(Case):
         return out
 
     def report_sections(self, df, outdir) -> str:
-        from .plots import profile_plot
+        from workbench.plots import profile_plot
 
         d = df[df.model.str.startswith("dem")]
         fem = df[df.model == "fem-p2"]

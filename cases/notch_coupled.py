@@ -28,9 +28,8 @@ import numpy as np
 from dem import thermal as th
 from geometry import MM
 from materials import STEEL_304L_RHO_T
-
-from .case import row
-from .scene import BuiltinSolid, Electrode, FemPlan, Joule, Measure, Region, Scene, Sweep
+from workbench.case import row
+from workbench.scene import BuiltinSolid, Electrode, FemPlan, Joule, Measure, Region, Scene, Sweep
 
 T0 = 293.15
 NOTCH = Region(centre_m=(3.5 * MM, 0.5 * MM, 0.5 * MM), radius_m=0.2 * MM)
@@ -75,7 +74,7 @@ class NotchCoupledCase(Scene):
         return rows + extra
 
     def report_sections(self, df, outdir) -> str:
-        from .scene_report import sections
+        from workbench.scene_report import sections
 
         ref = df[df.model == "reference"].set_index("quantity").value
         out = ["## When the coupling matters", ""]

@@ -13,7 +13,7 @@ Richardson over the finest three, see ``fem_reference/README.md``):
   edge x = 0, y = 22 mm);
 - ``resistance_ohm`` between the electrodes.
 
-The DEM potential at a point (:func:`cases.fields.point_value`): the least-squares linear fit
+The DEM potential at a point (:func:`workbench.fields.point_value`): the least-squares linear fit
 ``u ~ a + g . (x - P)`` over the elements whose centres lie within ``2.5 rbar`` of P (at least the 10
 nearest), evaluated at P (``a``).  Inside (P1) it is a local average that is exact for a linear field; at the
 corner P2 every element lies on one side of the point (the nearest centre is ~1.4 rbar away) and the fit
@@ -35,11 +35,10 @@ import numpy as np
 from dem import on_face
 from geometry import MM, plate
 from materials import STEEL_304L
-
-from . import pipeline, quantities
-from .case import row
-from .fields import binned, point_value
-from .scene import BuiltinSolid, Electrode, FemPlan, Measure, Scene, Sweep
+from workbench import pipeline, quantities
+from workbench.case import row
+from workbench.fields import binned, point_value
+from workbench.scene import BuiltinSolid, Electrode, FemPlan, Measure, Scene, Sweep
 
 FIT_RADIUS = 2.5  # rbar: elements used for the DEM value at a point
 PROFILE_EDGES = np.linspace(0.0, 8.0e-3, 33)  # y bins [m] of the ground -> source profile through P1
@@ -93,12 +92,12 @@ class PlateCase(Scene):
         return values
 
     def report_sections(self, df, outdir) -> str:
-        from .scene_report import sections
+        from workbench.scene_report import sections
 
         return self._own_sections(df, outdir) + sections(self, df, outdir, parts=("field", "files"))
 
     def _own_sections(self, df, outdir) -> str:
-        from .plots import profile_plot
+        from workbench.plots import profile_plot
 
         d = df[df.model == "dem-paper"]
         fem = df[df.model == "fem-p2"]

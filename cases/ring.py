@@ -22,10 +22,9 @@ import numpy as np
 
 from geometry import ring, ring_resistance
 from materials import STEEL_304L
-
-from . import cad, quantities
-from .case import refer
-from .scene import BuiltinSolid, Electrode, FemPlan, Measure, Scene, Sweep
+from workbench import cad, quantities
+from workbench.case import refer
+from workbench.scene import BuiltinSolid, Electrode, FemPlan, Measure, Scene, Sweep
 
 
 class RingCase(Scene):
@@ -56,7 +55,7 @@ class RingCase(Scene):
         return {}  # every row carries the closed form
 
     def report_sections(self, df, outdir) -> str:
-        from .scene_report import sections
+        from workbench.scene_report import sections
 
         fem = quantities.scalar(df[df.model == "fem-p2"])
         out = [f"Closed form: R = {self.exact_resistance():.8e} ohm; V(middle) = {0.5 * self.voltage_V:g} V.", "",

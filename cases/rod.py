@@ -33,10 +33,9 @@ import numpy as np
 
 from dem import build, electrodes, on_face, quality, solve_network
 from materials import STEEL_304L
-
-from . import quantities
-from .case import refer, row
-from .scene import BuiltinSolid, Electrode, FemPlan, Scene, Sweep
+from workbench import quantities
+from workbench.case import refer, row
+from workbench.scene import BuiltinSolid, Electrode, FemPlan, Scene, Sweep
 
 
 class RodCase(Scene):
@@ -100,7 +99,7 @@ class RodCase(Scene):
         return rows
 
     def report_sections(self, df, outdir) -> str:
-        from .scene_report import sections
+        from workbench.scene_report import sections
 
         return self._error_parts(df) + sections(self, df, outdir, parts=("field", "files"))
 

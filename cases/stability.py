@@ -32,9 +32,8 @@ from dem import build, on_face, pack, solve_network
 from dem import thermal as th
 from geometry import rod
 from materials import STEEL_304L
-
-from . import quantities
-from .case import Case, row
+from workbench import quantities
+from workbench.case import Case, row
 
 RHOS = (1e-8, 1e-6, 1e-4, 1e-2, 1e2)
 #: what the study records per run: quantity family ``stability:<metric>``

@@ -40,9 +40,8 @@ from dem import DEFAULT_GAP, Domain, build, on_face, pack, solve_network
 from dem.mechanics import calibrate_torsion, load_to_failure, torque
 from geometry import rod
 from materials import CAST_IRON_40
-
-from . import pipeline, quantities
-from .case import Case, row
+from workbench import pipeline, quantities
+from workbench.case import Case, row
 
 RATIOS = (0.3, 0.5, 0.8)  #: radius ratios of the calibration curve
 
@@ -199,8 +198,8 @@ class TorsionCase(Case):
         out += ["", f"E_mu over seeds: mean {e.mean() / 1e9:.1f} GPa, spread (max/min - 1) "
                 f"{100 * (e.max() / e.min() - 1):.1f} %: calibrating on one packing and using another gives a "
                 "stiffness error of that order.", ""]
-        from .plots import fig16
-        from .render import torsion_fields
+        from workbench.plots import fig16
+        from workbench.render import torsion_fields
 
         png = fig16(df, outdir / "fig16_torsion.png", self.theta_y)
         out += ["## Resistance and stress against twist (fig. 16)", "", f"![fig16]({png})", ""]

@@ -19,8 +19,7 @@ element values against the finest FEM field at the element centres).
 from __future__ import annotations
 
 from materials import COPPER, STEEL_304L, Bodies
-
-from .scene import BuiltinSolid, Electrode, FemPlan, Measure, Scene, Sweep
+from workbench.scene import BuiltinSolid, Electrode, FemPlan, Measure, Scene, Sweep
 
 CASE = Scene(
     name="two-metal-plate", title="A steel plate with a copper insert: two metals along a curved interface",

@@ -10,8 +10,8 @@ them, runs them in parallel, writes results.csv and report.md under reports/squa
 import time
 
 import dem
-from cases.case import Case, row
 from materials import STEEL_304L
+from workbench.case import Case, row
 
 
 class SquareBar(Case):

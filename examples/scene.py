@@ -6,9 +6,9 @@ FEM reference, with the same results.csv, report.md and plots a scene file gets.
 Faces may be Python functions here (a scene file takes surface tags and selectors only).
 """
 
-from cases.scene import Electrode, FemPlan, Joule, Measure, Scene, Sweep
 from geometry import Shape, from_shapes
 from materials import Material
+from workbench.scene import Electrode, FemPlan, Joule, Measure, Scene, Sweep
 
 COPPER = Material("copper", rho_e=1.7e-8, rho_c=8960.0, c=385.0, lam=400.0)
 

@@ -101,7 +101,7 @@ def user_case(tmp_path_factory):
     p = tmp_path_factory.mktemp("case") / "tiny_case.py"
     p.write_text(
         "import dem\n"
-        "from cases.case import Case, row\n"
+        "from workbench.case import Case, row\n"
         "class Tiny(Case):\n"
         "    name = 'tiny'; sizes = (40,); seeds = (1,)\n"
         "    def run_point(self, model, n, seed, artifacts=None):\n"
@@ -125,7 +125,7 @@ def no_outputs(folder: Path):
 
 # -- the Python API --------------------------------------------------------------------------------------------
 def _sweep(case, out, **kw):
-    from cases.runner import run_sweep
+    from workbench.runner import run_sweep
 
     return lambda: run_sweep(str(case), out=out, progress=False, **kw)
 
@@ -367,7 +367,7 @@ def test_sweep_output_folder_under_a_file(user_case, tmp_path):
 
 
 def test_sweep_unknown_case_and_missing_file(tmp_path):
-    from cases.runner import load_case
+    from workbench.runner import load_case
 
     raises_ours(lambda: load_case("no-such-case"), r"unknown case 'no-such-case'; built-in cases: rod, plate")
     raises_ours(lambda: load_case(str(tmp_path / "gone.py")), r"case file .*gone.py' does not exist")
@@ -419,7 +419,7 @@ PACK = [  # python -m cases pack ... -o <tmp>/<out>: (id, extra argv, output pat
 
 @pytest.mark.parametrize("argv, out, match", [c[1:] for c in PACK], ids=[c[0] for c in PACK])
 def test_pack_cli_refuses(tmp_path, argv, out, match):
-    from cases.__main__ import main
+    from workbench.cli import main
 
     (tmp_path / "bad.step").write_text("ISO-10303-21;\nnonsense\n")
     (tmp_path / "a_file").write_text("x")
@@ -453,7 +453,7 @@ CASES_CLI = [  # python -m cases run ... --out <tmp>/out
 
 @pytest.mark.parametrize("argv, match", [c[1:] for c in CASES_CLI], ids=[c[0] for c in CASES_CLI])
 def test_cases_cli_refuses(user_case, tmp_path, argv, match):
-    from cases.__main__ import main
+    from workbench.cli import main
 
     (tmp_path / "broken_case.py").write_text("CASE = (\n")
     (tmp_path / "case.txt").write_text("CASE = 1\n")
@@ -479,7 +479,7 @@ def test_failed_point_leaves_no_results_and_keeps_good_points(user_case, tmp_pat
 
 def test_no_nan_reaches_a_results_file(user_case, tmp_path):
     """The good path, for contrast: every number written is finite."""
-    from cases.runner import run_sweep
+    from workbench.runner import run_sweep
 
     df = run_sweep(str(user_case), sizes=[40], seeds=[1, 2], out=tmp_path / "out", progress=False)
     assert np.isfinite(df.value).all()
@@ -519,7 +519,7 @@ def test_sweep_accepts_numpy_integers(user_case, tmp_path):
 
 def test_tmp_cleanup_of_atomic_write(tmp_path):
     """An exception inside an atomic write leaves neither the target nor the temporary file."""
-    from dem.io import atomic_path
+    from common.files import atomic_path
 
     with pytest.raises(RuntimeError, match="boom"):
         with atomic_path(tmp_path / "x.csv") as tmp:
@@ -630,7 +630,7 @@ SCENES = [  # (id, scene file text, match): python -m cases run <file>; refused 
 def test_scene_files_refused(tmp_path, text, match):
     """Refused before any work (no FEM mesh, no packing: nothing in the output folder), naming the file and
     the key (and the line, where the key has one)."""
-    from cases.__main__ import main
+    from workbench.cli import main
 
     path = tmp_path / "scene.toml"
     path.write_text(text)
@@ -644,7 +644,7 @@ def test_scene_files_refused(tmp_path, text, match):
 def test_a_perfect_contact_between_regions_runs(tmp_path):
     """r_c = 0 (and h_c = inf) is a perfect joint: it needs no interface normal, and runs as if not declared
     (it was refused at its first point, after the FEM reference had run)."""
-    from cases.__main__ import main
+    from workbench.cli import main
 
     path = tmp_path / "scene.toml"
     path.write_text(TWO_BODIES.replace("CONTACT", "r_c_ohm_m2 = 0.0"))

@@ -10,8 +10,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from cases import runner
-from cases.__main__ import main as cli
+from workbench import runner
+from workbench.cli import main as cli
 
 distributed = pytest.importorskip("distributed")
 
@@ -20,7 +20,7 @@ import logging
 import time
 
 import dem
-from cases.case import Case, row
+from workbench.case import Case, row
 from materials import STEEL_304L
 
 
@@ -54,7 +54,7 @@ import os
 import numba
 from threadpoolctl import threadpool_info
 
-from cases.case import Case, row
+from workbench.case import Case, row
 
 
 class Probe(Case):
@@ -145,7 +145,7 @@ def test_failing_point_on_cluster_keeps_finished_ones(cluster, tmp_path):
     case.write_text(  # the failing point waits (up to 60 s) until the good one is cached: no race under load
         "import time\n"
         "from pathlib import Path\n"
-        "from cases.case import Case, row\n"
+        "from workbench.case import Case, row\n"
         "class Bad(Case):\n"
         "    name = 'bad'; sizes = (10, 20); seeds = (1,)\n"
         "    def run_point(self, model, n, seed, artifacts=None):\n"

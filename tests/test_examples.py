@@ -123,8 +123,8 @@ def test_the_example_scene_file_and_its_python_twin(tmp_path):
     Python twin runs (small sizes, a coarse FEM) and writes its report."""
     import scene as example
 
-    from cases.scene import FemPlan
-    from cases.scene_file import read
+    from workbench.scene import FemPlan
+    from workbench.scene_file import read
 
     toml = read(Path(__file__).resolve().parent.parent / "examples" / "bracket.toml")
     toml.check()
@@ -143,9 +143,9 @@ def test_the_fuse_blows(tmp_path):
     """examples/fuse.toml: a current-driven copper link with rho_e(T) reaches copper's melting point; the DEM
     (dem-laguerre, a coarse packing) and the FEM (P1, one coarse mesh) both stop there and say when, within the
     coarse models' spread of each other, with every temperature finite."""
-    from cases import runner
-    from cases.scene import FemPlan, Sweep
-    from cases.scene_file import read
+    from workbench import runner
+    from workbench.scene import FemPlan, Sweep
+    from workbench.scene_file import read
 
     scene = read(Path(__file__).resolve().parent.parent / "examples" / "fuse.toml")
     assert scene.coupled and scene.electrodes["a"].driven

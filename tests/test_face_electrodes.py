@@ -118,9 +118,9 @@ def test_plate_with_a_hole_against_the_fem():
     """The plate case's solid at a CI size, against a fine curved-P2 FEM of the same solid: R and the
     potential halfway between the electrodes within the issue's 0.3 % (measured at N = 5000, 3 seeds: R
     +0.01 %, P1 +0.02 %; the paper's rule on the same cells gives R about -5 %)."""
-    from cases.fields import point_value
     from fem_reference import solve_conduction
     from geometry import plate
+    from workbench.fields import point_value
 
     solid = plate()
     container = solid.container()

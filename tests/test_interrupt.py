@@ -19,8 +19,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cases import runner
-from cases.case import COLUMNS
+from workbench import runner
+from workbench.case import COLUMNS
 
 ROOT = Path(__file__).resolve().parent.parent
 POINTS = [(n, s) for n in (30, 40, 50) for s in (1,)]  # the case's default sweep: 3 points
@@ -28,7 +28,7 @@ CASE = '''
 import os, time
 
 import dem
-from cases.case import Case, row
+from workbench.case import Case, row
 
 LOG = {log!r}
 with open(LOG + ".imports", "a") as fh:  # one line per import of this file

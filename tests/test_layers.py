@@ -19,25 +19,29 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-PROJECT = ("solvers", "materials", "geometry", "dem", "fem_reference", "cases")
+PROJECT = ("common", "solvers", "materials", "geometry", "dem", "fem_reference", "workbench", "cases")
 #: the project's packages each one may import (itself aside)
 ALLOWED = {
-    "solvers": set(),
-    "materials": set(),
-    "dem": {"solvers", "materials"},
-    "fem_reference": {"solvers", "materials"},
-    "geometry": {"dem"},
-    "cases": {"solvers", "materials", "geometry", "dem", "fem_reference"},
+    "common": set(),
+    "solvers": {"common"},
+    "materials": {"common"},
+    "dem": {"common", "solvers", "materials"},
+    "fem_reference": {"common", "solvers", "materials"},
+    "geometry": {"common", "dem"},
+    "workbench": {"common", "solvers", "materials", "geometry", "dem", "fem_reference"},
+    "cases": {"common", "solvers", "materials", "geometry", "dem", "fem_reference", "workbench"},
 }
 #: third-party packages a layer must not reach for (each has one home: gmsh in geometry, matplotlib in
-#: cases.plots, scikit-fem and meshio in fem_reference, pyvista in dem.io (VTK files, imported when one is
-#: written) and cases.render (pictures))
+#: workbench.plots, scikit-fem and meshio in fem_reference, pyvista in dem.io (VTK files, imported when one is
+#: written) and workbench.render (pictures))
 FORBIDDEN = {
+    "common": {"gmsh", "skfem", "meshio", "matplotlib", "pyvista", "pandas", "numba", "scipy", "pyamg"},
     "solvers": {"gmsh", "skfem", "meshio", "matplotlib", "pyvista", "pandas", "numba"},
     "materials": {"gmsh", "skfem", "meshio", "matplotlib", "pyvista", "pandas", "numba", "scipy"},
     "dem": {"gmsh", "skfem", "meshio", "matplotlib", "pandas"},
     "fem_reference": {"gmsh", "matplotlib", "pyvista", "pandas", "numba"},
     "geometry": {"skfem", "meshio", "matplotlib", "pyvista", "pandas"},
+    "workbench": {"gmsh"},
     "cases": {"gmsh"},
 }
 

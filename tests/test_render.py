@@ -5,8 +5,8 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from cases import render
 from dem import Box, pack
+from workbench import render
 
 WHY = render.available()
 needs_gl = pytest.mark.skipif(WHY is not None, reason=f"{WHY}")
@@ -88,7 +88,7 @@ def test_p2_field_file_holds_the_second_order_cells(tmp_path):
 
 
 def test_paraview_collection_lists_the_files(tmp_path):
-    from cases.scene_report import _pvd
+    from workbench.scene_report import _pvd
 
     for f in ("a.vtp", "a_error.vtp", "ref.vtu"):
         (tmp_path / f).write_text("")

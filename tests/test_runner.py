@@ -9,9 +9,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cases import runner
-from cases.__main__ import main as cli
-from cases.case import COLUMNS, Case, row
+from workbench import runner
+from workbench.case import COLUMNS, Case, row
+from workbench.cli import main as cli
 
 ROOT = Path(__file__).resolve().parent.parent
 USER_CASE = str(ROOT / "examples" / "my_case.py")
@@ -78,7 +78,7 @@ def test_second_run_into_same_folder_is_refused(tmp_path):
 def test_failing_point_leaves_no_results_file(tmp_path):
     case = tmp_path / "bad_case.py"
     case.write_text(
-        "from cases.case import Case, row\n"
+        "from workbench.case import Case, row\n"
         "class Bad(Case):\n"
         "    name = 'bad'; sizes = (10, 20); seeds = (1,)\n"
         "    def run_point(self, model, n, seed, artifacts=None):\n"
@@ -180,8 +180,8 @@ def test_compare_tells_the_same_numbers_from_changed_ones(tmp_path, capsys):
 def test_every_point_records_what_computed_it(tmp_path):
     """Per point: the commit, the dependencies and the compute time it was computed with; a resumed run says
     how many points came from the cache and keeps their own records (not this run's)."""
-    from cases.provenance import commit
-    from cases.report import points_provenance, points_table
+    from workbench.provenance import commit
+    from workbench.report import points_provenance, points_table
 
     kw = dict(sizes=[300, 400], seeds=[1], models=["dem-paper"], out=tmp_path / "a", progress=False)
     runner.run_sweep("rod", **kw)
@@ -252,7 +252,7 @@ def test_local_workers_run_single_threaded(tmp_path):
 
 FAILING_CASE = '''
 import os, time
-from cases.case import Case, row
+from workbench.case import Case, row
 
 LOG = {log!r}
 
@@ -303,7 +303,7 @@ def test_the_command_switches_numpys_huge_page_advice_off_unless_told(monkeypatc
     except ImportError:  # numpy < 2
         from numpy.core.multiarray import _set_madvise_hugepage
 
-    from cases.__main__ import no_huge_page_advice
+    from workbench.cli import no_huge_page_advice
 
     was = _set_madvise_hugepage(True)
     try:

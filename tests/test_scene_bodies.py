@@ -8,11 +8,11 @@ import textwrap
 
 import pytest
 
-from cases import runner
 from cases.contact import bars_resistance
-from cases.scene import BuiltinSolid, Electrode, Region, Scene, SceneError
-from cases.scene_file import SceneFileError, read, write
 from materials import COPPER, STEEL_304L, Bodies, Contact
+from workbench import runner
+from workbench.scene import BuiltinSolid, Electrode, Region, Scene, SceneError
+from workbench.scene_file import SceneFileError, read, write
 
 BARS = textwrap.dedent("""\
     name = "joint"

@@ -13,12 +13,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cases import runner
-from cases.__main__ import main as cli
-from cases.scene import BuiltinSolid, Electrode, FemPlan, Joule, Measure, Region, Scene, SceneError, Sweep
-from cases.scene_file import SceneFileError, read, write
 from geometry import Select, Shape, write_step
 from materials import STEEL_304L, Material
+from workbench import runner
+from workbench.cli import main as cli
+from workbench.scene import BuiltinSolid, Electrode, FemPlan, Joule, Measure, Region, Scene, SceneError, Sweep
+from workbench.scene_file import SceneFileError, read, write
 
 MM = 1e-3
 BAR = textwrap.dedent("""\
@@ -298,7 +298,7 @@ def test_field_norms_of_a_uniform_bar_and_of_the_ring(tmp_path):
     against the FEM are the FEM's own round-off; dem-paper's are not (its electrodes are the touching
     elements).  The ring: the norms against the FEM equal those against the closed form ``V0 phi / (pi / 2)``
     to within the FEM's own field error."""
-    from cases.field_compare import norms
+    from workbench.field_compare import norms
 
     bar = read(scene_file(tmp_path, BAR.replace('models = ["dem-laguerre"]', 'models = ["dem-laguerre", '
                                                                              '"dem-paper"]')))
@@ -467,7 +467,7 @@ def test_a_coupled_scene_from_a_file_gets_both_models_and_the_fem(tmp_path):
 def test_a_steady_state_that_does_not_exist_is_reported(tmp_path):
     """A current drive with a steep resistivity law has no steady state: both DEM models and the FEM say so
     (runaway_t_s = inf, the temperature past max_K) and the report says it ran away; nothing fails, no NaN."""
-    from cases.report import write_case_report
+    from workbench.report import write_case_report
 
     text = COUPLED.replace('a = {face = "a", potential_V = 0.05}', 'a = {face = "a", current_A = 60.0}')
     text = text.replace("alpha_per_K = 8.3e-4", "alpha_per_K = 0.02")

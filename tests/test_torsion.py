@@ -6,8 +6,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cases import render
 from cases.torsion import TorsionCase
+from workbench import render
 
 
 @pytest.fixture(scope="module")

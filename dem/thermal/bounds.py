@@ -32,9 +32,9 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from common.checks import positive
 from materials import Material
 
-from ..checks import positive
 from .system import ThermalSystem
 
 DENSE_EIGEN_MAX = 100  # free elements up to which lambda_max is computed densely (exact)

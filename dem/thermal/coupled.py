@@ -61,10 +61,10 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from common.checks import efficiency, flag, positive
 from materials import Material, OutOfRange, as_material
 from solvers import LinearSolver
 
-from ..checks import efficiency, flag, positive
 from ..network import Resolver, solve_network
 from .bounds import step_bounds
 from .joule import joule_sources

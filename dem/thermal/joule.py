@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..checks import efficiency
+from common.checks import efficiency
 
 
 def branch_power(graph, solution, eta: float = 1.0) -> np.ndarray:

@@ -31,10 +31,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
+from common.checks import efficiency, flag, float_array, positive
 from materials import Material, as_material
 from solvers import LinearSolver
 
-from ..checks import efficiency, flag, float_array, positive
 from .bounds import StepBounds, step_bounds
 from .joule import joule_sources
 from .system import ThermalSystem, thermal_system

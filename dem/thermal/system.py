@@ -46,9 +46,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
+from common.checks import flag, float_array, positive
 from materials import Material, as_material
 
-from ..checks import flag, float_array, positive
 from ..electrodes import FaceElectrode
 from ..network import laplacian
 

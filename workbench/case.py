@@ -16,7 +16,7 @@ A case is an object with
   ``("fem-p2", 0.2e-3)``), computed by ``run_reference(model, h, artifacts=None) -> list[dict]`` (rows with
   ``n_elements`` = degrees of freedom), and ``reference_values(ref_df) -> {quantity: value}``, the value each
   DEM (and FEM) row of that quantity is compared with.  The default takes, per scalar quantity
-  (:mod:`cases.quantities`), the Richardson extrapolation of the finest three meshes of the last model listed
+  (:mod:`workbench.quantities`), the Richardson extrapolation of the finest three meshes of the last model listed
   (its estimated error is recorded as the quantity ``<quantity>:reference_error``); where the last two
   differences do not shrink (not yet asymptotic: a singular edge the meshes do not resolve, a value that
   depends on how a region cuts the cells) or vanish (a value imposed by a boundary condition), the finest value

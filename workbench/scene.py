@@ -1,15 +1,15 @@
 """A scene: a user's verification problem declared once, run by both DEM models and the FEM reference.
 
 A :class:`Scene` names the solid, the material, the electrodes, the physics, what to measure and the sweep.
-It is a :class:`~cases.case.Case`: the runner, the cache, the report and the trade plots take it as they take
+It is a :class:`~workbench.case.Case`: the runner, the cache, the report and the trade plots take it as they take
 the built-in cases, and it writes its own FEM reference (P1 and P2 on a refinement sequence chosen from the
 solid's size, the reference value extrapolated by Richardson).  Two ways in:
 
 - Python: ``Scene(name=..., solid=..., electrodes={...}, ...)``; ``scene.run(sizes=..., jobs=2)``;
 - a scene file (TOML, read by Python's own ``tomllib``): ``python -m cases run my_scene.toml``
-  (:mod:`cases.scene_file`: every key, its unit and its default; errors name the key and the line).
+  (:mod:`workbench.scene_file`: every key, its unit and its default; errors name the key and the line).
 
-What a scene computes, and nothing else (:mod:`cases.scene_points`):
+What a scene computes, and nothing else (:mod:`workbench.scene_points`):
 
 - every point packs the solid, builds the model, solves the network once with each model's own electrodes
   (faces for ``dem-laguerre``, the elements touching them for ``dem-paper``); with ``joule`` it heats the
@@ -18,10 +18,10 @@ What a scene computes, and nothing else (:mod:`cases.scene_points`):
   mesh;
 - measured: the resistance, each electrode's current (or its potential, when it is driven by a current), the
   potential and temperature rise at points, along lines, averaged over faces and over regions, the
-  heat-capacity-weighted mean rise, and the whole field (:mod:`cases.field_compare`: the DEM element values
+  heat-capacity-weighted mean rise, and the whole field (:mod:`workbench.field_compare`: the DEM element values
   against the finest FEM field at the element centres, a volume-weighted L2 norm and a max norm).
 
-Names in ``results.csv`` (:mod:`cases.quantities`): ``resistance_ohm``, ``current_A@<electrode>``,
+Names in ``results.csv`` (:mod:`workbench.quantities`): ``resistance_ohm``, ``current_A@<electrode>``,
 ``potential_V@<electrode>`` (current-driven), ``<field>@<point|face|region>``, ``profile:<field>@<line>``
 (column ``s_m``, the distance along the line), ``temperature_rise_K@mean_weighted``, ``<field>@field_L2`` and
 ``<field>@field_max`` (errors themselves: ``rel_error`` is the norm), with ``<field>`` one of
@@ -1090,16 +1090,16 @@ class Scene(Case):
         return {}
 
     def diagnostics(self, point, rows: list[dict]) -> list[dict]:
-        """The rows of a DEM point (``cases.scene_points.DemPoint``), given the scene's own: add to them, or give
+        """The rows of a DEM point (``workbench.scene_points.DemPoint``), given the scene's own: add to them, or give
         them references of the case's (an analytic value).  Default: as they are."""
         return rows
 
     def fem_diagnostics(self, fp, model: str, h: float, rows: list[dict]) -> list[dict]:
-        """The same for a FEM point (``cases.scene_points.FemPoint``)."""
+        """The same for a FEM point (``workbench.scene_points.FemPoint``)."""
         return rows
 
     def assemble(self, df, out):
-        """After the sweep: the field comparison and the profiles' references (:mod:`cases.field_compare`)."""
+        """After the sweep: the field comparison and the profiles' references (:mod:`workbench.field_compare`)."""
         from .field_compare import assemble
 
         return assemble(self, df, out)
@@ -1123,7 +1123,7 @@ class Scene(Case):
 
     # -- to and from plain tables (a scene file) -------------------------------------------------------------
     def to_dict(self) -> dict:
-        """The scene as plain tables, what ``cases.scene_file.write`` writes; defaults left out."""
+        """The scene as plain tables, what ``workbench.scene_file.write`` writes; defaults left out."""
         d = {"name": self.name}
         if self.title != f"Scene {self.name}":
             d["title"] = self.title

@@ -1,7 +1,7 @@
 """Reports: ``report.md`` with the error table laid out like the paper's, and the convergence plot.
 
 Reads the tidy results of a case (``results.csv``), writes ``report.md`` and PNG plots beside it (drawn by
-:mod:`cases.plots`).  Every report states the command, commit, date and machine that produced it.
+:mod:`workbench.plots`).  Every report states the command, commit, date and machine that produced it.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from dem.io import atomic_write_text
+from common.files import atomic_write_text
 
 from . import plots
 from .provenance import commit_text
@@ -120,7 +120,7 @@ def _cost_points(df: pd.DataFrame, quantity: str) -> pd.DataFrame:
 
 
 def cost_plot(df: pd.DataFrame, quantity: str, path, title: str = "", paper: dict | None = None) -> str:
-    """The trade plot of ``quantity`` (:func:`cases.plots.trade_plot`: |error| against wall time and against
+    """The trade plot of ``quantity`` (:func:`workbench.plots.trade_plot`: |error| against wall time and against
     elements / DOFs, every model side by side) and a Markdown table of the cheapest point reaching 5 %, 2 % and
     1 % for each model."""
     pts = _cost_points(df, quantity)

@@ -1,7 +1,7 @@
 """Every picture of the reports, drawn off-screen with matplotlib (imported here only, Agg backend).
 
 Each function writes one PNG atomically: convergence (error against N) and trade plots (error against wall
-time and size) of :mod:`cases.report`, profiles along a line (DEM bins beside FEM curves), histories in time,
+time and size) of :mod:`workbench.report`, profiles along a line (DEM bins beside FEM curves), histories in time,
 3-D scatters of an element field, the packing quality histograms (figs. 2, 4) and the torsion case's fig. 16.
 """
 
@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from dem.io import atomic_path
+from common.files import atomic_path
 
 
 def _plt():
@@ -72,7 +72,7 @@ def convergence_plot(df: pd.DataFrame, quantity: str, path, paper: dict | None =
 
 def trade_plot(pts, quantity: str, path, title: str = "", paper: dict | None = None) -> None:
     """|error| against wall time (left) and against elements / DOFs (right), one line per model, the seed
-    spread as bars, the paper's points on the right; ``pts`` as :func:`cases.report._cost_points` gives it
+    spread as bars, the paper's points on the right; ``pts`` as :func:`workbench.report._cost_points` gives it
     (per model and size: ``err, err_min, err_max, wall, n``)."""
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))

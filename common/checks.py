@@ -1,4 +1,4 @@
-"""Checks of the inputs the engine's public functions take: each names the parameter and what is valid."""
+"""Checks of the inputs the public functions of every layer take: each names the parameter and what is valid."""
 
 from __future__ import annotations
 

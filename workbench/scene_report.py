@@ -237,7 +237,7 @@ def _reference_dataset(scene, folder: Path):
 
 def _pictures(scene, outdir) -> list[str]:
     """The DEM field beside the reference's and the error at the elements, per field point and field
-    (:func:`cases.render.compare`)."""
+    (:func:`workbench.render.compare`)."""
     import pyvista as pv
 
     from dem.io import load_arrays
@@ -281,7 +281,7 @@ def _pictures(scene, outdir) -> list[str]:
 
 def _pvd(folder: Path, stem: str, files: list[str]) -> str:
     """A ParaView collection ``<stem>.pvd`` of ``files`` (one part each): open it and every one is loaded."""
-    from dem.io import atomic_write_text
+    from common.files import atomic_write_text
 
     parts = "".join(f'    <DataSet part="{k}" file="{f}"/>\n' for k, f in enumerate(files))
     atomic_write_text(folder / f"{stem}.pvd", '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'

@@ -57,28 +57,33 @@ from pathlib import Path
 
 import pandas as pd
 
-from dem.io import atomic_path, atomic_write_text
+from common.files import atomic_path, atomic_write_text
 
 from .case import COLUMNS
 
-#: built-in cases: name -> module defining CASE
-BUILTIN = {"rod": "cases.rod", "plate": "cases.plate", "joule-rod": "cases.joule_rod", "notch": "cases.notch",
-           "torsion": "cases.torsion", "stability": "cases.stability", "bus-bar": "cases.bus_bar", "ring": "cases.ring",
-           "joule-rod-coupled": "cases.joule_rod_coupled", "fin": "cases.fin", "notch-coupled": "cases.notch_coupled",
-           "contact": "cases.contact", "two-metal-plate": "cases.two_metal_plate"}
+#: the case library's registry, imported by name: the workbench imports no particular case
+LIBRARY = "cases.registry"
+
+
+def builtin_cases() -> dict[str, str]:
+    """The built-in cases, name -> module defining ``CASE``, in the order ``report`` runs them."""
+    return {name: module for name, (module, _) in importlib.import_module(LIBRARY).CASES.items()}
+
+
 REPORTS = Path(__file__).resolve().parent.parent / "reports"
 
 
 def load_case(spec):
     """A built-in case by name, a scene file (``.toml``), a user's ``.py`` file defining ``CASE``, or a case
-    object itself (a :class:`cases.scene.Scene` made in Python)."""
+    object itself (a :class:`workbench.scene.Scene` made in Python)."""
     if not isinstance(spec, (str, Path)):
         if not hasattr(spec, "run_point"):
             raise ValueError(f"expected a case name, a .toml or .py file, or a case object; got {type(spec).__name__}")
         return spec
     spec = str(spec)
-    if spec in BUILTIN:
-        return importlib.import_module(BUILTIN[spec]).CASE
+    builtin = builtin_cases()
+    if spec in builtin:
+        return importlib.import_module(builtin[spec]).CASE
     path = Path(spec)
     if path.suffix == ".toml":
         from .scene_file import read
@@ -95,7 +100,7 @@ def load_case(spec):
         if not hasattr(module, "CASE"):
             raise ValueError(f"case file {spec!r} defines no CASE object")
         return module.CASE
-    raise ValueError(f"unknown case {spec!r}; built-in cases: {', '.join(BUILTIN)}; or give a scene file (.toml) or a "
+    raise ValueError(f"unknown case {spec!r}; built-in cases: {', '.join(builtin)}; or give a scene file (.toml) or a "
                      "case file (.py)")
 
 
@@ -294,7 +299,7 @@ def run_point(point: Point, artifacts: str | None = None, case=None, warm: bool 
 #: seconds to wait for the scheduler at ``--scheduler ADDRESS`` before giving up
 SCHEDULER_TIMEOUT_S = 10.0
 #: what must be the same on the client and on every worker for the numbers to be the same
-_PACKAGES = ("solvers", "materials", "geometry", "dem", "fem_reference", "cases")
+_PACKAGES = ("common", "solvers", "materials", "geometry", "dem", "fem_reference", "workbench", "cases")
 _DEPENDENCIES = ("numpy", "scipy", "pandas", "numba", "pyamg", "scikit-fem", "gmsh")
 _WORKER_LOCK = threading.Lock()  # one point at a time per worker process (gmsh and BLAS limits are global)
 _SOURCE_CASES: dict = {}  # sha256 of a shipped case source -> its CASE, per worker process
@@ -360,7 +365,9 @@ def _points_table(points, cache: Path, computed: set) -> pd.DataFrame:
 
 def _user_case_source(spec) -> str | None:
     """The source text of a user's case file (sent with each task), None for a built-in case or an object."""
-    return None if not isinstance(spec, str) or spec in BUILTIN or spec.endswith(".toml") else Path(spec).read_text()
+    if not isinstance(spec, str) or spec in builtin_cases() or spec.endswith(".toml"):
+        return None
+    return Path(spec).read_text()
 
 
 _PICKLED_CASES: dict = {}  # sha256 of a case object's bytes -> the case, per worker process

@@ -1,13 +1,13 @@
 """One point of a scene: a DEM model at (N, seed), or the FEM at (order, h); rows, and the arrays the field
 comparison reads.
 
-DEM (:func:`solve_dem`, :func:`dem_rows`): the pipeline of every case (``cases.pipeline.electrical``: pack,
+DEM (:func:`solve_dem`, :func:`dem_rows`): the pipeline of every case (``workbench.pipeline.electrical``: pack,
 bond, build, each model's own electrodes, one network solve), current-driven electrodes included; with Joule
 heating, the sources of that one solution heat the network (``dem.thermal``), the held faces held the model's
 own way (``dem-laguerre``: the faces themselves, boundary branches ``lam a_i / h_i``; ``dem-paper``: the
 elements touching them, the paper's rule).  A DEM value
 
-- at a point: the least-squares linear fit over the elements within 2.5 rbar (:func:`cases.fields.point_value`,
+- at a point: the least-squares linear fit over the elements within 2.5 rbar (:func:`workbench.fields.point_value`,
   at least the 10 nearest), evaluated at the point;
 - over a face: the elements touching the face (``dem.on_face``), weighted by their cell's area on the face where
   the model knows it, by their volume otherwise (a cell-centre value: the face's own where the field's normal
@@ -33,8 +33,9 @@ from pathlib import Path
 import numpy as np
 
 import dem
+from common.files import atomic_path
 from dem import thermal as th
-from dem.io import atomic_path, save_arrays
+from dem.io import save_arrays
 from materials import Bodies
 
 from . import cad, pipeline, quantities
@@ -49,7 +50,7 @@ DOFS_PER_VOLUME = 8.0  # P2 degrees of freedom per h^3 of volume, measured on th
 
 # -- the FEM meshes a scene needs --------------------------------------------------------------------------
 def fem_meshes(scene) -> dict:
-    """``{order: (h [m], ...)}`` coarse to fine (:class:`cases.scene.FemPlan`)."""
+    """``{order: (h [m], ...)}`` coarse to fine (:class:`workbench.scene.FemPlan`)."""
     plan = scene.fem
     if plan.h_m is not None:
         return {o: tuple(sorted(plan.h_m[o], reverse=True)) for o in plan.orders}
@@ -204,7 +205,7 @@ def face_weights(point: DemPoint, face: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def line_bins(x: np.ndarray, line, band: float):
-    """``(s [m] of each element in the band, its mask, bin edges [m])`` of a :class:`cases.scene.Line`."""
+    """``(s [m] of each element in the band, its mask, bin edges [m])`` of a :class:`workbench.scene.Line`."""
     a, b = np.asarray(line.start_m), np.asarray(line.end_m)
     length = float(np.linalg.norm(b - a))
     t = (x - a) @ (b - a) / length

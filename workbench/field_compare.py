@@ -1,7 +1,7 @@
 """The whole field, DEM against FEM: what a scene adds to ``results.csv`` once every point is done.
 
 For each DEM point, the element values (potential, temperature rise) are compared with the FEM's field
-reference (the finest mesh of the highest order, ``cases.scene_points.field_reference``) evaluated at the
+reference (the finest mesh of the highest order, ``workbench.scene_points.field_reference``) evaluated at the
 element centres, or with the exact field where a scene knows it (``Scene.exact_fields``: the built-in rods):
 
 - ``<field>@field_L2``: ``sqrt(sum_i w_i e_i^2 / sum_i w_i) / scale``, ``w_i`` the element volumes of the model
@@ -27,7 +27,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from dem.io import atomic_write_text, load_arrays, write_vtp
+from common.files import atomic_write_text
+from dem.io import load_arrays, write_vtp
 
 from . import quantities
 from .case import COLUMNS

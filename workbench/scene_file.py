@@ -1,4 +1,4 @@
-"""Scene files: a :class:`~cases.scene.Scene` as TOML, read with Python's own ``tomllib``.
+"""Scene files: a :class:`~workbench.scene.Scene` as TOML, read with Python's own ``tomllib``.
 
 A scene file, every key in SI units (the unit in the key's name), defaults in brackets::
 
@@ -77,7 +77,7 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-from dem.io import atomic_write_text
+from common.files import atomic_write_text
 
 from .scene import Scene, SceneError
 
