@@ -92,7 +92,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "reports" / "bench")
     args = ap.parse_args(argv)
     from common.files import atomic_write_text
-    from workbench.report import provenance
+    from workbench.provenance import run_provenance
 
     args.out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -100,7 +100,7 @@ def main(argv=None) -> int:
         print(f"cad n = {n}", file=sys.stderr, flush=True)
         rows += measure(n, args.out / "cache")
     lines = ["# CAD solids against primitives: the rod both ways", "",
-             provenance(f"python -m benchmarks.cad --sizes {args.sizes}"), "", __doc__.split("\n\n")[2], "",
+             run_provenance(f"python -m benchmarks.cad --sizes {args.sizes}"), "", __doc__.split("\n\n")[2], "",
              "| N | solid | triangles | packing (s) | iterations | packing / Cylinder's | tessellation (s) | "
              "tessellation / Cylinder's | R / (rho l^2 / V) - 1 |", "|---" * 9 + "|"]
     for n in sorted({r["n"] for r in rows}):

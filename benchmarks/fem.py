@@ -63,7 +63,7 @@ def refine(case_name: str, sizes_m, model: str) -> list[str]:
     import pandas as pd
 
     from fem_reference import refinement_study
-    from workbench.runner import load_case
+    from workbench.loader import load_case
 
     case = load_case(case_name)
     frames = []
@@ -86,7 +86,7 @@ def refine(case_name: str, sizes_m, model: str) -> list[str]:
 
 def dt_check(case_name: str, h: float, dt: float) -> list[str]:
     """The case's reference at mesh size ``h`` with its own time step and with ``dt``: the time step's share."""
-    from workbench.runner import load_case
+    from workbench.loader import load_case
 
     case = load_case(case_name)
     if not hasattr(case, "fem_dt_s"):
@@ -128,7 +128,7 @@ def main(argv=None) -> int:
         print(json.dumps(bench_one(args.order, args.h)))
         return 0
     from common.files import atomic_write_text
-    from workbench.report import provenance
+    from workbench.provenance import run_provenance
 
     if args.what == "bench":
         body = bench([int(o) for o in args.orders.split(",")])
@@ -140,7 +140,7 @@ def main(argv=None) -> int:
         body = dt_check(args.case, args.h, args.dt)
         name = f"fem_dt_{args.case}.md"
     args.out.mkdir(parents=True, exist_ok=True)
-    text = "\n".join([f"# FEM reference: {args.what}", "", provenance("python -m benchmarks.fem "
+    text = "\n".join([f"# FEM reference: {args.what}", "", run_provenance("python -m benchmarks.fem "
                                                                       + " ".join(sys.argv[1:])), "", *body, ""])
     atomic_write_text(args.out / name, text)
     print(f"wrote {args.out / name}", file=sys.stderr)

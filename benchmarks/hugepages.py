@@ -57,7 +57,7 @@ def _worker(n: int, calls: int, cache: Path) -> dict:
     from dem.network import solve_network
     from materials import STEEL_304L
 
-    from .run import packed_rod
+    from .timing import packed_rod
 
     d = packed_rod([], n, cache)
     rod = Cylinder((0, 0, 0), (0, 0, 1), 1e-3, 5e-3)
@@ -98,7 +98,7 @@ def main(argv=None) -> int:
         print(json.dumps(_worker(args.n, args.calls, args.out / "cache")))
         return 0
     from common.files import atomic_write_text
-    from workbench.report import provenance
+    from workbench.provenance import run_provenance
 
     runs = {s: [] for s in SETTINGS}
     for r in range(args.rounds):
@@ -113,7 +113,7 @@ def main(argv=None) -> int:
     med = {s: {k: float(np.median([t for run in runs[s] for t in run["times"][k]])) for k in stages}
            for s in SETTINGS}
     cmd = "python -m benchmarks.hugepages" + ("" if args.n == 200000 else f" --n {args.n}")
-    lines = ["# numpy's huge-page advice against none", "", provenance(cmd), "",
+    lines = ["# numpy's huge-page advice against none", "", run_provenance(cmd), "",
              f"Rod of {args.n} elements; each stage called {args.calls} times in each of {args.rounds} fresh "
              f"processes per setting (alternating), each call after {IDLE_S:g} s idle; medians [s].", "",
              "Kernel policy, per process: " + "; ".join(sorted({run["policy"] for s in SETTINGS for run in runs[s]})),

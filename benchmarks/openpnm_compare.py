@@ -97,7 +97,7 @@ def rod():
 
 def cached_domain(n: int):
     """The packed rod of N elements, seed 1: the same cache as ``benchmarks.run`` (packed once, with its time)."""
-    from benchmarks.run import packed_rod
+    from benchmarks.timing import packed_rod
 
     return packed_rod([], n, CACHE)
 

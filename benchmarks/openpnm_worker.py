@@ -26,10 +26,204 @@ import json
 import sys
 import time
 from collections import defaultdict
+from dataclasses import dataclass
 
 
 def log(msg):
     print(f"  [openpnm] {msg}", file=sys.stderr, flush=True)
+
+
+class _Timers:
+    """Accumulated time [s] and call counts of the functions :meth:`wrap` instruments, per label."""
+
+    def __init__(self):
+        self.acc = defaultdict(float)
+        self.calls = defaultdict(int)
+
+    def wrap(self, cls, name, key):
+        fn = getattr(cls, name)
+        acc, calls = self.acc, self.calls
+
+        def timed(*a, **k):
+            t = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                acc[key] += time.perf_counter() - t
+                calls[key] += 1
+
+        setattr(cls, name, timed)
+
+    def snapshot(self):
+        return dict(self.acc), dict(self.calls)
+
+    def reset(self):
+        self.acc.clear()
+        self.calls.clear()
+
+
+def _instrument(timers: _Timers) -> None:
+    """Which solver runs, how often, and where the time goes."""
+    from openpnm.algorithms import ReactiveTransport
+    from openpnm.solvers import PardisoSpsolve
+    from pypardiso.pardiso_wrapper import PyPardisoSolver
+
+    timers.wrap(ReactiveTransport, "_update_A_and_b", "assembly A, b + BCs")
+    timers.wrap(ReactiveTransport, "_validate_topology_health", "topology check (clusters)")
+    timers.wrap(ReactiveTransport, "_get_residual", "residual A x - b")
+    timers.wrap(PardisoSpsolve, "solve", "PardisoSpsolve.solve (all)")
+    timers.wrap(PyPardisoSolver, "factorize", "pardiso factorize (phase 12)")
+    timers.wrap(PyPardisoSolver, "solve", "pardiso solve (phase 33, or 13 unfactorized)")
+
+
+@dataclass
+class _Exported:
+    """The network ``openpnm_compare`` exported: bonds (pore pairs), their conductances [S], pore coordinates
+    [m], the electrode pores and their voltages [V]."""
+
+    pairs: object
+    g: object
+    coords: object
+    top: object
+    bottom: object
+    v_top: float
+    v_bottom: float
+
+    @classmethod
+    def read(cls, d) -> _Exported:
+        return cls(d["pairs"], d["conductance_S"], d["coords"], d["top"], d["bottom"], float(d["v_top"]),
+                   float(d["v_bottom"]))
+
+
+class _Problem:
+    """The exported network as OpenPNM objects: its ``Network``, a ``Phase`` with the throat conductances
+    [S], and the electrode pores with their voltages [V]."""
+
+    def __init__(self, op, net: _Exported):
+        self.op = op
+        self.pairs, self.g = net.pairs, net.g
+        self.top, self.bottom = net.top, net.bottom
+        self.v_top, self.v_bottom = net.v_top, net.v_bottom
+        self.pn = op.network.Network(coords=net.coords, conns=self.pairs)
+        self.phase = op.phase.Phase(network=self.pn)
+        self.phase["throat.electrical_conductance"] = self.g
+
+    def new_alg(self):
+        """A fresh ``OhmicConduction`` with the electrodes' value BCs."""
+        alg = self.op.algorithms.OhmicConduction(network=self.pn, phase=self.phase)
+        alg.set_value_BC(pores=self.top, values=self.v_top)
+        alg.set_value_BC(pores=self.bottom, values=self.v_bottom)
+        return alg
+
+    def resistance(self, a):
+        """``(R [ohm], I top [A], I bottom [A])`` of a run algorithm, from ``alg.rate`` at the electrodes."""
+        i_top = float(a.rate(pores=self.top)[0])
+        i_bot = float(a.rate(pores=self.bottom)[0])
+        return (self.v_top - self.v_bottom) / i_top, i_top, i_bot
+
+    def checks(self, x):
+        """KCL at the free pores of the *physical* Laplacian (independent of OpenPNM's BC scaling), relative to
+        the largest throat current, and the resistance [ohm] from the dissipated power."""
+        import numpy as np
+
+        pairs, g, n = self.pairs, self.g, self.pn.Np
+        fixed = np.zeros(n, dtype=bool)
+        fixed[self.top] = fixed[self.bottom] = True
+        du = x[pairs[:, 0]] - x[pairs[:, 1]]
+        w = g * du
+        q = np.bincount(pairs[:, 0], w, n) - np.bincount(pairs[:, 1], w, n)
+        kcl = float(np.max(np.abs(q[~fixed])) / np.max(np.abs(w)))
+        return kcl, (self.v_top - self.v_bottom) ** 2 / float(np.sum(w * du))
+
+
+def _timed_runs(problem: _Problem, timers: _Timers, repeats: int, r_first: float, alg):
+    """``repeats`` fresh algorithm objects run with the stored factorization dropped, then ``repeats`` more
+    ``run()`` calls on ``alg`` itself (pypardiso reuses its factorization): each one's times [s] and the last
+    one's split."""
+    import numpy as np
+    from pypardiso.scipy_aliases import pypardiso_solver
+
+    fresh = []
+    fresh_split = None
+    for k in range(repeats):
+        pypardiso_solver.remove_stored_factorization()
+        timers.reset()
+        t = time.perf_counter()
+        a = problem.new_alg()
+        a.run()
+        fresh.append(time.perf_counter() - t)
+        fresh_split = timers.snapshot()  # the last one
+        r_k = problem.resistance(a)[0]
+        if abs(r_k - r_first) > 1e-12 * abs(r_first):
+            raise RuntimeError(f"fresh run {k}: R = {r_k!r} differs from the first run's {r_first!r}")
+        problem.pn.project.remove(a)  # keep the project from growing
+    log(f"fresh object + run(), factorization dropped: median {np.median(fresh):.3f} s of {fresh}")
+    same = []
+    same_split = None
+    for _ in range(repeats):
+        timers.reset()
+        t = time.perf_counter()
+        alg.run()
+        same.append(time.perf_counter() - t)
+        same_split = timers.snapshot()
+    log(f"same object run() again: median {np.median(same):.3f} s")
+    return fresh, fresh_split, same, same_split
+
+
+def _floating_check(op, d, v_top, v_bottom):
+    """OpenPNM's own handling of floating pores: the unfiltered network, if exported (None otherwise)."""
+    if "pairs_full" not in d.files:
+        return None
+    pf = op.network.Network(coords=d["coords_full"], conns=d["pairs_full"])
+    phf = op.phase.Phase(network=pf)
+    phf["throat.electrical_conductance"] = d["conductance_full_S"]
+    af = op.algorithms.OhmicConduction(network=pf, phase=phf)
+    af.set_value_BC(pores=d["top_full"], values=v_top)
+    af.set_value_BC(pores=d["bottom_full"], values=v_bottom)
+    try:
+        af.run()
+        floating_check = {"refused": False, "R_ohm": (v_top - v_bottom) / float(af.rate(pores=d["top_full"])[0])}
+    except Exception as e:  # noqa: BLE001 - we report what OpenPNM says
+        floating_check = {"refused": True, "message": f"{type(e).__name__}: {e}"}
+    log(f"unfiltered network ({pf.Np} pores): {floating_check}")
+    return floating_check
+
+
+def _profile(problem: _Problem, path) -> None:
+    """A cProfile listing (cumulative, 35 lines) of one fresh run into ``path``."""
+    import cProfile
+    import io
+    import pstats
+
+    from pypardiso.scipy_aliases import pypardiso_solver
+
+    pypardiso_solver.remove_stored_factorization()
+    a = problem.new_alg()
+    prof = cProfile.Profile()
+    prof.enable()
+    a.run()
+    prof.disable()
+    s = io.StringIO()
+    pstats.Stats(prof, stream=s).sort_stats("cumulative").print_stats(35)
+    with open(path, "w") as fh:
+        fh.write(s.getvalue())
+
+
+def _mkl() -> tuple:
+    """MKL's largest thread count and its version string (None each where MKL does not say)."""
+    from pypardiso.scipy_aliases import pypardiso_solver
+
+    try:
+        threads = int(pypardiso_solver.libmkl.MKL_Get_Max_Threads())
+    except Exception:  # noqa: BLE001
+        threads = None
+    try:
+        buf = ctypes.create_string_buffer(256)
+        pypardiso_solver.libmkl.MKL_Get_Version_String(buf, 256)
+        mkl_version = buf.value.decode()
+    except Exception:  # noqa: BLE001
+        mkl_version = None
+    return threads, mkl_version
 
 
 def main(argv=None) -> int:
@@ -45,9 +239,9 @@ def main(argv=None) -> int:
     import numpy as np
     import openpnm as op
     import pypardiso
-    from openpnm.algorithms import ReactiveTransport
-    from openpnm.solvers import PardisoSpsolve
-    from pypardiso.pardiso_wrapper import PyPardisoSolver
+    from openpnm.algorithms import ReactiveTransport  # noqa: F401  (imported before the clock stops)
+    from openpnm.solvers import PardisoSpsolve  # noqa: F401
+    from pypardiso.pardiso_wrapper import PyPardisoSolver  # noqa: F401
     from pypardiso.scipy_aliases import pypardiso_solver
 
     ws = op.Workspace()
@@ -55,150 +249,31 @@ def main(argv=None) -> int:
     import_s = time.perf_counter() - t0
 
     d = np.load(args.npz)
-    pairs, g, coords = d["pairs"], d["conductance_S"], d["coords"]
-    top, bottom = d["top"], d["bottom"]
-    v_top, v_bottom = float(d["v_top"]), float(d["v_bottom"])
+    net = _Exported.read(d)
+    timers = _Timers()
+    _instrument(timers)
 
-    # -- instrumentation: which solver runs, how often, and where the time goes ----------------------------
-    acc = defaultdict(float)
-    calls = defaultdict(int)
-
-    def wrap(cls, name, key):
-        fn = getattr(cls, name)
-
-        def timed(*a, **k):
-            t = time.perf_counter()
-            try:
-                return fn(*a, **k)
-            finally:
-                acc[key] += time.perf_counter() - t
-                calls[key] += 1
-
-        setattr(cls, name, timed)
-
-    wrap(ReactiveTransport, "_update_A_and_b", "assembly A, b + BCs")
-    wrap(ReactiveTransport, "_validate_topology_health", "topology check (clusters)")
-    wrap(ReactiveTransport, "_get_residual", "residual A x - b")
-    wrap(PardisoSpsolve, "solve", "PardisoSpsolve.solve (all)")
-    wrap(PyPardisoSolver, "factorize", "pardiso factorize (phase 12)")
-    wrap(PyPardisoSolver, "solve", "pardiso solve (phase 33, or 13 unfactorized)")
-
-    def snapshot():
-        return dict(acc), dict(calls)
-
-    def reset():
-        acc.clear()
-        calls.clear()
-
-    # -- build --------------------------------------------------------------------------------------------
     t = time.perf_counter()
-    pn = op.network.Network(coords=coords, conns=pairs)
-    phase = op.phase.Phase(network=pn)
-    phase["throat.electrical_conductance"] = g
-
-    def new_alg():
-        alg = op.algorithms.OhmicConduction(network=pn, phase=phase)
-        alg.set_value_BC(pores=top, values=v_top)
-        alg.set_value_BC(pores=bottom, values=v_bottom)
-        return alg
-
-    alg = new_alg()
+    problem = _Problem(op, net)
+    alg = problem.new_alg()
     build_s = time.perf_counter() - t
+    pn = problem.pn
     log(f"network: {pn.Np} pores, {pn.Nt} throats (built in {build_s:.3f} s)")
 
-    def resistance(a):
-        i_top = float(a.rate(pores=top)[0])
-        i_bot = float(a.rate(pores=bottom)[0])
-        return (v_top - v_bottom) / i_top, i_top, i_bot
-
-    # -- first run ----------------------------------------------------------------------------------------
-    reset()
+    timers.reset()
     t = time.perf_counter()
     alg.run()
     first_s = time.perf_counter() - t
-    first_split, first_calls = snapshot()
-    r_first, i_top, i_bot = resistance(alg)
+    first_split, first_calls = timers.snapshot()
+    r_first, i_top, i_bot = problem.resistance(alg)
     log(f"first run() {first_s:.3f} s, R = {r_first:.12e} ohm (converged {alg.soln.is_converged})")
-    x = np.asarray(alg.x)
-    # KCL at free pores of the *physical* Laplacian (independent of OpenPNM's BC scaling)
-    fixed = np.zeros(pn.Np, dtype=bool)
-    fixed[top] = fixed[bottom] = True
-    du = x[pairs[:, 0]] - x[pairs[:, 1]]
-    w = g * du
-    q = np.bincount(pairs[:, 0], w, pn.Np) - np.bincount(pairs[:, 1], w, pn.Np)
-    kcl = float(np.max(np.abs(q[~fixed])) / np.max(np.abs(w)))
-    r_power = (v_top - v_bottom) ** 2 / float(np.sum(w * du))
+    kcl, r_power = problem.checks(np.asarray(alg.x))
 
-    # -- warm: fresh algorithm objects, factorization dropped ---------------------------------------------
-    fresh = []
-    fresh_split = None
-    for k in range(args.repeats):
-        pypardiso_solver.remove_stored_factorization()
-        reset()
-        t = time.perf_counter()
-        a = new_alg()
-        a.run()
-        fresh.append(time.perf_counter() - t)
-        fresh_split = snapshot()  # the last one
-        r_k = resistance(a)[0]
-        if abs(r_k - r_first) > 1e-12 * abs(r_first):
-            raise RuntimeError(f"fresh run {k}: R = {r_k!r} differs from the first run's {r_first!r}")
-        pn.project.remove(a)  # keep the project from growing
-    log(f"fresh object + run(), factorization dropped: median {np.median(fresh):.3f} s of {fresh}")
-
-    # -- warm: the same object, run() again (pypardiso reuses its factorization) -------------------------------
-    same = []
-    same_split = None
-    for _ in range(args.repeats):
-        reset()
-        t = time.perf_counter()
-        alg.run()
-        same.append(time.perf_counter() - t)
-        same_split = snapshot()
-    log(f"same object run() again: median {np.median(same):.3f} s")
-
-    # -- OpenPNM's own handling of floating pores: the unfiltered network (if exported) -------------------
-    floating_check = None
-    if "pairs_full" in d.files:
-        pf = op.network.Network(coords=d["coords_full"], conns=d["pairs_full"])
-        phf = op.phase.Phase(network=pf)
-        phf["throat.electrical_conductance"] = d["conductance_full_S"]
-        af = op.algorithms.OhmicConduction(network=pf, phase=phf)
-        af.set_value_BC(pores=d["top_full"], values=v_top)
-        af.set_value_BC(pores=d["bottom_full"], values=v_bottom)
-        try:
-            af.run()
-            floating_check = {"refused": False, "R_ohm": (v_top - v_bottom) / float(af.rate(pores=d["top_full"])[0])}
-        except Exception as e:  # noqa: BLE001 - we report what OpenPNM says
-            floating_check = {"refused": True, "message": f"{type(e).__name__}: {e}"}
-        log(f"unfiltered network ({pf.Np} pores): {floating_check}")
-
+    fresh, fresh_split, same, same_split = _timed_runs(problem, timers, args.repeats, r_first, alg)
+    floating_check = _floating_check(op, d, problem.v_top, problem.v_bottom)
     if args.profile:
-        import cProfile
-        import io
-        import pstats
-
-        pypardiso_solver.remove_stored_factorization()
-        a = new_alg()
-        prof = cProfile.Profile()
-        prof.enable()
-        a.run()
-        prof.disable()
-        s = io.StringIO()
-        pstats.Stats(prof, stream=s).sort_stats("cumulative").print_stats(35)
-        with open(args.profile, "w") as fh:
-            fh.write(s.getvalue())
-
-    try:
-        threads = int(pypardiso_solver.libmkl.MKL_Get_Max_Threads())
-    except Exception:  # noqa: BLE001
-        threads = None
-    try:
-        buf = ctypes.create_string_buffer(256)
-        pypardiso_solver.libmkl.MKL_Get_Version_String(buf, 256)
-        mkl_version = buf.value.decode()
-    except Exception:  # noqa: BLE001
-        mkl_version = None
+        _profile(problem, args.profile)
+    threads, mkl_version = _mkl()
 
     out = {
         "pores": int(pn.Np), "throats": int(pn.Nt),

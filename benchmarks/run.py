@@ -42,132 +42,97 @@ import numpy as np
 
 from materials import STEEL_304L
 
+from .timing import packed_rod, reset_peak, stage_row, timed_stage
+
 ROOT = Path(__file__).resolve().parent.parent
 PAPER_TABLE_I = {"cg": 0.024, "cholesky": 0.033, "lu": 0.114}  # 5000 elements, one i7-4980HQ core [s]
 RHO_E = STEEL_304L.rho_e  # [ohm m]
 
 
-def _reset_peak():
-    try:
-        Path("/proc/self/clear_refs").write_text("5")
-    except OSError:
-        pass
-
-
-def _peak_mb() -> float:
-    try:
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith("VmHWM:"):
-                return int(line.split()[1]) / 1024
-    except OSError:
-        pass
-    return float("nan")
-
-
-def _row(n, stage, times, note=""):
-    return {"n": n, "stage": stage, "median_s": float(np.median(times)), "min_s": float(np.min(times)),
-            "repeats": len(times), "peak_rss_mb": _peak_mb(), "note": note, "load_1min": os.getloadavg()[0]}
-
-
-def _stage(rows, name, n, fn, repeats=1):
-    times = []
-    _reset_peak()
-    out = None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    rows.append(_row(n, name, times))
-    print(f"  n={n:>8d} {name:52s} {np.median(times):9.4f} s  (peak {rows[-1]['peak_rss_mb']:.0f} MB)",
-          file=sys.stderr, flush=True)
-    return out
-
-
-def packed_rod(rows, n, cache: Path):
-    """The rod packing of N elements, seed 1: from the cache, or packed (and cached) now."""
-    from dem import Cylinder, pack
-    from dem.domain import Domain
-
-    path, meta = cache / f"rod_n{n}_s1.npz", cache / f"rod_n{n}_s1.json"
-    if path.is_file() and meta.is_file():
-        d = Domain.load(path)
-        info = json.loads(meta.read_text())
-        rows.append({"n": n, "stage": "packing", "median_s": info["packing_s"], "min_s": info["packing_s"],
-                     "repeats": 1, "peak_rss_mb": info["peak_rss_mb"], "note": f"cached, measured {info['date']}"})
-        return d
-    rod = Cylinder((0, 0, 0), (0, 0, 1), 1e-3, 5e-3)
-    d = _stage(rows, "packing", n, lambda: pack(rod, n=n, seed=1))
-    cache.mkdir(parents=True, exist_ok=True)
-    d.save(path)
-    from common.files import atomic_write_text
-
-    atomic_write_text(meta, json.dumps({"packing_s": rows[-1]["median_s"], "peak_rss_mb": rows[-1]["peak_rss_mb"],
-                                        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}))
-    return d
-
-
 def one_size(n: int, repeats: int, direct_max: int, cache: Path, krylov_max: int = 200000) -> list[dict]:
-    from dem import Cylinder, Domain, build, detect_contacts, electrodes, on_face
-    from dem.network import laplacian, reduce_network, solve_network
-    from dem.thermal import SCHEMES, Stepper, joule_sources, thermal_system
-    from materials import STEEL_304L
-    from solvers import LinearSolver
+    """Every stage at ``n`` elements, in the table's order: ``repeats`` timings each; the direct solver only up
+    to ``direct_max`` elements, the unpreconditioned Krylov solvers and the studies up to ``krylov_max``."""
+    from dem import Cylinder, Domain, build, detect_contacts, on_face
 
     rows: list[dict] = []
     rod = Cylinder((0, 0, 0), (0, 0, 1), 1e-3, 5e-3)
     d = packed_rod(rows, n, cache)
-    bonds = _stage(rows, "contacts", n, lambda: detect_contacts(d.x, d.r), repeats)
+    bonds = timed_stage(rows, "contacts", n, lambda: detect_contacts(d.x, d.r), repeats)
     d = Domain(d.x, d.r, bonds, d.meta)
-    g = _stage(rows, "surfaces (dem-paper)", n, lambda: build(d), repeats)
+    g = timed_stage(rows, "surfaces (dem-paper)", n, lambda: build(d), repeats)
     if n <= krylov_max:  # the tessellation model: the power cells, exact clipping, volumes, face areas
-        import numba
-
-        from dem.laguerre import tessellate
-
-        for method in ("cells", "qhull"):  # compiled (or loaded from numba's cache) before the clock starts
-            tessellate(d.x[:300], d.r[:300], rod, method=method)
-        gl = _stage(rows, "surfaces (dem-laguerre, tessellation)", n, lambda: build(d, "dem-laguerre", rod), 1)
-        rows[-1]["note"] = f"cells one by one, {numba.get_num_threads()} threads"
-        both = numba.get_num_threads()
-        numba.set_num_threads(1)
-        _stage(rows, "dem-laguerre tessellation, cells one by one, one thread", n,
-               lambda: tessellate(d.x, d.r, rod, method="cells"), 1)
-        numba.set_num_threads(both)
-        _stage(rows, "dem-laguerre tessellation from Qhull's 4-D hull (the method before)", n,
-               lambda: tessellate(d.x, d.r, rod, method="qhull"), 1)
-        ends = electrodes(gl, d, rod, {"top": ("top", 1.0), "bottom": ("bottom", 0.0)})
-        sol_l = _stage(rows, "network solve, dem-laguerre face electrodes, fresh (rtol 1e-6)", n,
-                       lambda: solve_network(gl, RHO_E, ends, rtol=1e-6), repeats)
-        r_exact = RHO_E * 5e-3 / (np.pi * 1e-6)
-        rows[-1]["note"] = (f"{len(gl.pairs)} facets; R / (rho l / A) - 1: "
-                            f"{sol_l.resistance_ohm / r_exact - 1:.1e}")
-    c = g.shape_m / RHO_E
-    _stage(rows, "assembly K", n, lambda: laplacian(d.n, g.pairs, c), repeats)
+        _laguerre_stages(rows, n, d, rod, repeats)
     el = {"top": (on_face(d, rod, "top"), 1.0), "bottom": (on_face(d, rod, "bottom"), 0.0)}
-    rs = _stage(rows, "boundary conditions", n, lambda: reduce_network(g, RHO_E, el), repeats)
+    _linear_solver_stages(rows, n, d, g, el, len(bonds), direct_max, krylov_max, repeats)
+    ref = _network_stages(rows, n, g, el, repeats)
+    _heat_stages(rows, n, d, g, el, ref, direct_max, krylov_max, repeats)
+    return rows
+
+
+def _laguerre_stages(rows, n, d, rod, repeats) -> None:
+    """dem-laguerre: its surfaces (the tessellation on numba's threads, then on one), the tessellation from
+    Qhull's hull beside, and a network solve with its face electrodes."""
+    import numba
+
+    from dem import build, electrodes
+    from dem.laguerre import tessellate
+    from dem.network import solve_network
+
+    for method in ("cells", "qhull"):  # compiled (or loaded from numba's cache) before the clock starts
+        tessellate(d.x[:300], d.r[:300], rod, method=method)
+    gl = timed_stage(rows, "surfaces (dem-laguerre, tessellation)", n, lambda: build(d, "dem-laguerre", rod), 1)
+    rows[-1]["note"] = f"cells one by one, {numba.get_num_threads()} threads"
+    both = numba.get_num_threads()
+    numba.set_num_threads(1)
+    timed_stage(rows, "dem-laguerre tessellation, cells one by one, one thread", n,
+                lambda: tessellate(d.x, d.r, rod, method="cells"), 1)
+    numba.set_num_threads(both)
+    timed_stage(rows, "dem-laguerre tessellation from Qhull's 4-D hull (the method before)", n,
+                lambda: tessellate(d.x, d.r, rod, method="qhull"), 1)
+    ends = electrodes(gl, d, rod, {"top": ("top", 1.0), "bottom": ("bottom", 0.0)})
+    sol_l = timed_stage(rows, "network solve, dem-laguerre face electrodes, fresh (rtol 1e-6)", n,
+                        lambda: solve_network(gl, RHO_E, ends, rtol=1e-6), repeats)
+    r_exact = RHO_E * 5e-3 / (np.pi * 1e-6)
+    rows[-1]["note"] = (f"{len(gl.pairs)} facets; R / (rho l / A) - 1: "
+                        f"{sol_l.resistance_ohm / r_exact - 1:.1e}")
+
+
+def _linear_solver_stages(rows, n, d, g, el, n_bonds, direct_max, krylov_max, repeats) -> None:
+    """Assembly of K, the boundary conditions, the bond count, then each linear solver's setup and solve."""
+    from dem.network import laplacian, reduce_network
+    from solvers import LinearSolver
+
+    c = g.shape_m / RHO_E
+    timed_stage(rows, "assembly K", n, lambda: laplacian(d.n, g.pairs, c), repeats)
+    rs = timed_stage(rows, "boundary conditions", n, lambda: reduce_network(g, RHO_E, el), repeats)
     Kff, b = rs.Kff, rs.rhs
-    rows.append({"n": n, "stage": "bonds", "median_s": float(len(bonds)), "min_s": float("nan"), "repeats": 0,
+    rows.append({"n": n, "stage": "bonds", "median_s": float(n_bonds), "min_s": float("nan"), "repeats": 0,
                  "peak_rss_mb": float("nan"), "note": "a count, not a time", "load_1min": os.getloadavg()[0]})
     for method, rtol in (("ac-cg", 1e-10), ("ac-cg", 1e-6), ("ac-cg", 1e-3), ("amg-cg", 1e-10), ("amg-cg", 1e-6),
                          ("jacobi-cg", 1e-10), ("cg", 1e-10), ("direct", 1e-10)):
         if (method == "direct" and n > direct_max) or (method in ("cg", "jacobi-cg") and n > krylov_max):
             continue
         label = f"{method} (rtol {rtol:g})"
-        solver = _stage(rows, f"{label}: setup", n, lambda m=method, t=rtol: LinearSolver(
+        solver = timed_stage(rows, f"{label}: setup", n, lambda m=method, t=rtol: LinearSolver(
             Kff, method=m, rtol=t, maxiter=None if m.startswith("amg") else 20 * int(np.sqrt(n)) + 1000), repeats)
-        _stage(rows, f"{label}: solve (reused setup)", n, lambda s=solver: s.solve(b), repeats)
+        timed_stage(rows, f"{label}: solve (reused setup)", n, lambda s=solver: s.solve(b), repeats)
         del solver  # each stage's peak memory counts what it needs, not what an earlier one left behind
-    rs = Kff = b = None  # nor the boundary conditions' system
 
-    # the whole network solve, as a user calls it (the default method, ac-cg; amg-cg, the one before, beside it)
+
+def _network_stages(rows, n, g, el, repeats):
+    """The whole network solve as a user calls it (the default method, ac-cg; amg-cg, the one before, beside
+    it), and re-solves after 0.05 % of the bonds break with the previous solution reused.  Returns the
+    reference solution (rtol 1e-12) the heat stages heat with."""
+    from dem.network import solve_network
+
     ref = replace(solve_network(g, RHO_E, el, rtol=1e-12), solver=None)  # the reference: its factor not kept
     for rtol in (1e-10, 1e-6, 1e-3):
-        sol = _stage(rows, f"network solve, fresh (rtol {rtol:g})", n,
-                     lambda t=rtol: solve_network(g, RHO_E, el, rtol=t), repeats)
+        sol = timed_stage(rows, f"network solve, fresh (rtol {rtol:g})", n,
+                          lambda t=rtol: solve_network(g, RHO_E, el, rtol=t), repeats)
         rows[-1]["note"] = f"R - R(rtol 1e-12): {(sol.resistance_ohm / ref.resistance_ohm - 1):.1e} relative"
         del sol
-    sol = _stage(rows, "network solve, fresh, amg-cg (rtol 1e-06)", n,
-                 lambda: solve_network(g, RHO_E, el, rtol=1e-6, method="amg-cg"), repeats)
+    sol = timed_stage(rows, "network solve, fresh, amg-cg (rtol 1e-06)", n,
+                      lambda: solve_network(g, RHO_E, el, rtol=1e-6, method="amg-cg"), repeats)
     rows[-1]["note"] = f"R - R(rtol 1e-12): {(sol.resistance_ohm / ref.resistance_ohm - 1):.1e} relative"
     del sol
     # re-solves: 0.05 % of the bonds break between solves, the previous solution is reused
@@ -175,7 +140,7 @@ def one_size(n: int, repeats: int, direct_max: int, cache: Path, krylov_max: int
     alive = np.ones(len(g.pairs), dtype=bool)
     prev = solve_network(g, RHO_E, el, rtol=1e-6)
     times, errs = [], []
-    _reset_peak()
+    reset_peak()
     for _ in range(max(repeats, 3)):
         alive[rng.choice(np.nonzero(alive)[0], max(1, len(alive) // 2000), replace=False)] = False
         gi = g.after_breakage(alive)
@@ -186,15 +151,23 @@ def one_size(n: int, repeats: int, direct_max: int, cache: Path, krylov_max: int
         errs.append(abs(prev.resistance_ohm / tight.resistance_ohm - 1))
         del tight
     del prev
-    rows.append(_row(n, "network re-solve, 0.05 % bonds broken (reuse, rtol 1e-6)", times,
-                     f"max |R - R(rtol 1e-12)|: {max(errs):.1e} relative"))
+    rows.append(stage_row(n, "network re-solve, 0.05 % bonds broken (reuse, rtol 1e-6)", times,
+                          f"max |R - R(rtol 1e-12)|: {max(errs):.1e} relative"))
     print(f"  n={n:>8d} {'network re-solve (reuse)':52s} {np.median(times):9.4f} s", file=sys.stderr, flush=True)
+    return ref
 
-    # heat steps: Joule sources of the solved field, both end faces held at 293.15 K
+
+def _heat_stages(rows, n, d, g, el, ref, direct_max, krylov_max, repeats) -> None:
+    """Heat steps with the Joule sources of the solved field ``ref``, both end faces held at 293.15 K: one
+    explicit step, implicit steps (setup, then the next ones) with each solver, the tolerance study and the
+    coupled steps."""
+    from common.thermal import ROOM_TEMPERATURE_K, SCHEMES
+    from dem.thermal import Stepper, joule_sources, thermal_system
+
     q = joule_sources(g, ref)
-    fixed = {"top": (el["top"][0], 293.15), "bottom": (el["bottom"][0], 293.15)}
+    fixed = {"top": (el["top"][0], ROOM_TEMPERATURE_K), "bottom": (el["bottom"][0], ROOM_TEMPERATURE_K)}
     system = thermal_system(g, STEEL_304L, q, fixed=fixed)
-    T0 = np.full(d.n, 293.15)
+    T0 = np.full(d.n, ROOM_TEMPERATURE_K)
     T0[system.fixed] = system.fixed_K
     fi = system.free
     gdiag = system.G.diagonal()
@@ -202,26 +175,25 @@ def one_size(n: int, repeats: int, direct_max: int, cache: Path, krylov_max: int
     dt_monotone = float(np.min(system.C[conducting] / gdiag[conducting]))
     explicit = Stepper(system, T0, dt_monotone, SCHEMES["explicit"], "direct", 1e-12)
     D = np.zeros(d.n)
-    _stage(rows, "heat step, explicit", n, lambda: explicit.step(D), repeats)
+    timed_stage(rows, "heat step, explicit", n, lambda: explicit.step(D), repeats)
     for method in ("ac-cg", "amg-cg", "jacobi-cg", "direct"):
         if (method == "direct" and n > direct_max) or (method == "jacobi-cg" and n > krylov_max):
             continue
         dt = 10 * dt_monotone
-        st = _stage(rows, f"heat step, implicit ({method}, 10 dt_monotone): setup", n,
-                    lambda m=method, dt=dt: Stepper(system, T0, dt, SCHEMES["backward-euler"], m, 1e-10), 1)
+        st = timed_stage(rows, f"heat step, implicit ({method}, 10 dt_monotone): setup", n,
+                         lambda m=method, dt=dt: Stepper(system, T0, dt, SCHEMES["backward-euler"], m, 1e-10), 1)
         state = {"D": np.zeros(d.n)}
 
         def step(st=st, state=state):
             state["D"], _ = st.step(state["D"])
 
         step()  # the first step (no initial guess yet)
-        _stage(rows, f"heat step, implicit ({method}, 10 dt_monotone): next steps", n, step, max(repeats, 3))
+        timed_stage(rows, f"heat step, implicit ({method}, 10 dt_monotone): next steps", n, step, max(repeats, 3))
         del st, state, step
     if n <= krylov_max:
         _step_tolerance(rows, n, system, T0, 10 * dt_monotone)
     if n <= krylov_max:  # 30 coupled steps a repeat: at 1e6 elements that is half an hour
         _coupled_steps(rows, n, g, el, ref, fixed, direct_max, repeats)
-    return rows
 
 
 #: the tolerances of the implicit heat step's accuracy study, and its length in steps
@@ -232,7 +204,8 @@ def _step_tolerance(rows, n, system, T0, dt):
     """The implicit step's solver tolerance chosen from its accuracy: ``STUDY_STEPS`` backward-Euler steps
     (jacobi-cg, 10 dt_monotone) at each of ``STEP_RTOLS``; the algebraic error (against rtol 1e-10) beside the
     scheme's own time error after as many steps (against Crank-Nicolson at dt / 4)."""
-    from dem.thermal.stepping import SCHEMES, Stepper
+    from common.thermal import SCHEMES
+    from dem.thermal.stepping import Stepper
 
     def march(scheme, step_s, rtol, k):
         st = Stepper(system, T0, step_s, SCHEMES[scheme], "jacobi-cg" if scheme == "backward-euler" else "ac-cg",
@@ -246,14 +219,14 @@ def _step_tolerance(rows, n, system, T0, dt):
     cn, _, _ = march("crank-nicolson", dt / 4, 1e-10, 4 * STUDY_STEPS)
     ref = None
     for rtol in STEP_RTOLS:
-        _reset_peak()
+        reset_peak()
         D, per_step, its = march("backward-euler", dt, rtol, STUDY_STEPS)
         ref = D if ref is None else ref
         scale = np.abs(ref).max()
         note = (f"{its:.1f} PCG iterations a step; after {STUDY_STEPS} steps max|D - D(rtol 1e-10)| / max D = "
                 f"{np.abs(D - ref).max() / scale:.1e}, backward Euler's time error (against Crank-Nicolson at "
                 f"dt/4) {np.abs(ref - cn).max() / scale:.1e}")
-        rows.append(_row(n, f"heat step, implicit (jacobi-cg, 10 dt_monotone, rtol {rtol:g}): next steps",
+        rows.append(stage_row(n, f"heat step, implicit (jacobi-cg, 10 dt_monotone, rtol {rtol:g}): next steps",
                          [per_step], note))
         rows[-1]["algebraic_error"] = float(np.abs(D - ref).max() / scale)
         rows[-1]["time_error"] = float(np.abs(ref - cn).max() / scale)
@@ -265,7 +238,8 @@ def _coupled_steps(rows, n, g, el, sol, fixed, direct_max, repeats):
     """A Crank-Nicolson step with rho_e(T) (the network re-solved every step, ``dem.network.Resolver``) against
     one with constant properties (the network solved once), both marginal: ``(t(2k steps) - t(k steps)) / k``,
     so that neither setup counts."""
-    from dem.thermal import simulate, simulate_coupled
+    from common.thermal import Boundary, Drive, Stepping
+    from dem.thermal import CoupledSolvers, simulate, simulate_coupled
     from materials import STEEL_304L, STEEL_304L_RHO_T
 
     method = "direct" if n <= direct_max else "ac-cg"
@@ -273,12 +247,13 @@ def _coupled_steps(rows, n, g, el, sol, fixed, direct_max, repeats):
 
     def run(steps, coupled):
         t0 = time.perf_counter()
-        kw = {"t_end_s": t_end * steps / k, "dt_s": t_end / k, "scheme": "crank-nicolson", "fixed": fixed,
-              "method": method, "rtol": 1e-10}
+        step = Stepping(t_end_s=t_end * steps / k, dt_s=t_end / k, scheme="crank-nicolson")
         if coupled:
-            res = simulate_coupled(g, STEEL_304L_RHO_T, el, network_method=method, **kw)
+            res = simulate_coupled(g, STEEL_304L_RHO_T, Drive(el), stepping=step, boundary=Boundary(fixed),
+                                   solvers=CoupledSolvers(network_method=method, method=method, rtol=1e-10))
         else:
-            res = simulate(g, sol, STEEL_304L, **kw)
+            res = simulate(g, sol, STEEL_304L, t_end_s=step.t_end_s, dt_s=step.dt_s, scheme=step.scheme, fixed=fixed,
+                           method=method, rtol=1e-10)
         return time.perf_counter() - t0, res
 
     per = {}
@@ -295,7 +270,7 @@ def _coupled_steps(rows, n, g, el, sol, fixed, direct_max, repeats):
             note = (f"{c['network_solves'] / res.n_steps:.2f} network solves and {c['iterations'] / res.n_steps:.2f} "
                     f"heat solves a step, {c['network_iterations'] / max(c['network_solves'], 1):.1f} PCG iterations "
                     f"a network solve ({method}); coupled / constant = {per[True] / per[False]:.2f}")
-        rows.append(_row(n, f"heat step, Crank-Nicolson, {label} (marginal)", marg, note))
+        rows.append(stage_row(n, f"heat step, Crank-Nicolson, {label} (marginal)", marg, note))
         print(f"  n={n:>8d} {'coupled step' if coupled else 'uncoupled step':52s} {per[coupled]:9.4f} s",
               file=sys.stderr, flush=True)
 
@@ -412,7 +387,7 @@ def main(argv=None) -> int:
     import pandas as pd
 
     from common.files import atomic_write_text
-    from workbench.report import provenance
+    from workbench.provenance import run_provenance
 
     rows = []
     env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
@@ -435,7 +410,7 @@ def main(argv=None) -> int:
         + ("" if args.repeats == 3 else f" --repeats {args.repeats}")
     from .hugepages import policy
 
-    lines = ["# DEM engine stage timings", "", provenance(cmd), "",
+    lines = ["# DEM engine stage timings", "", run_provenance(cmd), "",
              f"Memory: {policy()} (reports/bench/hugepages.md).", "",
              "Every stage runs with one thread (the CPU is shared) but the packing from 20 000 elements (its "
              "pair forces and Verlet list on numba's threads, the same packing on any number) and the "

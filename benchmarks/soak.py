@@ -261,7 +261,7 @@ def main(argv=None) -> int:
     import tempfile
 
     from common.files import atomic_write_text
-    from workbench.report import provenance
+    from workbench.provenance import run_provenance
 
     with tempfile.TemporaryDirectory(prefix="demfem-soak-") as tmp:
         local = soak(Path(tmp) / "local", args.points, args.parent_kills, args.worker_kills, seed=args.seed,
@@ -269,7 +269,7 @@ def main(argv=None) -> int:
         dsk = dask_soak(Path(tmp) / "dask", args.dask_points)
     ok = local["identical"] and not local["part_files"] and not local["unreadable_cache_files"] and \
         dsk["identical"] and dsk["rerun_elsewhere"] and not dsk["part_files"]
-    lines = ["# Soak of the sweep runner", "", provenance("make soak"), "",
+    lines = ["# Soak of the sweep runner", "", run_provenance("make soak"), "",
              "`python -m benchmarks.soak` (see its docstring): a sweep killed by SIGKILL, the runner or one of its "
              "two workers, at random moments once a run has finished a point, and resumed until a run ends by "
              "itself; then its `results.csv` against an uninterrupted run's, byte for byte.", "",

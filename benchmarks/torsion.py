@@ -23,9 +23,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     from cases.torsion import CASE
     from common.files import atomic_write_text
-    from workbench.report import provenance
+    from workbench.provenance import run_provenance
 
-    lines = ["# Torsion case: cost of a run", "", provenance(f"python -m benchmarks.torsion --sizes {args.sizes}"),
+    lines = ["# Torsion case: cost of a run", "", run_provenance(f"python -m benchmarks.torsion --sizes {args.sizes}"),
              "", "Seed 1; quasi-static loading to the cut or 0.08 rad; mechanics: jacobi-CG from the previous "
              "state; electrical re-solve only after increments with breaks.", "",
              "| N | " + " | ".join(KEYS) + " |", "|---" * (len(KEYS) + 1) + "|"]

@@ -21,9 +21,11 @@ from __future__ import annotations
 
 from geometry import bus_bar
 from materials import STEEL_304L
-from workbench import cad, quantities
+from workbench import quantities
 from workbench.case import refer
 from workbench.scene import BuiltinSolid, Electrode, FemPlan, Measure, Scene, Sweep
+from workbench.scene.report import error_by_size
+from workbench.surface_error import geometry_section
 
 
 class BusBarCase(Scene):
@@ -41,7 +43,7 @@ class BusBarCase(Scene):
         return refer(rows, {"potential_V@base": 0.5 * self.voltage_V})
 
     def report_sections(self, df, outdir) -> str:
-        from workbench.scene_report import sections
+        from workbench.scene.report import sections
 
         fem = quantities.scalar(df[df.model == "fem-p2"])
         out = ["## The FEM reference", "", "| h (mm) | DOFs | R (ohm) | V(base) (V) | wall (s) |",
@@ -54,8 +56,8 @@ class BusBarCase(Scene):
         if "resistance_ohm" in ref:
             out += ["", f"Reference R (Richardson over the finest three): {ref['resistance_ohm']:.7e} ohm (estimated "
                     f"error {ref.get(quantities.reference_error('resistance_ohm'), float('nan')):.1g} ohm).", ""]
-        out += ["## Error per size", "", *cad.error_by_size(df, "resistance_ohm"),
-                *cad.error_by_size(df, "potential_V@base"), *cad.geometry_section(df)]
+        out += ["## Error per size", "", *error_by_size(df, "resistance_ohm"),
+                *error_by_size(df, "potential_V@base"), *geometry_section(df)]
         return "\n".join(out) + "\n" + sections(self, df, outdir, parts=("field", "files"))
 
 

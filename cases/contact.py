@@ -36,11 +36,13 @@ import math
 import numpy as np
 
 import dem
+from common.thermal import ROOM_TEMPERATURE_K
 from materials import COPPER, STEEL_304L, Bodies, Contact
 from workbench.case import refer, row
+from workbench.kinds import is_fem
 from workbench.scene import BuiltinSolid, Electrode, FemPlan, Joule, Measure, Scene, Sweep
 
-T0 = 293.15
+T0 = ROOM_TEMPERATURE_K
 R_C, H_C, CURRENT = 1e-8, 2e4, 100.0
 #: the contact resistances of the extreme study [ohm m^2]
 R_C_SWEEP = (1e-12, 1e-10, 1e-8, 1e-6, 1e-4, 1e-3)
@@ -197,12 +199,12 @@ class ContactCase(Scene):
     def _points(df):
         """``((model, label), rows)``: each DEM model per size (the seeds together), the FEM per mesh."""
         for model, g in df[df.model != "reference"].groupby("model", sort=True):
-            fem = str(model).startswith("fem")
+            fem = is_fem(model)
             for key, gg in g.groupby("h_m" if fem else "n_target", sort=True):
                 yield (model, f"h {1e3 * key:.2g} mm" if fem else str(key)), gg
 
     def report_sections(self, df, outdir) -> str:
-        from workbench.scene_report import sections
+        from workbench.scene.report import sections
 
         l_1, length, area = self.geometry
         _, jump, flux, t_max = self.exact_temperature(0.0)

@@ -31,15 +31,17 @@ import math
 import numpy as np
 
 import dem
+from common.thermal import ROOM_TEMPERATURE_K, Boundary, Drive, Stepping
 from dem import thermal as th
 from materials import STEEL_304L
 from workbench import quantities
 from workbench.case import row
 from workbench.fields import point_value
+from workbench.kinds import dem_rows
 from workbench.scene import BuiltinSolid, Convection, Electrode, FemPlan, Joule, Measure, Scene, Sweep
-from workbench.scene_points import FIT_RADIUS
+from workbench.scene.points import FIT_RADIUS
 
-T0 = 293.15
+T0 = ROOM_TEMPERATURE_K
 CENTRE = (0.0, 0.0, 2.5e-3)
 
 
@@ -83,16 +85,19 @@ class FinCase(Scene):
     def diagnostics(self, point, rows):
         p, j = point.p, self.joule
         graph, domain, box = p.graph, p.domain, p.container
-        laguerre = bool(getattr(graph, "faces", None))
+        laguerre = bool(graph.faces)
         held = {f: (dem.face_electrode(graph, f) if laguerre else dem.on_face(domain, box, f), T)
                 for f, T in j.fixed_K.items()}
         side = (dem.face_electrode(graph, "side") if laguerre
                 else dem.face_patch(domain, box, "side", 2 * math.pi * self.radius_m * self.length_m))
         spec = {k: (e.face, e.value) for k, e in self.electrodes.items()}
-        res = th.simulate_coupled(graph, self.material, dem.electrodes(graph, domain, box, spec),
-                                  t_end_s=self.transient_s, dt_s=self.transient_s / self.transient_steps,
-                                  fixed=held, convection={"side": (side, self.h, j.convection["side"].T_inf_K)},
-                                  T0_K=j.T0_K, network_method=self.solver, record_every=3)
+        cooled = {"side": (side, self.h, j.convection["side"].T_inf_K)}
+        res = th.simulate_coupled(graph, self.material, Drive(dem.electrodes(graph, domain, box, spec)),
+                                  stepping=Stepping(t_end_s=self.transient_s,
+                                                    dt_s=self.transient_s / self.transient_steps),
+                                  boundary=Boundary(fixed=held, convection=cooled), T0_K=j.T0_K,
+                                  recording=th.Recording(record_every=3),
+                                  solvers=th.CoupledSolvers(network_method=self.solver))
         rise = res.temperature_K - j.T0_K
         centre = point_value(domain.x, rise, np.asarray(CENTRE), FIT_RADIUS * domain.rbar)["fit"]
         rows += self._transient_rows(res.mean_weighted_K[-1] - j.T0_K, centre, res.times_s,
@@ -120,7 +125,7 @@ class FinCase(Scene):
         return rows + extra
 
     def report_sections(self, df, outdir) -> str:
-        from workbench.scene_report import sections
+        from workbench.scene.report import sections
 
         ref = df[df.model == "reference"].set_index("quantity").value
         out = ["## The fin against the 1-D closed form", "",
@@ -134,7 +139,7 @@ class FinCase(Scene):
             k = ref["temperature_rise_K@centre[insulated]"]
             out[-1] += (f"  Ignoring the convection (the side insulated) the FEM gives {k:.4f} K, "
                         f"{100 * (k / ref['temperature_rise_K@centre'] - 1):+.1f} %.")
-        d = df[df.model.str.startswith("dem")]
+        d = df[dem_rows(df)]
         out += ["", "| model | N | centre, steady (%) | max, steady (%) | mean, steady (%) | heat out (%) "
                 "| centre, 0.3 s (%) | mean, 0.3 s (%) |", "|---|---|---|---|---|---|---|---|"]
         cols = ("temperature_rise_K@centre", "temperature_rise_K@max", "temperature_rise_K@mean_weighted",

@@ -44,13 +44,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from common.thermal import ROOM_TEMPERATURE_K
 from dem import thermal as th
 from materials import STEEL_304L
 from workbench import quantities
 from workbench.case import refer, row
 from workbench.scene import BuiltinSolid, Electrode, FemPlan, Joule, Scene, Sweep
 
-T0 = 293.15  # initial temperature [K]
+T0 = ROOM_TEMPERATURE_K  # initial temperature [K]
 
 
 class JouleRodCase(Scene):
@@ -113,7 +114,7 @@ class JouleRodCase(Scene):
         return rows
 
     def report_sections(self, df, outdir) -> str:
-        from workbench.scene_report import sections
+        from workbench.scene.report import sections
 
         return self._own_sections(df, outdir) + sections(self, df, outdir, parts=("field", "files"))
 

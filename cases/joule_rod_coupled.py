@@ -29,13 +29,15 @@ import numpy as np
 from scipy.optimize import brentq
 
 import dem
+from common.thermal import ROOM_TEMPERATURE_K, Coupling, Drive, Stepping
 from dem import thermal as th
 from materials import STEEL_304L_RHO_T
 from workbench import quantities
 from workbench.case import refer, row
+from workbench.kinds import dem_rows
 from workbench.scene import BuiltinSolid, Electrode, FemPlan, Joule, Scene, Sweep
 
-T0 = 293.15
+T0 = ROOM_TEMPERATURE_K
 TIME_STEPS = (5, 10, 20, 40)  # steps of the time-order runs
 TIME_FINE = 160  # the steps of their yardstick
 
@@ -101,10 +103,10 @@ class JouleRodCoupledCase(Scene):
             if r["quantity"] == hist and r["t_s"] > 0:
                 refer([r], {hist: self.voltage_rise(r["t_s"])})
         spec = dem.electrodes(graph, domain, box, {"top": ("top", self.current_A), "bottom": ("bottom", 0.0)})
-        kw = {"t_end_s": t_end, "dt_s": j.dt_s or t_end / 20, "scheme": j.scheme, "eta": j.eta, "T0_K": T0,
-              "network_method": self.solver, "coupling_rtol": j.coupling_rtol}
-        cur = th.simulate_coupled(graph, self.material, {"bottom": spec["bottom"]}, currents={"top": spec["top"]},
-                                  **kw)
+        solvers = th.CoupledSolvers(network_method=self.solver)
+        kw = {"stepping": Stepping(t_end_s=t_end, dt_s=j.dt_s or t_end / 20, scheme=j.scheme), "eta": j.eta,
+              "T0_K": T0, "solvers": solvers, "coupling": Coupling(coupling_rtol=j.coupling_rtol)}
+        cur = th.simulate_coupled(graph, self.material, Drive({"bottom": spec["bottom"]}, {"top": spec["top"]}), **kw)
         v_top = cur.network.electrode_potential_V["top"]
         rows += [row("temperature_rise_K@mean_weighted[current]", float(cur.mean_weighted_K[-1] - T0), theta_i),
                  row("potential_V@top[current]", float(v_top), self.current_A * r0 * (1 + self.alpha_per_K * theta_i)),
@@ -117,9 +119,10 @@ class JouleRodCoupledCase(Scene):
         # implicit schemes, the properties at T* converged (coupling_rtol 1e-12)
         if self.time_order:
             for scheme in ("crank-nicolson", "backward-euler"):
-                runs = {k: th.simulate_coupled(graph, self.material, volts_spec(self, graph, domain, box),
-                                               t_end_s=t_end, dt_s=t_end / k, scheme=scheme, T0_K=T0,
-                                               network_method=self.solver, coupling_rtol=1e-12).mean_weighted_K[-1]
+                runs = {k: th.simulate_coupled(graph, self.material, Drive(volts_spec(self, graph, domain, box)),
+                                               stepping=Stepping(t_end_s=t_end, dt_s=t_end / k, scheme=scheme),
+                                               coupling=Coupling(coupling_rtol=1e-12), solvers=solvers,
+                                               T0_K=T0).mean_weighted_K[-1]
                         for k in (*TIME_STEPS, TIME_FINE)}
                 fine = runs[TIME_FINE] - T0
                 rows += [row(quantities.name("time_error", at=f"steps={k}", variant=scheme),
@@ -129,15 +132,15 @@ class JouleRodCoupledCase(Scene):
         volts = volts_spec(self, graph, domain, box)
         for drive, exact, pot, drv in (("constant", theta_v, volts, None),
                                        ("current,constant", theta_i, {"bottom": spec["bottom"]}, {"top": spec["top"]})):
-            const = th.simulate_coupled(graph, frozen, pot, currents=drv, **kw)
+            const = th.simulate_coupled(graph, frozen, Drive(pot, drv), **kw)
             rows.append(row(f"temperature_rise_K@mean_weighted[{drive}]", float(const.mean_weighted_K[-1] - T0),
                             exact))
         return rows
 
     def report_sections(self, df, outdir) -> str:
-        from workbench.scene_report import sections
+        from workbench.scene.report import sections
 
-        d = df[df.model.str.startswith("dem")]
+        d = df[dem_rows(df)]
         t_end = self.joule.t_end_s
         out = ["## Coupled against constant properties", "",
                f"Closed forms at t = {t_end:g} s: voltage drive {self.voltage_rise(t_end):.3f} K, "

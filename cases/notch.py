@@ -53,14 +53,16 @@ from pathlib import Path
 
 import numpy as np
 
+from common.thermal import ROOM_TEMPERATURE_K
 from dem import thermal as th
 from geometry import MM, notch
 from materials import STEEL_304L
 from workbench import pipeline, quantities
 from workbench.case import Case, row
 from workbench.fields import binned, slope
+from workbench.kinds import dem_rows
 
-T0 = 293.15  # initial temperature [K]
+T0 = ROOM_TEMPERATURE_K  # initial temperature [K]
 NOTCH_X = 3.5 * MM
 NOTCH_RADIUS = 0.2 * MM  # sphere of the notch temperature [m]
 GRADIENT_HALF_WIDTH = 0.1 * MM  # the fixed slab of the notch gradient [m]
@@ -287,11 +289,17 @@ class NotchCase(Case):
         return out
 
     def report_sections(self, df, outdir) -> str:
-        from workbench.plots import profile_plot
-
-        d = df[df.model.str.startswith("dem")]
+        d = df[dem_rows(df)]
         fem = df[df.model == "fem-p2"]
         ref = df[df.model == "reference"].set_index("quantity").value
+        out = self._fem_table(fem, ref) + self._paper_table(d, fem) + self._profiles(d, fem, outdir)
+        out += self._pictures(outdir)
+        out += self._cost(d)
+        return "\n".join(out) + "\n"
+
+    @staticmethod
+    def _fem_table(fem, ref) -> list[str]:
+        """The FEM reference per mesh, and the reference values."""
         out = ["## The FEM reference", "",
                "| h (mm) | DOFs | R (ohm) | T sphere mean (K) | T at the centre (K) | dV/dx ±0.1 mm slab (V/m) "
                "| dV/dx ±0.1 mm centreline (V/m) | energy imbalance | wall (s) |", "|---" * 9 + "|"]
@@ -307,7 +315,10 @@ class NotchCase(Case):
             f"`{q}` = {ref[q]:.6g} (estimated error {ref.get(quantities.reference_error(q), np.nan):.1g})"
             for q in ("resistance_ohm", "temperature_rise_K@notch", "potential_gradient_V_per_m@notch+-0.1mm")
             if q in ref) + ".", ""]
+        return out
 
+    def _paper_table(self, d, fem) -> list[str]:
+        """The DEM beside the paper per N (signed errors, means over seeds), and the energy balance."""
         # per-N gradient over the paper's +-2 rbar window, FEM interpolated at the same window (finest mesh)
         fw = fem[fem.quantity == FEM_WINDOW_GRADIENT]
         fw = fw[fw.h_m == fw.h_m.min()].sort_values("window_m")
@@ -315,10 +326,10 @@ class NotchCase(Case):
         if not fw.empty and not g2.empty:
             g2["fem"] = np.interp(g2.window_m, fw.window_m, fw.value)
             g2["err"] = g2.value / g2.fem - 1
-        out += ["## Beside the paper, mean over seeds (signed errors, %)", "",
-                "| N | rbar (um) | R | T notch (weighted) | T notch (arithmetic) | elements in the sphere "
-                "| dV/dx ±0.1 mm | dV/dx ±2 rbar | elements in the 4 rbar slab (paper) | time error of T | "
-                "dt / dt_eigen | dt_paper / dt_eigen | steps |", "|---" * 13 + "|"]
+        out = ["## Beside the paper, mean over seeds (signed errors, %)", "",
+               "| N | rbar (um) | R | T notch (weighted) | T notch (arithmetic) | elements in the sphere "
+               "| dV/dx ±0.1 mm | dV/dx ±2 rbar | elements in the 4 rbar slab (paper) | time error of T | "
+               "dt / dt_eigen | dt_paper / dt_eigen | steps |", "|---" * 13 + "|"]
         for n, g in d.groupby("n_target"):
             def m(q, col="rel_error", g=g):
                 return g[g.quantity == q][col].mean()
@@ -337,9 +348,15 @@ class NotchCase(Case):
         out += ["", f"Energy: max |stored - V I t| / (V I t) = {np.nanmax(np.abs(eh)):.1e}, engine balance "
                 f"{np.nanmax(es):.1e} (adiabatic).  Time error: explicit at dt_monotone against the exact-in-time "
                 "solution of the same network ODE, at the notch sphere.", ""]
+        return out
 
-        # profiles (figs. 13-14)
+    def _profiles(self, d, fem, outdir) -> list[str]:
+        """The potential and temperature profiles along the bar (the paper's figs. 13-14) and the
+        potential near the notch, as plots."""
+        from workbench.plots import profile_plot
+
         n_f = self.field_point[1]
+        out = []
         shade = None
         rb = d[(d.n_target == n_f) & (d.quantity == "rbar_m")].value.mean()
         if np.isfinite(rb):
@@ -381,16 +398,20 @@ class NotchCase(Case):
                          "x (mm)", "potential (V)", title="potential near the notch (3.25 ... 3.75 mm)",
                          shade=shade)
             out += ["![potential near the notch](profile_potential_notch.png)", ""]
-        out += self._pictures(outdir)
+        return out
+
+    @staticmethod
+    def _cost(d) -> list[str]:
+        """Mean wall time per point and stage."""
         c = quantities.stages(d).groupby(["n_target", "stage"]).value.mean().unstack()
-        out += ["## Cost", "", "Mean wall time per point (s; 'point' = everything from packing to the exact-in-time "
-                "check):", "",
-                "| N | pack | network | thermal | point | exact check |", "|---|---|---|---|---|---|"]
+        out = ["## Cost", "", "Mean wall time per point (s; 'point' = everything from packing to the exact-in-time "
+               "check):", "",
+               "| N | pack | network | thermal | point | exact check |", "|---|---|---|---|---|---|"]
         for n, r in c.iterrows():
             w = d[(d.n_target == n) & (d.quantity == "resistance_ohm")].wall_s.mean()
             out.append(f"| {n} | {r.get('pack', np.nan):.1f} | {r.get('network', np.nan):.2f} | "
                        f"{r.get('thermal', np.nan):.2f} | {w:.1f} | {r.get('exact_check', np.nan):.2f} |")
-        return "\n".join(out) + "\n"
+        return out
 
 
 CASE = NotchCase()

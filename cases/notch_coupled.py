@@ -25,13 +25,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from common.thermal import ROOM_TEMPERATURE_K
 from dem import thermal as th
 from geometry import MM
 from materials import STEEL_304L_RHO_T
 from workbench.case import row
+from workbench.kinds import dem_rows
 from workbench.scene import BuiltinSolid, Electrode, FemPlan, Joule, Measure, Region, Scene, Sweep
 
-T0 = 293.15
+T0 = ROOM_TEMPERATURE_K
 NOTCH = Region(centre_m=(3.5 * MM, 0.5 * MM, 0.5 * MM), radius_m=0.2 * MM)
 
 
@@ -74,7 +76,7 @@ class NotchCoupledCase(Scene):
         return rows + extra
 
     def report_sections(self, df, outdir) -> str:
-        from workbench.scene_report import sections
+        from workbench.scene.report import sections
 
         ref = df[df.model == "reference"].set_index("quantity").value
         out = ["## When the coupling matters", ""]
@@ -86,7 +88,7 @@ class NotchCoupledCase(Scene):
             for q, label in pairs:
                 c, k = ref[q], ref[f"{q}[constant]"]
                 out.append(f"| {label} | {c:.6g} | {k:.6g} | {100 * (k / c - 1):+.2f} |")
-        d = df[df.model.str.startswith("dem")]
+        d = df[dem_rows(df)]
         out += ["", "DEM, signed error against the coupled FEM, seed means (%): the coupled model and the "
                 "constant-property one on the same packings (the latter against the coupled FEM too, so its "
                 "column adds the error of ignoring the coupling to the DEM's own).", "",

@@ -92,7 +92,7 @@ class PlateCase(Scene):
         return values
 
     def report_sections(self, df, outdir) -> str:
-        from workbench.scene_report import sections
+        from workbench.scene.report import sections
 
         return self._own_sections(df, outdir) + sections(self, df, outdir, parts=("field", "files"))
 

@@ -22,9 +22,11 @@ import numpy as np
 
 from geometry import ring, ring_resistance
 from materials import STEEL_304L
-from workbench import cad, quantities
+from workbench import quantities
 from workbench.case import refer
 from workbench.scene import BuiltinSolid, Electrode, FemPlan, Measure, Scene, Sweep
+from workbench.scene.report import error_by_size
+from workbench.surface_error import geometry_section
 
 
 class RingCase(Scene):
@@ -55,7 +57,7 @@ class RingCase(Scene):
         return {}  # every row carries the closed form
 
     def report_sections(self, df, outdir) -> str:
-        from workbench.scene_report import sections
+        from workbench.scene.report import sections
 
         fem = quantities.scalar(df[df.model == "fem-p2"])
         out = [f"Closed form: R = {self.exact_resistance():.8e} ohm; V(middle) = {0.5 * self.voltage_V:g} V.", "",
@@ -65,8 +67,8 @@ class RingCase(Scene):
             q = g.set_index("quantity").rel_error
             out.append(f"| {1e3 * h:.2f} | {int(g.n_elements.iloc[0])} | {q['resistance_ohm']:+.2e} | "
                        f"{q['potential_V@middle']:+.2e} | {g.wall_s.iloc[0]:.2f} |")
-        out += ["", "## Error per size", "", *cad.error_by_size(df, "resistance_ohm"),
-                *cad.error_by_size(df, "potential_V@middle"), *cad.geometry_section(df)]
+        out += ["", "## Error per size", "", *error_by_size(df, "resistance_ohm"),
+                *error_by_size(df, "potential_V@middle"), *geometry_section(df)]
         return "\n".join(out) + "\n" + sections(self, df, outdir, parts=("field", "files"))
 
 

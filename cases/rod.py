@@ -63,7 +63,7 @@ class RodCase(Scene):
         r_th = rho * (self.length_m - 2 * rbar) / area
         # the model's own electrodes: the end faces themselves where it knows their areas (reference: the
         # whole rod), the touching elements otherwise (reference: the paper's, between their mean planes)
-        faces = bool(getattr(graph, "faces", None))
+        faces = bool(graph.faces)
         refer(rows, {"resistance_ohm": rho * self.length_m / area if faces else r_th})
         bot, top = on_face(domain, container, "bottom"), on_face(domain, container, "top")
         touching = solve_network(graph, rho, electrodes(graph, domain, container, ends, "touching")) if faces else sol
@@ -99,7 +99,7 @@ class RodCase(Scene):
         return rows
 
     def report_sections(self, df, outdir) -> str:
-        from workbench.scene_report import sections
+        from workbench.scene.report import sections
 
         return self._error_parts(df) + sections(self, df, outdir, parts=("field", "files"))
 

@@ -28,6 +28,7 @@ import time
 import numpy as np
 
 import dem
+from common.thermal import ROOM_TEMPERATURE_K, SCHEMES, STEADY, Boundary, Coupling, Drive, Stepping
 from dem import build, on_face, pack, solve_network
 from dem import thermal as th
 from geometry import rod
@@ -45,7 +46,7 @@ def study_quantity(metric: str, scheme: str, factor: float, variant: str | None 
     return quantities.name(scheme, at=f"{factor:g}", variant=variant, family=("stability", metric))
 
 
-def stability_study(graph, source, material, *, fixed=None, convection=None, T0_K=293.15, eta: float = 1.0,
+def stability_study(graph, source, material, *, fixed=None, convection=None, T0_K=ROOM_TEMPERATURE_K, eta: float = 1.0,
                     explicit_factors=(0.5, 0.9, 0.99, 1.01, 1.1, 2.0),
                     implicit_factors=(1, 10, 100, 1e3, 1e4),
                     t_end: float | None = None, method: str = "direct", blowup: float = 1e3,
@@ -78,7 +79,7 @@ def stability_study(graph, source, material, *, fixed=None, convection=None, T0_
         wall0 = time.perf_counter()
         n_steps = max(1, round(t_end / (factor * bounds.dt_eigen_s)))
         dt = t_end / n_steps
-        stepper = th.Stepper(system, T0v, dt, th.SCHEMES[scheme], method, 1e-12)
+        stepper = th.Stepper(system, T0v, dt, SCHEMES[scheme], method, 1e-12)
         D = np.zeros(system.n)
         monotone, diverged, error = True, None, 0.0
         stride = max(1, n_steps // samples)
@@ -122,7 +123,7 @@ def _coupled_extremes(d, g, ends, mat) -> list[dict]:
     """
     from materials import Linear, Material, Table
 
-    rows, T0 = [], 293.15
+    rows, T0 = [], ROOM_TEMPERATURE_K
     c = rod().container()
     side_el = dem.on_face(d, c, "side")
     patch = dem.face_patch(d, c, "side", SIDE_AREA)
@@ -132,9 +133,11 @@ def _coupled_extremes(d, g, ends, mat) -> list[dict]:
     for h in (math.inf, *FILMS):
         if math.isinf(h):  # the limit: the side's elements held (dem-paper's held face)
             side_only = np.setdiff1d(side_el, np.concatenate([held["top"][0], held["bottom"][0]]))
-            res = th.simulate_coupled(g, mat, low, t_end_s=None, fixed={**held, "side": (side_only, T0)})
+            res = th.simulate_coupled(g, mat, Drive(low), stepping=STEADY,
+                                      boundary=Boundary(fixed={**held, "side": (side_only, T0)}))
         else:
-            res = th.simulate_coupled(g, mat, low, t_end_s=None, fixed=held, convection={"side": (patch, h, T0)})
+            res = th.simulate_coupled(g, mat, Drive(low), stepping=STEADY,
+                                      boundary=Boundary(fixed=held, convection={"side": (patch, h, T0)}))
         at = "h=inf" if math.isinf(h) else f"h={h:g}"
         rise = float(np.mean(res.temperature_K[side_el]) - T0)
         if math.isinf(h):
@@ -150,8 +153,9 @@ def _coupled_extremes(d, g, ends, mat) -> list[dict]:
     steep = Material("304L, rho_e rising 2 %/K", rho_e=Linear(mat.rho_e, RUNAWAY_ALPHA, T0), rho_c=mat.rho_c,
                      c=mat.c, lam=mat.lam)
     current = 3.0 * math.pi * 1e-6 / (mat.rho_e * 5e-3)  # three times the 1 V drive's current [A]
-    res = th.simulate_coupled(g, steep, {"bottom": ends["bottom"]}, currents={"top": (ends["top"][0], current)},
-                              t_end_s=0.05, dt_s=2e-5, max_K=RUNAWAY_MAX_K, on_runaway="stop")
+    res = th.simulate_coupled(g, steep, Drive({"bottom": ends["bottom"]}, {"top": (ends["top"][0], current)}),
+                              stepping=Stepping(t_end_s=0.05, dt_s=2e-5),
+                              coupling=Coupling(max_K=RUNAWAY_MAX_K, on_runaway="stop"))
     J = current / (math.pi * 1e-6)
     k = RUNAWAY_ALPHA * J * J * mat.rho_e / (mat.rho_c * mat.c)
     t_mean = math.log1p(RUNAWAY_ALPHA * (res.mean_weighted_K[-1] - T0)) / k
@@ -164,7 +168,8 @@ def _coupled_extremes(d, g, ends, mat) -> list[dict]:
     for outside in ("refuse", "linear"):
         m = Material("304L, rho_e tabulated to +50 K", rho_e=Table(table.T_K, table.values, outside),
                      rho_c=mat.rho_c, c=mat.c, lam=mat.lam)
-        res = th.simulate_coupled(g, m, ends, t_end_s=0.01, dt_s=5e-4, fixed=held, on_runaway="stop")
+        res = th.simulate_coupled(g, m, Drive(ends), stepping=Stepping(t_end_s=0.01, dt_s=5e-4),
+                                  boundary=Boundary(fixed=held), coupling=Coupling(on_runaway="stop"))
         rows += [row(quantities.name("table_stopped", at=outside), float(res.runaway is not None)),
                  row(quantities.name("table_peak_rise_K", at=outside), float(res.max_K[-1] - T0)),
                  row(quantities.name("table_t_s", at=outside), float(res.times_s[-1]))]
@@ -172,10 +177,12 @@ def _coupled_extremes(d, g, ends, mat) -> list[dict]:
     m = Material("304L, rho_e(T), lam(T), c(T)", rho_e=Linear(mat.rho_e, 8.3e-4, T0), rho_c=mat.rho_c,
                  c=Linear(mat.c, 3e-4, T0), lam=Linear(mat.lam, 1e-3, T0))
     cooled = {"side": (patch, 1e3, T0)}
-    steady = th.simulate_coupled(g, m, low, t_end_s=None, fixed=held, convection=cooled, coupling_rtol=1e-10)
+    steady = th.simulate_coupled(g, m, Drive(low), stepping=STEADY, boundary=Boundary(fixed=held, convection=cooled),
+                                 coupling=Coupling(coupling_rtol=1e-10))
     bound = th.step_bounds(th.thermal_system(g, mat, np.zeros(g.n), fixed=held, convection=cooled)).dt_eigen_s
-    res = th.simulate_coupled(g, m, low, t_end_s=4000 * bound * 40, dt_s=1000 * bound, scheme="backward-euler",
-                              fixed=held, convection=cooled, coupling_rtol=1e-10)
+    res = th.simulate_coupled(g, m, Drive(low),
+                              stepping=Stepping(t_end_s=4000 * bound * 40, dt_s=1000 * bound, scheme="backward-euler"),
+                              boundary=Boundary(fixed=held, convection=cooled), coupling=Coupling(coupling_rtol=1e-10))
     rows += [row("implicit_large_step_dt_over_dt_eigen", 1000.0),
              row("implicit_large_step_monotone", float(np.all(np.diff(res.max_K) >= -1e-9))),
              row("implicit_large_step_peak_rise_K", float(res.max_K[-1] - T0), float(steady.max_K[-1] - T0))]
@@ -202,11 +209,11 @@ class StabilityCase(Case):
         t0 = time.perf_counter()
         m = mat = self.material
         d, g, ends, sol = self._rod_network(n, seed, m.rho_e)
-        fixed = {"top": (ends["top"][0], 293.15), "bottom": (ends["bottom"][0], 293.15)}
+        fixed = {"top": (ends["top"][0], ROOM_TEMPERATURE_K), "bottom": (ends["bottom"][0], ROOM_TEMPERATURE_K)}
         rows = []
         # the steps, then the same with the side cooled hard (h = 1e5 W/(m^2 K): the film's branches dominate
         # the wall elements' diagonal and set the limit)
-        cooled = {"side": (dem.face_patch(d, rod().container(), "side", SIDE_AREA), COOLING_H, 293.15)}
+        cooled = {"side": (dem.face_patch(d, rod().container(), "side", SIDE_AREA), COOLING_H, ROOM_TEMPERATURE_K)}
         for variant, convection in ((None, None), ("cooled", cooled)):
             for r in stability_study(g, sol, mat, fixed=fixed, convection=convection, max_free=6000):
                 def q(metric, r=r, variant=variant):

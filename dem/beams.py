@@ -29,6 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from common.checks import number
+
 STRESS_MEASURES = ("principal", "normal")
 DOF = 6  #: degrees of freedom per element: 3 translations [m], 3 rotations [rad]
 
@@ -47,17 +49,10 @@ class BeamParameters:
     nu_mu: float = 0.3
 
     def __post_init__(self):
-        for name in ("E_mu", "radius_ratio", "nu_mu"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-                raise ValueError(f"{name} must be a real number, got {v!r}")
-        if not (np.isfinite(self.E_mu) and self.E_mu > 0):
-            raise ValueError(f"E_mu (beam Young's modulus) must be finite and > 0 Pa, got {self.E_mu!r}")
-        if not (np.isfinite(self.radius_ratio) and 0 < self.radius_ratio <= 2):
-            raise ValueError(f"radius_ratio (beam radius / mean element radius) must be in (0, 2], "
-                             f"got {self.radius_ratio!r}")
-        if not (np.isfinite(self.nu_mu) and -1 < self.nu_mu < 0.5):
-            raise ValueError(f"nu_mu (micro Poisson ratio) must be in (-1, 0.5), got {self.nu_mu!r}")
+        number(self.E_mu, "E_mu (beam Young's modulus)", "Pa", lo=0.0, open_lo=True)
+        number(self.radius_ratio, "radius_ratio (beam radius / mean element radius)", "-", lo=0.0, hi=2.0,
+               open_lo=True)
+        number(self.nu_mu, "nu_mu (micro Poisson ratio)", "-", lo=-1.0, hi=0.5, open_lo=True, open_hi=True)
 
     @property
     def G_mu(self) -> float:

@@ -19,6 +19,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from common.checks import number
+
 DEFAULT_GAP = 0.0
 
 
@@ -26,9 +28,7 @@ def detect_contacts(x, r, gap: float = DEFAULT_GAP) -> np.ndarray:
     """Bonds ``(m, 2)`` int64, ``i < j``, sorted, for ``|x_i - x_j| <= (1 + gap)(r_i + r_j)``."""
     x = np.asarray(x, dtype=float)
     r = np.asarray(r, dtype=float)
-    if isinstance(gap, bool) or not isinstance(gap, (int, float, np.integer, np.floating)) \
-            or not (np.isfinite(gap) and 0 <= gap < 1):
-        raise ValueError(f"gap must be in [0, 1), got {gap!r}")
+    gap = number(gap, "gap (relative contact tolerance)", "-", lo=0.0, hi=1.0, open_hi=True)
     if len(x) < 2:
         return np.zeros((0, 2), dtype=np.int64)
     cutoff = 2.0 * (1.0 + gap) * r.max()

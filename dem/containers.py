@@ -31,6 +31,8 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
+from common.checks import positive
+
 
 def _as_points(x) -> np.ndarray:
     x = np.asarray(x, dtype=float)
@@ -242,12 +244,7 @@ class Cylinder(_Faces):
             raise ValueError("axis must be a non-zero vector")
         self.axis = a / np.linalg.norm(a)
         for name in ("radius", "length"):
-            given = getattr(self, name)
-            ok = isinstance(given, (int, float, np.integer, np.floating)) and not isinstance(given, bool)
-            v = float(given) if ok else float("nan")
-            if not np.isfinite(v) or v <= 0:
-                raise ValueError(f"{name} must be a finite positive length in m, got {given!r}")
-            setattr(self, name, v)
+            setattr(self, name, positive(getattr(self, name), name, "m"))
 
     def _local(self, x):
         d = np.ascontiguousarray(x - self.base)
@@ -317,8 +314,7 @@ class Difference:
                 raise ValueError("volume_m3 is required: the cutters are not known to lie inside the base and "
                                  "apart (pass the volume of the solid, e.g. from the CAD kernel)")
             self.volume_m3 = self.base.volume - sum(c.volume for c in self.cutters)
-        if not np.isfinite(self.volume_m3) or self.volume_m3 <= 0:
-            raise ValueError(f"volume must be positive, got {self.volume_m3!r} m^3")
+        self.volume_m3 = positive(self.volume_m3, "volume_m3 (of the solid)", "m^3")
 
     def _cutters_inside_and_disjoint(self) -> bool:
         blo, bhi = self.base.bounds

@@ -4,10 +4,11 @@ whose cells know their face areas)."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from common.checks import number
 
 #: relative tolerance of "touching a face": the packing leaves wall elements at ``r_i (1 + 1e-9)`` or nearer
 FACE_TOL = 0.01
@@ -20,9 +21,7 @@ def on_face(domain, container, face: str, tol: float = FACE_TOL) -> np.ndarray:
     packings the selected centres lie on average 1.00 rbar from their face (``make rod``), as the paper's
     reference length ``l - 2 rbar`` assumes.
     """
-    if isinstance(tol, bool) or not isinstance(tol, (int, float, np.integer, np.floating)) \
-            or not (np.isfinite(tol) and 0 <= tol < 1):
-        raise ValueError(f"tol must be in [0, 1), got {tol!r}")
+    tol = number(tol, "tol (relative tolerance of touching a face)", "-", lo=0.0, hi=1.0, open_hi=True)
     d = container.face_distance(face, domain.x)
     idx = np.nonzero(d <= (1.0 + tol) * domain.r)[0]
     if idx.size == 0:
@@ -75,7 +74,7 @@ def face_electrode(graph, face: str) -> FaceElectrode:
     ``dem-paper`` does not (its elements are spheres); there, electrodes are the elements touching the face
     (:func:`on_face`, the paper's rule).
     """
-    faces = getattr(graph, "faces", None)
+    faces = graph.faces
     if not faces:
         raise ValueError(f"model {getattr(graph, 'model', '?')!r} does not know the area of the solid's faces per "
                          "element: face electrodes need 'dem-laguerre'; with 'dem-paper' use on_face (the "
@@ -97,9 +96,7 @@ def face_patch(domain, container, face: str, area_m2: float, tol: float = FACE_T
     elements are): a convection branch ``h a_i`` (:mod:`dem.thermal.system`).  For convection only: its
     zero distances make it no electrode and no held face.
     """
-    area = float(area_m2) if isinstance(area_m2, (int, float, np.integer, np.floating)) else math.nan
-    if isinstance(area_m2, bool) or not (math.isfinite(area) and area > 0):
-        raise ValueError(f"area_m2 (the area of face {face!r}) must be finite and > 0 [m^2], got {area_m2!r}")
+    area = number(area_m2, f"area_m2 (the area of face {face!r})", "m^2", lo=0.0, open_lo=True)
     idx = on_face(domain, container, face, tol)
     r2 = np.asarray(domain.r, dtype=float)[idx] ** 2
     return FaceElectrode(face, idx, area * r2 / r2.sum(), np.zeros(len(idx)))
@@ -121,7 +118,7 @@ def electrodes(graph, domain, container, faces: dict, rule: str = "auto") -> dic
         raise ValueError(f"rule must be one of {', '.join(RULES)}, got {rule!r}")
     if not isinstance(faces, dict) or not faces:
         raise ValueError("faces must be a non-empty dict {electrode name: (face name, volts)}")
-    use_face = rule == "face" or (rule == "auto" and bool(getattr(graph, "faces", None)))
+    use_face = rule == "face" or (rule == "auto" and bool(graph.faces))
     out = {}
     for name, spec in faces.items():
         if not (isinstance(spec, (tuple, list)) and len(spec) == 2 and isinstance(spec[0], str)):

@@ -25,6 +25,8 @@ class TransportGraph:
     model : name of the model that built it.
     layout : for a packing of several bodies, which body each element lies in and what each pair crosses
         (:class:`dem.bodies.Layout`: the series law of two materials, the contacts); ``None``: one body.
+    faces : ``{face name: (elements (k,), area_m2 (k,), distance_m (k,))}`` for a model that knows the area of
+        each named face of the solid in each cell (``dem-laguerre``); ``None``: a model that does not.
     """
 
     pairs: np.ndarray
@@ -32,6 +34,7 @@ class TransportGraph:
     volume_m3: np.ndarray
     model: str
     layout: object = None
+    faces: dict | None = None
 
     @property
     def n(self) -> int:

@@ -36,6 +36,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from common.checks import number
 from solvers import METHODS, LinearSolver
 
 from .beams import DOF, BeamParameters, beams, global_stiffness, stress
@@ -310,8 +311,7 @@ def calibrate(domain, supports: Supports, response, target: float, *, radius_rat
     reference modulus fixes it: the secant step is exact.  Returns the calibration and the calibrated, solved
     :class:`Equilibrium`.
     """
-    if not (np.isfinite(target) and target > 0):
-        raise ValueError(f"target stiffness must be finite and > 0, got {target!r}")
+    number(target, "target (stiffness)", "the response's unit: N/m, N m/rad", lo=0.0, open_lo=True)
     e_ref = 1e9
     eq = Equilibrium(domain, BeamParameters(e_ref, radius_ratio, nu_mu), supports, method=method, rtol=rtol)
     eq.solve()
@@ -332,8 +332,8 @@ def calibrate_torsion(domain, clamped, twisted, target: float, *, radius_ratio: 
     The threshold is the largest beam stress of the linear solution at ``theta_y``: on this packing the first
     beam breaks exactly at ``theta_y``, where the theory puts the onset of yield at the surface.
     """
-    if theta_y is not None and not (np.isfinite(theta_y) and theta_y > 0):
-        raise ValueError(f"theta_y must be a finite positive twist in rad, got {theta_y!r}")
+    if theta_y is not None:
+        number(theta_y, "theta_y (twist at the onset of yield)", "rad", lo=0.0, open_lo=True)
     sup = twist(domain, clamped, twisted, axis, centre)
     cal, eq = calibrate(domain, sup, lambda e: torque(e, twisted, axis, centre), target,
                         radius_ratio=radius_ratio, nu_mu=nu_mu, method=method, rtol=rtol)
@@ -397,13 +397,12 @@ def load_to_failure(eq: Equilibrium, threshold: float, loads, response, *, measu
     response : ``response(eq) -> float``, the reaction per unit load (e.g. the torque per radian).
     on_increment : optional ``on_increment(increment, eq)``, called at the end of each increment.
     """
-    if not (np.isfinite(threshold) and threshold > 0):
-        raise ValueError(f"threshold must be a finite positive stress in Pa, got {threshold!r}")
+    number(threshold, "threshold (beam failure stress)", "Pa", lo=0.0, open_lo=True)
     loads = np.asarray(loads, dtype=float)
     if loads.ndim != 1 or len(loads) == 0 or np.any(loads <= 0) or np.any(np.diff(loads) <= 0):
         raise ValueError("loads must be a non-empty, strictly increasing sequence of positive values")
-    if batch_radius is not None and not (batch_radius >= 0):
-        raise ValueError(f"batch_radius must be None or a non-negative length in m, got {batch_radius!r}")
+    if batch_radius is not None:
+        number(batch_radius, "batch_radius", "m", lo=0.0)
     hist = FractureHistory(broken_at=np.full(eq.beams.m, np.nan))
     mid = 0.5 * (eq.domain.x[eq.beams.bonds[:, 0]] + eq.domain.x[eq.beams.bonds[:, 1]])
     load = 0.0

@@ -14,6 +14,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from common.checks import number
+
 
 def _covered_fraction(tree, r, points, k=8):
     kk = min(k, len(r))
@@ -26,7 +28,13 @@ def _covered_fraction(tree, r, points, k=8):
 
 
 def quality(domain, container, samples: int = 200_000, core_depth: float = 3.0, seed: int = 0) -> dict:
-    """Quality figures of a bonded domain as a JSON-serialisable dict (lengths in m, overlaps in rbar)."""
+    """Quality figures of a bonded domain as a JSON-serialisable dict (lengths in m, overlaps in rbar).
+
+    ``samples``: random points of the packing-fraction estimate (>= 1); ``core_depth``: the core's depth below
+    the boundary [rbar] (>= 0); ``seed``: of the points' ``np.random.default_rng`` (>= 0)."""
+    number(samples, "samples (points of the packing-fraction estimate)", "-", lo=1, integer=True)
+    number(core_depth, "core_depth", "rbar", lo=0.0)
+    number(seed, "seed", "-", lo=0, integer=True)
     rng = np.random.default_rng(seed)
     x, r = domain.x, domain.r
     rbar = float(r.mean())

@@ -7,6 +7,7 @@ resistance and a thermal contact conductance on the joint; both engines.
 from __future__ import annotations
 
 import dem
+from common.thermal import ROOM_TEMPERATURE_K, STEADY, Boundary, Drive
 from fem_reference import solve_conduction, solve_heat
 from geometry import contact_bars
 from materials import COPPER, STEEL_304L, Bodies, Contact
@@ -22,11 +23,11 @@ def main(n: int = 5000, h: float = 1e-3) -> dict:
     ends = dem.electrodes(graph, domain, bar, {"top": ("top", 0.09), "bottom": ("bottom", 0.0)})   # ~100 A
     sol = dem.solve_network(graph, mat.constant("rho_e"), ends)      # R = (rho_1 l_1 + r_c + rho_2 l_2) / A
     jump = graph.layout.jump(graph.pairs, sol.branch_current_A, "electrical")   # {("copper", "steel"): V_cu - V_st}
-    res = dem.thermal.simulate_coupled(graph, mat, ends, t_end_s=None,   # the steady state, ends held
-                                       fixed={f: (dem.face_electrode(graph, f), 293.15) for f in ("top", "bottom")})
+    held = {f: (dem.face_electrode(graph, f), ROOM_TEMPERATURE_K) for f in ("top", "bottom")}
+    res = dem.thermal.simulate_coupled(graph, mat, Drive(ends), stepping=STEADY, boundary=Boundary(held))  # ends held
     fem = solve_conduction(solid.mesh(h, order=2), bodies, {"top": ("top", 0.09), "bottom": ("bottom", 0.0)},
                            order=2)
-    heat = solve_heat(fem, bodies, fixed={"top": ("top", 293.15), "bottom": ("bottom", 293.15)})   # steady
+    heat = solve_heat(fem, bodies, fixed={f: (f, ROOM_TEMPERATURE_K) for f in ("top", "bottom")})   # steady
     out = {"R_dem_ohm": sol.resistance_ohm, "R_fem_ohm": fem.resistance_ohm,
            "jump_dem_V": jump[("copper", "steel")], "jump_fem_V": fem.jump_V("copper", "steel"),
            "max_dem_K": float(res.max_K[-1]), "max_fem_K": float(heat.temperature_K.max()),

@@ -17,8 +17,10 @@ nonlinear solve, :func:`solve_coupled` (``solve_heat`` refuses them):
 
 >>> from materials import STEEL_304L_RHO_T
 >>> from fem_reference import solve_coupled
->>> hot = solve_coupled(rod().mesh(0.5e-3), STEEL_304L_RHO_T, {"bottom": ("bottom", 0.0)},
-...                     currents={"top": ("top", 50.0)}, t_end_s=0.01, dt_s=1e-3)
+>>> from common.thermal import Drive, Stepping
+>>> hot = solve_coupled(rod().mesh(0.5e-3), STEEL_304L_RHO_T,
+...                     Drive({"bottom": ("bottom", 0.0)}, currents={"top": ("top", 50.0)}),
+...                     stepping=Stepping(t_end_s=0.01, dt_s=1e-3))
 
 Several bodies (one physical volume per body, or :func:`assign_regions`) of their own materials, and imperfect
 contacts between them (a specific contact resistance ``r_c``, a thermal contact conductance ``h_c``): give a
@@ -35,15 +37,14 @@ surfaces), ``coupled`` (temperature-dependent properties, Picard iterations), ``
 Richardson extrapolation).
 """
 
-from .bodies import LINE_MESSAGE, BodyLayout, BodyMesh, assign_regions, split_bodies
+from .bodies import LINE_MESSAGE, BodyLayout, BodyMesh, assign_regions, load_field, split_bodies
 from .conduction import ConductionResult, solve_conduction
-from .coupled import CoupledResult, CouplingError, ThermalRunaway, solve_coupled
+from .coupled import CoupledResult, solve_coupled
 from .heat import HeatResult, solve_heat
 from .mesh import (
                    FemMesh,
                    face_mean,
                    line_points,
-                   load_field,
                    load_mesh,
                    point_values,
                    quadrature,
@@ -52,7 +53,7 @@ from .mesh import (
 )
 from .refinement import Refinement, fit_order, refinement_study
 
-__all__ = ["LINE_MESSAGE", "BodyLayout", "BodyMesh", "ConductionResult", "CoupledResult", "CouplingError", "FemMesh",
-           "HeatResult", "Refinement", "ThermalRunaway", "assign_regions", "face_mean", "fit_order", "line_points",
+__all__ = ["LINE_MESSAGE", "BodyLayout", "BodyMesh", "ConductionResult", "CoupledResult", "FemMesh",
+           "HeatResult", "Refinement", "assign_regions", "face_mean", "fit_order", "line_points",
            "load_field", "load_mesh", "point_values", "quadrature", "refinement_study", "region_mean",
            "solve_conduction", "solve_coupled", "solve_heat", "split_bodies", "write_vtu"]

@@ -41,7 +41,7 @@ from skfem import BilinearForm, FacetBasis, LinearForm, MeshTet1, MeshTet2
 
 from materials import Bodies
 
-from .mesh import FemMesh, _facet_keys
+from .mesh import FemMesh, facet_keys, load_mesh
 
 #: the refusal of imperfect interfaces that share nodes
 LINE_MESSAGE = "contacts meeting along a line are not supported by the FEM reference"
@@ -266,11 +266,11 @@ def split_bodies(fem: FemMesh, bodies: Bodies, by: str = "solve_conduction") -> 
     else:
         mesh = m
     nvn = int(mesh.t.max()) + 1
-    fkey = _facet_keys(mesh.facets.T, nvn)
+    fkey = facet_keys(mesh.facets.T, nvn)
     forder = np.argsort(fkey)
 
     def lookup(verts: np.ndarray, what: str) -> np.ndarray:
-        k = _facet_keys(verts.T, nvn)
+        k = facet_keys(verts.T, nvn)
         p = np.clip(np.searchsorted(fkey[forder], k), 0, len(fkey) - 1)
         if np.any(fkey[forder][p] != k):
             raise RuntimeError(f"split_bodies: facets of {what} not found in the split mesh")
@@ -458,3 +458,18 @@ def expand(rep: np.ndarray | None, dofs: np.ndarray) -> np.ndarray:
     if rep is None or len(dofs) == 0:
         return dofs
     return np.nonzero(np.isin(rep, rep[dofs]))[0]
+
+
+def load_field(path, order: int, bodies=None):
+    """A mesh file and the Lagrange basis of ``order`` on it, ``(FemMesh, basis)``: a field written as degrees
+    of freedom (e.g. a finished reference's) evaluated again, anywhere (:func:`fem_reference.point_values`).
+    ``bodies``: the :class:`materials.Bodies` the field was solved with, whose imperfect joints split the mesh
+    (its DOFs are those of the split mesh, :func:`split_bodies`); None: the mesh as written."""
+    from skfem import Basis, ElementTetP1, ElementTetP2
+
+    if order not in (1, 2):
+        raise ValueError(f"order must be 1 or 2, got {order!r}")
+    fem = load_mesh(path)
+    if bodies is not None:
+        fem = split_bodies(fem, bodies, "load_field").fem
+    return fem, Basis(fem.mesh, ElementTetP2() if order == 2 else ElementTetP1())

@@ -48,15 +48,14 @@ import scipy.sparse as sp
 from skfem import BilinearForm, FacetBasis, LinearForm
 from skfem.helpers import dot, grad
 
+from common.checks import efficiency
+from common.thermal import DEFAULT_SCHEME, IMPLICIT_SCHEMES, ROOM_TEMPERATURE_K, scheme_theta
 from materials import Bodies, Material, as_material
 from solvers import LinearSolver
 
 from .bodies import expand, tie_matrix
 from .conduction import ConductionResult, check_property, electrode_faces
 from .mesh import FemMesh, face_mean, line_points, point_values, probe_matrix
-
-#: the time schemes, by name: theta
-SCHEMES = {"backward-euler": 1.0, "crank-nicolson": 0.5}
 
 
 @BilinearForm
@@ -159,18 +158,13 @@ def check_T0(T0_K) -> float:
     return float(T0_K)
 
 
-def check_eta(eta) -> float:
-    if isinstance(eta, bool) or not isinstance(eta, (int, float, np.integer, np.floating)) \
-            or not 0.0 <= float(eta) <= 1.0:
-        raise ValueError(f"eta must be in [0, 1], got {eta!r}")
-    return float(eta)
-
-
 def check_scheme(scheme) -> float:
-    """theta of a scheme name."""
-    if not isinstance(scheme, str) or scheme not in SCHEMES:
-        raise ValueError(f"scheme must be one of {', '.join(SCHEMES)}, got {scheme!r}")
-    return SCHEMES[scheme]
+    """theta of a scheme name, one of :data:`common.thermal.IMPLICIT_SCHEMES` (the FEM marches no explicit
+    scheme: its step bound on a fine mesh would be prohibitive)."""
+    if scheme == "explicit":
+        raise ValueError(f"scheme 'explicit': the FEM reference takes the implicit schemes only, one of "
+                         f"{', '.join(IMPLICIT_SCHEMES)}")
+    return scheme_theta(scheme, IMPLICIT_SCHEMES)
 
 
 def time_steps(t_end_s, dt_s) -> tuple[float, float, int] | None:
@@ -318,7 +312,8 @@ def _form(form, weighted, basis, coefficient):
 
 
 def solve_heat(cond: ConductionResult, material: Material | Bodies, *, t_end_s: float | None = None,
-               dt_s: float | None = None, eta: float = 1.0, scheme: str = "crank-nicolson", T0_K: float = 293.15,
+               dt_s: float | None = None, eta: float = 1.0, scheme: str = DEFAULT_SCHEME,
+               T0_K: float = ROOM_TEMPERATURE_K,
                fixed: dict | None = None, probes: dict[str, np.ndarray] | None = None, method: str = "auto",
                rtol: float = 1e-12, conduction: bool = True, convection: dict | None = None) -> HeatResult:
     """Joule heating from a conduction solution, transient or (``t_end_s=None``) steady.
@@ -340,7 +335,7 @@ def solve_heat(cond: ConductionResult, material: Material | Bodies, *, t_end_s: 
     eta
         Joule efficiency in [0, 1] (of the bulk and of the contacts).
     scheme
-        ``"backward-euler"`` or ``"crank-nicolson"``.
+        ``"backward-euler"`` or ``"crank-nicolson"`` (the default, :data:`common.thermal.DEFAULT_SCHEME`).
     T0_K
         Initial temperature [K], absolute (>= 0); the reference of the rises.
     fixed
@@ -373,21 +368,57 @@ def solve_heat(cond: ConductionResult, material: Material | Bodies, *, t_end_s: 
         raise ValueError("t_end_s: the steady state (t_end_s=None) needs conduction; with conduction=False "
                          "give t_end_s and dt_s")
     T0 = check_T0(T0_K)
-    eta = check_eta(eta)
+    eta = efficiency(eta)
     theta = check_scheme(scheme)
 
-    basis = cond.basis
     layout = cond.layout
     rep = None
     if layout is not None:  # the copies of the split nodes: tied where h_c = inf (or without conduction)
         rep = layout.ties(lambda k: np.isinf(k.h_c_W_m2K) or not conduction, thermal)
-    bc = thermal_boundary(cond.fem, basis, fixed, convection, T0, rep)
+    bc = thermal_boundary(cond.fem, cond.basis, fixed, convection, T0, rep)
     if steps is None and not bc.closed:
         raise ValueError("steady state (t_end_s=None) needs a held surface (fixed) or a convective one with "
                          "h > 0 (convection): with every surface adiabatic it has no solution")
-    M = _form(_mass, _weighted_mass, basis, rho_c * c)
-    A = _form(_stiffness, _weighted_stiffness, basis, lam) if conduction else sp.csr_matrix((basis.N, basis.N))
-    if layout is not None and conduction:
+    h = _heat_system(cond, bc, thermal, rho_c * c, lam, eta, probes, T0, t0)
+    if steps is None:
+        return _steady_heat(h, method, rtol)
+    return _transient_heat(h, steps, theta, method, rtol)
+
+
+@dataclass
+class _HeatSystem:
+    """The assembled problem of :func:`solve_heat`: the mass ``M``, conduction + contacts + convection ``S``,
+    the Joule load ``q`` (and ``rhs0 = q + b``), the map ``Pf`` to the unknowns, the probes, the stored-energy
+    weights ``ones_M`` (row sums of ``M``) and the heat capacity ``rho_c c Vol`` [J/K]."""
+
+    cond: ConductionResult
+    bc: ThermalBoundary
+    M: sp.csr_matrix
+    S: sp.csr_matrix
+    q: np.ndarray
+    rhs0: np.ndarray
+    Pf: sp.csr_matrix
+    counts: np.ndarray
+    names: list
+    P: sp.csr_matrix | None
+    ones_M: np.ndarray
+    heat_capacity: float
+    contact_W: float
+    T0_K: float
+    t0: float
+
+    def free(self, u: np.ndarray) -> np.ndarray:
+        """The unknowns of a nodal field (the mean over a tied group: all equal)."""
+        return (self.Pf.T @ u) / self.counts
+
+
+def _heat_system(cond: ConductionResult, bc: ThermalBoundary, thermal, rho_c_c, lam, eta: float, probes,
+                 T0_K: float, t0: float) -> _HeatSystem:
+    """Assemble the heat problem on the conduction's basis (``lam`` None: no conduction)."""
+    basis, layout = cond.basis, cond.layout
+    M = _form(_mass, _weighted_mass, basis, rho_c_c)
+    A = _form(_stiffness, _weighted_stiffness, basis, lam) if lam is not None else sp.csr_matrix((basis.N, basis.N))
+    if layout is not None and lam is not None:
         A = (A + layout.coupling(lambda k: k.h_c_W_m2K, thermal)).tocsr()
     S = (A + bc.R).tocsr()  # conduction + contacts + convection
     gV = basis.interpolate(cond.potential_V)
@@ -399,67 +430,70 @@ def solve_heat(cond: ConductionResult, material: Material | Bodies, *, t_end_s: 
     if layout is not None:
         q_c, contact_W = layout.contact_load(cond.potential_V, eta)
         q = q + q_c
-    rhs0 = q + bc.b
-    T = bc.u0.copy()  # the rise above T0
-    D = bc.D
     Pf = bc.free_map()
-    counts = np.asarray(Pf.sum(axis=0)).ravel()
-
-    def free(u):  # the unknowns of a nodal field (the mean over a tied group: all equal)
-        return (Pf.T @ u) / counts
-
     names = list(probes or {})
     P = probe_matrix(basis, np.reshape([probes[k] for k in names], (-1, 3))).tocsr() if names else None
     ones_M = M.T @ np.ones(basis.N)  # row sums: stored energy = ones_M . T
-    heat_capacity = ones_M.sum()     # rho_c c Vol [J/K]
+    return _HeatSystem(cond, bc, M, S, q, q + bc.b, Pf, np.asarray(Pf.sum(axis=0)).ravel(), names, P, ones_M,
+                       ones_M.sum(), contact_W, T0_K, t0)
 
-    if steps is None:
-        solver = LinearSolver((Pf.T @ S @ Pf).tocsr(), method=method, rtol=rtol)
-        t1 = time.perf_counter()
-        step = solver.solve(Pf.T @ (rhs0 - S @ bc.u0))
-        T = bc.u0 + Pf @ step.x
-        r = S @ T - rhs0                  # the reaction: zero on the free DOFs (to the solver tolerance)
-        convected = float((bc.R @ T).sum() - bc.b.sum())
-        out = convected - float(r[D].sum())
-        t2 = time.perf_counter()
-        return HeatResult(cond, T, T0, np.array([]), np.array([float(ones_M @ T) / heat_capacity]),
-                          {k: np.array([v]) for k, v in zip(names, P @ T if names else (), strict=True)},
-                          float(q.sum()), 0.0, out,
-                          {"method": solver.method, "max_iterations": step.iterations, "max_residual": step.residual},
-                          {"setup": t1 - t0, "steps": t2 - t1}, steady=True, convected_J=convected,
-                          contact_heat_W=contact_W)
 
+def _steady_heat(h: _HeatSystem, method: str, rtol: float) -> HeatResult:
+    """``(A + R) T = q + b`` with the held values (the steady state)."""
+    bc, S, Pf, rhs0, names, P = h.bc, h.S, h.Pf, h.rhs0, h.names, h.P
+    solver = LinearSolver((Pf.T @ S @ Pf).tocsr(), method=method, rtol=rtol)
+    t1 = time.perf_counter()
+    step = solver.solve(Pf.T @ (rhs0 - S @ bc.u0))
+    T = bc.u0 + Pf @ step.x
+    r = S @ T - rhs0                  # the reaction: zero on the free DOFs (to the solver tolerance)
+    convected = float((bc.R @ T).sum() - bc.b.sum())
+    out = convected - float(r[bc.D].sum())
+    t2 = time.perf_counter()
+    return HeatResult(h.cond, T, h.T0_K, np.array([]), np.array([float(h.ones_M @ T) / h.heat_capacity]),
+                      {k: np.array([v]) for k, v in zip(names, P @ T if names else (), strict=True)},
+                      float(h.q.sum()), 0.0, out,
+                      {"method": solver.method, "max_iterations": step.iterations, "max_residual": step.residual},
+                      {"setup": t1 - h.t0, "steps": t2 - t1}, steady=True, convected_J=convected,
+                      contact_heat_W=h.contact_W)
+
+
+def _transient_heat(h: _HeatSystem, steps: tuple[float, float, int], theta: float, method: str,
+                    rtol: float) -> HeatResult:
+    """The theta scheme ``(M/dt + theta S) T^{n+1} = (M/dt - (1 - theta) S) T^n + q + b`` over ``steps``."""
+    bc, M, S, Pf, rhs0, names, P, ones_M = h.bc, h.M, h.S, h.Pf, h.rhs0, h.names, h.P, h.ones_M
+    D = bc.D
+    T = bc.u0.copy()  # the rise above T0
     t_end, dt, nsteps = steps
     L = (M / dt + theta * S).tocsr()
     Rm = (M / dt - (1.0 - theta) * S).tocsr()
     solver = LinearSolver((Pf.T @ L @ Pf).tocsr(), method=method, rtol=rtol)
     L_u0 = L @ bc.u0
     L_D, R_D = L[D], Rm[D]
-    ones_R = bc.R.T @ np.ones(basis.N)  # convected power = ones_R . T - sum(b)
+    ones_R = bc.R.T @ np.ones(len(T))  # convected power = ones_R . T - sum(b)
     t1 = time.perf_counter()
 
     stored0 = float(ones_M @ T)  # the held values are there from the start
-    mean = [stored0 / heat_capacity]
+    mean = [stored0 / h.heat_capacity]
     hist = [P @ T] if names else []
     out_J, conv_J, its, res = 0.0, 0.0, 0, 0.0
     b_sum = float(bc.b.sum())
     for _ in range(nsteps):
         b = Rm @ T + rhs0
         T_old = T.copy()
-        step = solver.solve(Pf.T @ (b - L_u0), x0=free(T))
+        step = solver.solve(Pf.T @ (b - L_u0), x0=h.free(T))
         T = bc.u0 + Pf @ step.x
         if len(D):
             out_J -= dt * float((L_D @ T - R_D @ T_old - rhs0[D]).sum())
         if bc.R.nnz:
             conv_J += dt * (float(ones_R @ (theta * T + (1.0 - theta) * T_old)) - b_sum)
         its, res = max(its, step.iterations), max(res, step.residual)
-        mean.append(float(ones_M @ T) / heat_capacity)
+        mean.append(float(ones_M @ T) / h.heat_capacity)
         if names:
             hist.append(P @ T)
     t2 = time.perf_counter()
 
-    return HeatResult(cond, T, T0, np.linspace(0.0, t_end, nsteps + 1), np.array(mean),
-                      {k: np.array([h[i] for h in hist]) for i, k in enumerate(names)},
-                      float(q.sum()) * t_end, float(ones_M @ T) - stored0, out_J + conv_J,
+    return HeatResult(h.cond, T, h.T0_K, np.linspace(0.0, t_end, nsteps + 1), np.array(mean),
+                      {k: np.array([v[i] for v in hist]) for i, k in enumerate(names)},
+                      float(h.q.sum()) * t_end, float(ones_M @ T) - stored0, out_J + conv_J,
                       {"method": solver.method, "max_iterations": its, "max_residual": res},
-                      {"setup": t1 - t0, "steps": t2 - t1}, convected_J=conv_J, contact_heat_W=contact_W)
+                      {"setup": t1 - h.t0, "steps": t2 - t1}, convected_J=conv_J, contact_heat_W=h.contact_W)

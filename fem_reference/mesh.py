@@ -116,7 +116,7 @@ def load_mesh(path: str | Path) -> FemMesh:
 
     nv = mesh.p.shape[1]
     bf = mesh.boundary_facets()
-    key = _facet_keys(mesh.facets[:, bf].T, nv)
+    key = facet_keys(mesh.facets[:, bf].T, nv)
     order = np.argsort(key)
     boundaries = {}
     tags = m.cell_data_dict.get("gmsh:physical", {}).get(tri)
@@ -127,7 +127,7 @@ def load_mesh(path: str | Path) -> FemMesh:
             boundaries[name] = np.zeros(0, dtype=np.int64)
             continue
         verts = old_to_new[file_to_used[cells[tri][tags == tag][:, :3]]]
-        k = _facet_keys(verts, nv)
+        k = facet_keys(verts, nv)
         pos = np.clip(np.searchsorted(key[order], k), 0, len(key) - 1)
         if np.any(key[order][pos] != k):
             raise ValueError(f"physical surface {name!r} of {path} has triangles that are not "
@@ -156,7 +156,8 @@ def _regions(m, kind: str, nt: int, path: Path) -> dict[str, np.ndarray] | None:
     return regions
 
 
-def _facet_keys(tri: np.ndarray, nv: int) -> np.ndarray:
+def facet_keys(tri: np.ndarray, nv: int) -> np.ndarray:
+    """One integer per triangle ``(k, 3)`` of vertex indices below ``nv``, the same for any vertex order."""
     s = np.sort(np.asarray(tri, dtype=np.int64), axis=1)
     return (s[:, 0] * nv + s[:, 1]) * nv + s[:, 2]
 
@@ -322,20 +323,3 @@ def write_vtu(basis, path, point_data: dict) -> Path:
     meshio.write(tmp, mesh, file_format="vtu")
     tmp.replace(path)
     return path
-
-
-def load_field(path, order: int, bodies=None):
-    """A mesh file and the Lagrange basis of ``order`` on it, ``(FemMesh, basis)``: a field written as degrees
-    of freedom (e.g. a finished reference's) evaluated again, anywhere (:func:`point_values`).  ``bodies``: the
-    :class:`materials.Bodies` the field was solved with, whose imperfect joints split the mesh (its DOFs are
-    those of the split mesh, :func:`fem_reference.bodies.split_bodies`); None: the mesh as written."""
-    from skfem import Basis, ElementTetP1, ElementTetP2
-
-    if order not in (1, 2):
-        raise ValueError(f"order must be 1 or 2, got {order!r}")
-    fem = load_mesh(path)
-    if bodies is not None:
-        from .bodies import split_bodies
-
-        fem = split_bodies(fem, bodies, "load_field").fem
-    return fem, Basis(fem.mesh, ElementTetP2() if order == 2 else ElementTetP1())

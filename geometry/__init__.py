@@ -11,10 +11,11 @@ gmsh is imported in this package only.  ``geometry`` sits below ``cases`` and be
 """
 
 from .joints import contact_bars, two_metal_plate
+from .meshing import surface_triangulation
 from .paper import MM, coax, notch, plate, rod
 from .parts import bus_bar, ring, ring_resistance
 from .select import SHAPES, Select, Shape, from_shapes
-from .solid import Solid, from_occ, from_step, surface_triangulation, write_step
+from .solid import Solid, from_occ, from_step, write_step
 
 #: the built-in solids by name
 SOLIDS = {"rod": rod, "plate": plate, "notch": notch, "coax": coax, "bus-bar": bus_bar, "ring": ring,

@@ -16,6 +16,8 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from common.checks import number, positive
+
 #: absolute tolerance [m] of "on the plane" and "in the box" (also relative to the coordinates' size)
 TOL_M = 1e-9
 
@@ -57,7 +59,7 @@ class Select:
         for k, axis in enumerate(("x_m", "y_m", "z_m")):
             v = getattr(self, axis)
             if v is not None:
-                v = _number(v, axis)
+                v = number(v, axis, "m")
                 object.__setattr__(self, axis, v)
                 n = np.zeros(3)
                 n[k] = 1.0
@@ -80,7 +82,7 @@ class Select:
             if any(a > b for a, b in zip(lo, hi, strict=True)):
                 raise ValueError(f"box_m: each lower bound must not exceed the upper one, got {lo} and {hi}")
             object.__setattr__(self, "box_m", (lo, hi))
-        object.__setattr__(self, "tol_m", _number(self.tol_m, "tol_m", positive=True))
+        object.__setattr__(self, "tol_m", positive(self.tol_m, "tol_m", "m"))
         if not planes and self.box_m is None:
             raise ValueError("a face selector needs a plane (x_m, y_m, z_m, or point_m and normal) or a box_m")
         object.__setattr__(self, "_planes", tuple(planes))
@@ -114,13 +116,6 @@ class Select:
         if unknown:
             raise ValueError(f"unknown face selector keys {unknown}; valid: {', '.join(valid)}")
         return cls(**d)
-
-
-def _number(v, name: str, positive: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not np.isfinite(v) \
-            or (positive and v <= 0):
-        raise ValueError(f"{name} must be a finite {'positive ' if positive else ''}number [m], got {v!r}")
-    return float(v)
 
 
 #: shape kind -> its parameters, in the order gmsh's OCC kernel takes them
@@ -159,7 +154,7 @@ class Shape:
             if n in _VECTORS:
                 clean[n] = _vector(given[n], f"{self.kind}.{n}")
             else:
-                clean[n] = _number(given[n], f"{self.kind}.{n}", positive=True)
+                clean[n] = positive(given[n], f"{self.kind}.{n}", "rad" if n.endswith("_rad") else "m")
         if self.kind == "box" and min(clean["size_m"]) <= 0:
             raise ValueError(f"box.size_m must be positive in each direction, got {clean['size_m']}")
         if self.kind == "cylinder" and np.linalg.norm(clean["axis_m"]) == 0:

@@ -20,11 +20,7 @@ volume of a solid that is not a bare primitive (:attr:`Solid.volume`, computed o
 
 from __future__ import annotations
 
-import contextlib
-import hashlib
 import os
-import sys
-import tempfile
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -33,39 +29,18 @@ from pathlib import Path
 import gmsh
 import numpy as np
 
-from dem.containers import Box, Cylinder, Difference
-from dem.surface import TriangleMesh, orient_outward
+from common.checks import positive
+from dem.containers import Difference
+from dem.surface import TriangleMesh
+
+from . import bodies as _bodies
+from . import faces as _faces
+from .meshing import body_regions, surface_triangulation, write_mesh
+from .occ import add_primitive, quiet_stdout, session
 
 FacePredicate = Callable[[np.ndarray], bool]
 #: sizes [m] (cube root of the volume) of the parts we expect; outside, a warning suggests a unit mistake
 SIZE_RANGE_M = (1e-6, 10.0)
-
-
-@contextlib.contextmanager
-def _session(name: str):
-    """A fresh gmsh model; initialises (and finalises) gmsh unless the caller already did."""
-    own = not gmsh.isInitialized()
-    if own:
-        gmsh.initialize(readConfigFiles=False, interruptible=False)
-    gmsh.option.setNumber("General.Terminal", 0)
-    gmsh.option.setNumber("General.NumThreads", 1)  # reproducible meshes
-    gmsh.model.add(name)
-    try:
-        yield
-    finally:
-        gmsh.model.remove()
-        if own:
-            gmsh.finalize()
-
-
-def _add_primitive(p) -> int:
-    """Add a ``dem.containers`` primitive to the OCC model; return its volume tag."""
-    occ = gmsh.model.occ
-    if isinstance(p, Box):
-        return occ.addBox(*p.lo, *(p.hi - p.lo))
-    if isinstance(p, Cylinder):
-        return occ.addCylinder(*p.base, *(p.axis * p.length), p.radius)
-    raise TypeError(f"no OCC counterpart for primitive {type(p).__name__}")
 
 
 @dataclass
@@ -117,11 +92,11 @@ class Solid:
     def __post_init__(self):
         if (self.base is None) == (self.builder is None):
             raise ValueError("give exactly one of base (constructive solid) or builder (OCC function)")
-        self.bodies = _check_bodies(self.bodies, self.name, self.base is not None)
+        self.bodies = _bodies.check_bodies(self.bodies, self.name, self.base is not None)
         self.cutters = tuple(self.cutters)
         self.probes = {k: np.asarray(v, dtype=float).reshape(3) for k, v in self.probes.items()}
         if self.volume_m3 is not None:
-            self.volume_m3 = _positive(self.volume_m3, f"solid {self.name!r}: volume_m3", "m^3")
+            self.volume_m3 = positive(self.volume_m3, f"solid {self.name!r}: volume_m3", "m^3")
         elif self.builder is not None:
             _ = self.volume  # a user's OCC model or STEP file: built once now, so that a bad one fails here
             size = float(np.cbrt(self.volume))
@@ -138,8 +113,8 @@ class Solid:
             if self.base is not None and not self.cutters:
                 self.volume_m3 = float(self.base.volume)
             else:
-                with _session(self.name):
-                    self._build()
+                with session(self.name):
+                    self.build()
                     v = sum(gmsh.model.occ.getMass(3, t) for _, t in gmsh.model.getEntities(3))
                 if not np.isfinite(v) or v <= 0:
                     raise ValueError(f"solid {self.name!r}: OCC volume is {v!r} m^3, not positive")
@@ -184,154 +159,55 @@ class Solid:
         Path
             The written mesh: physical volume ``"domain"``, physical surfaces named as ``faces``.
         """
-        h = _positive(h, "h", "m")
-        if order not in (1, 2):
-            raise ValueError(f"order must be 1 or 2, got {order!r}")
-        if path is None:
-            spec = (self.base, self.cutters, h, order, sorted((grading or {}).items()))
-            if self.bodies:
-                spec += (tuple(self.bodies.items()),)
-            key = hashlib.sha1(repr(spec).encode()).hexdigest()[:10]
-            path = Path(tempfile.gettempdir()) / "demfem_meshes" / f"{self.name}-{key}.msh"
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with _session(self.name):
-            self._physical_groups(self._build())
-            opt = gmsh.option.setNumber
-            opt("Mesh.MeshSizeMax", h)
-            opt("Mesh.MeshSizeMin", 0.0)
-            opt("Mesh.Algorithm3D", 1)
-            if grading:
-                self._grading_field(h, grading)
-            gmsh.model.mesh.generate(3)
-            if order == 2:
-                opt("Mesh.SecondOrderLinear", 0)  # new nodes on the CAD geometry
-                gmsh.model.mesh.setOrder(2)
-            opt("Mesh.MshFileVersion", 4.1)
-            opt("Mesh.Binary", 1)
-            tmp = path.with_name(f"{path.stem}.{os.getpid()}.part.msh")  # atomic write
-            gmsh.write(str(tmp))
-            tmp.replace(path)
-        return path
+        return write_mesh(self, h, order, path, grading)
 
     # ---- gmsh helpers ---------------------------------------------------------------------------
-    def _build(self, fragment: bool = True) -> dict[str, list[int]]:
-        """Add the solid to the current gmsh model; with bodies (and ``fragment``), fragment it into them.
-        Returns ``{body name: volume tags}`` (``{"domain": all}`` without bodies)."""
+    def build(self, fragment: bool = True) -> dict[str, list[int]]:
+        """Add the solid to the current gmsh model (a :func:`~geometry.occ.session`); with bodies (and
+        ``fragment``), fragment it into them.  Returns ``{body name: volume tags}`` (``{"domain": all}`` without
+        bodies)."""
         occ = gmsh.model.occ
         if self.builder is not None:
             self.builder()
         else:
-            base = [(3, _add_primitive(self.base))]
+            base = [(3, add_primitive(self.base))]
             if self.cutters:
-                occ.cut(base, [(3, _add_primitive(c)) for c in self.cutters])
+                occ.cut(base, [(3, add_primitive(c)) for c in self.cutters])
         occ.synchronize()
         if not self.bodies or not fragment:
             return {"domain": [t for _, t in gmsh.model.getEntities(3)]}
-        return _fragment_bodies(self)
+        return _bodies.fragment_bodies(self)
 
     # ---- bodies ---------------------------------------------------------------------------------
     def volumes(self) -> list[dict]:
         """The OCC model's own volumes (before any fragment): ``{"tag", "volume_m3", "centre_m"}`` each, to name
         bodies by tag (``bodies={"insert": 2, "frame": None}``)."""
-        with _session(self.name):
-            self._build(fragment=False)
-            return [{"tag": t, "volume_m3": float(gmsh.model.occ.getMass(3, t)),
-                     "centre_m": np.array(gmsh.model.occ.getCenterOfMass(3, t))} for _, t in gmsh.model.getEntities(3)]
+        return _bodies.volumes(self)
 
     def regions(self, h: float | None = None) -> dict:
         """Each body's region for the DEM, ``{body name: region}``: the body's primitive (``None``: the rest of
         the solid) for a constructive solid, a closed :class:`~dem.surface.TriangleMesh` of the body's own
         surface (triangulation size ``h`` [m], default the cube root of the volume / 20) for a user's OCC
         model.  Empty without bodies."""
-        if not self.bodies:
-            return {}
-        if self.base is not None:
-            return dict(self.bodies)
-        h = _positive(float(np.cbrt(self.volume)) / 20.0 if h is None else h, "h", "m")
-        out = {}
-        with _session(self.name):
-            volumes = self._build()
-            gmsh.option.setNumber("Mesh.MeshSizeMax", h)
-            gmsh.model.mesh.generate(2)
-            for body, tags in volumes.items():
-                x, tri, _ = _surface_mesh(_boundary(tags))
-                out[body] = TriangleMesh(x, tri, cad_volume_m3=sum(gmsh.model.occ.getMass(3, t) for t in tags))
-        return out
+        return body_regions(self, h)
 
     def interfaces(self) -> dict[tuple[str, str], float]:
         """The CAD area [m^2] of the interface between each pair of bodies that touch, ``{(a, b): area}``
         (``a``, ``b`` in the order of :attr:`bodies`)."""
-        if not self.bodies:
-            return {}
-        with _session(self.name):
-            volumes = self._build()
-            own = {b: {abs(t) for _, t in gmsh.model.getBoundary([(3, v) for v in tags], combined=False,
-                                                                    oriented=False)} for b, tags in volumes.items()}
-            names = list(volumes)
-            out = {}
-            for i, a in enumerate(names):
-                for b in names[i + 1:]:
-                    shared = own[a] & own[b]
-                    if shared:
-                        out[(a, b)] = float(sum(gmsh.model.occ.getMass(2, s) for s in shared))
-        return out
+        return _bodies.interfaces(self)
 
-    def _surface_names(self, strict: bool = True) -> dict[int, str]:
-        """Map gmsh surface tags to face names, requiring each named face to own >= 1 surface.
-
-        A face is given by a predicate (true at every sample point of its surfaces) or by the CAD model's own
-        surface tags (an int or a sequence of them: ``Solid.surfaces()`` lists them); a surface claimed by
-        two names is refused."""
-        lo, hi = np.array(gmsh.model.getBoundingBox(-1, -1)).reshape(2, 3)
-        tol = 1e-6 * float(np.linalg.norm(hi - lo))
-        surfaces = set(_outer_surfaces())
-        preds, tagged = {}, {}
-        for n, spec in self.faces.items():
-            if spec is None and self.base is not None:
-                c = self.container()
-                preds[n] = lambda x, n=n, c=c: c.face_distance(n, x[None])[0] <= tol
-            elif callable(spec):
-                preds[n] = spec
-            else:
-                tags = _surface_tags(spec, n, self.name)
-                unknown = sorted(tags - surfaces)
-                if unknown:
-                    raise ValueError(f"solid {self.name!r}: face {n!r} names surfaces {unknown} that the model does "
-                                     f"not have (its surfaces: {sorted(surfaces)}; Solid.surfaces() lists them)")
-                tagged[n] = tags
-        names = {}
-        for s in sorted(surfaces):
-            hits = [n for n, tags in tagged.items() if s in tags]
-            if preds:
-                pts = _surface_samples(s)
-                hits += [n for n, f in preds.items() if all(bool(f(x)) for x in pts)]
-            if len(hits) > 1:
-                raise ValueError(f"solid {self.name!r}: surface {s} matches several faces {hits}: give each surface "
-                                 "one name")
-            if hits:
-                names[s] = hits[0]
-        missing = set(self.faces) - set(names.values())
-        if missing and strict:
-            raise ValueError(f"solid {self.name!r}: faces {sorted(missing)} select no surface of the model")
-        return names
-
+    # ---- faces and inspection -------------------------------------------------------------------
     def surfaces(self) -> list[dict]:
         """The CAD model's surfaces: ``{"tag", "area_m2", "centre_m", "name"}`` each (``name``: the face this
         solid gives it, or ``None``), to choose faces by tag (``faces={"end": 7}``)."""
-        with _session(self.name):
-            self._build()
-            names = self._surface_names()
-            return [{"tag": s, "area_m2": float(gmsh.model.occ.getMass(2, s)),
-                     "centre_m": np.array(gmsh.model.occ.getCenterOfMass(2, s)), "name": names.get(s)}
-                    for s in _outer_surfaces()]
+        return _faces.surfaces(self)
 
     def contains(self, points) -> np.ndarray:
         """Whether each point ``(k, 3)`` [m] lies in the solid, its surface included, by the CAD kernel itself
         (``gmsh.model.isInside``): exact on curved faces, where a triangulated surface is not."""
         x = np.atleast_2d(np.asarray(points, dtype=float))
-        with _session(self.name):
-            self._build()
+        with session(self.name):
+            self.build()
             vols = [t for _, t in gmsh.model.getEntities(3)]
             return np.array([any(gmsh.model.isInside(3, v, list(p)) for v in vols) for p in x], dtype=bool)
 
@@ -341,282 +217,7 @@ class Solid:
         None where no face claims it), the named faces that select no surface, the pairs of named faces that share
         an edge (electrodes there would meet at different potentials), and the re-entrant edges
         ``(curve tag, interior angle [deg], midpoint [m])`` (where a field is singular)."""
-        with _session(self.name):
-            self._build()
-            names = self._surface_names(strict=False)
-            edges: dict[int, set] = {}
-            for s, n in names.items():
-                for _, c in gmsh.model.getBoundary([(2, s)], oriented=False):
-                    edges.setdefault(abs(c), set()).add(n)
-            touching = sorted({tuple(sorted((a, b))) for ns in edges.values() for a in ns for b in ns if a != b})
-            reentrant = _reentrant_curves()
-            surfaces = [{"tag": s, "area_m2": float(gmsh.model.occ.getMass(2, s)),
-                         "centre_m": np.array(gmsh.model.occ.getCenterOfMass(2, s)), "name": names.get(s)}
-                        for s in _outer_surfaces()]
-        return {"surfaces": surfaces, "missing": sorted(set(self.faces) - set(names.values())), "touching": touching,
-                "reentrant": reentrant}
-
-    def _physical_groups(self, volumes: dict[str, list[int]]) -> dict[int, str]:
-        for body, tags in volumes.items():
-            gmsh.model.addPhysicalGroup(3, tags, name=body)
-        names = self._surface_names()
-        for n in self.faces:
-            gmsh.model.addPhysicalGroup(2, [s for s, m in names.items() if m == n], name=n)
-        return names
-
-    def _grading_field(self, h: float, grading: dict) -> None:
-        h_min = _positive(grading["h_min"], "grading['h_min']", "m")
-        d_min = float(grading.get("dist_min", 0.0))
-        d_max = _positive(grading.get("dist_max", 10 * h_min), "grading['dist_max']", "m")
-        curves = _curves_on_segments(self.reentrant_edges) if self.reentrant_edges else \
-            [c for c, _, _ in _reentrant_curves()]
-        if not curves:
-            raise ValueError(f"solid {self.name!r} has no re-entrant edges to grade the mesh towards")
-        f = gmsh.model.mesh.field
-        dist = f.add("Distance")
-        f.setNumbers(dist, "CurvesList", curves)
-        length = max(gmsh.model.occ.getMass(1, c) for c in curves)
-        f.setNumber(dist, "Sampling", int(max(20, 4 * length / h_min)))
-        thr = f.add("Threshold")
-        f.setNumber(thr, "InField", dist)
-        for k, v in (("SizeMin", h_min), ("SizeMax", h), ("DistMin", d_min), ("DistMax", d_max)):
-            f.setNumber(thr, k, v)
-        f.setAsBackgroundMesh(thr)
-        for k in ("MeshSizeExtendFromBoundary", "MeshSizeFromPoints", "MeshSizeFromCurvature"):
-            gmsh.option.setNumber(f"Mesh.{k}", 0)
-
-
-def _check_bodies(bodies, solid: str, constructive: bool) -> dict:
-    """The ``bodies`` of a solid, checked (see :class:`Solid`)."""
-    if bodies is None or bodies == {}:
-        return {}
-    if not isinstance(bodies, dict) or len(bodies) < 2:
-        raise ValueError(f"solid {solid!r}: bodies must be a dict {{body name: spec}} with two or more bodies, got "
-                         f"{bodies!r:.80}")
-    rest = [n for n, spec in bodies.items() if spec is None]
-    if len(rest) > 1:
-        raise ValueError(f"solid {solid!r}: bodies {rest} are all 'the rest' (None): at most one may be")
-    out = {}
-    for name, spec in bodies.items():
-        if not isinstance(name, str) or not name or name == "domain":
-            raise ValueError(f"solid {solid!r}: body names must be non-empty strings other than 'domain', got "
-                             f"{name!r}")
-        if spec is None:
-            out[name] = None
-        elif constructive:
-            if not isinstance(spec, (Box, Cylinder)):
-                raise ValueError(f"solid {solid!r}: body {name!r} must be a dem.containers.Box or Cylinder (the "
-                                 f"solid inside it) or None (the rest), got {type(spec).__name__}")
-            out[name] = spec
-        else:
-            out[name] = sorted(_surface_tags(spec, name, solid, what="body", entity="volume"))
-    return out
-
-
-def _fragment_bodies(solid: Solid) -> dict[str, list[int]]:
-    """Split the solid in the current gmsh model into its bodies, made conformal by ``occ.fragment``;
-    ``{body name: volume tags}``.  Refuses bodies that miss the solid, overlap, or leave part of it bare."""
-    occ = gmsh.model.occ
-    whole = [(3, t) for _, t in gmsh.model.getEntities(3)]
-    total = sum(occ.getMass(3, t) for _, t in whole)
-    rest = [n for n, spec in solid.bodies.items() if spec is None]
-    pieces: dict[str, list] = {}
-    if solid.base is not None:
-        for name, spec in solid.bodies.items():
-            if spec is not None:
-                out, _ = occ.intersect(occ.copy(whole), [(3, _add_primitive(spec))])
-                pieces[name] = [d for d in out if d[0] == 3]
-        if rest:
-            out, _ = occ.cut(whole, [(3, _add_primitive(s)) for s in solid.bodies.values() if s is not None])
-            pieces[rest[0]] = [d for d in out if d[0] == 3]
-        else:
-            occ.remove(whole, recursive=True)
-    else:
-        tags = {t for _, t in whole}
-        owner = {}
-        for name, spec in solid.bodies.items():
-            for t in spec or ():
-                if t not in tags:
-                    raise ValueError(f"solid {solid.name!r}: body {name!r} names volume {t}, which the model does not "
-                                     f"have (its volumes: {sorted(tags)}; Solid.volumes() lists them)")
-                if t in owner:
-                    raise ValueError(f"solid {solid.name!r}: volume {t} is claimed by bodies {owner[t]!r} and "
-                                     f"{name!r}: give each volume one body")
-                owner[t] = name
-        bare = sorted(tags - set(owner))
-        if bare and not rest:
-            raise ValueError(f"solid {solid.name!r}: volumes {bare} belong to no body: name them, or give one body "
-                             "None (the rest)")
-        pieces = {name: [(3, t) for t in spec] for name, spec in solid.bodies.items() if spec is not None}
-        if rest:
-            pieces[rest[0]] = [(3, t) for t in bare]
-    empty = [n for n, p in pieces.items() if not p]
-    if empty:
-        raise ValueError(f"solid {solid.name!r}: bodies {empty} do not meet the solid (no volume)")
-    ordered = [(n, d) for n, ds in pieces.items() for d in ds]
-    _, parts = occ.fragment([d for _, d in ordered], [])
-    occ.synchronize()
-    volumes = {n: [] for n in solid.bodies}
-    claimed = {}
-    for (name, _), out in zip(ordered, parts, strict=True):
-        for dim, t in out:
-            if dim != 3:
-                continue
-            if claimed.get(t, name) != name:
-                raise ValueError(f"solid {solid.name!r}: bodies {claimed[t]!r} and {name!r} overlap (they share "
-                                 f"{occ.getMass(3, t):.4g} m^3): two materials cannot claim one region")
-            claimed[t] = name
-            if t not in volumes[name]:
-                volumes[name].append(t)
-    covered = sum(occ.getMass(3, t) for t in claimed)
-    if abs(covered - total) > 1e-9 * total:
-        raise ValueError(f"solid {solid.name!r}: the bodies cover {covered:.6g} m^3 of its {total:.6g} m^3: "
-                         f"{total - covered:.4g} m^3 is left without a material (give one body None, the rest)")
-    return volumes
-
-
-def _outer_surfaces() -> list[int]:
-    """The surfaces of the current model that bound the solid (not the interfaces between its bodies)."""
-    vols = gmsh.model.getEntities(3)
-    return sorted({abs(t) for _, t in gmsh.model.getBoundary(vols, combined=True, oriented=False)})
-
-
-def _boundary(volumes) -> list[int]:
-    """The surfaces bounding the union of the given volume tags."""
-    return sorted({abs(t) for _, t in gmsh.model.getBoundary([(3, v) for v in volumes], combined=True,
-                                                             oriented=False)})
-
-
-def _surface_mesh(surfaces) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The meshed (2-D) triangles of ``surfaces`` in the current model: ``(vertices (nv, 3) [m], triangles
-    (nt, 3) oriented outward, surface tag of each triangle (nt,))``."""
-    tags, xyz, _ = gmsh.model.mesh.getNodes()
-    tris, surf = [], []
-    for s in surfaces:
-        _, _, nodes = gmsh.model.mesh.getElements(2, s)
-        t = np.reshape(nodes[0], (-1, 3))
-        tris.append(t)
-        surf.append(np.full(len(t), s))
-    index = np.zeros(int(tags.max()) + 1, dtype=np.int64)
-    index[tags.astype(np.int64)] = np.arange(len(tags))
-    x = np.reshape(xyz, (-1, 3))
-    tri = index[np.concatenate(tris).astype(np.int64)]
-    used, tri = np.unique(tri, return_inverse=True)
-    x, tri = x[used], tri.reshape(-1, 3)
-    return x, orient_outward(x, tri), np.concatenate(surf)
-
-
-def _surface_tags(spec, face: str, solid: str, what: str = "face", entity: str = "surface") -> set[int]:
-    """A face (or a body) given by CAD surface (volume) tags: an int or a sequence of ints."""
-    tags = [spec] if isinstance(spec, (int, np.integer)) and not isinstance(spec, bool) else spec
-    try:
-        tags = {int(t) for t in tags if not isinstance(t, bool) and int(t) == t}
-    except (TypeError, ValueError):
-        tags = set()
-    if not tags:
-        if what == "body":
-            raise ValueError(f"solid {solid!r}: body {face!r} must be CAD volume tag(s) (an int or a list of ints; "
-                             f"Solid.volumes() lists them) or None (the rest), got {spec!r:.80}")
-        raise ValueError(f"solid {solid!r}: face {face!r} must be a predicate f(x (3,) [m]) -> bool or CAD surface "
-                         f"tag(s) (int or a list of ints), got {spec!r:.80}")
-    return tags
-
-
-def _positive(v, name: str, unit: str) -> float:
-    try:
-        v = float(v)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a finite positive value in {unit}, got {v!r}") from None
-    if not np.isfinite(v) or v <= 0:
-        raise ValueError(f"{name} must be a finite positive value in {unit}, got {v!r}")
-    return v
-
-
-def _surface_samples(tag: int, n: int = 7) -> np.ndarray:
-    """Points [m] on a gmsh surface: points along its boundary curves and its projected centre of mass."""
-    pts = [gmsh.model.getClosestPoint(2, tag, gmsh.model.occ.getCenterOfMass(2, tag))[0]]
-    for _, c in gmsh.model.getBoundary([(2, tag)], oriented=False):
-        (u0,), (u1,) = gmsh.model.getParametrizationBounds(1, abs(c))
-        pts.append(gmsh.model.getValue(1, abs(c), np.linspace(u0, u1, n)))
-    return np.concatenate([np.reshape(p, (-1, 3)) for p in pts])
-
-
-def _reentrant_curves(samples: int = 36) -> list[tuple[int, float, np.ndarray]]:
-    """The model's re-entrant edges: ``(curve tag, interior angle [deg], midpoint [m])`` of each curve whose
-    interior angle exceeds 200 deg, measured by the OCC kernel (``gmsh.model.isInside``) on a small circle about
-    the curve's midpoint (radius 1e-4 of the model's size, ``samples`` points: the angle to 10 deg)."""
-    lo, hi = np.array(gmsh.model.getBoundingBox(-1, -1)).reshape(2, 3)
-    eps = 1e-4 * float(np.linalg.norm(hi - lo))
-    vols = [t for _, t in gmsh.model.getEntities(3)]
-    ang = np.linspace(0.0, 2 * np.pi, samples, endpoint=False)
-    out = []
-    for _, c in gmsh.model.getEntities(1):
-        (u0,), (u1,) = gmsh.model.getParametrizationBounds(1, c)
-        um = 0.5 * (u0 + u1)
-        m = np.array(gmsh.model.getValue(1, c, [um]))
-        d = np.array(gmsh.model.getDerivative(1, c, [um]))
-        if np.linalg.norm(d) == 0:
-            continue
-        d /= np.linalg.norm(d)
-        e1 = np.cross(d, [1.0, 0, 0] if abs(d[0]) < 0.9 else [0, 1.0, 0])
-        e1 /= np.linalg.norm(e1)
-        e2 = np.cross(d, e1)
-        pts = m + eps * (np.outer(np.cos(ang), e1) + np.outer(np.sin(ang), e2))
-        inside = sum(any(gmsh.model.isInside(3, v, list(p)) for v in vols) for p in pts)
-        angle = 360.0 * inside / samples
-        if angle > 200.0:
-            out.append((c, angle, m))
-    return out
-
-
-def _curves_on_segments(segments) -> list[int]:
-    """gmsh curve tags whose sample points all lie on one of the given segments [m]."""
-    lo, hi = np.array(gmsh.model.getBoundingBox(-1, -1)).reshape(2, 3)
-    tol = 1e-6 * float(np.linalg.norm(hi - lo))
-    out = []
-    for _, c in gmsh.model.getEntities(1):
-        (u0,), (u1,) = gmsh.model.getParametrizationBounds(1, c)
-        x = np.reshape(gmsh.model.getValue(1, c, np.linspace(u0, u1, 5)), (-1, 3))
-        for a, b in segments:
-            a, b = np.asarray(a, float), np.asarray(b, float)
-            s = np.clip((x - a) @ (b - a) / np.dot(b - a, b - a), 0.0, 1.0)
-            if np.all(np.linalg.norm(x - a - s[:, None] * (b - a), axis=1) <= tol):
-                out.append(c)
-                break
-    return out
-
-
-def surface_triangulation(solid: Solid, h: float):
-    """Closed, outward-oriented surface triangulation of a solid (for a ``TriangleMesh`` container).
-
-    Parameters
-    ----------
-    solid
-        Any :class:`Solid`.
-    h
-        Element size [m] of the surface mesh (gmsh 2-D meshing only; no volume mesh is made).
-
-    Returns
-    -------
-    vertices : (nv, 3) float array [m]
-    triangles : (nt, 3) int array, counter-clockwise seen from outside (``dem.surface.orient_outward``)
-    labels : (nt,) int array, the face of each triangle
-    label_names : dict int -> str; the named faces, and ``"free"`` for all unnamed surfaces
-    cad_face_areas : dict str -> float, the CAD area of each named face [m^2]
-    """
-    h = _positive(h, "h", "m")
-    with _session(solid.name):
-        solid._build()
-        names = solid._surface_names()
-        gmsh.option.setNumber("Mesh.MeshSizeMax", h)
-        gmsh.model.mesh.generate(2)
-        x, tri, surf = _surface_mesh(_outer_surfaces())
-        cad_area = {}
-        for s, n in names.items():
-            cad_area[n] = cad_area.get(n, 0.0) + float(gmsh.model.occ.getMass(2, s))
-    face_names = list(solid.faces) + ["free"]
-    labels = np.array([face_names.index(names.get(s, "free")) for s in surf], dtype=np.int64)
-    return x, tri, labels, dict(enumerate(face_names)), cad_area
+        return _faces.inspect(self)
 
 
 def from_occ(name: str, builder: Callable[[], None], faces: dict, probes: dict[str, np.ndarray] | None = None,
@@ -660,28 +261,14 @@ def write_step(builder: Callable[[], None], path: str | Path, name: str = "part"
     """Write the OCC model that ``builder`` adds (in metres) to a STEP file, atomically; returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with _session(name):
+    with session(name):
         builder()
         gmsh.model.occ.synchronize()
         # the STEP writer declares the target unit with the model's numbers (millimetres unless told): the model
         # is in metres, so say metres, whatever an earlier session left set
         gmsh.option.setString("Geometry.OCCTargetUnit", "M")
         tmp = path.with_name(f".{path.stem}.{os.getpid()}.part.step")
-        with _quiet_stdout():  # OpenCASCADE's STEP writer prints its statistics to the process's stdout
+        with quiet_stdout():  # OpenCASCADE's STEP writer prints its statistics to the process's stdout
             gmsh.write(str(tmp))
         tmp.replace(path)
     return path
-
-
-@contextlib.contextmanager
-def _quiet_stdout():
-    """Send the process's file descriptor 1 to /dev/null for the duration (C++ code that prints)."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
-        yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)

@@ -30,10 +30,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
 from dataclasses import dataclass, fields
 
 import numpy as np
+
+from common.checks import number
+from common.thermal import ROOM_TEMPERATURE_K
 
 #: property -> (meaning, unit)
 PROPERTIES = {
@@ -58,12 +60,6 @@ class OutOfRange(ValueError):
     """A temperature outside the range where a property's law is defined (or gives a positive value)."""
 
 
-def _real(v, what: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
-        raise ValueError(f"{what} must be a finite number, got {v!r}")
-    return float(v)
-
-
 def _temperatures(T_K, what: str) -> np.ndarray:
     T = np.asarray(T_K, dtype=float)
     if not np.all(np.isfinite(T)):
@@ -81,14 +77,12 @@ class Linear:
 
     value: float
     alpha_per_K: float
-    T_ref_K: float = 293.15
+    T_ref_K: float = ROOM_TEMPERATURE_K
 
     def __post_init__(self):
-        if _real(self.value, "Linear.value") <= 0:
-            raise ValueError(f"Linear.value (the value at T_ref_K) must be > 0, got {self.value!r}")
-        _real(self.alpha_per_K, "Linear.alpha_per_K [1/K]")
-        if _real(self.T_ref_K, "Linear.T_ref_K [K]") < 0:
-            raise ValueError(f"Linear.T_ref_K is an absolute temperature (>= 0 K), got {self.T_ref_K!r}")
+        number(self.value, "Linear.value (the value at T_ref_K)", "the property's unit", lo=0.0, open_lo=True)
+        number(self.alpha_per_K, "Linear.alpha_per_K", "1/K")
+        number(self.T_ref_K, "Linear.T_ref_K (an absolute temperature)", "K", lo=0.0)
         for k in ("value", "alpha_per_K", "T_ref_K"):
             object.__setattr__(self, k, float(getattr(self, k)))
 
@@ -127,8 +121,8 @@ class Table:
     outside: str = "refuse"
 
     def __post_init__(self):
-        T = tuple(_real(t, "Table.T_K [K]") for t in np.ravel(self.T_K))
-        v = tuple(_real(x, "Table.values") for x in np.ravel(self.values))
+        T = tuple(number(t, "Table.T_K", "K") for t in np.ravel(self.T_K))
+        v = tuple(number(x, "Table.values", "the property's unit") for x in np.ravel(self.values))
         if len(T) < 2 or len(T) != len(v):
             raise ValueError(f"Table: T_K and values must have the same length, >= 2; got {len(T)} and {len(v)}")
         if T[0] < 0 or any(b <= a for a, b in zip(T, T[1:], strict=False)):
@@ -200,12 +194,10 @@ class Material:
                     raise ValueError(f"material {self.name!r}: {f.name} ({meaning}) must be a number; only "
                                      f"{', '.join(TEMPERATURE_PROPERTIES)} may depend on temperature")
                 continue
-            lo, hi = (-1.0, 0.5) if f.name == "nu" else (0.0, math.inf)
-            if isinstance(v, bool) or not isinstance(v, numbers.Real) or not (math.isfinite(v) and lo < v < hi):
-                valid = "in (-1, 0.5)" if f.name == "nu" else "finite and positive"
-                raise ValueError(f"material {self.name!r}: {f.name} ({meaning} [{unit}]) must be {valid}, "
-                                 f"got {v!r}")
-            object.__setattr__(self, f.name, float(v))
+            lo, hi = (-1.0, 0.5) if f.name == "nu" else (0.0, None)
+            v = number(v, f"material {self.name!r}: {f.name} ({meaning})", unit, lo=lo, hi=hi, open_lo=True,
+                       open_hi=True)
+            object.__setattr__(self, f.name, v)
 
     def require(self, *names: str, by: str = "this computation") -> Material:
         """``self``, once every property in ``names`` is known; otherwise a ValueError naming the missing ones."""
@@ -256,7 +248,7 @@ class Material:
         """The material with every law frozen at the temperature ``T_K`` [K] (itself when there is none)."""
         if not self.temperature_dependent:
             return self
-        T = _real(T_K, "T_K")
+        T = number(T_K, "T_K", "K")
         frozen = {n: float(self.value(n, T)) for n in self.laws}
         return dataclasses.replace(self, name=f"{self.name} at {T:g} K", **frozen)
 
@@ -274,12 +266,6 @@ class Material:
         return self.constant("rho_c", "the heat capacity") * self.constant("c", "the heat capacity")
 
 
-def _contact_value(v, what: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, numbers.Real) or math.isnan(v):
-        raise ValueError(f"{what} must be a number, got {v!r}")
-    return float(v)
-
-
 @dataclass(frozen=True)
 class Contact:
     """An imperfect joint between two bodies: what the interface adds in series to the two bulks.
@@ -295,14 +281,10 @@ class Contact:
     h_c_W_m2K: float = math.inf
 
     def __post_init__(self):
-        r = _contact_value(self.r_c_ohm_m2, "Contact.r_c_ohm_m2 (specific contact resistance [ohm m^2])")
-        if not (math.isfinite(r) and r >= 0):
-            raise ValueError(f"Contact.r_c_ohm_m2 (specific contact resistance) must be finite and >= 0 "
-                             f"[ohm m^2] (0: a perfect joint), got {self.r_c_ohm_m2!r}")
-        h = _contact_value(self.h_c_W_m2K, "Contact.h_c_W_m2K (thermal contact conductance [W/(m^2 K)])")
-        if not h > 0:
-            raise ValueError(f"Contact.h_c_W_m2K (thermal contact conductance) must be > 0 [W/(m^2 K)] (inf: a "
-                             f"perfect thermal joint), got {self.h_c_W_m2K!r}")
+        r = number(self.r_c_ohm_m2, "Contact.r_c_ohm_m2 (specific contact resistance; 0: a perfect joint)",
+                   "ohm m^2", lo=0.0)
+        h = number(self.h_c_W_m2K, "Contact.h_c_W_m2K (thermal contact conductance; inf: a perfect thermal joint)",
+                   "W/(m^2 K)", lo=0.0, hi=math.inf, open_lo=True)
         object.__setattr__(self, "r_c_ohm_m2", r)
         object.__setattr__(self, "h_c_W_m2K", h)
 
@@ -467,7 +449,7 @@ CAST_IRON_40 = Material("ASTM 40 grey cast iron", rho_e=0.11e-6, rho_c=7060.0, G
 #: 304L with the resistivity rising with temperature, +40 % between 20 and 500 C (the issue's figure):
 #: ``rho_e(T) = 0.73e-6 (1 + 8.3e-4 (T - 293.15))`` ohm m; the rest as :data:`STEEL_304L`
 STEEL_304L_RHO_T = dataclasses.replace(STEEL_304L, name="AISI 304L, rho_e(T)",
-                                       rho_e=Linear(0.73e-6, 0.4 / 480.0, 293.15))
+                                       rho_e=Linear(0.73e-6, 0.4 / 480.0, ROOM_TEMPERATURE_K))
 
 #: annealed pure copper near 20 C (resistivity 1.72e-8 ohm m, IACS 100 %; 8960 kg/m^3, 385 J/(kg K),
 #: 398 W/(m K))

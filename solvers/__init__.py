@@ -54,6 +54,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from common.checks import number
+
 METHODS = ("ac-cg", "amg-cg", "jacobi-cg", "cg", "direct", "auto")
 #: the seed of the approximate Cholesky factor's random elimination
 AC_SEED = 20160101
@@ -113,8 +115,9 @@ class LinearSolver:
                  on_fail: str = "raise", _preconditioner=None):
         if method not in METHODS:
             raise ValueError(f"unknown solver method {method!r}; valid: {', '.join(METHODS)}")
-        if not (0 < rtol < 1):
-            raise ValueError(f"rtol must be in (0, 1), got {rtol!r}")
+        rtol = number(rtol, "rtol (relative residual tolerance)", "-", lo=0.0, hi=1.0, open_lo=True, open_hi=True)
+        if maxiter is not None:
+            maxiter = number(maxiter, "maxiter (iterations of the iterative methods)", "-", lo=1, integer=True)
         if on_fail not in ("raise", "warn"):
             raise ValueError(f"on_fail must be 'raise' or 'warn', got {on_fail!r}")
         K = sp.csr_matrix(K, dtype=float)

@@ -14,6 +14,7 @@ import pandas as pd
 import pytest
 
 import dem
+from common.thermal import ROOM_TEMPERATURE_K
 
 MM = 1e-3
 #: the paper's rod (section 3.1): r = 1 mm, l = 5 mm along z from the origin
@@ -100,7 +101,7 @@ def solved_rod(packed):
     top, bottom = dem.on_face(d, ROD, "top"), dem.on_face(d, ROD, "bottom")
     sol = dem.solve_network(g, 0.73e-6, {"top": (top, 1.0), "bottom": (bottom, 0.0)}, method="direct")
     return {"d": d, "g": g, "sol": sol, "top": top, "bottom": bottom, "VI": 1.0 * sol.electrode_current_A["top"],
-            "fixed": {"top": (top, 293.15), "bottom": (bottom, 293.15)}}
+            "fixed": {"top": (top, ROOM_TEMPERATURE_K), "bottom": (bottom, ROOM_TEMPERATURE_K)}}
 
 @pytest.fixture(scope="session")
 def case_points():

@@ -145,34 +145,35 @@ API = [
      r"bonds .*indices in \[0, n\)"),
     ("domain-self-bond", lambda s: dem.Domain(np.eye(3), np.ones(3), np.array([[1, 1]])),
      r"bonds must join two different"),
-    ("contact-gap-negative", lambda s: s["d"].with_contacts(-0.1), r"gap must be in \[0, 1\)"),
-    ("contact-gap-text", lambda s: s["d"].with_contacts("0.1"), r"gap must be in \[0, 1\)"),
+    ("contact-gap-negative", lambda s: s["d"].with_contacts(-0.1), r"gap .* must be a number in \[0, 1\)"),
+    ("contact-gap-text", lambda s: s["d"].with_contacts("0.1"), r"gap .* must be a number in \[0, 1\)"),
     # containers
     ("box-inverted", lambda s: dem.Box((0, 0, 0), (1, -1, 1)), r"hi > lo on every axis"),
     ("box-two-coordinates", lambda s: dem.Box((0, 0), (1, 1)), r"lo must be 3 finite numbers"),
     ("cylinder-zero-radius", lambda s: dem.Cylinder((0, 0, 0), (0, 0, 1), 0.0, 1.0),
-     r"radius must be a finite positive length"),
+     r"radius must be a finite number > 0 \[m\]"),
     ("cylinder-text-length", lambda s: dem.Cylinder((0, 0, 0), (0, 0, 1), 1.0, "long"),
-     r"length must be a finite positive length"),
+     r"length must be a finite number > 0 \[m\], got 'long'"),
     ("cylinder-zero-axis", lambda s: dem.Cylinder((0, 0, 0), (0, 0, 0), 1.0, 1.0), r"axis must be a non-zero vector"),
     # packing
     ("pack-not-a-container", lambda s: dem.pack("rod", n=10), r"container must be a dem container"),
     ("pack-size-cannot-fit", lambda s: dem.pack(BOX, n=1, seed=0), r"larger than the container.*do not fit"),
     ("pack-rbar-too-large", lambda s: dem.pack(BOX, rbar=1.0), r"rbar = 1 m is too large"),
-    ("pack-rbar-nan", lambda s: dem.pack(BOX, rbar=float("nan")), r"rbar must be a positive length in m"),
+    ("pack-rbar-nan", lambda s: dem.pack(BOX, rbar=float("nan")), r"rbar must be a finite number > 0 \[m\]"),
     ("pack-seed-float", lambda s: dem.pack(BOX, n=10, seed=1.5), r"seed must be an integer >= 0"),
     ("pack-max-iter-zero", lambda s: dem.pack(BOX, n=10, max_iter=0),
-     r"max_iter must be a positive integer \(iterations of the minimisation\), got 0"),
+     r"max_iter \(iterations of the minimisation\) must be an integer >= 1 \[-\], got 0"),
     ("pack-seed-negative", lambda s: dem.pack(BOX, n=10, seed=-1), r"seed must be an integer >= 0"),
     ("pack-seed-bool", lambda s: dem.pack(BOX, n=10, seed=True), r"seed must be an integer >= 0"),
-    ("pack-dispersion-nan", lambda s: dem.pack(BOX, n=10, dispersion=float("nan")), r"dispersion must be in \[0, 1\)"),
-    ("pack-ftol-negative", lambda s: dem.pack(BOX, n=10, ftol=-1.0), r"ftol must be a finite number in \(0, inf\)"),
-    ("pack-skin-nan", lambda s: dem.pack(BOX, n=10, skin=float("nan")), r"skin must be a finite number in \[0, inf\)"),
-    ("pack-etol-one", lambda s: dem.pack(BOX, n=10, etol=1.0), r"etol must be a finite number in \[0, 1\)"),
-    ("mean-radius-zero-count", lambda s: dem.mean_radius(1e-9, 0), r"n must be a finite number > 0"),
+    ("pack-dispersion-nan", lambda s: dem.pack(BOX, n=10, dispersion=float("nan")),
+     r"dispersion must be a number in \[0, 1\)"),
+    ("pack-ftol-negative", lambda s: dem.pack(BOX, n=10, ftol=-1.0), r"ftol must be a finite number > 0 \[rbar\]"),
+    ("pack-skin-nan", lambda s: dem.pack(BOX, n=10, skin=float("nan")), r"skin must be a finite number >= 0 \[rbar\]"),
+    ("pack-etol-one", lambda s: dem.pack(BOX, n=10, etol=1.0), r"etol must be a number in \[0, 1\)"),
+    ("mean-radius-zero-count", lambda s: dem.mean_radius(1e-9, 0), r"n must be an integer >= 1 \[-\]"),
     # electrodes and network
     ("face-unknown", lambda s: dem.on_face(s["d"], BOX, "top"), r"unknown face 'top'; valid faces: xmin"),
-    ("face-tolerance", lambda s: dem.on_face(s["d"], BOX, "zmin", tol=2.0), r"tol must be in \[0, 1\)"),
+    ("face-tolerance", lambda s: dem.on_face(s["d"], BOX, "zmin", tol=2.0), r"tol .* must be a number in \[0, 1\)"),
     ("electrode-selects-nothing", lambda s: dem.where(s["d"], lambda x: x[:, 2] > 1.0),
      r"the predicate selects no element"),
     ("predicate-not-callable", lambda s: dem.where(s["d"], 3), r"predicate must be a function"),
@@ -205,55 +206,64 @@ API = [
      r"injected_A must be a finite array of shape \(4,\)"),
     # thermal
     ("material-zero-density", lambda s: Material("m", rho_c=0.0, c=500.0, lam=15.0),
-     r"rho_c \(density \[kg/m\^3\]\) must be finite and positive"),
+     r"rho_c \(density\) must be a finite number > 0 \[kg/m\^3\]"),
     ("material-nan-conductivity", lambda s: Material("m", rho_c=7900.0, c=500.0, lam=float("nan")),
-     r"lam \(thermal conductivity \[W/\(m K\)\]\) must be finite"),
+     r"lam \(thermal conductivity\) must be a finite number > 0 \[W/\(m K\)\]"),
     ("material-text-heat", lambda s: Material("m", rho_c=7900.0, c="500", lam=15.0),
-     r"c \(specific heat capacity \[J/\(kg K\)\]\) must be finite and positive"),
-    ("material-poisson-above-half", lambda s: Material("m", nu=0.6), r"nu \(Poisson's ratio \[-\]\) must be in "
-     r"\(-1, 0.5\)"),
-    ("material-not-a-material", lambda s: th.simulate(s["g"], s["sol"], (7900, 500, 15), t_end_s=1e-3),
+     r"c \(specific heat capacity\) must be a finite number > 0 \[J/\(kg K\)\], got '500'"),
+    ("material-poisson-above-half", lambda s: Material("m", nu=0.6), r"nu \(Poisson's ratio\) must be "
+     r"a number in \(-1, 0.5\) \[-\]"),
+    ("material-not-a-material", lambda s: th.simulate(s["g"], s["sol"], (7900, 500, 15), t_end_s=1e-3,
+                                                      scheme="explicit"),
      r"simulate: material must be a materials.Material"),
     ("material-lacks-heat-capacity", lambda s: th.simulate(s["g"], s["sol"], Material("copper", rho_e=1.7e-8),
-                                                           t_end_s=1e-3),
+                                                           t_end_s=1e-3, scheme="explicit"),
      r"material 'copper' lacks rho_c \(density \[kg/m\^3\]\), c \(specific heat capacity"),
-    ("time-step-zero", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=1e-3, dt_s=0.0),
+    ("time-step-zero", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=1e-3, dt_s=0.0, scheme="explicit"),
      r"dt_s \(time step\) must be a finite number > 0"),
-    ("time-step-negative", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=1e-3, dt_s=-1e-4),
+    ("time-step-negative", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=1e-3, dt_s=-1e-4,
+                                                 scheme="explicit"),
      r"dt_s \(time step\) must be a finite number > 0"),
-    ("duration-negative", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=-1.0),
+    ("duration-negative", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=-1.0, scheme="explicit"),
      r"t_end_s must be a finite time >= 0"),
-    ("duration-nan", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=float("nan")),
+    ("duration-nan", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=float("nan"), scheme="explicit"),
      r"t_end_s must be a finite time >= 0"),
     ("fixed-temperature-text", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=1e-3, dt_s=1e-4,
-                                                     fixed={"top": ([0], "300")}),
+                                                     fixed={"top": ([0], "300")}, scheme="explicit"),
      r"fixed\['top'\]: temperature must be finite"),
     ("fixed-sets-overlap", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=1e-3, dt_s=1e-4,
-                                                 fixed={"a": ([0, 1], 300.0), "b": ([1], 300.0)}),
+                                                 fixed={"a": ([0, 1], 300.0), "b": ([1], 300.0)}, scheme="explicit"),
      r"fixed\['b'\] repeats an element or shares"),
     ("fixed-selects-nothing", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=1e-3, dt_s=1e-4,
-                                                    fixed={"a": ([], 300.0)}), r"fixed\['a'\] selects no element"),
+                                                    fixed={"a": ([], 300.0)}, scheme="explicit"),
+     r"fixed\['a'\] selects no element"),
     ("initial-temperature-text", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=1e-3, dt_s=1e-4,
-                                                       T0_K="hot"),
+                                                       T0_K="hot", scheme="explicit"),
      r"T0_K \(initial temperature \[K\]\) must be numeric"),
     ("initial-temperature-negative", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=1e-3, dt_s=1e-4,
-                                                           T0_K=-20.0),
+                                                           T0_K=-20.0, scheme="explicit"),
      r"T0_K is an absolute temperature and must be >= 0 K"),
-    ("heat-source-nan", lambda s: th.simulate(s["g"], np.full(s["d"].n, np.nan), STEEL_304L, t_end_s=1e-3, dt_s=1e-4),
+    ("heat-source-nan", lambda s: th.simulate(s["g"], np.full(s["d"].n, np.nan), STEEL_304L, t_end_s=1e-3, dt_s=1e-4,
+                                              scheme="explicit"),
      r"heat sources must be a finite array of shape"),
     ("conduction-flag-text", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=1e-3, dt_s=1e-4,
-                                                   conduction="no"),
+                                                   conduction="no", scheme="explicit"),
      r"conduction must be True or False"),
-    ("efficiency-above-one", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=1e-3, eta=1.5),
-     r"eta .* must be in \[0, 1\]"),
-    ("explicit-step-unstable", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=10.0, dt_s=10.0),
+    ("efficiency-above-one", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=1e-3, eta=1.5,
+                                                   scheme="explicit"),
+     r"eta .* must be a number in \[0, 1\] \[-\]"),
+    ("explicit-step-unstable", lambda s: th.simulate(s["g"], s["sol"], STEEL_304L, t_end_s=10.0, dt_s=10.0,
+                                                     scheme="explicit"),
      r"explicit step dt = .* exceeds the stability bound dt_eigen = .*use dt_s <="),
     # mechanics, case materials, FEM reference
-    ("beam-modulus-text", lambda s: BeamParameters("210e9"), r"E_mu must be a real number"),
-    ("beam-radius-ratio", lambda s: BeamParameters(1e9, radius_ratio=3.0), r"radius_ratio .* must be in \(0, 2\]"),
-    ("material-negative", lambda s: Material("x", rho_e=-1.0), r"rho_e \(electrical resistivity \[ohm m\]\) must "
-     r"be finite and positive"),
-    ("material-bool", lambda s: Material("x", rho_e=True), r"rho_e .* must be finite and positive"),
+    ("beam-modulus-text", lambda s: BeamParameters("210e9"),
+     r"E_mu \(beam Young's modulus\) must be a finite number > 0 \[Pa\], got '210e9'"),
+    ("beam-radius-ratio", lambda s: BeamParameters(1e9, radius_ratio=3.0),
+     r"radius_ratio .* must be a number in \(0, 2\] \[-\]"),
+    ("material-negative", lambda s: Material("x", rho_e=-1.0), r"rho_e \(electrical resistivity\) must "
+     r"be a finite number > 0 \[ohm m\]"),
+    ("material-bool", lambda s: Material("x", rho_e=True),
+     r"rho_e .* must be a finite number > 0 \[ohm m\], got True"),
     ("fem-resistivity-text", lambda s: check_property("a", "rho_e", "ohm m"),
      r"rho_e must be a finite number > 0 \(in ohm m\)"),
 ]
@@ -367,7 +377,7 @@ def test_sweep_output_folder_under_a_file(user_case, tmp_path):
 
 
 def test_sweep_unknown_case_and_missing_file(tmp_path):
-    from workbench.runner import load_case
+    from workbench.loader import load_case
 
     raises_ours(lambda: load_case("no-such-case"), r"unknown case 'no-such-case'; built-in cases: rod, plate")
     raises_ours(lambda: load_case(str(tmp_path / "gone.py")), r"case file .*gone.py' does not exist")
@@ -388,16 +398,16 @@ def run_cli(main, argv):
 
 
 PACK = [  # python -m cases pack ... -o <tmp>/<out>: (id, extra argv, output path relative to tmp, match)
-    ("pack-cli-n-zero", ["--shape", "rod", "--n", "0"], "d.npz", r"n must be a positive integer, got 0"),
+    ("pack-cli-n-zero", ["--shape", "rod", "--n", "0"], "d.npz", r"n must be an integer >= 1 \[-\], got 0"),
     ("pack-cli-n-text", ["--shape", "rod", "--n", "many"], "d.npz", r"argument --n: invalid int value: 'many'"),
     ("pack-cli-seed-float", ["--shape", "rod", "--n", "50", "--seed", "1.5"], "d.npz",
      r"argument --seed: invalid int value"),
     ("pack-cli-seed-negative", ["--shape", "rod", "--n", "50", "--seed", "-2"], "d.npz",
      r"seed must be an integer >= 0"),
     ("pack-cli-dispersion", ["--shape", "rod", "--n", "50", "--dispersion", "1.5"], "d.npz",
-     r"dispersion must be in \[0, 1\)"),
-    ("pack-cli-gap", ["--shape", "rod", "--n", "50", "--gap", "-1"], "d.npz", r"gap must be in \[0, 1\)"),
-    ("pack-cli-rbar-nan", ["--shape", "rod", "--rbar", "nan"], "d.npz", r"rbar must be a positive length in m"),
+     r"dispersion must be a number in \[0, 1\)"),
+    ("pack-cli-gap", ["--shape", "rod", "--n", "50", "--gap", "-1"], "d.npz", r"gap .* must be a number in \[0, 1\)"),
+    ("pack-cli-rbar-nan", ["--shape", "rod", "--rbar", "nan"], "d.npz", r"rbar must be a finite number > 0 \[m\]"),
     ("pack-cli-cannot-fit", ["--shape", "rod", "--n", "1"], "d.npz", r"larger than the container.*do not fit"),
     ("pack-cli-unknown-shape", ["--shape", "cube.stl", "--n", "50"], "d.npz",
      r"unknown shape 'cube.stl'; valid: rod, plate"),
@@ -488,10 +498,10 @@ def test_no_nan_reaches_a_results_file(user_case, tmp_path):
     assert json.dumps(on_disk.value.tolist())  # plain floats
 
 
-# -- electrodes and sweeps (bugs found by this table, fixed in network.py and runner.py) ------------------------------
+# -- electrodes and sweeps (bugs found by this table, fixed in dem.network and workbench.runner) -----------------------
 def test_electrode_potential_text_is_named():
     raises_ours(lambda: dem.solve_network(chain(), 1.0, {"a": ([0], "1"), "b": ([3], 0.0)}),
-                r"electrode 'a': potential must be finite")
+                r"electrode 'a': potential must be a finite number \[V\], got '1'")
 
 
 def test_electrode_spec_not_a_pair_is_named():

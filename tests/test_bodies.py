@@ -8,12 +8,13 @@ import pytest
 
 import dem
 from cases.contact import bars_resistance, bars_temperature
+from common.thermal import ROOM_TEMPERATURE_K, STEADY, Boundary, Drive
 from dem import thermal as th
 from dem.containers import Box, Cylinder
 from geometry import contact_bars
 from materials import COPPER, STEEL_304L, Bodies, Contact, Material
 
-T0 = 293.15
+T0 = ROOM_TEMPERATURE_K
 SOLID = contact_bars()
 BAR = SOLID.container()
 L1, L, AREA = 10e-3, 20e-3, math.pi * 2.5e-3**2
@@ -96,8 +97,8 @@ def test_energy_balance_with_contact(packing, graphs, model):
         assert q.sum() == pytest.approx(1.0 / sol.resistance_ohm, rel=1e-10)
     held = (dem.face_electrode(g, "top"), dem.face_electrode(g, "bottom")) if model == "dem-laguerre" else \
         (dem.on_face(packing, BAR, "top"), dem.on_face(packing, BAR, "bottom"))
-    res = th.simulate_coupled(g, mat, {"bottom": (held[1], 0.0)}, currents={"top": (held[0], 100.0)},
-                              t_end_s=None, fixed={"top": (held[0], T0), "bottom": (held[1], T0)}, T0_K=T0)
+    res = th.simulate_coupled(g, mat, Drive({"bottom": (held[1], 0.0)}, {"top": (held[0], 100.0)}), stepping=STEADY,
+                              boundary=Boundary(fixed={"top": (held[0], T0), "bottom": (held[1], T0)}), T0_K=T0)
     assert res.energy_error < 1e-9
     assert res.boundary_J[-1] == pytest.approx(100.0**2 * res.network.resistance_ohm, rel=1e-9)
 
@@ -110,8 +111,8 @@ def test_laguerre_temperature_and_jump(packing, graphs):
     b = bodies(r_c, h_c)
     g, mat = dem.join(graphs["dem-laguerre"], packing, b, REGIONS)
     top, bot = dem.face_electrode(g, "top"), dem.face_electrode(g, "bottom")
-    res = th.simulate_coupled(g, mat, {"bottom": (bot, 0.0)}, currents={"top": (top, current)}, t_end_s=None,
-                              fixed={"top": (top, T0), "bottom": (bot, T0)}, T0_K=T0)
+    res = th.simulate_coupled(g, mat, Drive({"bottom": (bot, 0.0)}, {"top": (top, current)}), stepping=STEADY,
+                              boundary=Boundary(fixed={"top": (top, T0), "bottom": (bot, T0)}), T0_K=T0)
     j = current / AREA
     _, jump, _, t_max = bars_temperature(0.0, L1, L, COPPER.lam, STEEL_304L.lam, j * j * COPPER.rho_e,
                                          j * j * STEEL_304L.rho_e, j * j * r_c, h_c, T0)
@@ -165,9 +166,12 @@ def test_bad_regions_refused(packing, graphs, regions, match):
 
 
 @pytest.mark.parametrize("kw, match", [
-    ({"r_c_ohm_m2": -1e-9}, "finite and >= 0"), ({"r_c_ohm_m2": math.inf}, "finite and >= 0"),
-    ({"r_c_ohm_m2": math.nan}, "must be a number"), ({"h_c_W_m2K": 0.0}, "> 0"), ({"h_c_W_m2K": -1.0}, "> 0"),
-    ({"r_c_ohm_m2": "1e-8"}, "must be a number"),
+    ({"r_c_ohm_m2": -1e-9}, r"must be a finite number >= 0 \[ohm m\^2\]"),
+    ({"r_c_ohm_m2": math.inf}, r"must be a finite number >= 0 \[ohm m\^2\]"),
+    ({"r_c_ohm_m2": math.nan}, r"must be a finite number >= 0"),
+    ({"h_c_W_m2K": 0.0}, r"must be a number in \(0, inf\]"),
+    ({"h_c_W_m2K": -1.0}, r"must be a number in \(0, inf\] \[W/\(m\^2 K\)\]"),
+    ({"r_c_ohm_m2": "1e-8"}, r"must be a finite number >= 0 \[ohm m\^2\], got '1e-8'"),
 ])
 def test_bad_contact_refused(kw, match):
     with pytest.raises(ValueError, match=match):

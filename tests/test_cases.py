@@ -425,3 +425,62 @@ def test_bus_bar_from_step_against_the_fem(bus_bar_laguerre):
         assert np.all(np.abs(per_seed(bus_bar_laguerre, "potential_V@base", n)) < 1e-3)
     geo = bus_bar_laguerre[bus_bar_laguerre.quantity.str.startswith("geometric_error")].value
     assert np.all(np.abs(geo) < 1e-12)
+
+
+def test_every_built_in_case_is_a_case_and_declares_the_contract():
+    """The built-in cases derive from :class:`workbench.case.Case`: every attribute the runner and the report
+    read is there, with its default where the case sets none."""
+    import cases.registry
+    from workbench.case import Case
+    from workbench.loader import load_case
+
+    contract = [k for k, v in vars(Case).items() if not k.startswith("_")]
+    assert {"warm_n", "every_point_fields", "field_reference", "references", "report_all_models", "paper_note",
+            "assemble", "check", "run_point", "run_reference", "reference_values", "report_sections"} <= set(contract)
+    for name in cases.registry.CASES:
+        case = load_case(name)
+        assert isinstance(case, Case), name
+        for k in contract:
+            assert hasattr(case, k), (name, k)
+
+
+def test_a_user_case_of_any_class_is_seen_through_the_contract():
+    """:func:`workbench.case.as_case`: a user's object keeps its own attributes and gets the defaults of the
+    rest; it pickles back to a view of the same object; an object without run_point is refused."""
+    import cloudpickle
+
+    from workbench.case import WARM_N, Case, as_case
+
+    class Mine:
+        name, sizes, models, paper_note = "mine", (10,), ("dem-paper",), "own note"
+
+        def run_point(self, model, n, seed, artifacts=None):
+            return [{"quantity": "q", "value": float(n)}]
+
+    case = as_case(Mine())
+    assert isinstance(case, Case) and as_case(case) is case
+    assert (case.name, case.paper_note, case.sizes, case.seeds) == ("mine", "own note", (10,), (1, 2, 3))
+    assert (case.warm_n, case.references, case.field_reference, case.every_point_fields) == (WARM_N, (), None, False)
+    assert case.run_point("dem-paper", 7, 1) == [{"quantity": "q", "value": 7.0}]
+    assert case.assemble("rows", None) == "rows" and case.report_sections(None, None) == "" and case.check() is None
+    assert case.reference_values(None) == {}
+    assert cloudpickle.loads(cloudpickle.dumps(case)).name == "mine"  # as the runner sends it to a worker
+    with pytest.raises(ValueError, match="expected a case"):
+        as_case(object())
+
+
+def test_model_kinds_are_read_by_name_not_by_prefix():
+    """:mod:`workbench.kinds`: FEM references by name (their order), DEM models any other computed model (a
+    user's too), derived rows neither; the row masks agree with the single-name answers."""
+    from workbench.kinds import dem_rows, fem_order, fem_rows, is_dem, is_fem, packed_rows
+
+    models = ["dem-paper", "dem-laguerre", "my-model", "fem-p1", "fem-p2", "reference", "theory"]
+    assert [is_dem(m) for m in models] == [True, True, True, False, False, False, False]
+    assert [is_fem(m) for m in models] == [False, False, False, True, True, False, False]
+    assert (fem_order("fem-p1"), fem_order("fem-p2")) == (1, 2)
+    with pytest.raises(ValueError, match="unknown FEM reference 'fem-p3'"):
+        fem_order("fem-p3")
+    df = pd.DataFrame({"model": models, "seed": [1, 2, 3, 0, 0, 0, 0]})
+    assert dem_rows(df).tolist() == [is_dem(m) for m in models]
+    assert fem_rows(df).tolist() == [is_fem(m) for m in models]
+    assert packed_rows(df).tolist() == [True, True, True, False, False, False, False]

@@ -9,11 +9,21 @@ from scipy.optimize import brentq
 
 import dem
 import materials
+from common.thermal import (
+    ROOM_TEMPERATURE_K,
+    STEADY,
+    Boundary,
+    Coupling,
+    Drive,
+    StabilityError,
+    Stepping,
+    ThermalRunaway,
+)
 from dem import thermal as th
 from materials import Linear, Material, OutOfRange, Table
 
 R, L = 1e-3, 5e-3
-T0 = 293.15
+T0 = ROOM_TEMPERATURE_K
 STEEL = materials.STEEL_304L
 
 
@@ -76,12 +86,12 @@ def test_adiabatic_rod_follows_the_closed_form(rod, drive):
     a, t_end = 3e-3, 0.01
     m = steel(Linear(STEEL.rho_e, a, T0))
     if drive == "voltage":
-        res = th.simulate_coupled(g, m, el, t_end_s=t_end, dt_s=t_end / 10)
+        res = th.simulate_coupled(g, m, Drive(el), stepping=Stepping(t_end_s=t_end, dt_s=t_end / 10))
         exact = voltage_rise(a, t_end)
     else:
         current = 1.0 / (STEEL.rho_e * L / (math.pi * R * R))
-        res = th.simulate_coupled(g, m, {"bottom": el["bottom"]}, currents={"top": (el["top"][0], current)},
-                                  t_end_s=t_end, dt_s=t_end / 10)
+        res = th.simulate_coupled(g, m, Drive({"bottom": el["bottom"]}, {"top": (el["top"][0], current)}),
+                                  stepping=Stepping(t_end_s=t_end, dt_s=t_end / 10))
         J = current / (math.pi * R * R)
         exact = math.expm1(a * J * J * STEEL.rho_e * t_end / (STEEL.rho_c * STEEL.c)) / a
         # the potential found rises with the resistance: V(t) / V(0) = rho(T) / rho_0 for a uniform rod
@@ -98,7 +108,8 @@ def test_constant_material_is_the_uncoupled_run(rod):
     held = {f: (dem.face_electrode(g, f), T0) for f in ("top", "bottom")}
     sol = dem.solve_network(g, STEEL.rho_e, el)
     ref = th.simulate(g, sol, STEEL, t_end_s=0.01, dt_s=1e-3, scheme="crank-nicolson", fixed=held)
-    res = th.simulate_coupled(g, STEEL, el, t_end_s=0.01, dt_s=1e-3, fixed=held)
+    res = th.simulate_coupled(g, STEEL, Drive(el), stepping=Stepping(t_end_s=0.01, dt_s=1e-3),
+                              boundary=Boundary(fixed=held))
     assert np.max(np.abs(res.temperature_K - ref.temperature_K)) < 1e-9 * np.ptp(ref.temperature_K)
     assert res.coupling["network_solves"] == 1
 
@@ -109,11 +120,13 @@ def test_time_order(rod):
     c, d, g, el = rod
     m = steel(Linear(STEEL.rho_e, 3e-3, T0), lam=Linear(STEEL.lam, 2e-3, T0))
     held = {"bottom": (dem.face_electrode(g, "bottom"), T0)}
-    kw = {"t_end_s": 0.02, "fixed": held, "coupling_rtol": 1e-12}
+    kw = {"boundary": Boundary(fixed=held), "coupling": Coupling(coupling_rtol=1e-12)}
     for scheme, lo, hi in (("crank-nicolson", 1.8, 2.3), ("backward-euler", 0.8, 1.2)):
-        fine = th.simulate_coupled(g, m, el, dt_s=0.02 / 64, scheme=scheme, **kw).temperature_K
-        err = [np.max(np.abs(th.simulate_coupled(g, m, el, dt_s=0.02 / k, scheme=scheme, **kw).temperature_K - fine))
-               for k in (4, 8)]
+        def run(k, scheme=scheme):
+            return th.simulate_coupled(g, m, Drive(el), stepping=Stepping(t_end_s=0.02, dt_s=0.02 / k, scheme=scheme),
+                                       **kw).temperature_K
+        fine = run(64)
+        err = [np.max(np.abs(run(k) - fine)) for k in (4, 8)]
         order = math.log2(err[0] / err[1])
         assert lo < order < hi, (scheme, err, order)
 
@@ -125,17 +138,21 @@ def test_convection_limits_and_energy(rod):
     c, d, g, el = rod
     side = dem.face_electrode(g, "side")
     held = {f: (dem.face_electrode(g, f), T0) for f in ("top", "bottom")}
-    kw = {"t_end_s": 0.05, "dt_s": 5e-3, "fixed": held}
-    insulated = th.simulate_coupled(g, STEEL, el, **kw)
-    zero = th.simulate_coupled(g, STEEL, el, convection={"side": (side, 0.0, T0)}, **kw)
+    step = Stepping(t_end_s=0.05, dt_s=5e-3)
+
+    def cooled(convection):
+        return th.simulate_coupled(g, STEEL, Drive(el), stepping=step, boundary=Boundary(held, convection))
+    insulated = cooled(None)
+    zero = cooled({"side": (side, 0.0, T0)})
     assert np.array_equal(zero.temperature_K, insulated.temperature_K)
     ambient = T0 + 5.0
-    wall = th.simulate_coupled(g, STEEL, el, fixed={**held, "side": (side, ambient)}, t_end_s=0.05, dt_s=5e-3)
-    stiff = th.simulate_coupled(g, STEEL, el, convection={"side": (side, 1e12, ambient)}, **kw)
+    wall = th.simulate_coupled(g, STEEL, Drive(el), stepping=Stepping(t_end_s=0.05, dt_s=5e-3),
+                               boundary=Boundary(fixed={**held, "side": (side, ambient)}))
+    stiff = cooled({"side": (side, 1e12, ambient)})
     # 1 / h = 1e-12 beside d / lam ~ 1e-5 m^2 K / W: the same branch to 1e-7
     assert np.max(np.abs(stiff.temperature_K - wall.temperature_K)) < 1e-6 * np.ptp(wall.temperature_K)
     for h in (1e2, 1e4, 1e6):
-        res = th.simulate_coupled(g, STEEL, el, convection={"side": (side, h, ambient)}, **kw)
+        res = cooled({"side": (side, h, ambient)})
         assert res.energy_error < 1e-12
         assert res.boundary_J[-1] != 0.0
 
@@ -153,7 +170,8 @@ def test_steady_uniform_heating_loses_everything_by_convection(rod):
         if electrodes is el:
             electrodes = dem.electrodes(graph, d, c, {"top": ("top", 0.01), "bottom": ("bottom", 0.0)})
         assert patch.area_m2.sum() == pytest.approx(area, rel=1e-9)
-        res = th.simulate_coupled(graph, STEEL, electrodes, t_end_s=None, convection={"side": (patch, h, t_inf)})
+        res = th.simulate_coupled(graph, STEEL, Drive(electrodes), stepping=STEADY,
+                                  boundary=Boundary(convection={"side": (patch, h, t_inf)}))
         power = res.joule_J[-1]
         assert res.steady and res.boundary_J[-1] == pytest.approx(power, rel=1e-9)
         bi = h * R / STEEL.lam
@@ -163,7 +181,7 @@ def test_steady_uniform_heating_loses_everything_by_convection(rod):
 def test_steady_needs_a_way_out(rod):
     c, d, g, el = rod
     with pytest.raises(ValueError, match="steady state needs a held face"):
-        th.simulate_coupled(g, STEEL, el, t_end_s=None)
+        th.simulate_coupled(g, STEEL, Drive(el), stepping=STEADY)
 
 
 def test_transient_settles_on_the_steady_state(rod):
@@ -174,13 +192,13 @@ def test_transient_settles_on_the_steady_state(rod):
     m = steel(Linear(STEEL.rho_e, 1e-3, T0), lam=Linear(STEEL.lam, 1e-3, T0))
     held = {"bottom": (dem.face_electrode(g, "bottom"), T0)}
     conv = {"side": (dem.face_electrode(g, "side"), 2000.0, T0)}
-    kw = {"fixed": held, "convection": conv, "coupling_rtol": 1e-10}
-    steady = th.simulate_coupled(g, m, el, t_end_s=None, **kw)
+    kw = {"boundary": Boundary(held, conv), "coupling": Coupling(coupling_rtol=1e-10)}
+    steady = th.simulate_coupled(g, m, Drive(el), stepping=STEADY, **kw)
     sol = dem.solve_network(g, STEEL.rho_e, el)
     bound = th.step_bounds(th.thermal_system(g, STEEL, th.joule_sources(g, sol), fixed=held, convection=conv))
     dt = 0.5
     assert dt > 50 * bound.dt_eigen_s
-    res = th.simulate_coupled(g, m, el, t_end_s=40.0, dt_s=dt, scheme="backward-euler", **kw)
+    res = th.simulate_coupled(g, m, Drive(el), stepping=Stepping(t_end_s=40.0, dt_s=dt, scheme="backward-euler"), **kw)
     assert np.all(np.diff(res.max_K) >= -1e-9)  # heating from cold: monotone
     assert np.max(np.abs(res.temperature_K - steady.temperature_K)) < 1e-6 * np.ptp(steady.temperature_K)
 
@@ -199,12 +217,12 @@ def test_explicit_bound_with_convection_is_sharp(rod):
 
     def deviation(factor, guard=False):
         dt = factor * bound.dt_eigen_s
-        res = th.integrate(system, t_end_s=steps * dt, dt_s=dt, guard=guard, T0_K=start)
+        res = th.integrate(system, t_end_s=steps * dt, dt_s=dt, guard=guard, T0_K=start, scheme="explicit")
         return np.max(np.abs(res.temperature_K - T0)) / np.max(np.abs(start - T0))
 
     assert deviation(0.99) < 1.0
     assert deviation(1.01) > 1e3
-    with pytest.raises(th.StabilityError, match="exceeds the stability bound"):
+    with pytest.raises(StabilityError, match="exceeds the stability bound"):
         deviation(1.01, guard=True)
 
 
@@ -223,8 +241,9 @@ def test_explicit_bound_follows_the_temperature(rod):
     lower = th.step_bounds(s0).dt_eigen_s * np.min(s1.C / s0.C) / np.max(m.value("lam", T) / m.value("lam", T0))
     assert lower <= th.step_bounds(s1).dt_eigen_s * (1 + 1e-9)
     dt = 0.99 * th.step_bounds(s0).dt_eigen_s
-    with pytest.raises(th.StabilityError, match=r"exceeds the stability bound at t = .* s \(T_max = "):
-        th.simulate_coupled(g, m, el, t_end_s=2000 * dt, dt_s=dt, scheme="explicit", max_K=1e5)
+    with pytest.raises(StabilityError, match=r"exceeds the stability bound at t = .* s \(T_max = "):
+        th.simulate_coupled(g, m, Drive(el), stepping=Stepping(t_end_s=2000 * dt, dt_s=dt, scheme="explicit"),
+                            coupling=Coupling(max_K=1e5))
 
 
 # -- the runaway ---------------------------------------------------------------------------------------------
@@ -234,11 +253,12 @@ def test_current_driven_runaway_is_reported_with_its_time_and_temperature(rod):
     c, d, g, el = rod
     m = steel(Linear(STEEL.rho_e, 0.02, T0))
     current = 3.0 / (STEEL.rho_e * L / (math.pi * R * R))
-    kw = {"currents": {"top": (el["top"][0], current)}, "t_end_s": 0.05, "dt_s": 2e-5, "max_K": 1500.0}
-    with pytest.raises(th.ThermalRunaway) as err:
-        th.simulate_coupled(g, m, {"bottom": el["bottom"]}, **kw)
+    drive = Drive({"bottom": el["bottom"]}, {"top": (el["top"][0], current)})
+    step = Stepping(t_end_s=0.05, dt_s=2e-5)
+    with pytest.raises(ThermalRunaway) as err:
+        th.simulate_coupled(g, m, drive, stepping=step, coupling=Coupling(max_K=1500.0))
     assert 0 < err.value.t_s < 0.05 and err.value.T_K > 1500.0  # the state that passed max_K
-    res = th.simulate_coupled(g, m, {"bottom": el["bottom"]}, on_runaway="stop", **kw)
+    res = th.simulate_coupled(g, m, drive, stepping=step, coupling=Coupling(max_K=1500.0, on_runaway="stop"))
     assert res.runaway["t_s"] == pytest.approx(err.value.t_s) and res.runaway["T_K"] == err.value.T_K
     assert np.all(np.isfinite(res.temperature_K)) and res.max_K[-1] <= 1500.0  # the last good state
     # up to the runaway the mean follows the adiabatic closed form theta = (exp(k t) - 1) / a; the hottest
@@ -253,10 +273,12 @@ def test_current_driven_runaway_is_reported_with_its_time_and_temperature(rod):
 def test_table_outside_its_range_is_a_runaway_not_a_nan(rod):
     c, d, g, el = rod
     table = Table((T0, T0 + 50.0), (STEEL.rho_e, 1.05 * STEEL.rho_e))
-    res = th.simulate_coupled(g, steel(table), el, t_end_s=0.01, dt_s=1e-3, on_runaway="stop")
+    res = th.simulate_coupled(g, steel(table), Drive(el), stepping=Stepping(t_end_s=0.01, dt_s=1e-3),
+                              coupling=Coupling(on_runaway="stop"))
     assert "outside the table's range" in res.runaway["reason"]
     assert res.max_K[-1] <= T0 + 50.0 + 1e-9
-    extended = th.simulate_coupled(g, steel(Table(table.T_K, table.values, "linear")), el, t_end_s=0.01, dt_s=1e-3)
+    extended = th.simulate_coupled(g, steel(Table(table.T_K, table.values, "linear")), Drive(el),
+                                   stepping=Stepping(t_end_s=0.01, dt_s=1e-3))
     assert extended.runaway is None and extended.max_K[-1] > T0 + 50.0
 
 
@@ -264,12 +286,13 @@ def test_bad_input_names_the_parameter(rod):
     c, d, g, el = rod
     side = dem.face_electrode(g, "side")
     with pytest.raises(ValueError, match="film coefficient h must be finite and >= 0"):
-        th.simulate_coupled(g, STEEL, el, t_end_s=0.01, dt_s=1e-3, convection={"side": (side, -1.0, T0)})
+        th.simulate_coupled(g, STEEL, Drive(el), stepping=Stepping(t_end_s=0.01, dt_s=1e-3),
+                            boundary=Boundary(convection={"side": (side, -1.0, T0)}))
     with pytest.raises(ValueError, match="dt_s is required"):
-        th.simulate_coupled(g, STEEL, el, t_end_s=0.01)
+        th.simulate_coupled(g, STEEL, Drive(el), stepping=Stepping(t_end_s=0.01))
     with pytest.raises(ValueError, match="a face is held or cooled, not both"):
-        th.simulate_coupled(g, STEEL, el, t_end_s=0.01, dt_s=1e-3, fixed={"s": (side, T0)},
-                            convection={"side": (side, 10.0, T0)})
+        th.simulate_coupled(g, STEEL, Drive(el), stepping=Stepping(t_end_s=0.01, dt_s=1e-3),
+                            boundary=Boundary(fixed={"s": (side, T0)}, convection={"side": (side, 10.0, T0)}))
     with pytest.raises(ValueError, match="rho_e must be a number or an array of shape"):
         dem.solve_network(g, np.ones(3), el)
 
@@ -280,13 +303,16 @@ def test_the_explicit_scheme_takes_dt_monotone_by_default(rod):
     c, d, g, el = rod
     m = steel(Linear(STEEL.rho_e, 3e-3, T0))
     held = {"bottom": (dem.face_electrode(g, "bottom"), T0)}
-    ex = th.simulate_coupled(g, m, el, t_end_s=0.02, scheme="explicit", fixed=held)
+    ex = th.simulate_coupled(g, m, Drive(el), stepping=Stepping(t_end_s=0.02, scheme="explicit"),
+                             boundary=Boundary(fixed=held))
     assert ex.dt_s <= ex.bounds.dt_monotone_s * (1 + 1e-12) and ex.n_steps > 1
-    cn = th.simulate_coupled(g, m, el, t_end_s=0.02, dt_s=ex.dt_s, fixed=held, coupling_rtol=1e-12)
+    cn = th.simulate_coupled(g, m, Drive(el), stepping=Stepping(t_end_s=0.02, dt_s=ex.dt_s),
+                             boundary=Boundary(fixed=held), coupling=Coupling(coupling_rtol=1e-12))
     rise = cn.mean_weighted_K[-1] - T0
     assert abs(ex.mean_weighted_K[-1] - T0 - rise) < 0.05 * rise
     with pytest.raises(ValueError, match="dt_s is required"):
-        th.simulate_coupled(g, m, el, t_end_s=0.002, scheme="backward-euler", fixed=held)
+        th.simulate_coupled(g, m, Drive(el), stepping=Stepping(t_end_s=0.002, scheme="backward-euler"),
+                            boundary=Boundary(fixed=held))
 
 
 def test_explicit_bound_with_laws_and_convection_is_sharp_at_the_current_state(rod):
@@ -302,12 +328,15 @@ def test_explicit_bound_with_laws_and_convection_is_sharp_at_the_current_state(r
     sol = dem.solve_network(g, STEEL.rho_e, el)
     bound = th.step_bounds(th.thermal_system(g, m, th.joule_sources(g, sol), convection=conv, T_K=start)).dt_eigen_s
     steps = 2000
-    kw = {"scheme": "explicit", "convection": conv, "T0_K": start, "max_K": 1000.0, "on_runaway": "stop"}
-    stable = th.simulate_coupled(g, m, el, t_end_s=steps * 0.99 * bound, dt_s=0.99 * bound, guard=False, **kw)
+    kw = {"boundary": Boundary(convection=conv), "T0_K": start, "coupling": Coupling(max_K=1000.0, on_runaway="stop")}
+
+    def explicit(dt):
+        return Stepping(t_end_s=steps * dt, dt_s=dt, scheme="explicit")
+    stable = th.simulate_coupled(g, m, Drive(el), stepping=explicit(0.99 * bound), guard=False, **kw)
     assert stable.runaway is None and np.max(np.abs(stable.temperature_K - hot)) <= np.max(np.abs(start - hot))
-    unstable = th.simulate_coupled(g, m, el, t_end_s=steps * 1.01 * bound, dt_s=1.01 * bound, guard=False, **kw)
+    unstable = th.simulate_coupled(g, m, Drive(el), stepping=explicit(1.01 * bound), guard=False, **kw)
     # the top mode grows until the laws move the local limit (here it saturates near 185 K off): never a NaN
     assert np.all(np.isfinite(unstable.temperature_K))
     assert np.max(np.abs(unstable.temperature_K - hot)) > 1e4 * np.max(np.abs(start - hot))
-    with pytest.raises(th.StabilityError, match="exceeds the stability bound"):
-        th.simulate_coupled(g, m, el, t_end_s=steps * 1.01 * bound, dt_s=1.01 * bound, **kw)
+    with pytest.raises(StabilityError, match="exceeds the stability bound"):
+        th.simulate_coupled(g, m, Drive(el), stepping=explicit(1.01 * bound), **kw)

@@ -12,6 +12,9 @@ import pytest
 
 from workbench import runner
 from workbench.cli import main as cli
+from workbench.dask_workers import run_point_on_worker
+from workbench.point import Point
+from workbench.provenance import environment_fingerprint
 
 distributed = pytest.importorskip("distributed")
 
@@ -130,9 +133,9 @@ def test_builtin_case_through_cli_on_cluster(cluster, tmp_path):
 
 def test_task_is_single_threaded_and_needs_no_case_file(cluster):
     """The user's case travels as source: the path given does not exist anywhere."""
-    point = runner.Point("/nowhere/probe_case.py", "dem-paper", 1, 1)
+    point = Point("/nowhere/probe_case.py", "dem-paper", 1, 1)
     with distributed.Client(cluster.scheduler_address, set_as_default=False) as client:
-        fut = client.submit(runner._run_point_on_worker, point, False, PROBE_CASE, runner._environment_fingerprint())
+        fut = client.submit(run_point_on_worker, point, False, PROBE_CASE, environment_fingerprint())
         rows, files, _ = fut.result(timeout=60)
     got = dict(zip(rows.quantity, rows.value, strict=True))
     assert got == {"blas_threads": 1, "numba_threads": 1, "omp_env": 1} and files == {}
@@ -164,10 +167,10 @@ def test_failing_point_on_cluster_keeps_finished_ones(cluster, tmp_path):
 
 
 def test_worker_with_other_code_refuses():
-    point = runner.Point("rod", "dem-paper", 300, 1)
-    expected = dict(runner._environment_fingerprint(), numpy="0.0-other")
+    point = Point("rod", "dem-paper", 300, 1)
+    expected = dict(environment_fingerprint(), numpy="0.0-other")
     with pytest.raises(RuntimeError, match="numpy: client 0.0-other.*same commit"):
-        runner._run_point_on_worker(point, False, None, expected)
+        run_point_on_worker(point, False, None, expected)
 
 
 def test_unreachable_scheduler_is_a_clear_error(tiny, tmp_path, capsys, monkeypatch):

@@ -1,10 +1,13 @@
-"""The README's scripts are tests: a user's own solid (an OCC model) packed, solved and exported."""
+"""The examples are tests: a user's own solid (an OCC model) packed, solved and exported, the scene files
+and their Python twin, two bodies in contact (docs/python-api.md, docs/scenes.md)."""
 
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+from common.thermal import ROOM_TEMPERATURE_K
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "examples"))
 
@@ -84,20 +87,6 @@ def test_step_file_packed(tmp_path):
     assert np.isfinite(sol.resistance_ohm) and sol.resistance_ohm > 0
 
 
-def test_readme_face_electrode_script():
-    """The README's dem-laguerre snippet: the end faces as electrodes give rho l / (pi r^2) to round-off."""
-    import math
-
-    import dem
-
-    rod = dem.Cylinder((0, 0, 0), (0, 0, 1), 1e-3, 5e-3)
-    domain = dem.pack(rod, n=1500, seed=1).with_contacts()
-    graph = dem.build(domain, "dem-laguerre", rod)
-    ends = dem.electrodes(graph, domain, rod, {"top": ("top", 1.0), "bottom": ("bottom", 0.0)})
-    sol = dem.solve_network(graph, rho_e=0.73e-6, potentials=ends)
-    assert sol.resistance_ohm == pytest.approx(0.73e-6 * 5e-3 / (math.pi * 1e-6), rel=1e-12)
-
-
 def test_face_electrodes_on_a_cad_solid():
     """A convex CAD solid (an OCC box as a TriangleMesh, two triangles per face): its named faces get exact
     cell areas and face electrodes, as on the exact Box (R = rho L / A)."""
@@ -118,25 +107,19 @@ def test_face_electrodes_on_a_cad_solid():
     assert sol.resistance_ohm == pytest.approx(0.73e-6 * 3e-3 / 1e-6, rel=1e-10)
 
 
-def test_the_example_scene_file_and_its_python_twin(tmp_path):
-    """examples/bracket.toml reads, passes its CAD checks, and declares what examples/scene.py declares; the
-    Python twin runs (small sizes, a coarse FEM) and writes its report."""
+def test_the_example_scene_file_and_its_python_twin():
+    """examples/bracket.toml reads, passes its CAD checks, and declares what examples/scene.py declares. The file
+    itself runs in tests/test_docs.py (the README's commands, in a copy of the repository)."""
     import scene as example
 
-    from workbench.scene import FemPlan
-    from workbench.scene_file import read
+    from workbench.scene import read
 
     toml = read(Path(__file__).resolve().parent.parent / "examples" / "bracket.toml")
     toml.check()
     py = example.bracket()
-    for key in ("material", "electrodes", "joule", "measure", "sweep"):
-        if key != "measure":
-            assert getattr(toml, key) == getattr(py, key), key
+    for key in ("material", "electrodes", "joule", "sweep", "fem"):
+        assert getattr(toml, key) == getattr(py, key), key
     assert toml.measure.points == py.measure.points and toml.measure.faces == py.measure.faces
-    df = example.main(out=tmp_path / "out", sizes=(400,), seeds=(1,),
-                      fem=FemPlan(orders=(1,), h_m={1: (5e-4, 3.5e-4)}))
-    assert {"dem-paper", "dem-laguerre", "fem-p1"} <= set(df.model)
-    assert (tmp_path / "out" / "report.md").is_file()
 
 
 def test_the_fuse_blows(tmp_path):
@@ -144,8 +127,7 @@ def test_the_fuse_blows(tmp_path):
     (dem-laguerre, a coarse packing) and the FEM (P1, one coarse mesh) both stop there and say when, within the
     coarse models' spread of each other, with every temperature finite."""
     from workbench import runner
-    from workbench.scene import FemPlan, Sweep
-    from workbench.scene_file import read
+    from workbench.scene import FemPlan, Sweep, read
 
     scene = read(Path(__file__).resolve().parent.parent / "examples" / "fuse.toml")
     assert scene.coupled and scene.electrodes["a"].driven
@@ -174,5 +156,5 @@ def test_contact_script():
     assert out["R_dem_ohm"] == pytest.approx(exact, rel=1e-8)
     assert out["R_fem_ohm"] == pytest.approx(exact, rel=2e-3)  # the FEM's faceting of the round side
     assert out["jump_dem_V"] == pytest.approx(out["jump_fem_V"], rel=3e-3)
-    assert out["max_dem_K"] - 293.15 == pytest.approx(out["max_fem_K"] - 293.15, rel=0.01)
+    assert out["max_dem_K"] - ROOM_TEMPERATURE_K == pytest.approx(out["max_fem_K"] - ROOM_TEMPERATURE_K, rel=0.01)
     assert out["contact_heat_fem_W"] > 0

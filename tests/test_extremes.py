@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import dem
+from common.thermal import ROOM_TEMPERATURE_K
 from dem import thermal as th
 from dem.surfaces import alpha, volume_fraction
 from materials import STEEL_304L
@@ -48,8 +49,9 @@ def test_one_element_by_hand():
     assert g.pairs.shape == (0, 2) and g.volume_m3[0] == pytest.approx(4 / 3 * np.pi * 1e-9 / volume_fraction(3))
     with pytest.raises(ValueError, match=r"one electrode \('only'\) and no current source drive nothing"):
         dem.solve_network(g, RHO, {"only": ([0], 1.0)}, method="direct")  # (it gave R = inf)
-    r = th.simulate(g, np.zeros(1), MAT, t_end_s=1.0, dt_s=0.1)  # no pairs: no step bound, nothing happens
-    assert r.temperature_K.tolist() == [293.15] and r.bounds.dt_eigen_s == np.inf
+    # no pairs: no step bound, nothing happens
+    r = th.simulate(g, np.zeros(1), MAT, t_end_s=1.0, dt_s=0.1, scheme="explicit")
+    assert r.temperature_K.tolist() == [ROOM_TEMPERATURE_K] and r.bounds.dt_eigen_s == np.inf
     q = dem.quality(d, dem.Box((-1e-3,) * 3, (1e-3,) * 3), samples=2000)
     assert q["n_elements"] == 1 and q["isolated_elements"] == 1 and q["all_inside"]
 
@@ -80,7 +82,7 @@ def test_two_elements_by_hand_exact():
     for conduction in (False, True):
         res = th.simulate(g, sol, MAT, t_end_s=t, dt_s=t / 10, conduction=conduction, scheme="backward-euler")
         C = MAT.rho_c * MAT.c * 4 / 3 * np.pi * r**3 / (2 * volume_fraction(3))
-        np.testing.assert_allclose(res.temperature_K - 293.15, 0.5 / sol.resistance_ohm * t / C, rtol=1e-10)
+        np.testing.assert_allclose(res.temperature_K - ROOM_TEMPERATURE_K, 0.5 / sol.resistance_ohm * t / C, rtol=1e-10)
     # apart: no bond, R = inf, nothing floats, potentials are the applied ones
     apart = dem.build(dem.Domain([[0, 0, 0], [3 * r, 0, 0]], [r, r]).with_contacts())
     sol = dem.solve_network(apart, RHO, {"a": ([0], 1.0), "b": ([1], 0.0)})
@@ -105,7 +107,8 @@ def test_fifty_elements(bar50):
     assert sol.resistance_ohm == pytest.approx(direct.resistance_ohm, rel=1e-8) and sol.kcl_residual < 1e-8
     theory = RHO * (2e-3 - 2 * d.rbar) / 1e-6
     assert 0.7 < sol.resistance_ohm / theory < 1.3  # 50 elements: within 30 % of theory (measured +1.8 %)
-    r = th.simulate(g, sol, MAT, t_end_s=0.01, fixed={"hi": (ends(d, BAR)["hi"][0], 293.15)})  # dt_monotone
+    r = th.simulate(g, sol, MAT, t_end_s=0.01, fixed={"hi": (ends(d, BAR)["hi"][0], ROOM_TEMPERATURE_K)},
+                    scheme="explicit")  # dt_monotone
     assert np.all(np.isfinite(r.temperature_K)) and r.energy_error < 1e-10 and r.bounds.eigen_method == "dense"
     assert np.all(np.diff(r.max_K) >= -1e-12)  # monotone step: nothing cools
 
@@ -119,7 +122,8 @@ def test_every_element_on_an_electrode(bar50):
     assert sol.resistance_ohm == pytest.approx(RHO / g.shape_m[crossing].sum(), rel=1e-12)
     assert sol.solve is None and sol.n_floating == 0
     # every element at a fixed temperature too: the field stays put, the Joule heat all leaves
-    sol_t = th.simulate(g, sol, MAT, t_end_s=1e-3, dt_s=1e-4, fixed={"all": (np.ones(d.n, bool), 300.0)})
+    sol_t = th.simulate(g, sol, MAT, t_end_s=1e-3, dt_s=1e-4, fixed={"all": (np.ones(d.n, bool), 300.0)},
+                        scheme="explicit")
     assert np.all(sol_t.temperature_K == 300.0)
     assert sol_t.boundary_J[-1] == pytest.approx(1e-3 / sol.resistance_ohm, rel=1e-10)
 
@@ -186,16 +190,16 @@ def test_specimen_broken_in_two(rod):
     assert np.all(np.isfinite(sol.potential_V[~sol.floating]))
     assert np.allclose(sol.branch_current_A, 0, atol=1e-12 / r0)  # round-off of the intact current 1 V / R0
     # Joule + conduction on the broken graph: no current, no heat; temperatures finite and unchanged
-    fixed = {"hi": (e["hi"][0], 293.15), "lo": (e["lo"][0], 293.15)}
+    fixed = {"hi": (e["hi"][0], ROOM_TEMPERATURE_K), "lo": (e["lo"][0], ROOM_TEMPERATURE_K)}
     for scheme in ("explicit", "backward-euler"):
         r = th.simulate(broken, sol, MAT, t_end_s=0.01, dt_s=None if scheme == "explicit" else 1e-3, scheme=scheme,
                         fixed=fixed)
-        assert np.all(np.isfinite(r.temperature_K)) and np.allclose(r.temperature_K, 293.15, atol=1e-9)
+        assert np.all(np.isfinite(r.temperature_K)) and np.allclose(r.temperature_K, ROOM_TEMPERATURE_K, atol=1e-9)
     # a heat source in one half: it warms that half only, finite everywhere, energy kept
     q = np.where(z > 2.5e-3, 1e-3, 0.0)
     r = th.simulate(broken, q, MAT, t_end_s=0.01, scheme="backward-euler", dt_s=1e-3)
     assert np.all(np.isfinite(r.temperature_K)) and r.energy_error < 1e-10
-    assert np.all(r.temperature_K[z < 2.5e-3 - 2 * d.rbar] == pytest.approx(293.15, abs=1e-9))
+    assert np.all(r.temperature_K[z < 2.5e-3 - 2 * d.rbar] == pytest.approx(ROOM_TEMPERATURE_K, abs=1e-9))
 
 
 def test_slab_cut_out_floats_and_stays_finite(rod):

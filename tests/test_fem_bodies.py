@@ -13,11 +13,12 @@ import gmsh
 import numpy as np
 import pytest
 
+from common.thermal import ROOM_TEMPERATURE_K, Boundary, Drive, Stepping
 from fem_reference import assign_regions, load_mesh, solve_conduction, solve_coupled, solve_heat
 from materials import COPPER, STEEL_304L, STEEL_304L_RHO_T, Bodies, Contact, Material
 
 MM = 1e-3
-T0 = 293.15
+T0 = ROOM_TEMPERATURE_K
 #: the two bars end to end: 1 x 1 mm section, copper for 0 <= z <= A_Z, steel for A_Z <= z <= L_Z
 A_Z, L_Z, AREA = 1 * MM, 2 * MM, 1 * MM * 1 * MM
 RHO1, RHO2 = COPPER.rho_e, STEEL_304L.rho_e
@@ -467,7 +468,8 @@ def test_coupled_bodies_constant_equals_conduction_plus_heat(meshes, r_c, h_c):
     b = bars(r_c, h_c)
     kw = dict(t_end_s=0.02, dt_s=5e-3, fixed={"b": ("bottom", 300.0)}, convection={"t": ("top", 1e4, 280.0)})
     drive = ({"bottom": ("bottom", 0.0)}, {"top": ("top", I_BARS)})
-    c = solve_coupled(fem, b, drive[0], currents=drive[1], order=2, **kw)
+    c = solve_coupled(fem, b, Drive(drive[0], drive[1]), stepping=Stepping(t_end_s=0.02, dt_s=5e-3),
+                      boundary=Boundary(fixed=kw["fixed"], convection=kw["convection"]), order=2)
     cond = solve_conduction(fem, b, drive[0], currents=drive[1], order=2)
     h = solve_heat(cond, b, **kw)
     assert np.abs(c.rise_K - h.rise_K).max() < 1e-9 * np.abs(h.rise_K).max()
@@ -483,10 +485,11 @@ def test_coupled_bodies_with_a_law_and_contacts(meshes):
     fem = meshes["bars2"]
     b = bars(1e-8, 1e5, m2=STEEL_304L_RHO_T)
     drive = ({"bottom": ("bottom", 0.0)}, {"top": ("top", I_BARS)})
-    c = solve_coupled(fem, b, drive[0], currents=drive[1], order=2, t_end_s=0.05, dt_s=5e-3, fixed=HELD)
+    c = solve_coupled(fem, b, Drive(drive[0], drive[1]), stepping=Stepping(t_end_s=0.05, dt_s=5e-3),
+                      boundary=Boundary(fixed=HELD), order=2)
     assert abs(c.energy_imbalance) < 1e-10
     assert np.all(np.diff(c.resistance_ohm) > 0) and c.resistance_ohm[0] == pytest.approx(series_R(1e-8), rel=1e-9)
-    steady = solve_coupled(fem, b, drive[0], currents=drive[1], order=2, fixed=HELD)
+    steady = solve_coupled(fem, b, Drive(drive[0], drive[1]), boundary=Boundary(fixed=HELD), order=2)
     assert abs(steady.energy_imbalance) < 1e-10
     # hotter steel, higher resistance than at T0; the contact's share unchanged (r_c constant)
     assert steady.resistance_ohm[0] > series_R(1e-8)

@@ -11,9 +11,8 @@ import dataclasses
 import numpy as np
 import pytest
 
+from common.thermal import ROOM_TEMPERATURE_K, Boundary, Coupling, CouplingError, Drive, Stepping, ThermalRunaway
 from fem_reference import (
-    CouplingError,
-    ThermalRunaway,
     fit_order,
     load_mesh,
     solve_conduction,
@@ -25,7 +24,7 @@ from materials import STEEL_304L, STEEL_304L_RHO_T, Linear, Table
 
 RHO0, RHO_C, C, LAM = STEEL_304L.rho_e, STEEL_304L.rho_c, STEEL_304L.c, STEEL_304L.lam
 RC = RHO_C * C  # [J/(m^3 K)]
-T0 = 293.15     # [K]
+T0 = ROOM_TEMPERATURE_K  # [K]
 A = 3e-3        # a strong resistivity coefficient [1/K]
 STRONG = dataclasses.replace(STEEL_304L, name="304L, strong rho_e(T)", rho_e=Linear(RHO0, A, T0))
 VOLTS = {"top": ("top", 0.2), "bottom": ("bottom", 0.0)}
@@ -59,9 +58,11 @@ def test_adiabatic_voltage_drive_matches_closed_form(p1):
     t_end = 2.0
     s = 0.2 ** 2 * t_end / (R0 * vol * RC)
     exact = (np.sqrt(1 + 2 * A * s) - 1) / A  # 589 K
-    cn = solve_coupled(fem, STRONG, VOLTS, t_end_s=t_end, dt_s=t_end / 4, probes={"c": [0, 0, 2.5 * MM]})
+    cn = solve_coupled(fem, STRONG, Drive(VOLTS), stepping=Stepping(t_end_s=t_end, dt_s=t_end / 4),
+                       probes={"c": [0, 0, 2.5 * MM]})
     assert cn.mean_rise_K[-1] == pytest.approx(exact, rel=1e-6)
-    be = solve_coupled(fem, STRONG, VOLTS, t_end_s=t_end, dt_s=t_end / 16, scheme="backward-euler")
+    be = solve_coupled(fem, STRONG, Drive(VOLTS),
+                       stepping=Stepping(t_end_s=t_end, dt_s=t_end / 16, scheme="backward-euler"))
     assert -0.03 < be.mean_rise_K[-1] / exact - 1 < -0.01  # measured -0.021: first order, below
     for r in (cn, be):
         assert abs(r.energy_imbalance) < 1e-12
@@ -89,7 +90,8 @@ def test_adiabatic_current_drive_matches_exponential(p1):
     """theta = (exp(a b t) - 1) / a, b = I^2 R0 / (Vol rho_c c): CN at 64 steps within 1e-4 (measured 5e-5); the
     driven electrode's potential is found at each time, R = V / I."""
     fem, R0, _ = p1
-    r = solve_coupled(fem, STRONG, GROUND, currents={"top": ("top", 100.0)}, t_end_s=2.0, dt_s=2.0 / 64)
+    r = solve_coupled(fem, STRONG, Drive(GROUND, {"top": ("top", 100.0)}),
+                      stepping=Stepping(t_end_s=2.0, dt_s=2.0 / 64))
     exact = _current_exact(p1, 100.0, 2.0)  # 791 K
     assert r.mean_rise_K[-1] == pytest.approx(exact, rel=1e-4)
     assert abs(r.energy_imbalance) < 1e-12
@@ -106,8 +108,9 @@ def test_time_orders(p1):
     dts = np.array([1 / 4, 1 / 8, 1 / 16])
     orders = {}
     for scheme in ("crank-nicolson", "backward-euler"):
-        err = [abs(solve_coupled(fem, STRONG, GROUND, currents={"top": ("top", 100.0)}, t_end_s=2.0, dt_s=dt,
-                                 scheme=scheme).mean_rise_K[-1] / exact - 1) for dt in dts]
+        err = [abs(solve_coupled(fem, STRONG, Drive(GROUND, {"top": ("top", 100.0)}),
+                                 stepping=Stepping(t_end_s=2.0, dt_s=dt, scheme=scheme)).mean_rise_K[-1] / exact - 1)
+               for dt in dts]
         orders[scheme] = fit_order(dts, err)
     assert orders["crank-nicolson"] > 1.8
     assert 0.8 < orders["backward-euler"] < 1.3
@@ -120,7 +123,7 @@ def test_heat_capacity_law_adiabatic(p1):
     fem, R0, vol = p1
     b = 2e-3
     mat = dataclasses.replace(STEEL_304L, name="c(T)", c=Linear(C, b, T0))
-    r = solve_coupled(fem, mat, VOLTS, t_end_s=2.0, dt_s=0.5)
+    r = solve_coupled(fem, mat, Drive(VOLTS), stepping=Stepping(t_end_s=2.0, dt_s=0.5))
     s = 0.2 ** 2 * 2.0 / (R0 * vol * RHO_C * C)
     assert r.mean_rise_K[-1] == pytest.approx((np.sqrt(1 + 2 * b * s) - 1) / b, rel=1e-7)
     assert r.stored_J == pytest.approx(r.joule_J, rel=1e-12) and r.joule_J == pytest.approx(0.2 ** 2 / R0 * 2.0)
@@ -133,7 +136,8 @@ def test_conductivity_law_steady_kirchhoff(p2):
     (the P2 error, max 3.7e-4 of the peak at h = 0.5 mm, falls as h^4: 8.7e-5 at 0.35 mm, 1.9e-5 at 0.25 mm)."""
     b, V, l = 2e-3, 0.1, 5 * MM
     mat = dataclasses.replace(STEEL_304L, name="lam(T)", lam=Linear(LAM, b, T0))
-    r = solve_coupled(p2, mat, {"top": ("top", V), "bottom": ("bottom", 0.0)}, order=2, fixed=ENDS)
+    r = solve_coupled(p2, mat, Drive({"top": ("top", V), "bottom": ("bottom", 0.0)}), boundary=Boundary(fixed=ENDS),
+                      order=2)
     z = np.linspace(0, l, 11)
     phi = (V / l) ** 2 / RHO0 * z * (l - z) / (2 * LAM)
     exact = (np.sqrt(1 + 2 * b * phi) - 1) / b  # 103 K at the centre (114 K with b = 0)
@@ -155,8 +159,9 @@ def test_constant_material_equals_conduction_plus_heat(p1):
     for t_end, dt, scheme in ((0.5, 0.05, "crank-nicolson"), (None, None, "backward-euler")):
         heat = solve_heat(cond, STEEL_304L, t_end_s=t_end, dt_s=dt, scheme=scheme, fixed=fixed, convection=conv,
                           probes=probes)
-        cpl = solve_coupled(fem, STEEL_304L, GROUND, currents={"top": ("top", 20.0)}, t_end_s=t_end, dt_s=dt,
-                            scheme=scheme, fixed=fixed, convection=conv, probes=probes)
+        cpl = solve_coupled(fem, STEEL_304L, Drive(GROUND, {"top": ("top", 20.0)}),
+                            stepping=Stepping(t_end_s=t_end, dt_s=dt, scheme=scheme),
+                            boundary=Boundary(fixed=fixed, convection=conv), probes=probes)
         assert np.all(cpl.picard_iterations == 1)
         assert cpl.steady is heat.steady is (t_end is None)
         scale = np.abs(heat.rise_K).max()
@@ -204,8 +209,8 @@ def test_convection_coupled_steady(p1):
     fem = p1[0]
     h, T_inf = 1e4, 300.0
     conv = {"side": ("side", h, T_inf)}
-    kw = {"currents": {"top": ("top", 60.0)}, "convection": conv}
-    steady = solve_coupled(fem, STRONG, GROUND, **kw)
+    drive, kw = Drive(GROUND, {"top": ("top", 60.0)}), {"boundary": Boundary(convection=conv)}
+    steady = solve_coupled(fem, STRONG, drive, **kw)
     assert steady.steady and len(steady.times_s) == 0 and len(steady.picard_iterations) == 1
     assert steady.picard_iterations[0] > 3  # measured 8
     assert abs(steady.energy_imbalance) < 1e-12
@@ -217,7 +222,7 @@ def test_convection_coupled_steady(p1):
     side = Functional(lambda w: 1.0 + 0.0 * w.x[0]).assemble(fb)
     assert steady.face_mean("side") == pytest.approx(steady.joule_J / (h * side) + T_inf - T0, rel=1e-9)
     # the transient's end: diffusion time l^2 / alpha = 6.6 s, convective R rho_c c / (2 h) = 0.2 s
-    late = solve_coupled(fem, STRONG, GROUND, t_end_s=30.0, dt_s=1.0, scheme="backward-euler", **kw)
+    late = solve_coupled(fem, STRONG, drive, stepping=Stepping(t_end_s=30.0, dt_s=1.0, scheme="backward-euler"), **kw)
     np.testing.assert_allclose(late.rise_K, steady.rise_K, rtol=0, atol=1e-6 * np.abs(steady.rise_K).max())
     assert abs(late.energy_imbalance) < 1e-12
     assert late.convected_J == pytest.approx(late.boundary_J) and late.boundary_J > 0.5 * late.joule_J
@@ -250,9 +255,10 @@ def test_coupled_transient_energy_balance_with_convection(p1):
     """rho_e(T), held bottom at another temperature, convective side and top: balanced to round-off."""
     fem = p1[0]
     for scheme in ("crank-nicolson", "backward-euler"):
-        r = solve_coupled(fem, STEEL_304L_RHO_T, GROUND, currents={"top": ("top", 60.0)}, t_end_s=1.0, dt_s=0.1,
-                          scheme=scheme, fixed={"b": ("bottom", 320.0)},
-                          convection={"s": (("side", "top"), 3e3, 310.0)})
+        r = solve_coupled(fem, STEEL_304L_RHO_T, Drive(GROUND, {"top": ("top", 60.0)}),
+                          stepping=Stepping(t_end_s=1.0, dt_s=0.1, scheme=scheme),
+                          boundary=Boundary(fixed={"b": ("bottom", 320.0)},
+                                            convection={"s": (("side", "top"), 3e3, 310.0)}))
         assert abs(r.energy_imbalance) < 1e-12
         assert r.stored_J > 0 and r.convected_J != 0 and r.boundary_J != r.convected_J
         assert np.all(r.picard_iterations >= 2)
@@ -262,18 +268,18 @@ def test_runaway_raises_or_stops(p1):
     """Current drive with a strong positive coefficient runs away (theta grows as exp(a b t)): raised with the time
     and the temperature, or stopped at the last good step; never a NaN."""
     fem = p1[0]
-    kw = {"currents": {"top": ("top", 100.0)}, "t_end_s": 10.0, "dt_s": 0.25}
+    drive, kw = Drive(GROUND, {"top": ("top", 100.0)}), {"stepping": Stepping(t_end_s=10.0, dt_s=0.25)}
     with pytest.raises(ThermalRunaway, match=r"max_K = 3000 K") as info:
-        solve_coupled(fem, STRONG, GROUND, **kw)
+        solve_coupled(fem, STRONG, drive, **kw)
     # exp(a b t) = 1 + a (3000 - T0): t = 3.9 s
     assert 3.0 < info.value.t_s < 4.5 and info.value.T_K > 3000.0 and "max_K" in info.value.reason
-    r = solve_coupled(fem, STRONG, GROUND, on_runaway="stop", **kw)
+    r = solve_coupled(fem, STRONG, drive, coupling=Coupling(on_runaway="stop"), **kw)
     assert r.runaway["t_s"] == info.value.t_s and r.runaway["T_K"] > 3000.0
     assert r.times_s[-1] == pytest.approx(r.runaway["t_s"] - 0.25)
     assert np.all(np.isfinite(r.rise_K)) and r.temperature_K.max() <= 3000.0
     assert len(r.mean_rise_K) == len(r.times_s) == len(r.picard_iterations) + 1
     assert abs(r.energy_imbalance) < 1e-12
-    low = solve_coupled(fem, STRONG, GROUND, on_runaway="stop", max_K=1000.0, **kw)
+    low = solve_coupled(fem, STRONG, drive, coupling=Coupling(max_K=1000.0, on_runaway="stop"), **kw)
     assert low.runaway["T_K"] > 1000.0 and low.times_s[-1] < r.times_s[-1]
 
 
@@ -282,49 +288,57 @@ def test_table_outside_its_range(p1):
     fem = p1[0]
     table = Table((T0, 600.0), (RHO0, 1.3 * RHO0))
     mat = dataclasses.replace(STEEL_304L, name="tabled", rho_e=table)
-    kw = {"currents": {"top": ("top", 100.0)}, "t_end_s": 3.0, "dt_s": 0.25}
+    drive, kw = Drive(GROUND, {"top": ("top", 100.0)}), {"stepping": Stepping(t_end_s=3.0, dt_s=0.25)}
     with pytest.raises(ThermalRunaway, match=r"outside the table's range \[293.15, 600\] K") as info:
-        solve_coupled(fem, mat, GROUND, **kw)
+        solve_coupled(fem, mat, drive, **kw)
     assert info.value.T_K > 600.0
-    r = solve_coupled(fem, mat, GROUND, on_runaway="stop", **kw)
+    r = solve_coupled(fem, mat, drive, coupling=Coupling(on_runaway="stop"), **kw)
     assert "range" in r.runaway["reason"] and np.all(np.isfinite(r.rise_K)) and r.temperature_K.max() <= 600.0
     clamped = dataclasses.replace(mat, rho_e=Table(table.T_K, table.values, outside="clamp"))
-    ok = solve_coupled(fem, clamped, GROUND, **kw)
+    ok = solve_coupled(fem, clamped, drive, **kw)
     assert ok.runaway is None and ok.temperature_K.max() > 600.0 and abs(ok.energy_imbalance) < 1e-12
 
 
 def test_picard_not_converging_raises(p1):
     with pytest.raises(CouplingError, match=r"did not converge in 2 iterations at t = 0.5 s .*reduce dt_s") as info:
-        solve_coupled(p1[0], STRONG, VOLTS, t_end_s=1.0, dt_s=0.5, max_picard=2)
+        solve_coupled(p1[0], STRONG, Drive(VOLTS), stepping=Stepping(t_end_s=1.0, dt_s=0.5),
+                      coupling=Coupling(max_picard=2))
     assert info.value.t_s == 0.5 and info.value.T_K > T0
 
 
+STEP = Stepping(t_end_s=0.1, dt_s=0.05)
+
+
 @pytest.mark.parametrize(("kw", "match"), [
-    ({"convection": {"side": ("side", -1.0, 300.0)}}, r"convection\['side'\]: h \(film coefficient\) must be "
-                                                       r"finite and >= 0 \(in W/\(m\^2 K\)\)"),
-    ({"convection": {"side": ("side", 10.0, -3.0)}}, r"T_inf \(fluid temperature\) must be finite and >= 0"),
-    ({"convection": {"side": ("side", 10.0)}}, r"convection\['side'\] must be a \(physical surface"),
-    ({"convection": {"x": ("top", 10.0, 300.0)}, "fixed": {"t": ("top", 300.0)}},
+    ({"boundary": Boundary(convection={"side": ("side", -1.0, 300.0)})},
+     r"convection\['side'\]: h \(film coefficient\) must be finite and >= 0 \(in W/\(m\^2 K\)\)"),
+    ({"boundary": Boundary(convection={"side": ("side", 10.0, -3.0)})},
+     r"T_inf \(fluid temperature\) must be finite and >= 0"),
+    ({"boundary": Boundary(convection={"side": ("side", 10.0)})}, r"convection\['side'\] must be a \(physical surface"),
+    ({"boundary": Boundary(fixed={"t": ("top", 300.0)}, convection={"x": ("top", 10.0, 300.0)})},
      r"surface 'top' is both held \(fixed\['t'\]\) and convective \(convection\['x'\]\)"),
-    ({"scheme": "rk4"}, r"scheme must be one of backward-euler, crank-nicolson"),
-    ({"t_end_s": 0.0}, r"t_end_s must be finite and > 0 \(in s\)"),
-    ({"t_end_s": -1.0}, r"t_end_s must be finite and > 0"),
-    ({"t_end_s": None, "dt_s": 0.1}, r"dt_s = 0.1 is given without t_end_s"),
-    ({"t_end_s": None, "dt_s": None}, r"steady state \(t_end_s=None\) needs a held surface"),
-    ({"picard_rtol": 0.0}, r"picard_rtol must be a finite number in \(0, 1\)"),
-    ({"max_picard": 0}, r"max_picard must be an integer"),
-    ({"max_K": 200.0}, r"max_K must be a finite number in \(293.15, inf\) \(K, above T0_K\)"),
-    ({"on_runaway": "ignore"}, r"on_runaway must be 'raise' or 'stop'"),
-    ({"eta": 2.0}, r"eta must be in \[0, 1\]"),
+    ({"stepping": Stepping(t_end_s=0.1, dt_s=0.05, scheme="rk4")},
+     r"scheme must be one of backward-euler, crank-nicolson"),
+    ({"stepping": Stepping(t_end_s=0.1, dt_s=0.05, scheme="explicit")},
+     r"the FEM reference takes the implicit schemes only, one of backward-euler, crank-nicolson"),
+    ({"stepping": Stepping(t_end_s=0.0, dt_s=0.05)}, r"t_end_s must be finite and > 0 \(in s\)"),
+    ({"stepping": Stepping(t_end_s=-1.0, dt_s=0.05)}, r"t_end_s must be finite and > 0"),
+    ({"stepping": Stepping(t_end_s=None, dt_s=0.1)}, r"dt_s = 0.1 is given without t_end_s"),
+    ({"stepping": Stepping(t_end_s=None)}, r"steady state \(t_end_s=None\) needs a held surface"),
+    ({"coupling": Coupling(coupling_rtol=0.0)}, r"coupling_rtol must be a number in \(0, 1\)"),
+    ({"coupling": Coupling(max_picard=0)}, r"max_picard must be an integer"),
+    ({"coupling": Coupling(max_K=200.0)}, r"max_K \(above T0_K\) must be a finite number > 293.15 \[K\]"),
+    ({"coupling": Coupling(on_runaway="ignore")}, r"on_runaway must be 'raise' or 'stop'"),
+    ({"eta": 2.0}, r"eta \(share of electrical power released as heat\) must be a number in \[0, 1\]"),
     ({"T0_K": -1.0}, r"T0_K must be an absolute temperature >= 0 K"),
     # rho_e = rho_0 (1 + 5e-3 (T - 293.15)) is > 0 above 93.15 K only
     ({"T0_K": 50.0}, r"the initial state \(T0_K = 50 K.* is outside a property's range: .*valid in \(93.15, inf\) K"),
 ])
 def test_bad_input(p1, kw, match):
-    args = {"t_end_s": 0.1, "dt_s": 0.05} | kw
+    args = {"stepping": STEP} | kw
     mat = STRONG if "T0_K" not in kw else dataclasses.replace(STEEL_304L, rho_e=Linear(RHO0, 5e-3, T0))
     with pytest.raises(ValueError, match=match):
-        solve_coupled(p1[0], mat, VOLTS, **args)
+        solve_coupled(p1[0], mat, Drive(VOLTS), **args)
 
 
 def test_solve_heat_refuses_what_it_does_not_model(p1):

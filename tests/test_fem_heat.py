@@ -3,13 +3,14 @@
 import numpy as np
 import pytest
 
+from common.thermal import ROOM_TEMPERATURE_K
 from fem_reference import solve_conduction, solve_heat
 from geometry import MM, rod
 from materials import STEEL_304L, Material
 
 MAT = STEEL_304L
 RHO_E, RHO_C, C, LAM = MAT.rho_e, MAT.rho_c, MAT.c, MAT.lam
-T0 = 293.15  # [K]
+T0 = ROOM_TEMPERATURE_K  # [K]
 ROD_R = RHO_E * 5 * MM / (np.pi * (1 * MM) ** 2)
 ROD_VOL = np.pi * (1 * MM) ** 2 * 5 * MM
 ENDS = {"bottom": ("bottom", T0), "top": ("top", T0)}  # held at the initial temperature [K]
@@ -64,8 +65,9 @@ def test_crank_nicolson_is_second_order_in_time(rod_p2):
     ({"dt_s": -1e-3}, r"dt_s must be finite and > 0"),
     ({"material": Material("no heat", rho_e=1e-6)}, r"material 'no heat' lacks rho_c .*which solve_heat needs"),
     ({"material": (RHO_C, C, LAM)}, r"solve_heat: material must be a materials.Material"),
-    ({"eta": 1.5}, r"eta must be in \[0, 1\]"),
+    ({"eta": 1.5}, r"eta \(share of electrical power released as heat\) must be a number in \[0, 1\]"),
     ({"scheme": "rk4"}, r"scheme must be one of backward-euler, crank-nicolson"),
+    ({"scheme": "explicit"}, r"the FEM reference takes the implicit schemes only, one of backward-euler"),
     ({"T0_K": -5.0}, r"T0_K must be an absolute temperature >= 0 K"),
     ({"fixed": {"nowhere": ("nowhere", 300.0)}}, r"no physical surface 'nowhere'"),
     ({"fixed": {"top": 300.0}}, r"fixed\['top'\] must be a \(physical surface name\(s\), value\) pair"),

@@ -151,8 +151,10 @@ def test_from_occ_and_errors():
     with pytest.raises(ValueError, match="select no surface"):
         from_occ("cube", lambda: gmsh.model.occ.addBox(0, 0, 0, 1e-3, 1e-3, 1e-3),
                  faces={"nowhere": lambda x: False}).mesh(1e-3)
-    with pytest.raises(ValueError, match="h must be a finite positive"):
+    with pytest.raises(ValueError, match=r"h must be a finite number > 0 \[m\], got 0.0"):
         rod().mesh(0.0)
+    with pytest.raises(ValueError, match=r"h must be a finite number > 0 \[m\], got '1e-3'"):
+        rod().mesh("1e-3")
 
 
 # -- solids of several bodies ----------------------------------------------------------------------------------
@@ -227,3 +229,19 @@ def test_bad_constructive_bodies_refused():
                                       "b": Box([0.6 * MM, 0, 0], [MM, MM, MM])}).mesh(0.5 * MM)
     with pytest.raises(ValueError, match="do not meet the solid"):
         Solid("x", base=base, bodies={"a": Box([2 * MM, 0, 0], [3 * MM, MM, MM]), "b": None}).mesh(0.5 * MM)
+
+
+def test_face_selector_numbers_are_refused_by_name():
+    from geometry import Select, Shape, Solid
+
+    with pytest.raises(ValueError, match=r"z_m must be a finite number \[m\], got '0'"):
+        Select(z_m="0")
+    with pytest.raises(ValueError, match=r"tol_m must be a finite number > 0 \[m\], got 0.0"):
+        Select(z_m=0.0, tol_m=0.0)
+    with pytest.raises(ValueError, match=r"volume_m3 must be a finite number > 0 \[m\^3\], got True"):
+        Solid("cube", base=rod().base, volume_m3=True)
+    assert Select(z_m=np.float32(1.0)).z_m == 1.0
+    with pytest.raises(ValueError, match=r"sphere.radius_m must be a finite number > 0 \[m\], got '1'"):
+        Shape("sphere", {"centre_m": [0, 0, 0], "radius_m": "1"})
+    with pytest.raises(ValueError, match=r"torus.angle_rad must be a finite number > 0 \[rad\], got 0"):
+        Shape("torus", {"centre_m": [0, 0, 0], "major_radius_m": 2.0, "minor_radius_m": 1.0, "angle_rad": 0})

@@ -25,6 +25,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 import dem
+from common.thermal import ROOM_TEMPERATURE_K, StabilityError
 from dem import TransportGraph
 from dem import thermal as th
 from materials import STEEL_304L
@@ -259,7 +260,7 @@ def test_joule_energy_on_the_packed_rod(rod300):
 def _system(net, with_fixed):
     g, a, b, _, _ = net
     sol = dem.solve_network(g, 1e-6, {"a": (a, 1.0), "b": (b, 0.0)}, method="direct")
-    fixed = {"a": (a, 293.15)} if with_fixed else None
+    fixed = {"a": (a, ROOM_TEMPERATURE_K)} if with_fixed else None
     return g, sol, fixed, th.thermal_system(g, STEEL_304L, th.joule_sources(g, sol), fixed=fixed)
 
 
@@ -269,7 +270,7 @@ def test_explicit_and_implicit_agree_at_small_steps(net, with_fixed):
     g, sol, fixed, system = _system(net, with_fixed)
     b = th.step_bounds(system)
     t_end = 10 * b.dt_eigen_s
-    exact = th.exact_rise(system, 293.15, [t_end], method="modal")[0]
+    exact = th.exact_rise(system, ROOM_TEMPERATURE_K, [t_end], method="modal")[0]
     scale = np.abs(exact).max()
     assume(scale > 0)
 
@@ -277,7 +278,7 @@ def test_explicit_and_implicit_agree_at_small_steps(net, with_fixed):
         r = th.simulate(g, sol, STEEL_304L, t_end_s=t_end, dt_s=f * b.dt_eigen_s, scheme=scheme, fixed=fixed,
                         record_every=10**6)
         assert r.energy_error < 1e-10
-        return r.temperature_K - 293.15
+        return r.temperature_K - ROOM_TEMPERATURE_K
 
     ex, be, cn = final("explicit", 0.02), final("backward-euler", 0.02), final("crank-nicolson", 0.02)
     err = {k: np.abs(v - exact).max() / scale for k, v in (("ex", ex), ("be", be), ("cn", cn))}
@@ -299,14 +300,14 @@ def test_explicit_guard_never_lets_a_run_diverge(net, with_fixed, factor, subste
     t_end = 5 * dt
     run = dict(t_end_s=t_end, dt_s=dt, scheme="explicit", fixed=fixed, substep=substep)
     if factor > 1.0 and not substep:
-        with pytest.raises(th.StabilityError, match=r"explicit step dt = .* exceeds the stability bound "
+        with pytest.raises(StabilityError, match=r"explicit step dt = .* exceeds the stability bound "
                                                     r"dt_eigen = .*: use dt_s <= .*implicit scheme, or substep=True"):
             th.simulate(g, sol, STEEL_304L, **run)
         return
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # the substep warning
         r = th.simulate(g, sol, STEEL_304L, **run)
-    D = r.temperature_K - 293.15
+    D = r.temperature_K - ROOM_TEMPERATURE_K
     assert np.all(np.isfinite(D)) and r.energy_error < 1e-10
     free = system.free
     C, q = system.C[free], system.q[free]

@@ -213,7 +213,9 @@ def test_cut_specimen_has_infinite_resistance_and_no_torque(rod):
 @pytest.mark.parametrize("kw, name", [({"E_mu": -1.0}, "E_mu"), ({"E_mu": float("nan")}, "E_mu"),
                                       ({"E_mu": 1e9, "radius_ratio": 0.0}, "radius_ratio"),
                                       ({"E_mu": 1e9, "radius_ratio": 3.0}, "radius_ratio"),
-                                      ({"E_mu": 1e9, "nu_mu": 0.5}, "nu_mu")])
+                                      ({"E_mu": 1e9, "nu_mu": 0.5}, "nu_mu"),
+                                      ({"E_mu": "1e9"}, r"E_mu .* must be a finite number > 0 \[Pa\], got '1e9'"),
+                                      ({"E_mu": True}, r"E_mu .* got True")])
 def test_bad_beam_parameters_are_refused(kw, name):
     with pytest.raises(ValueError, match=name):
         BeamParameters(**kw)
@@ -223,6 +225,8 @@ def test_bad_loading_is_refused(rod):
     d, bot, top = rod
     with pytest.raises(ValueError, match="target"):
         calibrate_torsion(d, bot, top, -1.0)
+    with pytest.raises(ValueError, match=r"target \(stiffness\) must be a finite number > 0 .*, got '1e-3'"):
+        calibrate_torsion(d, bot, top, "1e-3")
     with pytest.raises(ValueError, match="theta_y"):
         calibrate_torsion(d, bot, top, TARGET, theta_y=0.0)
     with pytest.raises(ValueError, match="twice"):

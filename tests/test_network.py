@@ -6,7 +6,7 @@ import scipy.sparse as sp
 
 from dem import Cylinder, Domain, TransportGraph, build, on_face, solve_network
 from dem.surfaces import alpha, paper_surfaces, volume_fraction
-from solvers import METHODS
+from solvers import METHODS, LinearSolver
 
 RHO = 0.73e-6  # 304L, paper table II [ohm m]
 ROD = Cylinder((0, 0, 0), (0, 0, 1), 1e-3, 5e-3)
@@ -154,7 +154,8 @@ def test_broken_specimen_has_infinite_resistance():
     ({"rho_e": float("nan")}, "rho_e must be a finite positive"),
     ({"potentials": {"a": ([], 1.0), "b": ([2], 0.0)}}, "selects no element"),
     ({"potentials": {"a": ([0, 1], 1.0), "b": ([1], 0.0)}}, "share 1 elements"),
-    ({"potentials": {"a": ([0], float("inf")), "b": ([2], 0.0)}}, "potential must be finite"),
+    ({"potentials": {"a": ([0], float("inf")), "b": ([2], 0.0)}},
+     r"electrode 'a': potential must be a finite number \[V\], got inf"),
     ({"potentials": {"a": ([0], 1.0), "b": ([9], 0.0)}}, "indices must be integers"),
     ({"potentials": {}}, "at least one electrode"),
     ({"potentials": {"a": ([0], 1.0), "b": ([2], 1.0)}}, "same potential"),
@@ -240,7 +241,7 @@ def test_current_drive_needs_a_return_path_and_one_value_per_electrode(rod):
         solve_network(g, RHO, {}, currents={"t": (top, 1.0), "b": (bot, -1.0)})
     with pytest.raises(ValueError, match="both a potential and a current"):
         solve_network(g, RHO, {"t": (top, 1.0), "b": (bot, 0.0)}, currents={"t": (top, 1.0)})
-    with pytest.raises(ValueError, match="current must be finite"):
+    with pytest.raises(ValueError, match=r"electrode 't': current must be a finite number \[A\], got"):
         solve_network(g, RHO, {"b": (bot, 0.0)}, currents={"t": (top, float("nan"))})
 
 
@@ -278,7 +279,8 @@ def test_the_assembly_and_the_clusters_are_scipys(parallel):
     as scipy's conversion and ``connected_components``, on a random graph of many clusters."""
     from scipy.sparse.csgraph import connected_components
 
-    from dem.network import _clusters, _reduced_matrix
+    from dem.network.assembly import reduced_matrix
+    from dem.network.clusters import clusters
 
     rng = np.random.default_rng(4)
     nu, m = 400, 500
@@ -289,23 +291,23 @@ def test_the_assembly_and_the_clusters_are_scipys(parallel):
         keep &= np.isin(np.arange(m), first)
     a_p, a_q = a_p[keep], a_q[keep]
     c, diag = rng.random(len(a_p)), 2 + rng.random(nu)
-    K = _reduced_matrix(nu, a_p, a_q, c, diag)
+    K = reduced_matrix(nu, a_p, a_q, c, diag)
     ref = sp.csr_matrix((np.concatenate([-c, -c, diag]), (np.concatenate([a_p, a_q, np.arange(nu)]),
                                                           np.concatenate([a_q, a_p, np.arange(nu)]))), shape=(nu, nu))
     assert np.array_equal(K.indptr, ref.indptr) and np.array_equal(K.indices, ref.indices)
     assert np.array_equal(K.data, ref.data)
     n_comp, label = connected_components(sp.csr_matrix((np.ones(len(a_p)), (a_p, a_q)), shape=(nu, nu)),
                                          directed=False)
-    ours = _clusters(nu, a_p, a_q)
+    ours = clusters(nu, a_p, a_q)
     assert n_comp > 20 and np.array_equal(ours, label)
 
 
 def test_the_branch_sums_are_numpys():
     """The diagonal and the imposed potentials' share of the right-hand side come from one compiled pass
-    (``dem.network._branch_sums``): the same bits as the bincounts they replaced, over branches between two
+    (``dem.network.assembly.branch_sums``): the same bits as the bincounts they replaced, over branches between two
     unknowns, with one end imposed (-1) on either side, and with both ends the same unknown (left out); and
     ``Kff`` leaves out the branches that are not between two distinct unknowns."""
-    from dem.network import _branch_sums, _reduced_matrix
+    from dem.network.assembly import branch_sums, reduced_matrix
 
     rng = np.random.default_rng(8)
     nu, m = 300, 2000
@@ -320,9 +322,19 @@ def test_the_branch_sums_are_numpys():
     diag += np.bincount(a_p[both], c[both], nu) + np.bincount(a_q[both], c[both], nu)
     diag += np.bincount(a_p[one_p], c[one_p], nu) + np.bincount(a_q[one_q], c[one_q], nu)
     src = np.bincount(a_p[one_p], c[one_p] * v_q[one_p], nu) + np.bincount(a_q[one_q], c[one_q] * v_p[one_q], nu)
-    ours, our_src, n_both = _branch_sums(nu, a_p, a_q, c, v_p, v_q)
+    ours, our_src, n_both = branch_sums(nu, a_p, a_q, c, v_p, v_q)
     assert n_both == both.sum() and one_p.sum() > 100 and one_q.sum() > 100
     assert np.array_equal(ours, diag) and np.array_equal(our_src, src)
-    a, b = _reduced_matrix(nu, a_p, a_q, c, diag), _reduced_matrix(nu, a_p[both], a_q[both], c[both], diag)
+    a, b = reduced_matrix(nu, a_p, a_q, c, diag), reduced_matrix(nu, a_p[both], a_q[both], c[both], diag)
     assert np.array_equal(a.indptr, b.indptr) and np.array_equal(a.indices, b.indices)
     assert np.array_equal(a.data, b.data)
+
+
+def test_solver_tolerances_are_refused_by_name():
+    K = sp.identity(3, format="csr")
+    for rtol in (0.0, 1.0, "1e-8", True, float("nan")):
+        with pytest.raises(ValueError, match=r"rtol \(relative residual tolerance\) must be a number in \(0, 1\)"):
+            LinearSolver(K, "cg", rtol=rtol)
+    with pytest.raises(ValueError, match=r"maxiter .* must be an integer >= 1 \[-\], got 2.5"):
+        LinearSolver(K, "cg", maxiter=2.5)
+    assert LinearSolver(K, "cg", rtol=np.float32(1e-6), maxiter=np.int64(10)).maxiter == 10

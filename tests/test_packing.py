@@ -83,17 +83,17 @@ def test_the_packing_is_the_same_on_one_thread_and_on_several(monkeypatch, solid
     thread on a share of the elements whose cut follows the load; a row of the list that overflows ROW_CAP is
     scanned again.  None of it may change a bit of the packing (the quench is chaotic: a last-bit difference
     would grow to per-cent differences in the positions)."""
-    from dem import packing
+    from dem.packing import team, verlet
 
     container = {"rod": ROD,
                  "box minus cylinder": Difference(Box((0, 0, 0), (2e-3, 2e-3, 1e-3)),
                                                   [Cylinder((1e-3, 1e-3, 0.2e-3), (0, 0, 1), 0.4e-3, 0.6e-3)]),
                  "triangle mesh": _sphere_mesh()}[solid]
-    monkeypatch.setattr(packing, "_threads", lambda: 1)
+    monkeypatch.setattr(team, "threads", lambda: 1)
     one = pack(container, n=1500, seed=5)
-    monkeypatch.setattr(packing, "_threads", lambda: 3)
-    monkeypatch.setattr(packing, "TEAM_MIN_ELEMENTS", 100)
-    monkeypatch.setattr(packing, "ROW_CAP", 3)  # most rows overflow: the second scan
+    monkeypatch.setattr(team, "threads", lambda: 3)
+    monkeypatch.setattr(team, "TEAM_MIN_ELEMENTS", 100)
+    monkeypatch.setattr(verlet, "ROW_CAP", 3)  # most rows overflow: the second scan
     several = pack(container, n=1500, seed=5)
     assert one.meta["packing"]["iterations"] == several.meta["packing"]["iterations"]
     assert np.array_equal(one.x, several.x) and np.array_equal(one.r, several.r)
@@ -147,15 +147,21 @@ def test_contact_rule():
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    ({"n": 0}, "n must be a positive integer"),
-    ({"n": -5}, "n must be a positive integer"),
-    ({"n": 2.5}, "n must be a positive integer"),
-    ({"rbar": -1.0}, "rbar must be a positive length"),
+    ({"n": 0}, r"n must be an integer >= 1 \[-\], got 0"),
+    ({"n": -5}, r"n must be an integer >= 1 \[-\], got -5"),
+    ({"n": 2.5}, r"n must be an integer >= 1 \[-\], got 2.5"),
+    ({"n": True}, r"n must be an integer >= 1 \[-\], got True"),
+    ({"rbar": -1.0}, r"rbar must be a finite number > 0 \[m\], got -1.0"),
+    ({"rbar": "1e-4"}, r"rbar must be a finite number > 0 \[m\], got '1e-4'"),
     ({"rbar": 1.0}, "too large"),
     ({"n": 10, "rbar": 1e-4}, "exactly one of"),
-    ({"n": 10, "dispersion": 1.0}, r"dispersion must be in \[0, 1\)"),
-    ({"n": 10, "dispersion": -0.1}, r"dispersion must be in \[0, 1\)"),
-    ({"n": 10, "seed": "a"}, "seed must be an integer"),
+    ({"n": 10, "dispersion": 1.0}, r"dispersion must be a number in \[0, 1\) \[-\]"),
+    ({"n": 10, "dispersion": -0.1}, r"dispersion must be a number in \[0, 1\) \[-\]"),
+    ({"n": 10, "seed": "a"}, r"seed must be an integer >= 0 \[-\], got 'a'"),
+    ({"n": 10, "ftol": 0.0}, r"ftol must be a finite number > 0 \[rbar\], got 0.0"),
+    ({"n": 10, "skin": -0.1}, r"skin must be a finite number >= 0 \[rbar\]"),
+    ({"n": 10, "etol": 1.0}, r"etol must be a number in \[0, 1\) \[-\]"),
+    ({"n": 10, "max_iter": 0}, r"max_iter \(iterations of the minimisation\) must be an integer >= 1 \[-\]"),
 ])
 def test_bad_input_refused(kwargs, match):
     with pytest.raises(ValueError, match=match):
@@ -183,3 +189,14 @@ def test_unsettled_packing_stops_and_says_so():
     with pytest.warns(RuntimeWarning, match="stopped at max_iter = 5"):
         d = pack(ROD, n=200, seed=1, max_iter=5)
     assert not d.meta["packing"]["converged"] and np.all(ROD.sdf(d.x) + d.r <= 0)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"samples": 0}, r"samples .* must be an integer >= 1 \[-\], got 0"),
+    ({"samples": 1e5}, r"samples .* must be an integer >= 1 \[-\], got 100000.0"),
+    ({"core_depth": -1.0}, r"core_depth must be a finite number >= 0 \[rbar\]"),
+    ({"seed": True}, r"seed must be an integer >= 0 \[-\], got True"),
+])
+def test_quality_refuses_bad_parameters(rod2000, kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        quality(rod2000[0], ROD, **kwargs)

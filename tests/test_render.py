@@ -88,7 +88,7 @@ def test_p2_field_file_holds_the_second_order_cells(tmp_path):
 
 
 def test_paraview_collection_lists_the_files(tmp_path):
-    from workbench.scene_report import _pvd
+    from workbench.scene.report import _pvd
 
     for f in ("a.vtp", "a_error.vtp", "ref.vtu"):
         (tmp_path / f).write_text("")

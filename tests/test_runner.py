@@ -9,9 +9,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from workbench import runner
-from workbench.case import COLUMNS, Case, row
+from workbench import point, runner
+from workbench.case import COLUMNS, WARM_N, Case, row
 from workbench.cli import main as cli
+from workbench.loader import load_case
 
 ROOT = Path(__file__).resolve().parent.parent
 USER_CASE = str(ROOT / "examples" / "my_case.py")
@@ -180,18 +181,17 @@ def test_compare_tells_the_same_numbers_from_changed_ones(tmp_path, capsys):
 def test_every_point_records_what_computed_it(tmp_path):
     """Per point: the commit, the dependencies and the compute time it was computed with; a resumed run says
     how many points came from the cache and keeps their own records (not this run's)."""
-    from workbench.provenance import commit
-    from workbench.report import points_provenance, points_table
+    from workbench.provenance import commit, points_provenance, read_points
 
     kw = dict(sizes=[300, 400], seeds=[1], models=["dem-paper"], out=tmp_path / "a", progress=False)
     runner.run_sweep("rod", **kw)
-    first = points_table(tmp_path / "a")
+    first = read_points(tmp_path / "a")
     assert len(first) == 2 and not first.from_cache.any() and (first.compute_s > 0).all()
     assert set(first.commit) == {commit()[0]} and first.dependencies.str.contains("numpy ").all()
     assert "2 computed by this run and 0 from the cache" in points_provenance(first)
     (tmp_path / "a" / "cache" / "dem-paper_n400_s1.csv").unlink()
     runner.run_sweep("rod", **kw)
-    again = points_table(tmp_path / "a").set_index("point")
+    again = read_points(tmp_path / "a").set_index("point")
     assert again.from_cache.to_dict() == {"dem-paper_n300_s1": True, "dem-paper_n400_s1": False}
     assert again.loc["dem-paper_n300_s1", "finished_utc"] == first.set_index("point").loc["dem-paper_n300_s1",
                                                                                          "finished_utc"]
@@ -200,7 +200,7 @@ def test_every_point_records_what_computed_it(tmp_path):
     # a cached point without its record (made before the records existed) is said to be so, not counted
     (tmp_path / "a" / "cache" / "dem-paper_n300_s1.json").unlink()
     runner.run_sweep("rod", **kw)
-    assert "1 cached points predate the per-point records" in points_provenance(points_table(tmp_path / "a"))
+    assert "1 cached points predate the per-point records" in points_provenance(read_points(tmp_path / "a"))
     report = (tmp_path / "a").joinpath("report.md")
     assert not report.exists()  # run_sweep writes results and points; the report is the CLI's or the caller's
 
@@ -341,36 +341,36 @@ def test_a_process_warms_up_each_model_once_before_timing_its_first_point(monkey
     dropped: so a point's wall time holds no import, compilation or container build.  Toy points (under
     twice ``WARM_MIN``) and ``warm=False`` get none; a warm-up that fails leaves the point to run (and fail
     or not) on its own."""
-    monkeypatch.setattr(runner, "_WARMED", set())
+    monkeypatch.setattr(point, "_WARMED", set())
     case = Recording()
-    a = runner.run_point(runner.Point("recording", "dem-paper", 1000, 2), case=case)
-    runner.run_point(runner.Point("recording", "dem-paper", 2000, 1), case=case)
-    runner.run_point(runner.Point("recording", "dem-laguerre", 400, 1), case=case)
-    runner.run_point(runner.Point("recording", "fem-p1", 0, 0, h=1e-4), case=case)
-    runner.run_point(runner.Point("recording", "fem-p1", 0, 0, h=5e-5), case=case)
-    assert case.calls == [("dem-paper", runner.WARM_N, 2), ("dem-paper", 1000, 2), ("dem-paper", 2000, 1),
+    a = point.run_point(point.Point("recording", "dem-paper", 1000, 2), case=case)
+    point.run_point(point.Point("recording", "dem-paper", 2000, 1), case=case)
+    point.run_point(point.Point("recording", "dem-laguerre", 400, 1), case=case)
+    point.run_point(point.Point("recording", "fem-p1", 0, 0, h=1e-4), case=case)
+    point.run_point(point.Point("recording", "fem-p1", 0, 0, h=5e-5), case=case)
+    assert case.calls == [("dem-paper", WARM_N, 2), ("dem-paper", 1000, 2), ("dem-paper", 2000, 1),
                           ("dem-laguerre", 200, 1), ("dem-laguerre", 400, 1), ("fem-p1", 2e-4), ("fem-p1", 1e-4),
                           ("fem-p1", 5e-5)]
     assert a.value.tolist() == [1000.0] and a.n_target.tolist() == [1000]
     toy, cold = Recording(), Recording()
     toy.name, cold.name = "toy", "cold"
-    runner.run_point(runner.Point("toy", "dem-paper", 2 * runner.WARM_MIN - 1, 1), case=toy)
-    runner.run_point(runner.Point("cold", "dem-paper", 1000, 1), case=cold, warm=False)
-    assert toy.calls == [("dem-paper", 2 * runner.WARM_MIN - 1, 1)] and cold.calls == [("dem-paper", 1000, 1)]
+    point.run_point(point.Point("toy", "dem-paper", 2 * point.WARM_MIN - 1, 1), case=toy)
+    point.run_point(point.Point("cold", "dem-paper", 1000, 1), case=cold, warm=False)
+    assert toy.calls == [("dem-paper", 2 * point.WARM_MIN - 1, 1)] and cold.calls == [("dem-paper", 1000, 1)]
     failing = Recording(fail_below=500)
     failing.name = "failing-warm-up"
-    b = runner.run_point(runner.Point("failing-warm-up", "dem-paper", 1000, 1), case=failing)
-    assert failing.calls == [("dem-paper", runner.WARM_N, 1), ("dem-paper", 1000, 1)] and b.value.tolist() == [1000.0]
+    b = point.run_point(point.Point("failing-warm-up", "dem-paper", 1000, 1), case=failing)
+    assert failing.calls == [("dem-paper", WARM_N, 1), ("dem-paper", 1000, 1)] and b.value.tolist() == [1000.0]
     with pytest.raises(ValueError, match="too few"):  # the point's own failure is not swallowed
-        runner.run_point(runner.Point("failing-warm-up", "dem-paper", 400, 1), case=failing)
+        point.run_point(point.Point("failing-warm-up", "dem-paper", 400, 1), case=failing)
 
 
 def test_a_warmed_up_point_gives_the_numbers_of_a_cold_one(monkeypatch):
     """The warm-up leaves nothing behind that a point reads: the rod's point (packing, contacts, network)
     after a warm-up is the one computed cold, to the last bit."""
-    monkeypatch.setattr(runner, "_WARMED", set())
-    p = runner.Point("rod", "dem-laguerre", 600, 2)
-    cold = runner.run_point(p, warm=False)
-    assert runner.warm_up(runner.load_case("rod"), p)
-    warm = runner.run_point(p)
+    monkeypatch.setattr(point, "_WARMED", set())
+    p = point.Point("rod", "dem-laguerre", 600, 2)
+    cold = point.run_point(p, warm=False)
+    assert point.warm_up(load_case("rod"), p)
+    warm = point.run_point(p)
     pd.testing.assert_frame_equal(numbers(cold), numbers(warm))

@@ -12,7 +12,7 @@ from cases.contact import bars_resistance
 from materials import COPPER, STEEL_304L, Bodies, Contact
 from workbench import runner
 from workbench.scene import BuiltinSolid, Electrode, Region, Scene, SceneError
-from workbench.scene_file import SceneFileError, read, write
+from workbench.scene.file import SceneFileError, read, write
 
 BARS = textwrap.dedent("""\
     name = "joint"

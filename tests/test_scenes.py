@@ -15,10 +15,10 @@ import pytest
 
 from geometry import Select, Shape, write_step
 from materials import STEEL_304L, Material
-from workbench import runner
+from workbench import loader, runner
 from workbench.cli import main as cli
 from workbench.scene import BuiltinSolid, Electrode, FemPlan, Joule, Measure, Region, Scene, SceneError, Sweep
-from workbench.scene_file import SceneFileError, read, write
+from workbench.scene.file import SceneFileError, read, write
 
 MM = 1e-3
 BAR = textwrap.dedent("""\
@@ -276,7 +276,7 @@ def test_a_scene_file_gives_the_rows_of_the_built_in_case(tmp_path):
         top = {face = "top", potential_V = 1.0}
         bottom = {face = "bottom", potential_V = 0.0}
         """)
-    mine, builtin = read(path), runner.load_case("rod")
+    mine, builtin = read(path), loader.load_case("rod")
     for model in ("dem-paper", "dem-laguerre"):
         a = pd.DataFrame(mine.run_point(model, 500, 2)).set_index("quantity")
         b = pd.DataFrame(builtin.run_point(model, 500, 2)).set_index("quantity")
@@ -284,7 +284,7 @@ def test_a_scene_file_gives_the_rows_of_the_built_in_case(tmp_path):
         assert {"resistance_ohm", "current_A@top", "current_A@bottom", "kcl_residual", "rbar_m"} <= set(common)
         pd.testing.assert_series_equal(a.loc[common, "value"], b.loc[common, "value"])
     # and the plate's control points, declared as points, are the plate case's
-    plate = runner.load_case("plate")
+    plate = loader.load_case("plate")
     mine = Scene.from_dict({**plate.to_dict(), "name": "my-plate"})
     a = pd.DataFrame(mine.run_point("dem-paper", 3000, 1)).set_index("quantity")
     b = pd.DataFrame(plate.run_point("dem-paper", 3000, 1)).set_index("quantity")
@@ -298,7 +298,7 @@ def test_field_norms_of_a_uniform_bar_and_of_the_ring(tmp_path):
     against the FEM are the FEM's own round-off; dem-paper's are not (its electrodes are the touching
     elements).  The ring: the norms against the FEM equal those against the closed form ``V0 phi / (pi / 2)``
     to within the FEM's own field error."""
-    from workbench.field_compare import norms
+    from workbench.scene.field_compare import norms
 
     bar = read(scene_file(tmp_path, BAR.replace('models = ["dem-laguerre"]', 'models = ["dem-laguerre", '
                                                                              '"dem-paper"]')))
@@ -487,3 +487,19 @@ def test_a_steady_state_that_does_not_exist_is_reported(tmp_path):
     assert np.all(hot > scene.joule.max_K) and np.all(np.isfinite(hot))
     report = write_case_report(scene, df, tmp_path / "out").read_text()
     assert "## The temperature ran away" in report
+
+
+def test_a_scene_number_is_checked_by_common_checks_and_named_by_its_key():
+    """The scene's number reader takes what ``common.checks.number`` takes (as a float) and refuses the rest
+    with the key and the unit: a bool, text, NaN or an infinity (not a finite number), a value out of range."""
+    from workbench.scene.values import number
+
+    assert number(np.float32(0.5), "gap", "-", 0) == 0.5 and type(number(2, "gap", "-", 0)) is float
+    assert number(1.0, "joule.eta", "-", 0, high=1) == 1.0
+    for bad in (True, "1", float("nan"), float("inf"), None):
+        with pytest.raises(SceneError, match=r"^gap: expected a finite number >= 0 \[-\], got "):
+            number(bad, "gap", "-", 0)
+    with pytest.raises(SceneError, match=r"^joule.t_end_s: expected a number > 0 \[s\], got 0$"):
+        number(0.0, "joule.t_end_s", "s", 0, open_low=True)
+    with pytest.raises(SceneError, match=r"^joule.eta: expected a number >= 0 and <= 1 \[-\], got 1.5$"):
+        number(1.5, "joule.eta", "-", 0, high=1)

@@ -1,10 +1,22 @@
 """dem.thermal: Joule sources, energy balance, step bounds, time schemes against exact solutions."""
 
+import math
 import warnings
 
 import numpy as np
 import pytest
 
+from common.thermal import (
+    DEFAULT_SCHEME,
+    IMPLICIT_SCHEMES,
+    ROOM_TEMPERATURE_K,
+    SCHEMES,
+    Coupling,
+    CouplingError,
+    StabilityError,
+    ThermalRunaway,
+    scheme_theta,
+)
 from dem import TransportGraph, solve_network
 from dem import thermal as th
 from dem.thermal import stepping
@@ -107,15 +119,15 @@ def test_pure_joule_is_exact_and_conserves_energy(rod):
     np.testing.assert_allclose(r2.probe_K[:, 1] - 300.0, q[5] / C[5] * r2.times_s, rtol=1e-12)
 
 
-@pytest.mark.parametrize("scheme", sorted(th.SCHEMES))
+@pytest.mark.parametrize("scheme", sorted(SCHEMES))
 def test_energy_with_conduction_adiabatic(rod, scheme):
     g, sol = rod["g"], rod["sol"]
-    r = th.simulate(g, sol, MAT, t_end_s=0.01, dt_s=2e-4, scheme=scheme, T0_K=293.15)
+    r = th.simulate(g, sol, MAT, t_end_s=0.01, dt_s=2e-4, scheme=scheme, T0_K=ROOM_TEMPERATURE_K)
     assert r.energy_error < 1e-12
     assert r.stored_J[-1] == pytest.approx(rod["VI"] * 0.01, rel=1e-10)
     assert r.boundary_J[-1] == 0.0
     C = th.heat_capacity(g, MAT)
-    assert r.mean_weighted_K[-1] - 293.15 == pytest.approx(rod["VI"] * 0.01 / C.sum(), rel=1e-10)
+    assert r.mean_weighted_K[-1] - ROOM_TEMPERATURE_K == pytest.approx(rod["VI"] * 0.01 / C.sum(), rel=1e-10)
 
 
 @pytest.mark.parametrize("scheme,method", [("explicit", "direct"), ("backward-euler", "direct"),
@@ -129,7 +141,7 @@ def test_energy_with_fixed_ends(rod, scheme, method):
     np.testing.assert_allclose(r.joule_J, rod["VI"] * r.times_s, rtol=1e-12)
     assert r.boundary_J[-1] > 0.1 * r.joule_J[-1]  # real heat loss through the ends
     assert r.energy_error < 1e-10
-    assert np.all(r.temperature_K[rod["top"]] == 293.15)
+    assert np.all(r.temperature_K[rod["top"]] == ROOM_TEMPERATURE_K)
 
 
 def test_uniform_field_gives_uniform_temperature():
@@ -184,21 +196,21 @@ def test_schemes_converge_to_exact(rod):
     system = th.thermal_system(g, MAT, th.joule_sources(g, sol), fixed=fixed)
     b = th.step_bounds(system)
     t_end = 40 * b.dt_eigen_s
-    exact = th.exact_rise(system, 293.15, [t_end])[0]
+    exact = th.exact_rise(system, ROOM_TEMPERATURE_K, [t_end])[0]
     scale = np.max(np.abs(exact))
     err = {}
-    for scheme in th.SCHEMES:
+    for scheme in SCHEMES:
         err[scheme] = []
         for f in (0.4, 0.2, 0.1):
             r = th.simulate(g, sol, MAT, t_end_s=t_end, dt_s=f * b.dt_eigen_s, scheme=scheme, fixed=fixed)
-            err[scheme].append(np.max(np.abs(r.temperature_K - 293.15 - exact)) / scale)
+            err[scheme].append(np.max(np.abs(r.temperature_K - ROOM_TEMPERATURE_K - exact)) / scale)
     for scheme, order in (("explicit", 1), ("backward-euler", 1), ("crank-nicolson", 2)):
         rate = np.log2(err[scheme][0] / err[scheme][-1]) / 2
         assert abs(rate - order) < 0.2, (scheme, err[scheme])
     assert err["explicit"][-1] < 5e-3 and err["backward-euler"][-1] < 5e-3
     assert err["crank-nicolson"][-1] < 1e-4
     # explicit and implicit agree at small steps
-    r_fe = th.simulate(g, sol, MAT, t_end_s=t_end, dt_s=0.1 * b.dt_eigen_s, fixed=fixed)
+    r_fe = th.simulate(g, sol, MAT, t_end_s=t_end, dt_s=0.1 * b.dt_eigen_s, fixed=fixed, scheme="explicit")
     r_cn = th.simulate(g, sol, MAT, t_end_s=t_end, dt_s=0.1 * b.dt_eigen_s, scheme="crank-nicolson", fixed=fixed)
     assert np.max(np.abs(r_fe.temperature_K - r_cn.temperature_K)) < 5e-3 * scale
 
@@ -270,24 +282,49 @@ def test_lanczos_bound_matches_dense_and_errs_safe(rod, monkeypatch):
 
 def test_guard_refuses_unstable_explicit_step(rod):
     g, sol, fixed = rod["g"], rod["sol"], rod["fixed"]
-    b = th.simulate(g, sol, MAT, t_end_s=0.0, dt_s=1.0, fixed=fixed).bounds
-    ok = th.simulate(g, sol, MAT, t_end_s=100 * b.dt_eigen_s, dt_s=0.99 * b.dt_eigen_s, fixed=fixed)
+    b = th.simulate(g, sol, MAT, t_end_s=0.0, dt_s=1.0, fixed=fixed, scheme="explicit").bounds
+    ok = th.simulate(g, sol, MAT, t_end_s=100 * b.dt_eigen_s, dt_s=0.99 * b.dt_eigen_s, fixed=fixed, scheme="explicit")
     assert np.all(np.isfinite(ok.temperature_K))
-    with pytest.raises(th.StabilityError, match=r"dt = .* exceeds the stability bound dt_eigen"):
-        th.simulate(g, sol, MAT, t_end_s=100 * 1.01 * b.dt_eigen_s, dt_s=1.01 * b.dt_eigen_s, fixed=fixed)
+    with pytest.raises(StabilityError, match=r"dt = .* exceeds the stability bound dt_eigen"):
+        th.simulate(g, sol, MAT, t_end_s=100 * 1.01 * b.dt_eigen_s, dt_s=1.01 * b.dt_eigen_s, fixed=fixed,
+                    scheme="explicit")
     # substepping: warned, stable, and right
     t_end = 10 * b.dt_eigen_s
     with pytest.warns(RuntimeWarning, match="substeps"):
-        sub = th.simulate(g, sol, MAT, t_end_s=t_end, dt_s=t_end / 2, fixed=fixed, substep=True)
+        sub = th.simulate(g, sol, MAT, t_end_s=t_end, dt_s=t_end / 2, fixed=fixed, substep=True, scheme="explicit")
     assert sub.substeps >= 5
     system = th.thermal_system(g, MAT, th.joule_sources(g, sol), fixed=fixed)
-    exact = th.exact_rise(system, 293.15, [t_end])[0]
-    assert np.max(np.abs(sub.temperature_K - 293.15 - exact)) < 0.05 * np.max(exact)
+    exact = th.exact_rise(system, ROOM_TEMPERATURE_K, [t_end])[0]
+    assert np.max(np.abs(sub.temperature_K - ROOM_TEMPERATURE_K - exact)) < 0.05 * np.max(exact)
     # guard off: an unstable run is still never allowed to blow up quietly
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        with pytest.raises(th.StabilityError, match="non-finite"):
-            th.simulate(g, sol, MAT, t_end_s=5000 * b.dt_eigen_s, dt_s=1.5 * b.dt_eigen_s, fixed=fixed, guard=False)
+        with pytest.raises(StabilityError, match="non-finite"):
+            th.simulate(g, sol, MAT, t_end_s=5000 * b.dt_eigen_s, dt_s=1.5 * b.dt_eigen_s, fixed=fixed, guard=False,
+                        scheme="explicit")
+
+
+# -- the shared vocabulary (common.thermal) ------------------------------------------------------------------
+def test_one_error_of_each_kind_caught_as_either_engine_caught_it():
+    """ThermalRunaway and CouplingError are the DEM's (StabilityError, a ValueError) and the FEM's
+    (RuntimeError) at once."""
+    for error in (ThermalRunaway(1.0, 3100.0, "hot"), CouplingError("no fixed point", 0.5, 400.0)):
+        assert isinstance(error, StabilityError) and isinstance(error, ValueError) and isinstance(error, RuntimeError)
+    assert str(ThermalRunaway(math.inf, 3100.0, "no steady state")).startswith("thermal runaway in the steady solve")
+    assert CouplingError("x").t_s != CouplingError("x").t_s  # NaN: unknown
+
+
+def test_scheme_names_and_the_default(rod):
+    assert SCHEMES == {"explicit": 0.0, "backward-euler": 1.0, "crank-nicolson": 0.5}
+    assert scheme_theta(DEFAULT_SCHEME) == 0.5
+    with pytest.raises(ValueError, match="scheme must be one of backward-euler, crank-nicolson, got 'explicit'"):
+        scheme_theta("explicit", IMPLICIT_SCHEMES)
+    r = th.simulate(rod["g"], rod["sol"], MAT, t_end_s=0.01, dt_s=1e-3)
+    assert r.scheme == DEFAULT_SCHEME
+    with pytest.raises(ValueError, match="dt_s is required for scheme 'crank-nicolson'"):
+        th.simulate(rod["g"], rod["sol"], MAT, t_end_s=0.01)
+    assert Coupling(max_K=900.0).with_defaults(1e-4, 30) == Coupling(1e-4, 30, 900.0, "raise")
+    assert Coupling(coupling_rtol=1e-6).with_defaults(1e-4, 30).coupling_rtol == 1e-6
 
 
 # -- bad input -----------------------------------------------------------------------------------------------
@@ -300,13 +337,13 @@ def test_guard_refuses_unstable_explicit_step(rod):
     ({"fixed": {"x": ([0], float("inf"))}}, "temperature"), ({"probes": [-1]}, "probes"),
 ])
 def test_bad_simulation_input(rod, kw, match):
-    args = {"t_end_s": 0.01, "dt_s": 1e-3, **kw}
+    args = {"t_end_s": 0.01, "dt_s": 1e-3, "scheme": "explicit", **kw}
     with pytest.raises(ValueError, match=match):
         th.simulate(rod["g"], rod["sol"], MAT, **args)
 
 
 @pytest.mark.parametrize("props,match", [
-    ((0.0, 500.0, 15.0), r"rho_c .*finite and positive"), ((7900.0, -1.0, 15.0), r"c \(specific heat capacity"),
+    ((0.0, 500.0, 15.0), r"rho_c .*must be a finite number > 0"), ((7900.0, -1.0, 15.0), r"c \(specific heat capacity"),
     ((7900.0, 500.0, float("nan")), "lam"), ((float("inf"), 500.0, 15.0), "rho_c"),
 ])
 def test_bad_material(props, match):
@@ -316,7 +353,7 @@ def test_bad_material(props, match):
 
 def test_bad_source_shape(rod):
     with pytest.raises(ValueError, match="heat sources"):
-        th.simulate(rod["g"], np.ones(3), MAT, t_end_s=0.01, dt_s=1e-3)
+        th.simulate(rod["g"], np.ones(3), MAT, t_end_s=0.01, dt_s=1e-3, scheme="explicit")
     with pytest.raises(ValueError, match="dt_s is required"):
         th.simulate(rod["g"], rod["sol"], MAT, t_end_s=0.01, scheme="backward-euler")
 

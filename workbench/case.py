@@ -1,32 +1,21 @@
-"""What a validation case declares, and the rows it returns.
+"""What a validation case declares, and the rows it returns: the contract between a case and the workbench.
 
-A case is an object with
+:class:`Case` declares, with a default and a docstring each, every attribute and method the runner, the
+report and the command line read: what a case is (``name``, ``title``, ``description``, ``physics``,
+``material``), its default sweep (``sizes``, ``seeds``, ``models``), one sweep point (:meth:`Case.run_point`),
+its numerical reference (``references``, :meth:`Case.run_reference`, :meth:`Case.reference_values`), what
+needs every point at once (:meth:`Case.assemble`), its report (``paper``, ``paper_note``,
+:meth:`Case.report_sections`, ``report_all_models``), the points whose fields are written (``field_point``,
+``field_reference``, ``every_point_fields``), the warm-up size (``warm_n``) and a check before any work
+(:meth:`Case.check`).
 
-- ``name``, ``title``, ``description`` (the physics and the reference, for the report);
-- ``physics``: the set of physics it needs, e.g. ``{"electrical"}`` or ``{"electrical", "thermal"}``;
-  the runner and the engines compute nothing else;
-- ``material``: a :class:`materials.Material` (SI);
-- ``sizes``, ``seeds``, ``models``: the default sweep (element counts x packing seeds x conductance models);
-- ``run_point(model, n, seed, artifacts=None) -> list[dict]``: one sweep point, pure (no shared state), each
-  row a measured quantity ``{"quantity", "value", "reference", "n_elements", ...}``; when ``artifacts`` is a
-  folder, the point also writes its field files there (``.vtp``);
-- ``paper``: the paper's figures, ``{quantity: {n: [error per packing, as a fraction]}}`` (may be empty);
-- optionally ``report_sections(df, outdir) -> str``: case-specific Markdown (plots, diagnostics);
-- optionally a numerical reference: ``references``, a tuple of ``(model, h [m])`` FEM points (e.g.
-  ``("fem-p2", 0.2e-3)``), computed by ``run_reference(model, h, artifacts=None) -> list[dict]`` (rows with
-  ``n_elements`` = degrees of freedom), and ``reference_values(ref_df) -> {quantity: value}``, the value each
-  DEM (and FEM) row of that quantity is compared with.  The default takes, per scalar quantity
-  (:mod:`workbench.quantities`), the Richardson extrapolation of the finest three meshes of the last model listed
-  (its estimated error is recorded as the quantity ``<quantity>:reference_error``); where the last two
-  differences do not shrink (not yet asymptotic: a singular edge the meshes do not resolve, a value that
-  depends on how a region cuts the cells) or vanish (a value imposed by a boundary condition), the finest value
-  itself, its estimated error the largest of those differences;
-- optionally ``assemble(df, out) -> df``: what needs every point at once, after the references are filled
-  (a scene's whole-field comparison).  DEM points never wait
-  for the FEM: the runner fills ``reference`` and ``rel_error`` when it assembles ``results.csv``.
+A row is a measured quantity ``{"quantity", "value", "reference", "n_elements", ...}`` (:func:`row`); the
+runner adds the sweep columns and fills ``reference`` and ``rel_error`` from the case's numerical reference
+when it assembles ``results.csv`` (DEM points never wait for the FEM).
 
-Built-in cases subclass :class:`Case`; a user's own case is any ``.py`` file defining ``CASE`` with these
-attributes, run by ``python -m cases run path/to/file.py`` through the same runner and report.
+Built-in cases and scenes subclass :class:`Case`.  A user's own case is any ``.py`` file defining ``CASE``,
+run by ``python -m cases run path/to/file.py`` through the same runner and report: a subclass, or any object
+with ``name`` and ``run_point`` (:func:`as_case` answers every attribute it lacks with the default).
 """
 
 from __future__ import annotations
@@ -65,30 +54,70 @@ def refer(rows: list[dict], references: dict) -> list[dict]:
 SHRINK = 0.8
 
 
-class Case:
-    """Base class of the built-in cases (attributes documented in the module docstring)."""
+#: elements of the warm-up run before a process's first point of a model is timed (:attr:`Case.warm_n`)
+WARM_N = 300
 
-    name = ""
-    title = ""
-    description = ""
+
+class Case:
+    """A validation case: what the runner, the report and the command line read, each with its default.
+
+    Subclass it and set what differs from the defaults; :meth:`run_point` is the one method every case
+    writes.  Attributes are read, never set, by the workbench (a class attribute or a property will do).
+    """
+
+    #: identifier: the report folder ``reports/<name>``, the cache's key
+    name: str = ""
+    #: the report's heading
+    title: str = ""
+    #: the physics and the reference, in Markdown, for the report
+    description: str = ""
+    #: the physics the case needs, e.g. ``{"electrical"}`` or ``{"electrical", "thermal"}``: nothing else is computed
     physics: frozenset = frozenset({"electrical"})
+    #: the material, SI (a :class:`materials.Material`)
     material: Material = STEEL_304L
+    #: the default sweep: element counts, packing seeds, conductance models
     sizes: tuple = ()
     seeds: tuple = (1, 2, 3)
     models: tuple = ("dem-paper",)
+    #: the paper's figures, ``{quantity: {n: [error per packing, as a fraction]}}``: each quantity listed gets an
+    #: error table, a convergence plot and a trade plot (may be empty)
     paper: dict = {}
-    field_point: tuple | None = None  # (model, n, seed) whose fields are written for ParaView
+    #: one line the report prints under the paper's figures: where they come from, what the target is
+    paper_note: str = ""
+    #: the FEM points of the numerical reference, ``(model, h [m])``, e.g. ``("fem-p2", 0.2e-3)``; () for none
+    references: tuple = ()
+    #: ``(model, n, seed)`` of the DEM point whose field files (``.vtp``) are written for ParaView; None: none
+    field_point: tuple | None = None
+    #: ``(model, h [m])`` of the reference point whose field files are written; None: none
+    field_reference: tuple | None = None
+    #: whether every point writes its field files (a scene: its arrays feed the whole-field comparison)
+    every_point_fields: bool = False
+    #: whether :meth:`report_sections` gets every DEM model's rows (it compares them itself) rather than the
+    #: first model's only
+    report_all_models: bool = False
+    #: elements of the warm-up run before the first timed point of each model in a process (0: none; the
+    #: runner takes at most half the point's own count)
+    warm_n: int = WARM_N
 
     def run_point(self, model: str, n: int, seed: int, artifacts=None) -> list[dict]:
-        raise NotImplementedError
-
-    references: tuple = ()
+        """One sweep point, pure (no shared state): ``model`` at ``n`` target elements and packing ``seed``; its
+        rows (:func:`row`).  ``artifacts``: a folder for the point's field files, or None (write none)."""
+        raise NotImplementedError(f"case {self.name!r} defines no run_point")
 
     def run_reference(self, model: str, h: float, artifacts=None) -> list[dict]:
+        """One reference point: ``model`` (``fem-p1``, ``fem-p2``) at mesh size ``h`` [m]; rows with
+        ``n_elements`` the degrees of freedom.  Only for a case with :attr:`references`."""
         raise NotImplementedError(f"case {self.name!r} declares no FEM reference")
 
     def reference_values(self, ref_df) -> dict:
-        """Per quantity: Richardson extrapolation over the finest 3 meshes of the last reference model."""
+        """The value each row of a quantity is compared with, from the reference points' rows ``ref_df``.
+
+        Per scalar quantity (:mod:`workbench.quantities`), the Richardson extrapolation of the finest three
+        meshes of the last model of :attr:`references` (its estimated error recorded as the quantity
+        ``<quantity>:reference_error``); where the last two differences do not shrink (by :data:`SHRINK`: not
+        yet asymptotic) or vanish (a value imposed by a boundary condition), the finest value itself, its
+        estimated error the largest of those differences.
+        """
         from fem_reference import refinement_study
 
         out = {}
@@ -116,5 +145,58 @@ class Case:
                     out[quantities.reference_error(quantity)] = float(np.max(np.abs(np.diff(v))))
         return out
 
+    def assemble(self, df, out):
+        """After the sweep, the references filled: what needs every point at once (a scene's whole-field
+        comparison), given ``results.csv``'s rows ``df`` and the output folder ``out``; the rows to write.
+        Default: ``df`` as it is."""
+        return df
+
     def report_sections(self, df, outdir) -> str:
+        """The case's own Markdown for its report (plots, diagnostics), written into ``outdir``; default none."""
         return ""
+
+    def check(self) -> None:
+        """What the command line checks before any work (a scene: its CAD model); a ValueError if the case
+        cannot run.  Default: nothing to check."""
+
+
+class _Completed(Case):
+    """A case object that does not derive from :class:`Case`, seen through the contract: each attribute is
+    the object's own where it has it, the default of :class:`Case` otherwise."""
+
+    def __init__(self, case):
+        object.__setattr__(self, "_case", case)
+
+    def __getattribute__(self, name: str):
+        if name.startswith("__") or name == "_case":
+            return object.__getattribute__(self, name)
+        case = object.__getattribute__(self, "_case")
+        try:
+            return getattr(case, name)
+        except AttributeError:
+            return object.__getattribute__(self, name)
+
+    def __setattr__(self, name: str, value) -> None:
+        setattr(self._case, name, value)
+
+    def __reduce__(self):
+        return as_case, (self._case,)
+
+    def __repr__(self) -> str:
+        return repr(self._case)
+
+
+def as_case(obj) -> Case:
+    """``obj`` as a :class:`Case`: itself when it derives from Case, else a view of it that answers every
+    attribute of the contract it lacks with the default (a user's ``CASE`` of any class).
+
+    Raises
+    ------
+    ValueError
+        When ``obj`` has no ``run_point`` method: not a case.
+    """
+    if isinstance(obj, Case):
+        return obj
+    if not callable(getattr(obj, "run_point", None)):
+        raise ValueError(f"expected a case (an object with run_point), got {type(obj).__name__}")
+    return _Completed(obj)

@@ -43,3 +43,9 @@ def dem_rows(df: pd.DataFrame) -> pd.Series:
 def fem_rows(df: pd.DataFrame) -> pd.Series:
     """A mask of the rows of ``df`` that FEM references computed."""
     return df.model.astype(str).str.startswith("fem")
+
+
+def packed_rows(df: pd.DataFrame) -> pd.Series:
+    """A mask of the rows of ``df`` that a packing computed (``seed >= 1``); a reference point's rows and the
+    derived rows have seed 0."""
+    return df.seed >= 1

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 import dem
+from common.thermal import ROOM_TEMPERATURE_K
 from dem.io import save_arrays
 
 from . import quantities
@@ -53,7 +54,7 @@ class ElectricalPoint:
 
 def electrical(solid, model: str, n: int, seed: int, rho_e: float, spec: dict, *, gap: float = dem.DEFAULT_GAP,
                method: str = "ac-cg", container=None, currents: dict | None = None, bodies=None, regions=None,
-               T_K: float = 293.15) -> ElectricalPoint:
+               T_K: float = ROOM_TEMPERATURE_K) -> ElectricalPoint:
     """Pack ``solid`` with ``n`` elements (``seed``), bond the contacts (``gap``), build ``model`` and solve the
     network at resistivity ``rho_e`` [ohm m] with the electrodes ``spec`` ``{name: (face, volts)}`` and the
     current-driven ones ``currents`` ``{name: (face, amperes)}``.

@@ -14,6 +14,8 @@ import pandas as pd
 
 from common.files import atomic_path
 
+from .kinds import dem_rows
+
 
 def _plt():
     import matplotlib
@@ -50,7 +52,7 @@ def _save_error_axes(fig, ax, path, xlabel: str, quantity: str, title: str) -> N
 def convergence_plot(df: pd.DataFrame, quantity: str, path, paper: dict | None = None, title: str = "") -> bool:
     """|error| against N: each seed as a point, the seed mean as a line, the paper's points overlaid.  False
     (nothing drawn) when no DEM row of ``quantity`` has an error (no reference)."""
-    d = df[(df.quantity == quantity) & df.model.str.startswith("dem") & np.isfinite(df.rel_error)]
+    d = df[(df.quantity == quantity) & dem_rows(df) & np.isfinite(df.rel_error)]
     if d.empty and not paper:
         return False
     plt = _plt()

@@ -1,15 +1,12 @@
 """Reports: ``report.md`` with the error table laid out like the paper's, and the convergence plot.
 
 Reads the tidy results of a case (``results.csv``), writes ``report.md`` and PNG plots beside it (drawn by
-:mod:`workbench.plots`).  Every report states the command, commit, date and machine that produced it.
+:mod:`workbench.plots`).  Every report states the command, commit, date and machine that produced it, and
+what its points were computed with (:mod:`workbench.provenance`).
 """
 
 from __future__ import annotations
 
-import datetime as _dt
-import os
-import platform
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,64 +15,17 @@ import pandas as pd
 from common.files import atomic_write_text
 
 from . import plots
-from .provenance import commit_text
+from .case import as_case
+from .kinds import dem_rows, is_dem, is_fem, packed_rows
+from .provenance import duration, points_provenance, read_points, run_provenance
 
 #: relative errors below this are round-off: no convergence rate is fitted to them
 ROUND_OFF = 1e-9
 
 
-def provenance(command: str | None = None) -> str:
-    commit = commit_text()
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as fh:
-            cpu = next((ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name")), cpu)
-    except OSError:
-        pass
-    command = command or "python -m cases " + " ".join(sys.argv[1:])
-    date = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-    return (f"- command: `{command}`\n- commit: {commit}\n- date: {date}\n"
-            f"- machine: {cpu}, {os.cpu_count()} cores, Python {platform.python_version()}\n")
-
-
-def points_table(outdir) -> pd.DataFrame | None:
-    """``<outdir>/points.csv`` (the runner's record of every point: commit, dependencies, compute time, from
-    the cache or not), None where there is none."""
-    path = Path(outdir) / "points.csv"
-    return pd.read_csv(path, dtype={"commit": str, "sources": str}) if path.is_file() else None
-
-
-def points_provenance(points: pd.DataFrame | None) -> str:
-    """Markdown lines: how many points, how many from the cache, their compute time and what they were
-    computed with (commits and dependency versions, from each point's own record)."""
-    if points is None or points.empty:
-        return ""
-    n, cached = len(points), int(points.from_cache.sum())
-    known = points[points.commit.notna()]
-    t_all, t_run = known.compute_s.sum(), known[~known.from_cache].compute_s.sum()
-    lines = [f"- points: {n}, {n - cached} computed by this run and {cached} from the cache; compute time "
-             f"{_duration(t_all)} in all, {_duration(t_run)} of it in this run"]
-    if len(known) < n:
-        lines[-1] += f" ({n - len(known)} cached points predate the per-point records: not counted)"
-    if len(known):
-        dirty = known.uncommitted_changes.astype(str).str.lower() == "true"
-        commits = ", ".join(f"{c} ({k} point{'s' if k > 1 else ''}"
-                            f"{', with uncommitted changes' if dirty[known.commit == c].any() else ''})"
-                            for c, k in known.commit.value_counts().items())
-        deps = known.dependencies.dropna().unique()
-        lines += [f"- points computed at commit {commits}",
-                  f"- dependencies: {deps[0]}" if len(deps) == 1 else
-                  f"- dependencies: {len(deps)} different sets (see `points.csv`)"]
-    return "\n".join(lines) + "\n"
-
-
-def _duration(seconds: float) -> str:
-    return f"{seconds:.1f} s" if seconds < 120 else f"{seconds / 60:.1f} min"
-
-
 def error_table(df: pd.DataFrame, quantity: str, paper: dict | None = None) -> str:
     """Markdown table: rows N (with rbar), columns seeds (signed error %), the paper's errors beside."""
-    d = df[(df.quantity == quantity) & df.model.str.startswith("dem") & (df.seed >= 1)]
+    d = df[(df.quantity == quantity) & dem_rows(df) & packed_rows(df)]
     if d.empty:
         return ""
     seeds = sorted(d.seed.unique())
@@ -136,7 +86,7 @@ def cost_plot(df: pd.DataFrame, quantity: str, path, title: str = "", paper: dic
 def _cheapest(model: str, g: pd.DataFrame, level: float) -> str:
     """The cheapest point (by wall time) of one model whose mean |error| is within ``level``."""
     ok = g[g.err <= level].sort_values("wall")
-    unit = "DOFs" if model.startswith("fem") else "elements"
+    unit = "DOFs" if is_fem(model) else "elements"
     return "not reached" if ok.empty else f"{ok.wall.iloc[0]:.3g} s ({ok.n.iloc[0]:.0f} {unit})"
 
 
@@ -162,14 +112,16 @@ def _mean_abs(errors) -> float:
 
 
 def write_case_report(case, df: pd.DataFrame, outdir, command: str | None = None) -> Path:
-    outdir = Path(outdir)
-    parts = [f"# {case.title or case.name}", "", provenance(command) + points_provenance(points_table(outdir)), "",
+    """``<outdir>/report.md`` of ``case`` from its results ``df``, with its plots beside it; ``command``: the
+    command the report says produced it (default: this process's)."""
+    case, outdir = as_case(case), Path(outdir)
+    parts = [f"# {case.title or case.name}", "", run_provenance(command) + points_provenance(read_points(outdir)), "",
              (case.description or "").strip(), ""]
     for quantity, paper in (case.paper or {None: None}).items():
         if quantity is None:
             continue
         parts += [f"## Error of `{quantity}` against the reference", "", error_table(df, quantity, paper)]
-        if getattr(case, "paper_note", ""):
+        if case.paper_note:
             parts += [case.paper_note, ""]
         png = _png_name(quantity, "convergence")
         if plots.convergence_plot(df, quantity, outdir / png, paper, title=case.title):
@@ -181,14 +133,14 @@ def write_case_report(case, df: pd.DataFrame, outdir, command: str | None = None
                       "mesh, against the extrapolated reference)", "",
                       f"![cost]({png.replace('convergence_', 'cost_')})", "", table, "",
                       "<details><summary>every point</summary>", "", trade_table(df, quantity), "</details>", ""]
-    dem_models = [m for m in dict.fromkeys(df.model) if str(m).startswith("dem")]
-    first = next((m for m in getattr(case, "models", ()) if m in dem_models), dem_models[0] if dem_models else None)
-    every_model = getattr(case, "report_all_models", False)  # a case whose sections compare the models itself
+    dem_models = [m for m in dict.fromkeys(df.model) if is_dem(str(m))]
+    first = next((m for m in case.models if m in dem_models), dem_models[0] if dem_models else None)
+    every_model = case.report_all_models  # a case whose sections compare the models itself
     if len(dem_models) > 1 and not every_model:
         parts += [f"## Details of `{first}`", "", f"The sections below are computed for `{first}`; "
                   f"{', '.join(f'`{m}`' for m in dem_models if m != first)} appear in the tables and plots above.",
                   ""]
-    parts.append(case.report_sections(df if every_model else df[~df.model.str.startswith("dem") | (df.model == first)],
+    parts.append(case.report_sections(df if every_model else df[~dem_rows(df) | (df.model == first)],
                                       outdir))
     fields = sorted((outdir / "fields").glob("*.vtp")) if (outdir / "fields").exists() else []
     if fields:
@@ -206,10 +158,11 @@ def _png_name(quantity: str, kind: str) -> str:
 def write_index(cases_and_results, path, command: str = "make report", wall_s: float | None = None) -> Path:
     """``reports/README.md``: a summary of every case against the paper, then each case's headline errors
     (seed means, DEM models), its trade plot, and a link to its report."""
-    lines = ["# Validation reports", "", provenance(command)]
+    cases_and_results = [(as_case(case), df) for case, df in cases_and_results]
+    lines = ["# Validation reports", "", run_provenance(command)]
     if wall_s is not None:
-        lines += [f"- wall time of this run: {_duration(wall_s)}"]
-    tables = [points_table(Path(path).parent / case.name) for case, _ in cases_and_results]
+        lines += [f"- wall time of this run: {duration(wall_s)}"]
+    tables = [read_points(Path(path).parent / case.name) for case, _ in cases_and_results]
     tables = [t for t in tables if t is not None]
     lines += [points_provenance(pd.concat(tables, ignore_index=True)) if tables else "", ""]
     lines += ["## Summary", "",
@@ -222,8 +175,8 @@ def write_index(cases_and_results, path, command: str = "make report", wall_s: f
         for quantity, paper in (case.paper or {}).items():
             pts = _cost_points(df, quantity)
             for model, g in pts.groupby("model"):
-                d = df[(df.quantity == quantity) & (df.model == model) & (df.seed >= 1)]
-                if model.startswith("dem") and len(d):
+                d = df[(df.quantity == quantity) & (df.model == model) & packed_rows(df)]
+                if is_dem(model) and len(d):
                     n = int(d.n_target.max())
                     err = f"{100 * d[d.n_target == n].rel_error.mean():+.2f}"
                     p = (paper or {}).get(n)
@@ -239,7 +192,7 @@ def write_index(cases_and_results, path, command: str = "make report", wall_s: f
     for case, df in cases_and_results:
         lines += [f"### [{case.title or case.name}]({case.name}/report.md)", ""]
         for quantity, paper in (case.paper or {}).items():
-            d = df[(df.quantity == quantity) & df.model.str.startswith("dem") & (df.seed >= 1)]
+            d = df[(df.quantity == quantity) & dem_rows(df) & packed_rows(df)]
             if d.empty:
                 continue
             lines += [f"`{quantity}`", "", "| model | N | error (%) | seeds | paper (%) |", "|---|---|---|---|---|"]

@@ -7,20 +7,19 @@ bounds beside the paper's eq. 14 (:mod:`.bounds`), the theta schemes and :func:`
 the exact-in-time solution the schemes are measured against (:mod:`.exact`), and, beyond the paper,
 temperature-dependent properties with the network re-solved as the body heats, current drives, cooled faces
 and the steady state (:func:`simulate_coupled`, :mod:`.coupled`).  Temperatures are absolute,
-in kelvin (``*_K``); rises above the initial temperature say so (``rise_K``).
+in kelvin (``*_K``); rises above the initial temperature say so (``rise_K``).  The schemes, the stepping and
+coupling specifications and the errors are those of :mod:`common.thermal`, shared with the FEM reference.
 
 >>> import dem, materials
->>> res = dem.thermal.simulate(graph, solution, materials.STEEL_304L, t_end_s=0.01, conduction=False)
+>>> res = dem.thermal.simulate(graph, solution, materials.STEEL_304L, t_end_s=0.01, dt_s=1e-3)
 >>> res.mean_weighted_K[-1], res.energy_error
 """
 
 from .bounds import StepBounds, paper_step_bound, step_bounds
-from .coupled import CouplingError, ThermalRunaway, simulate_coupled
+from .coupled import CoupledSolvers, Recording, simulate_coupled
 from .exact import exact_rise, modal_rise
 from .joule import branch_power, branch_shares, element_sources, joule_sources
 from .stepping import (
-                       SCHEMES,
-                       StabilityError,
                        Stepper,
                        ThermalResult,
                        heat_sources,
@@ -38,9 +37,8 @@ from .system import (
     thermal_system,
 )
 
-__all__ = ["CouplingError", "SCHEMES", "StabilityError", "StepBounds", "Stepper", "ThermalResult", "ThermalRunaway",
-           "ThermalSystem", "branch_conductances", "branch_power", "branch_shares", "conductance_matrix",
-           "convective_faces", "element_sources",
-           "exact_rise", "fixed_sets", "heat_capacity", "heat_sources", "initial_temperature", "integrate",
-           "joule_sources", "modal_rise", "paper_step_bound", "simulate", "simulate_coupled", "step_bounds",
-           "thermal_system"]
+__all__ = ["CoupledSolvers", "Recording", "StepBounds", "Stepper", "ThermalResult", "ThermalSystem",
+           "branch_conductances", "branch_power", "branch_shares", "conductance_matrix", "convective_faces",
+           "element_sources", "exact_rise", "fixed_sets", "heat_capacity", "heat_sources", "initial_temperature",
+           "integrate", "joule_sources", "modal_rise", "paper_step_bound", "simulate", "simulate_coupled",
+           "step_bounds", "thermal_system"]

@@ -65,7 +65,7 @@ class StepBounds:
 
 def paper_step_bound(l_min: float, diffusivity: float) -> float:
     """Eq. 14: ``l_min^2 / (2 alpha_th)`` [s]; ``l_min`` [m], ``diffusivity`` [m^2/s]."""
-    return positive("l_min", l_min, "m") ** 2 / (2.0 * positive("diffusivity", diffusivity, "m^2/s"))
+    return positive(l_min, "l_min", "m") ** 2 / (2.0 * positive(diffusivity, "diffusivity", "m^2/s"))
 
 
 def step_bounds(system: ThermalSystem, *, l_min: float | None = None, material: Material | None = None,

@@ -19,8 +19,9 @@ last step (``dT`` guessed as the previous step's): after each solve the laws are
 solve; otherwise the step is solved again at the new ``T*``.  The check costs a law evaluation, not a solve, so
 a smooth run takes one network solve and one heat solve per step (the extrapolation already lands within the
 tolerance) and the first step, or a sudden change, takes a few.  No convergence within ``max_picard``
-iterations (a step too long for the feedback: ``dt dq/dT / C`` near 1) raises :class:`CouplingError`, naming
-the time and the temperature.
+iterations (a step too long for the feedback: ``dt dq/dT / C`` near 1) raises
+:class:`common.thermal.CouplingError`, naming the time and the temperature.  The tolerance, the iteration cap,
+``max_K`` and ``on_runaway`` are the fields of one :class:`common.thermal.Coupling`.
 
 Reuse.  The network is re-solved by a :class:`dem.network.Resolver`: its assembly mapped once, each re-solve
 CG preconditioned by the first solve's factorisation or AMG hierarchy, from the previous potentials.  The heat
@@ -30,8 +31,8 @@ does not); otherwise that first factorisation (or hierarchy) preconditions CG on
 iterations.  ``make bench`` measures a coupled step
 against an uncoupled one (``reports/bench/bench.md``).
 
-Steady state (``t_end_s=None``): ``G(T) (T - T0) = q(T) + p(T) - G(T) T0`` by the same fixed-point iteration
-(one solve for constant properties); it needs a held or a cooled face.
+Steady state (``stepping=STEADY``, no end time): ``G(T) (T - T0) = q(T) + p(T) - G(T) T0`` by the same
+fixed-point iteration (one solve for constant properties); it needs a held or a cooled face.
 
 Energy: per step the free elements store ``sum_f C_f(T*) dT_f``, the held elements and the held or cooled faces
 pass on the rest of ``dt sum q(T*)``, to round-off (``ThermalResult.energy_error``), as in
@@ -40,9 +41,9 @@ pass on the rest of ``dt sum q(T*)``, to round-off (``ThermalResult.energy_error
 Runaway.  A current drive with a resistivity rising with temperature is a positive feedback (the power
 ``I^2 R(T)`` grows with ``T``).  The run stops when the hottest element passes ``max_K`` (default 3000 K, above
 the melting point of every common conductor) or a law leaves its range (a table with ``outside="refuse"``, a
-linear law reaching 0): :class:`ThermalRunaway` carries the time and the temperature of the state that tripped
-it (``on_runaway="raise"``), or the result up to the last good step carries them in ``runaway``
-(``on_runaway="stop"``).  Never a NaN.
+linear law reaching 0): :class:`common.thermal.ThermalRunaway` carries the time and the temperature of the
+state that tripped it (``on_runaway="raise"``), or the result up to the last good step carries them in
+``runaway`` (``on_runaway="stop"``).  Never a NaN.
 
 Explicit step bound with varying properties.  ``lambda_max(C(T)^-1 G(T)) <= lambda_max(C_0^-1 G_0)
 max_b (g_b(T) / g_b^0) / min_i (C_i(T) / C_i^0)`` (Rayleigh quotients: ``G`` is a sum of non-negative branch
@@ -55,49 +56,72 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from common.checks import efficiency, flag, positive
+from common.thermal import (
+    ON_RUNAWAY,
+    ROOM_TEMPERATURE_K,
+    SCHEMES,
+    Boundary,
+    Coupling,
+    CouplingError,
+    Drive,
+    StabilityError,
+    Stepping,
+    ThermalRunaway,
+    scheme_theta,
+)
 from materials import Material, OutOfRange, as_material
 from solvers import LinearSolver
 
 from ..network import Resolver, solve_network
 from .bounds import step_bounds
 from .joule import joule_sources
-from .stepping import SCHEMES, StabilityError, ThermalResult, _check_time, initial_temperature
+from .stepping import ThermalResult, _check_probes, _check_time, initial_temperature
 from .system import ThermalSystem, fixed_sets, heat_capacity, thermal_system
 
 ELECTRICAL = ("rho_e",)
 REFRESH_AFTER = 25  # CG iterations on a drifted heat matrix before its preconditioner is set up afresh
 THERMAL = ("rho_c", "c", "lam")
+#: the DEM's fixed point: a property change of 1e-4 relative, 30 iterations
+COUPLING_RTOL = 1e-4
+MAX_PICARD = 30
 
 
-class ThermalRunaway(StabilityError):
-    """The temperature ran away: past ``max_K``, or out of a property law's range.  ``t_s`` [s] and ``T_K``
-    [K]: the state that tripped it (a step's end, or its intermediate ``T*``) and its hottest element;
-    ``reason``.  With ``on_runaway="stop"`` the result ends at the last good state before it."""
+@dataclass(frozen=True)
+class Recording:
+    """What a coupled run keeps: a record every ``record_every`` steps, or about ``records`` records evenly
+    spaced (in place of ``record_every``); ``probes``: element indices whose history is kept."""
 
-    def __init__(self, t_s: float, T_K: float, reason: str):
-        self.t_s, self.T_K, self.reason = float(t_s), float(T_K), reason
-        super().__init__(f"thermal runaway at t = {t_s:.6g} s, T_max = {T_K:.6g} K: {reason}")
+    record_every: int = 1
+    records: int | None = None
+    probes: object = None
 
 
-class CouplingError(StabilityError):
-    """The fixed-point iteration of a coupled step did not converge."""
+@dataclass(frozen=True)
+class CoupledSolvers:
+    """The linear solvers of a coupled run (:mod:`solvers`): the network's (``network_method``,
+    ``network_rtol``, reused between its re-solves) and the heat step's (``method``, ``rtol``)."""
+
+    network_method: str = "ac-cg"
+    network_rtol: float = 1e-10
+    method: str = "direct"
+    rtol: float = 1e-12
 
 
 class _Coupled:
     """The electrical network and the heat system at given temperatures, with the reuse between calls."""
 
-    def __init__(self, graph, material, potentials, currents, eta, fixed, convection, conduction, method, rtol):
+    def __init__(self, graph, material, drive: Drive, eta: float, boundary: Boundary, conduction: bool,
+                 solvers: CoupledSolvers):
         self.graph, self.material, self.eta = graph, material, eta
-        self.potentials, self.currents = potentials, currents
-        self.fixed, self.convection, self.conduction = fixed, convection, conduction
-        self.method, self.rtol = method, rtol
+        self.drive, self.boundary, self.conduction = drive, boundary, conduction
+        self.method, self.rtol = solvers.network_method, solvers.network_rtol
         self.electrical = material.depends(*ELECTRICAL)
         self.thermal = material.depends(*THERMAL)
         self.solution = None
@@ -112,17 +136,18 @@ class _Coupled:
         return np.array([self.material.value(n, T) for n in names]).reshape(len(names), len(T))
 
     def network(self, T: np.ndarray):
+        """The network solution at the temperatures ``T`` [K] (re-solved only when ``rho_e`` varies)."""
         if self.solution is not None and not self.electrical:
             return self.solution
         rho = self.material.value("rho_e", T) if self.electrical else self.material.constant("rho_e", "the network")
+        potentials, currents = self.drive.potentials, self.drive.currents
         if self.electrical and self.method in ("direct", "ac-cg", "amg-cg", "auto"):
             if self._resolver is None:
-                self._resolver = Resolver(self.graph, self.potentials, self.currents, method=self.method,
-                                          rtol=self.rtol)
+                self._resolver = Resolver(self.graph, potentials, currents, method=self.method, rtol=self.rtol)
             self.solution = self._resolver.solve(rho)
         else:
-            self.solution = solve_network(self.graph, rho, self.potentials, currents=self.currents,
-                                          method=self.method, rtol=self.rtol, reuse=self.solution)
+            self.solution = solve_network(self.graph, rho, potentials, currents=currents, method=self.method,
+                                          rtol=self.rtol, reuse=self.solution)
         self.network_solves += 1
         self.network_iterations += getattr(self.solution.solve, "iterations", 0) or 0
         return self.solution
@@ -132,49 +157,91 @@ class _Coupled:
         return heat_capacity(self.graph, self.material, T)
 
     def system(self, T: np.ndarray) -> ThermalSystem:
+        """The heat system at the temperatures ``T`` [K], its sources from the network at ``T``."""
         lam = None
         if self.conduction and getattr(self.graph, "layout", None) is not None:
             lam = self.material.value("lam", T)
         q = joule_sources(self.graph, self.network(T), self.eta, lam)
         if self._system is not None and not self.thermal:
             return replace(self._system, q=q)
-        self._system = thermal_system(self.graph, self.material, q, fixed=self.fixed, convection=self.convection,
-                                      conduction=self.conduction, T_K=T if self.material.temperature_dependent
-                                      else None)
+        self._system = thermal_system(self.graph, self.material, q, fixed=self.boundary.fixed,
+                                      convection=self.boundary.convection, conduction=self.conduction,
+                                      T_K=T if self.material.temperature_dependent else None)
         return self._system
 
 
-def simulate_coupled(graph, material: Material, potentials: dict, *, currents: dict | None = None,
-                     eta: float = 1.0, t_end_s: float | None, dt_s: float | None = None,
-                     scheme: str = "crank-nicolson", conduction: bool = True, fixed=None, convection=None,
-                     T0_K=293.15, record_every: int = 1, records: int | None = None, probes=None,
-                     network_method: str = "ac-cg",
-                     network_rtol: float = 1e-10, method: str = "direct", rtol: float = 1e-12,
-                     coupling_rtol: float = 1e-4, max_picard: int = 30, max_K: float = 3000.0,
-                     on_runaway: str = "raise", guard: bool = True) -> ThermalResult:
+def _check_coupling(coupling: Coupling) -> Coupling:
+    """``coupling`` with the DEM's defaults filled in, checked."""
+    coupling = coupling.with_defaults(COUPLING_RTOL, MAX_PICARD)
+    if coupling.on_runaway not in ON_RUNAWAY:
+        raise ValueError(f"on_runaway must be 'raise' or 'stop', got {coupling.on_runaway!r}")
+    positive(coupling.coupling_rtol, "coupling_rtol", "-")
+    max_K = positive(coupling.max_K, "max_K (runaway temperature)", "K")
+    max_picard = coupling.max_picard
+    if isinstance(max_picard, bool) or not isinstance(max_picard, (int, np.integer)) or max_picard < 1:
+        raise ValueError(f"max_picard must be an integer >= 1, got {max_picard!r}")
+    return replace(coupling, max_K=max_K)
+
+
+def _check_stepping(stepping: Stepping, conduction: bool, record_every: int) -> None:
+    if stepping.steady:
+        if not conduction:
+            raise ValueError("the steady state needs conduction (and a held or cooled face)")
+    else:
+        _check_time(stepping.t_end_s, stepping.dt_s, record_every)
+        if stepping.t_end_s <= 0:
+            raise ValueError(f"t_end_s must be > 0 [s] (None: the steady state), got {stepping.t_end_s!r}")
+        if stepping.dt_s is None and not (stepping.scheme == "explicit" and conduction):
+            raise ValueError("dt_s is required for a coupled transient (the step [s]); only the explicit scheme "
+                             "with conduction has a default, dt_monotone at the initial temperature")
+    scheme_theta(stepping.scheme)
+
+
+def _initial(graph, boundary: Boundary, T0_K, max_K: float) -> np.ndarray:
+    """The initial temperature (n,) [K], the held temperatures on the held elements."""
+    idx, temps = fixed_sets(graph.n, boundary.fixed)
+    T0 = np.asarray(T0_K, dtype=float)
+    T0 = np.full(graph.n, float(T0)) if T0.ndim == 0 else T0.astype(float).copy()
+    if T0.shape != (graph.n,) or not np.all(np.isfinite(T0)) or np.any(T0 < 0):
+        raise ValueError(f"T0_K must be a finite absolute temperature (>= 0 K), scalar or shape ({graph.n},)")
+    T0[idx] = temps
+    if T0.max() >= max_K:
+        raise ValueError(f"max_K = {max_K:g} K must lie above the initial temperature ({T0.max():g} K)")
+    return T0
+
+
+def simulate_coupled(graph, material: Material, drive: Drive, *, stepping: Stepping, boundary: Boundary | None = None,
+                     coupling: Coupling | None = None, T0_K=ROOM_TEMPERATURE_K, eta: float = 1.0,
+                     conduction: bool = True, recording: Recording | None = None,
+                     solvers: CoupledSolvers | None = None, guard: bool = True) -> ThermalResult:
     """Joule heating with the network re-solved as the temperature changes (see the module docstring).
 
     Parameters
     ----------
     graph : :class:`~dem.graph.TransportGraph`.  material : :class:`materials.Material`, constant or with laws.
-    potentials, currents : the electrodes, as :func:`dem.solve_network` takes them (voltage- and current-driven).
-    eta : share of the electrical power released as heat, in [0, 1].
-    t_end_s : end time [s] (> 0), or ``None`` for the steady state.  dt_s : the step [s] (the step used is
-        ``t_end / ceil(t_end / dt)``); required except for the steady state and the explicit scheme (default
-        ``dt_monotone`` at the initial temperature).
-    scheme : ``"explicit"``, ``"backward-euler"`` or ``"crank-nicolson"``.
-    conduction, fixed, convection, T0_K, record_every, probes : as :func:`dem.thermal.simulate`
-        (``convection={name: (patch, h [W/(m^2 K)], T_inf [K])}``).  records : about this many records, evenly
-        spaced, instead of ``record_every``.
-    network_method, network_rtol : the network's solver (reused between solves).  method, rtol : the heat
-        step's.
-    coupling_rtol : the largest relative change of any property law between the temperature a step was solved
-        at and the one it reached, for the step to be accepted (default 1e-4: the sources of an accepted step are
-        within 1e-4 of those at its own midpoint; on the coupled rod at 5000 elements it moves the rise by
-        1e-5 relative against a converged 1e-9, with 1.3 network solves a step instead of 3).
-        max_picard : iterations before :class:`CouplingError`.
-    max_K : the temperature [K] taken as a runaway.  on_runaway : ``"raise"`` (:class:`ThermalRunaway`) or
-        ``"stop"`` (the result so far, ``runaway`` set).  guard : refuse an explicit step above the bound.
+    drive : :class:`common.thermal.Drive`, the electrodes as :func:`dem.solve_network` takes them
+        (``potentials`` held, ``currents`` driven).
+    stepping : :class:`common.thermal.Stepping`: ``t_end_s`` the end time [s] (> 0), or ``None`` for the steady
+        state (:data:`common.thermal.STEADY`); ``dt_s`` the step [s] (the step used is
+        ``t_end / ceil(t_end / dt)``), required except for the steady state and the explicit scheme (default
+        ``dt_monotone`` at the initial temperature); ``scheme`` ``"explicit"``, ``"backward-euler"`` or
+        ``"crank-nicolson"`` (the default).
+    boundary : :class:`common.thermal.Boundary` (None: adiabatic), the held elements or faces (``fixed``) and
+        the cooled faces (``convection={name: (patch, h [W/(m^2 K)], T_inf [K])}``), as
+        :func:`dem.thermal.simulate` takes them.
+    coupling : :class:`common.thermal.Coupling` (None: the defaults).  ``coupling_rtol``: the largest relative
+        change of any property law between the temperature a step was solved at and the one it reached, for the
+        step to be accepted (default 1e-4: the sources of an accepted step are within 1e-4 of those at its own
+        midpoint; on the coupled rod at 5000 elements it moves the rise by 1e-5 relative against a converged
+        1e-9, with 1.3 network solves a step instead of 3).  ``max_picard``: iterations before
+        :class:`CouplingError` (default 30).  ``max_K``: the temperature [K] taken as a runaway (default 3000 K).
+        ``on_runaway``: ``"raise"`` (:class:`ThermalRunaway`) or ``"stop"`` (the result so far, ``runaway``
+        set).
+    T0_K, eta, conduction : as :func:`dem.thermal.simulate` (eta: share of the electrical power released as
+        heat, in [0, 1]).
+    recording : :class:`Recording` (None: every step, no probes).  solvers : :class:`CoupledSolvers` (None: the
+        defaults).
+    guard : refuse an explicit step above the bound.
 
     Returns
     -------
@@ -185,51 +252,25 @@ def simulate_coupled(graph, material: Material, potentials: dict, *, currents: d
     0, ``boundary_J`` the heat leaving per second [W].
     """
     wall0 = time.perf_counter()
+    boundary, recording = boundary or Boundary(), recording or Recording()
+    coupling, solvers = coupling or Coupling(), solvers or CoupledSolvers()
     material = as_material(material, "simulate_coupled")
     eta = efficiency(eta)
     conduction = flag(conduction, "conduction")
-    steady = t_end_s is None
-    if not steady:
-        _check_time(t_end_s, dt_s, record_every)
-        if t_end_s <= 0:
-            raise ValueError(f"t_end_s must be > 0 [s] (None: the steady state), got {t_end_s!r}")
-        if dt_s is None and not (scheme == "explicit" and conduction):
-            raise ValueError("dt_s is required for a coupled transient (the step [s]); only the explicit scheme "
-                             "with conduction has a default, dt_monotone at the initial temperature")
-    if scheme not in SCHEMES:
-        raise ValueError(f"scheme must be one of {', '.join(SCHEMES)}, got {scheme!r}")
-    if on_runaway not in ("raise", "stop"):
-        raise ValueError(f"on_runaway must be 'raise' or 'stop', got {on_runaway!r}")
-    positive("coupling_rtol", coupling_rtol, "-")
-    max_K = positive("max_K (runaway temperature)", max_K, "K")
-    if isinstance(max_picard, bool) or not isinstance(max_picard, (int, np.integer)) or max_picard < 1:
-        raise ValueError(f"max_picard must be an integer >= 1, got {max_picard!r}")
-    if steady and not conduction:
-        raise ValueError("the steady state needs conduction (and a held or cooled face)")
+    _check_stepping(stepping, conduction, recording.record_every)
+    coupling = _check_coupling(coupling)
     material.require("rho_e", "rho_c", "c", *(("lam",) if conduction else ()), by="the coupled solve")
-
-    idx, temps = fixed_sets(graph.n, fixed)
-    T0 = np.asarray(T0_K, dtype=float)
-    T0 = np.full(graph.n, float(T0)) if T0.ndim == 0 else T0.astype(float).copy()
-    if T0.shape != (graph.n,) or not np.all(np.isfinite(T0)) or np.any(T0 < 0):
-        raise ValueError(f"T0_K must be a finite absolute temperature (>= 0 K), scalar or shape ({graph.n},)")
-    T0[idx] = temps
-    if T0.max() >= max_K:
-        raise ValueError(f"max_K = {max_K:g} K must lie above the initial temperature ({T0.max():g} K)")
-    model = _Coupled(graph, material, potentials, currents, eta, fixed, convection, conduction, network_method,
-                     network_rtol)
-    probes = np.zeros(0, dtype=np.int64) if probes is None else np.asarray(probes).reshape(-1)
-    if probes.size and (not np.issubdtype(probes.dtype, np.integer) or probes.min() < 0 or probes.max() >= graph.n):
-        raise ValueError(f"probes must be element indices in [0, {graph.n})")
+    T0 = _initial(graph, boundary, T0_K, coupling.max_K)
+    model = _Coupled(graph, material, drive, eta, boundary, conduction, solvers)
+    probes = _check_probes(recording.probes, graph.n)
     try:
         system0 = model.system(T0)
     except OutOfRange as exc:
         raise ValueError(f"the initial temperature lies outside a property law's range: {exc}") from None
     T0 = initial_temperature(system0, T0)
-    if steady:
-        return _steady(model, system0, T0, probes, coupling_rtol, max_picard, max_K, on_runaway, wall0)
-    return _march(model, system0, T0, probes, t_end_s, dt_s, SCHEMES[scheme], scheme, (record_every, records),
-                  method, rtol, coupling_rtol, max_picard, max_K, on_runaway, guard, wall0)
+    if stepping.steady:
+        return _steady(model, system0, T0, probes, coupling, wall0)
+    return _Transient(model, system0, T0, stepping, coupling, solvers, guard).run(probes, recording, wall0)
 
 
 class _Records:
@@ -261,7 +302,9 @@ class _Records:
             h.setdefault(f"electrode_current_A@{k}", []).append(v)
         h.setdefault("resistance_ohm", []).append(sol.resistance_ohm)
 
-    def result(self, T, T0, scheme, conduction, dt, n_steps, bounds, solver, coupling, runaway, wall0, steady=False):
+    def result(self, T, T0, *, scheme, conduction, dt, n_steps, bounds, solver, coupling, runaway, wall0,
+               steady=False):
+        """The :class:`ThermalResult` of the records, the final temperature ``T`` and the initial ``T0`` [K]."""
         a = {k: np.array(v) for k, v in self.rows.items()}
         err = np.abs(a["joule"] - a["stored"] - a["boundary"])
         scale = max(float(np.max(np.abs(a["joule"]))), float(np.max(np.abs(a["stored"]))), 1e-300)
@@ -297,123 +340,154 @@ def _explicit_bound(model, system, system0, T, T0, dt_eigen0) -> float:
     return dt_eigen0 * float(np.min(system.C / system0.C)) / g
 
 
-def _march(model, system0, T0, probes, t_end, dt_req, theta, scheme, recording, method, rtol, coupling_rtol,
-           max_picard, max_K, on_runaway, guard, wall0):
-    bounds = step_bounds(system0)
-    if dt_req is None:
-        dt_req = bounds.dt_monotone_s
-    n_steps = 1 if not math.isfinite(dt_req) else math.ceil(t_end / dt_req - 1e-9)
-    dt = t_end / n_steps
-    record_every, records = recording
-    if records is not None:
-        record_every = max(1, n_steps // records)
-    fi = np.nonzero(system0.free)[0]
-    conduction = system0.conduction
-    if conduction and theta == 0 and guard and dt > bounds.dt_eigen_s:
-        raise StabilityError(f"explicit step dt = {dt:.4g} s exceeds the stability bound dt_eigen = "
-                             f"{bounds.dt_eigen_s:.4g} s at the initial temperature: use dt_s <= "
-                             f"{bounds.dt_eigen_s:.4g} s or an implicit scheme")
-    coupled = model.material.temperature_dependent
-    rec = _Records(model, probes)
-    every = set(range(0, n_steps + 1, record_every)) | {n_steps}
-    T = T0.copy()
-    rec.add(0.0, T, system0.C, 0.0, 0.0, 0.0, 0.0)
-    joule = stored = boundary = 0.0
-    solver = base = None
-    dT_prev = dT_prev2 = None
-    iterations, max_change, solves, change = 0, 0.0, 0, math.nan
-    runaway, system, done = None, system0, 0
-    for k in range(1, n_steps + 1):
-        t = (k - 1) * dt
-        # the guess: the last increments extrapolated (quadratic once two are known)
-        if theta == 0 or dT_prev is None:
-            dT = np.zeros_like(T)
+class _Transient:
+    """A coupled transient: the uniform step, the fixed point of each step, the heat solver reused between
+    steps and the counts the result reports."""
+
+    def __init__(self, model: _Coupled, system0: ThermalSystem, T0: np.ndarray, stepping: Stepping,
+                 coupling: Coupling, solvers: CoupledSolvers, guard: bool):
+        self.model, self.system0, self.T0 = model, system0, T0
+        self.scheme, self.theta = stepping.scheme, SCHEMES[stepping.scheme]
+        self.coupling, self.guard = coupling, guard
+        self.method, self.rtol = solvers.method, solvers.rtol
+        self.bounds = step_bounds(system0)
+        t_end, dt_req = stepping.t_end_s, stepping.dt_s
+        if dt_req is None:
+            dt_req = self.bounds.dt_monotone_s
+        self.n_steps = 1 if not math.isfinite(dt_req) else math.ceil(t_end / dt_req - 1e-9)
+        self.dt = t_end / self.n_steps
+        self.fi = np.nonzero(system0.free)[0]
+        self.conduction = system0.conduction
+        self.coupled = model.material.temperature_dependent
+        self.solver = self.base = None
+        self.iterations, self.max_change, self.solves, self.change = 0, 0.0, 0, math.nan
+
+    def _increment(self, system: ThermalSystem, T: np.ndarray, dT: np.ndarray, t: float):
+        """One heat solve with the properties of ``system``: the rate at ``T`` and the new increment."""
+        model, theta, dt, fi = self.model, self.theta, self.dt, self.fi
+        r = system.rate(T)
+        new = np.zeros_like(T)
+        if theta == 0 or not self.conduction:  # explicit, or C dT/dt = q(T*): diagonal
+            if theta == 0 and self.conduction and self.guard and model.thermal:
+                bound = _explicit_bound(model, system, self.system0, T, self.T0, self.bounds.dt_eigen_s)
+                if dt > bound:
+                    raise StabilityError(f"explicit step dt = {dt:.4g} s exceeds the stability bound at "
+                                         f"t = {t:.4g} s (T_max = {T.max():.6g} K): dt_eigen >= {bound:.4g} s "
+                                         "there; use a shorter step or an implicit scheme")
+            new[fi] = dt * r[fi] / system.C[fi]
         else:
-            dT = dT_prev.copy() if dT_prev2 is None else 2.0 * dT_prev - dT_prev2
-        for _ in range(max_picard):
+            if self.solver is None or model.thermal:
+                K = (sp.diags(system.C[fi] / dt) + theta * system.G[fi][:, fi]).tocsr()
+                if self.base is None:
+                    self.base = self.solver = LinearSolver(K, method=self.method, rtol=self.rtol)
+                else:  # C(T), G(T): the first factorisation / hierarchy preconditions CG on the new matrix
+                    self.solver = self.base.preconditioned(K)
+            res = self.solver.solve(r[fi], x0=None if self.solver.method == "direct" else dT[fi])
+            if self.solver is not self.base and res.iterations > REFRESH_AFTER:
+                self.base = None  # the matrix has drifted: set up afresh at the next one
+            self.solves += 1
+            new[fi] = res.x
+        return r, new
+
+    def step(self, T: np.ndarray, dT: np.ndarray, t: float):
+        """The fixed point of the step from ``T`` at ``t`` [s], started from the guess ``dT``:
+        ``(dT, r, system, runaway)``, the rate ``r`` at ``T`` with the properties of ``system``; ``runaway`` a
+        dict (``on_runaway="stop"``) when the step cannot be taken."""
+        model, theta, c = self.model, self.theta, self.coupling
+        for _ in range(c.max_picard):
             Ts = T + theta * dT
             try:
-                if Ts.max() > max_K:
-                    raise OutOfRange(f"the temperature passed max_K = {max_K:g} K")
+                if Ts.max() > c.max_K:
+                    raise OutOfRange(f"the temperature passed max_K = {c.max_K:g} K")
                 system = model.system(Ts)
             except OutOfRange as exc:
-                runaway = _runaway(Ts, t + theta * dt, str(exc), on_runaway)
-                break
-            r = system.rate(T)
-            new = np.zeros_like(T)
-            if theta == 0 or not conduction:  # explicit, or C dT/dt = q(T*): diagonal
-                if theta == 0 and conduction and guard and model.thermal:
-                    bound = _explicit_bound(model, system, system0, T, T0, bounds.dt_eigen_s)
-                    if dt > bound:
-                        raise StabilityError(f"explicit step dt = {dt:.4g} s exceeds the stability bound at "
-                                             f"t = {t:.4g} s (T_max = {T.max():.6g} K): dt_eigen >= {bound:.4g} s "
-                                             "there; use a shorter step or an implicit scheme")
-                new[fi] = dt * r[fi] / system.C[fi]
-            else:
-                if solver is None or model.thermal:
-                    K = (sp.diags(system.C[fi] / dt) + theta * system.G[fi][:, fi]).tocsr()
-                    if base is None:
-                        base = solver = LinearSolver(K, method=method, rtol=rtol)
-                    else:  # C(T), G(T): the first factorisation / hierarchy preconditions CG on the new matrix
-                        solver = base.preconditioned(K)
-                res = solver.solve(r[fi], x0=None if solver.method == "direct" else dT[fi])
-                if solver is not base and res.iterations > REFRESH_AFTER:
-                    base = None  # the matrix has drifted: set up afresh at the next one
-                solves += 1
-                new[fi] = res.x
-            iterations += 1
-            if theta == 0 or not coupled:
-                dT = new
-                break
+                return dT, None, None, _runaway(Ts, t + theta * self.dt, str(exc), c.on_runaway)
+            r, new = self._increment(system, T, dT, t)
+            self.iterations += 1
+            if theta == 0 or not self.coupled:
+                return new, r, system, None
             dT = new
             try:
                 before, after = model.laws(Ts), model.laws(T + theta * new)
             except OutOfRange as exc:  # the new T* leaves a law's range: the step cannot be taken
-                runaway = _runaway(T + theta * new, t + theta * dt, str(exc), on_runaway)
-                break
-            change = float(np.max(np.abs(after - before) / before))
-            if change <= coupling_rtol:
-                max_change = max(max_change, change)
-                break
-        else:
-            raise CouplingError(f"the coupled step at t = {t:.6g} s (T_max = {T.max():.6g} K) did not converge in "
-                                f"{max_picard} fixed-point iterations (last property change {change:.2e} > "
-                                f"coupling_rtol {coupling_rtol:.1e}): reduce dt_s (now {dt:.4g} s)")
-        if runaway is not None:
-            break
-        rr = r - theta * (system.G @ dT)  # the rate at T^theta
-        T_new = T + dT
+                return dT, r, system, _runaway(T + theta * new, t + theta * self.dt, str(exc), c.on_runaway)
+            self.change = float(np.max(np.abs(after - before) / before))
+            if self.change <= c.coupling_rtol:
+                self.max_change = max(self.max_change, self.change)
+                return dT, r, system, None
+        raise CouplingError(f"the coupled step at t = {t:.6g} s (T_max = {T.max():.6g} K) did not converge in "
+                            f"{c.max_picard} fixed-point iterations (last property change {self.change:.2e} > "
+                            f"coupling_rtol {c.coupling_rtol:.1e}): reduce dt_s (now {self.dt:.4g} s)",
+                            t + self.dt, float(T.max()))
+
+    def _reached(self, T_new: np.ndarray, k: int, t: float):
+        """None if the state reached by step ``k`` (from ``t`` [s]) may start the next step, else the runaway
+        dict."""
+        c = self.coupling
         if not np.all(np.isfinite(T_new)):
-            raise StabilityError(f"temperature became non-finite at t = {k * dt:.4g} s (dt = {dt:.4g} s)")
-        if T_new.max() > max_K:
-            runaway = _runaway(T_new, t + dt, f"the temperature passed max_K = {max_K:g} K", on_runaway)
-            break
+            raise StabilityError(f"temperature became non-finite at t = {k * self.dt:.4g} s (dt = {self.dt:.4g} s)")
+        if T_new.max() > c.max_K:
+            return _runaway(T_new, t + self.dt, f"the temperature passed max_K = {c.max_K:g} K", c.on_runaway)
         try:  # the state reached must lie where the laws hold: it is the next step's start
-            model.laws(T_new)
+            self.model.laws(T_new)
         except OutOfRange as exc:
-            runaway = _runaway(T_new, t + dt, str(exc), on_runaway)
-            break
-        joule += dt * float(system.q.sum())
-        stored += float(system.C[fi] @ dT[fi])
-        boundary += dt * _heat_out(system, rr, T + theta * dT)
-        T, dT_prev, dT_prev2, done = T_new, dT, dT_prev, k
-        if k == n_steps and model.electrical:  # the network at the final temperature (the last was at T*)
-            model.network(T)
-        if k in every:
-            C = model.capacity(T) if model.thermal else system.C
-            rec.add(k * dt, T, C, joule, stored, boundary, k * dt if k == n_steps else t + theta * dt)
-    if runaway is not None:
-        if model.electrical:
-            model.network(T)
-        if rec.rows["t"][-1] != done * dt:
-            rec.add(done * dt, T, model.capacity(T) if model.thermal else system0.C, joule, stored, boundary,
-                    done * dt)
-    coupling = {"network_solves": model.network_solves, "network_iterations": model.network_iterations,
-                "iterations": iterations, "heat_solves": solves, "max_property_change": max_change,
-                "coupling_rtol": coupling_rtol}
-    info = {"method": method, "rtol": rtol} if solver is not None else {}
-    return rec.result(T, T0, scheme if conduction else f"{scheme} (no conduction)", conduction, dt, done, bounds,
-                      info, coupling, runaway, wall0)
+            return _runaway(T_new, t + self.dt, str(exc), c.on_runaway)
+        return None
+
+    def run(self, probes: np.ndarray, recording: Recording, wall0: float) -> ThermalResult:
+        """March to the end time (or the runaway), recording as ``recording`` asks."""
+        model, system0, theta, dt, fi, n_steps = self.model, self.system0, self.theta, self.dt, self.fi, self.n_steps
+        record_every = recording.record_every
+        if recording.records is not None:
+            record_every = max(1, n_steps // recording.records)
+        if self.conduction and theta == 0 and self.guard and dt > self.bounds.dt_eigen_s:
+            raise StabilityError(f"explicit step dt = {dt:.4g} s exceeds the stability bound dt_eigen = "
+                                 f"{self.bounds.dt_eigen_s:.4g} s at the initial temperature: use dt_s <= "
+                                 f"{self.bounds.dt_eigen_s:.4g} s or an implicit scheme")
+        rec = _Records(model, probes)
+        every = set(range(0, n_steps + 1, record_every)) | {n_steps}
+        T = self.T0.copy()
+        rec.add(0.0, T, system0.C, 0.0, 0.0, 0.0, 0.0)
+        joule = stored = boundary = 0.0
+        dT_prev = dT_prev2 = None
+        runaway, done = None, 0
+        for k in range(1, n_steps + 1):
+            t = (k - 1) * dt
+            # the guess: the last increments extrapolated (quadratic once two are known)
+            if theta == 0 or dT_prev is None:
+                dT = np.zeros_like(T)
+            else:
+                dT = dT_prev.copy() if dT_prev2 is None else 2.0 * dT_prev - dT_prev2
+            dT, r, system, runaway = self.step(T, dT, t)
+            if runaway is not None:
+                break
+            rr = r - theta * (system.G @ dT)  # the rate at T^theta
+            T_new = T + dT
+            runaway = self._reached(T_new, k, t)
+            if runaway is not None:
+                break
+            joule += dt * float(system.q.sum())
+            stored += float(system.C[fi] @ dT[fi])
+            boundary += dt * _heat_out(system, rr, T + theta * dT)
+            T, dT_prev, dT_prev2, done = T_new, dT, dT_prev, k
+            if k == n_steps and model.electrical:  # the network at the final temperature (the last was at T*)
+                model.network(T)
+            if k in every:
+                C = model.capacity(T) if model.thermal else system.C
+                rec.add(k * dt, T, C, joule, stored, boundary, k * dt if k == n_steps else t + theta * dt)
+        if runaway is not None:
+            if model.electrical:
+                model.network(T)
+            if rec.rows["t"][-1] != done * dt:
+                rec.add(done * dt, T, model.capacity(T) if model.thermal else system0.C, joule, stored, boundary,
+                        done * dt)
+        coupling = {"network_solves": model.network_solves, "network_iterations": model.network_iterations,
+                    "iterations": self.iterations, "heat_solves": self.solves, "max_property_change": self.max_change,
+                    "coupling_rtol": self.coupling.coupling_rtol}
+        info = {"method": self.method, "rtol": self.rtol} if self.solver is not None else {}
+        scheme = self.scheme if self.conduction else f"{self.scheme} (no conduction)"
+        return rec.result(T, self.T0, scheme=scheme, conduction=self.conduction, dt=dt, n_steps=done,
+                          bounds=self.bounds, solver=info, coupling=coupling, runaway=runaway, wall0=wall0)
 
 
 def _anchored(system: ThermalSystem) -> np.ndarray:
@@ -435,14 +509,16 @@ def _anchored(system: ThermalSystem) -> np.ndarray:
     return np.nonzero(free)[0]
 
 
-def _steady(model, system0, T0, probes, coupling_rtol, max_picard, max_K, on_runaway, wall0):
+def _steady(model: _Coupled, system0: ThermalSystem, T0: np.ndarray, probes: np.ndarray, coupling: Coupling,
+            wall0: float) -> ThermalResult:
     if not len(system0.fixed) and not np.any(system0.face_g > 0):
         raise ValueError("the steady state needs a held face or element, or a cooled face with h > 0: an "
                          "insulated body heated by Joule heating has none")
     fi = _anchored(system0)
     T, system, runaway = T0.copy(), system0, None
     iterations, change = 0, 0.0
-    for _ in range(max_picard):
+    max_K, on_runaway = coupling.max_K, coupling.on_runaway
+    for _ in range(coupling.max_picard):
         r0 = system.rate(T0)
         D = np.zeros_like(T0)
         D[fi] = LinearSolver(system.G[fi][:, fi].tocsr(), method="direct").solve(r0[fi]).x
@@ -462,18 +538,18 @@ def _steady(model, system0, T0, probes, coupling_rtol, max_picard, max_K, on_run
             runaway = _runaway(new, math.inf, str(exc), on_runaway)
             break
         change = float(np.max(np.abs(after - before) / before))
-        if change <= coupling_rtol:
+        if change <= coupling.coupling_rtol:
             break
     else:
-        raise CouplingError(f"the coupled steady state did not converge in {max_picard} fixed-point iterations "
-                            f"(last property change {change:.2e}, T_max {T.max():.6g} K): the feedback may have "
-                            "no steady state (a runaway), or raise max_picard")
+        raise CouplingError(f"the coupled steady state did not converge in {coupling.max_picard} fixed-point "
+                            f"iterations (last property change {change:.2e}, T_max {T.max():.6g} K): the feedback "
+                            "may have no steady state (a runaway), or raise max_picard", math.inf, float(T.max()))
     rec = _Records(model, probes)
     r = system.rate(T)
     joule = float(system.q.sum())
     rec.add(math.inf, T, system.C, joule, 0.0, _heat_out(system, r, T), math.inf)
     coupling = {"network_solves": model.network_solves, "network_iterations": model.network_iterations,
                 "iterations": iterations, "heat_solves": iterations, "max_property_change": change,
-                "coupling_rtol": coupling_rtol}
-    return rec.result(T, T0, "steady", True, math.nan, 0, step_bounds(system0), {"method": "direct"}, coupling,
-                      runaway, wall0, steady=True)
+                "coupling_rtol": coupling.coupling_rtol}
+    return rec.result(T, T0, scheme="steady", conduction=True, dt=math.nan, n_steps=0, bounds=step_bounds(system0),
+                      solver={"method": "direct"}, coupling=coupling, runaway=runaway, wall0=wall0, steady=True)

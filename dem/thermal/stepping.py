@@ -32,19 +32,13 @@ import numpy as np
 import scipy.sparse as sp
 
 from common.checks import efficiency, flag, float_array, positive
+from common.thermal import DEFAULT_SCHEME, ROOM_TEMPERATURE_K, SCHEMES, StabilityError, scheme_theta
 from materials import Material, as_material
 from solvers import LinearSolver
 
 from .bounds import StepBounds, step_bounds
 from .joule import joule_sources
 from .system import ThermalSystem, thermal_system
-
-#: the schemes, by name: theta
-SCHEMES = {"explicit": 0.0, "backward-euler": 1.0, "crank-nicolson": 0.5}
-
-
-class StabilityError(ValueError):
-    """An explicit step above the stability bound, or a temperature that became non-finite."""
 
 
 @dataclass(frozen=True)
@@ -122,8 +116,8 @@ class Stepper:
     """One theta-scheme step of the rise ``D = T - T0`` (``D = 0`` on fixed elements), its setup done once.
 
     system : the :class:`ThermalSystem`; T0 : (n,) initial temperature [K] (:func:`initial_temperature`);
-    dt_s : the step [s]; theta : the scheme's (:data:`SCHEMES`); method, rtol : the implicit schemes' linear
-    solver (:mod:`solvers`), set up here and reused for every step.
+    dt_s : the step [s]; theta : the scheme's (:data:`common.thermal.SCHEMES`); method, rtol : the implicit
+    schemes' linear solver (:mod:`solvers`), set up here and reused for every step.
     """
 
     def __init__(self, system: ThermalSystem, T0: np.ndarray, dt_s: float, theta: float, method: str,
@@ -173,37 +167,16 @@ def _check_time(t_end_s, dt_s, record_every):
             or not np.isfinite(t_end_s) or t_end_s < 0:
         raise ValueError(f"t_end_s must be a finite time >= 0 [s], got {t_end_s!r}")
     if dt_s is not None:
-        positive("dt_s (time step)", dt_s, "s")
+        positive(dt_s, "dt_s (time step)", "s")
     if isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer)) or record_every < 1:
         raise ValueError(f"record_every must be an integer >= 1 (steps between records), "
                          f"got {record_every!r}")
 
 
-def integrate(system: ThermalSystem, *, t_end_s: float, dt_s: float | None = None, scheme: str = "explicit",
-              T0_K=293.15, record_every: int = 1, probes=None, snapshot_times_s=(),
-              bounds: StepBounds | None = None, substep: bool = False, guard: bool = True,
-              method: str = "direct", rtol: float = 1e-12) -> ThermalResult:
-    """March ``C dT/dt = -G T + q`` from ``T0_K`` to ``t_end_s``; see :func:`simulate` for the parameters."""
-    wall0 = time.perf_counter()
-    _check_time(t_end_s, dt_s, record_every)
-    t_end, dt = t_end_s, dt_s
-    substep, guard = flag(substep, "substep"), flag(guard, "guard")
-    if scheme not in SCHEMES:
-        raise ValueError(f"scheme must be one of {', '.join(SCHEMES)}, got {scheme!r}")
-    T0 = initial_temperature(system, T0_K)
-    probes = np.zeros(0, dtype=np.int64) if probes is None else np.asarray(probes).reshape(-1)
-    if probes.size and (not np.issubdtype(probes.dtype, np.integer) or probes.min() < 0
-                        or probes.max() >= system.n):
-        raise ValueError(f"probes must be element indices in [0, {system.n})")
-    snapshot_times = np.asarray(snapshot_times_s, dtype=float).reshape(-1)
-    if snapshot_times.size and (not np.all(np.isfinite(snapshot_times)) or snapshot_times.min() < 0
-                                or snapshot_times.max() > t_end):
-        raise ValueError(f"snapshot_times_s must lie in [0, t_end_s = {t_end}] s")
-    bounds = bounds or step_bounds(system)
-    fi = np.nonzero(system.free)[0]
-    C_sum = float(system.C.sum())
-
-    # the step actually taken: uniform, landing on t_end
+def _step_plan(system: ThermalSystem, t_end: float, dt: float | None, scheme: str, bounds: StepBounds,
+               substep: bool, guard: bool) -> tuple[float, int, int]:
+    """``(dt_used [s], n_steps, substeps)``: the uniform step that lands on ``t_end``, and the explicit
+    scheme's substeps (or its refusal, :class:`StabilityError`) above the stability bound."""
     if not system.conduction:
         dt_req = t_end if dt is None else dt  # exact for any step: sampling only
     elif dt is None:
@@ -226,71 +199,130 @@ def integrate(system: ThermalSystem, *, t_end_s: float, dt_s: float | None = Non
             warnings.warn(f"explicit step dt = {dt_used:.4g} s exceeds the stability bound dt_eigen = "
                           f"{bounds.dt_eigen_s:.4g} s: split into {substeps} substeps of "
                           f"{dt_used / substeps:.4g} s "
-                          f"(<= dt_monotone = {bounds.dt_monotone_s:.4g} s)", RuntimeWarning, stacklevel=3)
+                          f"(<= dt_monotone = {bounds.dt_monotone_s:.4g} s)", RuntimeWarning, stacklevel=4)
         elif guard:
             raise StabilityError(f"explicit step dt = {dt_used:.4g} s exceeds the stability bound dt_eigen = "
                                  f"{bounds.dt_eigen_s:.4g} s (2 / lambda_max of C^-1 G; Gershgorin "
                                  f"{bounds.dt_gershgorin_s:.4g} s): use dt_s <= {bounds.dt_eigen_s:.4g} s, an "
                                  "implicit scheme, or substep=True")
+    return dt_used, n_steps, substeps
+
+
+def _check_probes(probes, n: int) -> np.ndarray:
+    """``probes`` (element indices, or None) as an integer array."""
+    probes = np.zeros(0, dtype=np.int64) if probes is None else np.asarray(probes).reshape(-1)
+    if probes.size and (not np.issubdtype(probes.dtype, np.integer) or probes.min() < 0 or probes.max() >= n):
+        raise ValueError(f"probes must be element indices in [0, {n})")
+    return probes
+
+
+class _History:
+    """The recorded temperatures and energies of a run (:class:`ThermalResult`'s arrays)."""
+
+    def __init__(self, system: ThermalSystem, T0: np.ndarray, probes: np.ndarray):
+        self.system, self.T0, self.probes = system, T0, probes
+        self.fi = np.nonzero(system.free)[0]
+        self.C_sum = float(system.C.sum())
+        self.sumq = float(system.q.sum())
+        self.rows = {k: [] for k in ("t", "mean", "wmean", "min", "max", "probe", "joule", "stored", "boundary")}
+
+    def record(self, D: np.ndarray, boundary: float, t: float) -> None:
+        """The state ``T0 + D`` at ``t`` [s], the heat passed on so far ``boundary`` [J]."""
+        system, fi, out = self.system, self.fi, self.rows
+        T = self.T0 + D
+        out["t"].append(t)
+        out["mean"].append(float(T.mean()))
+        out["wmean"].append(float(system.C @ T) / self.C_sum)
+        out["min"].append(float(T.min()))
+        out["max"].append(float(T.max()))
+        out["probe"].append(T[self.probes])
+        out["joule"].append(self.sumq * t)
+        out["stored"].append(float(system.C[fi] @ D[fi]))
+        out["boundary"].append(boundary)
+
+    def arrays(self) -> tuple[dict, float]:
+        """The records as arrays, and the energy error ``max |joule - stored - boundary| / max |joule|``."""
+        a = {key: np.array(v) for key, v in self.rows.items()}
+        err = np.abs(a["joule"] - a["stored"] - a["boundary"])
+        scale = max(float(np.max(np.abs(a["joule"]))), float(np.max(np.abs(a["stored"]))), 1e-300)
+        return a, float(err.max() / scale)
+
+
+def _march(system: ThermalSystem, history: _History, plan, scheme: str, rec_steps: set, snap_steps: dict,
+           snaps: list, bounds: StepBounds, method: str, rtol: float) -> tuple[np.ndarray, dict]:
+    """March the theta scheme over the plan ``(dt_used, n_steps, substeps)``, recording as asked: the final
+    rise and the implicit solver's statistics."""
+    dt_used, n_steps, substeps = plan
+    T0 = history.T0
+    stepper = Stepper(system, T0, dt_used / substeps, SCHEMES[scheme], method, rtol)
+    D, boundary = np.zeros(system.n), 0.0
+    for k in range(n_steps + 1):
+        if k > 0:
+            for _ in range(substeps):
+                D, db = stepper.step(D)
+                boundary += db
+            if not np.all(np.isfinite(D)):
+                raise StabilityError(f"temperature became non-finite at step {k} "
+                                     f"(t = {k * dt_used:.4g} s, dt = {dt_used:.4g} s, "
+                                     f"dt_eigen = {bounds.dt_eigen_s:.4g} s)")
+        if k in rec_steps:
+            history.record(D, boundary, k * dt_used)
+        for j, ks in snap_steps.items():
+            if ks == k:
+                snaps[j] = (k * dt_used, T0 + D)
+    info = {}
+    if stepper.solver is not None:
+        info = {"method": method, "rtol": rtol, "setup_s": stepper.setup_s,
+                "iterations": stepper.iterations, "max_residual": stepper.max_residual}
+    return D, info
+
+
+def integrate(system: ThermalSystem, *, t_end_s: float, dt_s: float | None = None, scheme: str = DEFAULT_SCHEME,
+              T0_K=ROOM_TEMPERATURE_K, record_every: int = 1, probes=None, snapshot_times_s=(),
+              bounds: StepBounds | None = None, substep: bool = False, guard: bool = True,
+              method: str = "direct", rtol: float = 1e-12) -> ThermalResult:
+    """March ``C dT/dt = -G T + q`` from ``T0_K`` to ``t_end_s``; see :func:`simulate` for the parameters."""
+    wall0 = time.perf_counter()
+    _check_time(t_end_s, dt_s, record_every)
+    t_end = t_end_s
+    substep, guard = flag(substep, "substep"), flag(guard, "guard")
+    scheme_theta(scheme)
+    T0 = initial_temperature(system, T0_K)
+    probes = _check_probes(probes, system.n)
+    snapshot_times = np.asarray(snapshot_times_s, dtype=float).reshape(-1)
+    if snapshot_times.size and (not np.all(np.isfinite(snapshot_times)) or snapshot_times.min() < 0
+                                or snapshot_times.max() > t_end):
+        raise ValueError(f"snapshot_times_s must lie in [0, t_end_s = {t_end}] s")
+    bounds = bounds or step_bounds(system)
+    plan = _step_plan(system, t_end, dt_s, scheme, bounds, substep, guard)
+    dt_used, n_steps, substeps = plan
 
     rec_steps = set(range(0, n_steps + 1, record_every)) | {n_steps}
     # snapshots: at the step nearest each requested time (exact times without conduction)
     snap_steps = {j: min(n_steps, math.floor(t / dt_used + 0.5)) if dt_used > 0 else 0
                   for j, t in enumerate(snapshot_times)}
-    out = {k: [] for k in ("t", "mean", "wmean", "min", "max", "probe", "joule", "stored", "boundary")}
     snaps = [None] * len(snapshot_times)
-    sumq, sumq_fixed = float(system.q.sum()), float(system.q[system.fixed].sum())
-
-    def record(D, boundary, t):
-        T = T0 + D
-        out["t"].append(t)
-        out["mean"].append(float(T.mean()))
-        out["wmean"].append(float(system.C @ T) / C_sum)
-        out["min"].append(float(T.min()))
-        out["max"].append(float(T.max()))
-        out["probe"].append(T[probes])
-        out["joule"].append(sumq * t)
-        out["stored"].append(float(system.C[fi] @ D[fi]))
-        out["boundary"].append(boundary)
-
+    history = _History(system, T0, probes)
     info = {}
     if not system.conduction:  # dT/dt = q / C on free elements: exact at any time
+        fi = history.fi
+        sumq_fixed = float(system.q[system.fixed].sum())
         rate = np.zeros(system.n)
         rate[fi] = system.q[fi] / system.C[fi]
         for k in sorted(rec_steps):
-            record(rate * (k * dt_used), sumq_fixed * k * dt_used, k * dt_used)
+            history.record(rate * (k * dt_used), sumq_fixed * k * dt_used, k * dt_used)
         snaps = [(float(t), T0 + rate * t) for t in snapshot_times]
         D = rate * t_end
     else:
-        stepper = Stepper(system, T0, dt_used / substeps, SCHEMES[scheme], method, rtol)
-        D, boundary = np.zeros(system.n), 0.0
-        for k in range(n_steps + 1):
-            if k > 0:
-                for _ in range(substeps):
-                    D, db = stepper.step(D)
-                    boundary += db
-                if not np.all(np.isfinite(D)):
-                    raise StabilityError(f"temperature became non-finite at step {k} "
-                                         f"(t = {k * dt_used:.4g} s, dt = {dt_used:.4g} s, "
-                                         f"dt_eigen = {bounds.dt_eigen_s:.4g} s)")
-            if k in rec_steps:
-                record(D, boundary, k * dt_used)
-            for j, ks in snap_steps.items():
-                if ks == k:
-                    snaps[j] = (k * dt_used, T0 + D)
-        if stepper.solver is not None:
-            info = {"method": method, "rtol": rtol, "setup_s": stepper.setup_s,
-                    "iterations": stepper.iterations, "max_residual": stepper.max_residual}
-    a = {key: np.array(v) for key, v in out.items()}
-    err = np.abs(a["joule"] - a["stored"] - a["boundary"])
-    scale = max(float(np.max(np.abs(a["joule"]))), float(np.max(np.abs(a["stored"]))), 1e-300)
+        D, info = _march(system, history, plan, scheme, rec_steps, snap_steps, snaps, bounds, method, rtol)
+    a, energy_error = history.arrays()
     return ThermalResult(
         times_s=a["t"], mean_K=a["mean"], mean_weighted_K=a["wmean"], min_K=a["min"], max_K=a["max"],
         probes=probes, probe_K=a["probe"].reshape(len(a["t"]), probes.size),
         snapshot_times_s=np.array([t for t, _ in snaps]),
         snapshots_K=np.array([T for _, T in snaps]).reshape(len(snaps), system.n),
         temperature_K=T0 + D, T0_K=T0, joule_J=a["joule"], stored_J=a["stored"], boundary_J=a["boundary"],
-        energy_error=float(err.max() / scale), scheme=scheme if system.conduction else "exact",
+        energy_error=energy_error, scheme=scheme if system.conduction else "exact",
         conduction=system.conduction, dt_s=float(dt_used), n_steps=int(n_steps), substeps=int(substeps),
         bounds=bounds, solver=info, wall_s=time.perf_counter() - wall0)
 
@@ -305,9 +337,9 @@ def heat_sources(graph, source, eta: float, lam=None) -> np.ndarray:
 
 
 def simulate(graph, source, material: Material, *, t_end_s: float, dt_s: float | None = None,
-             scheme: str = "explicit", eta: float = 1.0, conduction: bool = True, fixed=None, convection=None,
-             T0_K=293.15, record_every: int = 1, probes=None, snapshot_times_s=(), l_min: float | None = None,
-             substep: bool = False, guard: bool = True, method: str = "direct",
+             scheme: str = DEFAULT_SCHEME, eta: float = 1.0, conduction: bool = True, fixed=None, convection=None,
+             T0_K=ROOM_TEMPERATURE_K, record_every: int = 1, probes=None, snapshot_times_s=(),
+             l_min: float | None = None, substep: bool = False, guard: bool = True, method: str = "direct",
              rtol: float = 1e-12) -> ThermalResult:
     """Joule heating (and conduction) of ``graph`` from ``T0_K`` over ``[0, t_end_s]``.
 
@@ -321,7 +353,8 @@ def simulate(graph, source, material: Material, *, t_end_s: float, dt_s: float |
     t_end_s : end time [s], >= 0.  dt_s : requested step [s], > 0; the step used is
         ``t_end_s / ceil(t_end_s / dt_s)``.  ``None``: explicit takes ``dt_monotone``; without conduction a
         single exact step.
-    scheme : ``"explicit"`` (forward Euler, eq. 16), ``"backward-euler"`` or ``"crank-nicolson"``.
+    scheme : ``"explicit"`` (forward Euler, eq. 16), ``"backward-euler"`` or ``"crank-nicolson"`` (the
+        default, :data:`common.thermal.DEFAULT_SCHEME`; it needs ``dt_s`` with conduction).
     eta : share of electrical power released as heat, in [0, 1] (eq. 11).
     conduction : ``False`` integrates ``dT/dt = q / C`` exactly (no conduction, no step bound).
     fixed : ``{name: (indices, boolean mask or FaceElectrode, temperature [K])}`` held elements or held faces.
@@ -333,13 +366,13 @@ def simulate(graph, source, material: Material, *, t_end_s: float, dt_s: float |
     l_min : shortest centre distance [m], for the paper's bound (eq. 14) in ``bounds``.
     substep : split an explicit step above ``dt_eigen`` into substeps <= ``dt_monotone`` (with a warning)
         instead of refusing it.  guard : ``False`` lets an unstable explicit step run (studies only); a
-        non-finite temperature still raises :class:`StabilityError`.
+        non-finite temperature still raises :class:`common.thermal.StabilityError`.
     method, rtol : linear solver of the implicit schemes (:mod:`solvers`), set up once, reused each step.
 
     Raises
     ------
-    ValueError on bad input (naming the parameter and its valid range); :class:`StabilityError` for an
-    explicit step above the bound or a temperature that became non-finite.
+    ValueError on bad input (naming the parameter and its valid range); :class:`common.thermal.StabilityError`
+    for an explicit step above the bound or a temperature that became non-finite.
     """
     material = as_material(material, "simulate")
     eta = efficiency(eta)

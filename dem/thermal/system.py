@@ -93,7 +93,7 @@ def conductance_matrix(graph, lam) -> sp.csr_matrix:
 
 def _conductivity(lam, n: int) -> np.ndarray:
     if np.ndim(lam) == 0:
-        return np.asarray(positive("lam (thermal conductivity)", lam, "W/(m K)"))
+        return np.asarray(positive(lam, "lam (thermal conductivity)", "W/(m K)"))
     lam = np.asarray(lam, dtype=float)
     if lam.shape != (n,) or not np.all(np.isfinite(lam)) or np.any(lam <= 0):
         raise ValueError(f"lam (thermal conductivity) must be finite and > 0 [W/(m K)], a number or shape ({n},)")

@@ -34,13 +34,16 @@ import numpy as np
 
 import dem
 from common.files import atomic_path
+from common.thermal import ROOM_TEMPERATURE_K, Boundary, Coupling, Drive, Stepping, ThermalRunaway
 from dem import thermal as th
 from dem.io import save_arrays
 from materials import Bodies
 
-from . import cad, pipeline, quantities
-from .case import row
-from .fields import binned, point_value
+from .. import pipeline, quantities
+from ..case import row
+from ..fields import binned, point_value
+from ..kinds import fem_order
+from ..surface_error import geometry_rows
 
 FIT_RADIUS = 2.5  # rbar: the elements of a point value
 BAND = 2.0  # rbar: the default half-width of a line's band
@@ -63,7 +66,9 @@ def fem_meshes(scene) -> dict:
     return {o: tuple(float(f"{h:.4g}") for h in hs) for o in plan.orders}
 
 
-def _inspect(scene) -> dict:
+def inspection(scene) -> dict:
+    """What the CAD kernel tells of the scene's solid (``geometry.Solid.inspect``: its surfaces, the faces that
+    select none, the faces that touch, the re-entrant edges), once per process."""
     if "inspect" not in scene._cache:
         scene._cache["inspect"] = scene.solid_object().inspect()
     return scene._cache["inspect"]
@@ -71,13 +76,13 @@ def _inspect(scene) -> dict:
 
 def half_thickness(scene) -> float:
     """``V / A`` [m]: half the thickness of a plate, half the radius of a rod (the coarsest FEM mesh size)."""
-    area = sum(s["area_m2"] for s in _inspect(scene)["surfaces"])
+    area = sum(s["area_m2"] for s in inspection(scene)["surfaces"])
     return float(scene.solid_object().volume / area)
 
 
 def reentrant(scene) -> list:
     """The solid's re-entrant edges found by the CAD kernel (``geometry.Solid.inspect``)."""
-    return _inspect(scene)["reentrant"]
+    return inspection(scene)["reentrant"]
 
 
 # -- DEM ------------------------------------------------------------------------------------------------------
@@ -145,7 +150,7 @@ def solve_dem(scene, model: str, n: int, seed: int) -> DemPoint:
 
 def _T0(scene) -> float:
     """The initial temperature [K] (293.15 K without Joule heating)."""
-    return scene.joule.T0_K if scene.joule is not None else 293.15
+    return scene.joule.T0_K if scene.joule is not None else ROOM_TEMPERATURE_K
 
 
 def rho_start(scene) -> float:
@@ -163,12 +168,12 @@ def point_material(scene, p):
 
 def _on_cells(graph, face: str) -> bool:
     """Whether the model knows its cells' areas on ``face`` (``dem-laguerre``)."""
-    return bool(getattr(graph, "faces", None)) and face in graph.faces
+    return bool(graph.faces) and face in graph.faces
 
 
 def face_area(scene, face: str) -> float:
     """The area of a named face of the scene's solid [m^2] (the CAD kernel's)."""
-    return float(sum(s["area_m2"] for s in _inspect(scene)["surfaces"] if s["name"] == face))
+    return float(sum(s["area_m2"] for s in inspection(scene)["surfaces"] if s["name"] == face))
 
 
 def _coupled(scene, p, fixed, convection) -> th.ThermalResult:
@@ -181,14 +186,15 @@ def _coupled(scene, p, fixed, convection) -> th.ThermalResult:
     pot = dem.electrodes(graph, domain, p.container, spec) if spec else {}
     drv = dem.electrodes(graph, domain, p.container, cur) if cur else None
     if j.steady:
-        kw = {"t_end_s": None}
+        stepping, recording = Stepping(t_end_s=None, scheme=j.scheme), None
     else:  # the step as the uncoupled path takes it: dt_monotone for the explicit scheme, t_end / 20 otherwise
         dt = j.dt_s if j.dt_s is not None else (None if j.scheme == "explicit" and j.conduction else j.t_end_s / 20)
-        kw = {"t_end_s": j.t_end_s, "dt_s": dt, "records": RECORDS}
-    res = th.simulate_coupled(graph, point_material(scene, p), pot, currents=drv, eta=j.eta, scheme=j.scheme,
-                              conduction=j.conduction, fixed=fixed, convection=convection, T0_K=j.T0_K,
-                              network_method=scene.solver, coupling_rtol=j.coupling_rtol, max_K=j.max_K,
-                              on_runaway="stop", **kw)
+        stepping, recording = Stepping(t_end_s=j.t_end_s, dt_s=dt, scheme=j.scheme), th.Recording(records=RECORDS)
+    res = th.simulate_coupled(graph, point_material(scene, p), Drive(pot, drv), stepping=stepping,
+                              boundary=Boundary(fixed=fixed, convection=convection),
+                              coupling=Coupling(coupling_rtol=j.coupling_rtol, max_K=j.max_K, on_runaway="stop"),
+                              solvers=th.CoupledSolvers(network_method=scene.solver), eta=j.eta,
+                              conduction=j.conduction, T0_K=j.T0_K, recording=recording)
     p.initial_solution, p.solution = p.solution, res.network
     return res
 
@@ -196,7 +202,7 @@ def _coupled(scene, p, fixed, convection) -> th.ThermalResult:
 def face_weights(point: DemPoint, face: str) -> tuple[np.ndarray, np.ndarray]:
     """The elements of a face mean and their weights: cell areas on the face, or volumes."""
     graph, domain = point.p.graph, point.p.domain
-    faces = getattr(graph, "faces", None)
+    faces = graph.faces
     if faces and face in faces and len(faces[face][0]):
         idx, area, _ = faces[face]
         return np.asarray(idx), np.asarray(area, float)
@@ -265,7 +271,7 @@ def dem_rows(scene, point: DemPoint) -> list[dict]:
         rows += _coupling_rows(res)
     rows += _contact_rows(scene, point)
     rows += [row("floating_elements", sol.n_floating), row("kcl_residual", sol.kcl_residual), row("rbar_m", rbar),
-             *cad.geometry_rows(p.container), *p.stage_rows()]
+             *geometry_rows(p.container), *p.stage_rows()]
     return rows
 
 
@@ -387,12 +393,14 @@ def solve_fem(scene, order: int, h: float) -> FemPoint:
         convection = {k: (k, c.h_W_m2K, c.T_inf_K) for k, c in j.convection.items()} or None
         t_end, dt = (None, None) if j.steady else (j.t_end_s, j.t_end_s / j.fem_steps)
         if scene.material.temperature_dependent:
-            from fem_reference import ThermalRunaway, solve_coupled
+            from fem_reference import solve_coupled
 
             try:
-                heat = solve_coupled(mesh, scene.material, pot, currents=cur or None, order=order, t_end_s=t_end,
-                                     dt_s=dt, scheme=j.fem_scheme, eta=j.eta, T0_K=j.T0_K, fixed=fixed,
-                                     convection=convection, max_K=j.max_K, on_runaway="stop")
+                heat = solve_coupled(mesh, scene.material, Drive(pot, cur or None),
+                                     stepping=Stepping(t_end_s=t_end, dt_s=dt, scheme=j.fem_scheme),
+                                     boundary=Boundary(fixed=fixed, convection=convection),
+                                     coupling=Coupling(max_K=j.max_K, on_runaway="stop"), order=order, eta=j.eta,
+                                     T0_K=j.T0_K)
                 cond = heat.cond
             except ThermalRunaway as exc:  # a steady state that does not exist: reported, as the DEM reports it
                 return FemPoint(cond, None, time.perf_counter() - t0, Path(path),
@@ -493,9 +501,10 @@ def fem_stem(scene, model: str, h: float) -> str:
 def fem_point(scene, model: str, h: float, artifacts=None) -> list[dict]:
     """``run_reference`` of a scene: rows, and, for the field reference and the mesh before it, the field
     (``<stem>.msh`` and ``<stem>_fem.npz``: degrees of freedom; ``<stem>.vtu`` for ParaView)."""
-    if not (model.startswith("fem-p") and model[5:] in ("1", "2")):
-        raise ValueError(f"scene {scene.name!r}: unknown reference model {model!r} (fem-p1, fem-p2)")
-    order = int(model[-1])
+    try:
+        order = fem_order(model)
+    except ValueError:
+        raise ValueError(f"scene {scene.name!r}: unknown reference model {model!r} (fem-p1, fem-p2)") from None
     fp = solve_fem(scene, order, h)
     ref = field_reference(scene)
     rows = scene.fem_diagnostics(fp, model, h, fem_rows(scene, fp, profiles=ref is not None and (model, h) == ref))

@@ -1,7 +1,7 @@
 """The whole field, DEM against FEM: what a scene adds to ``results.csv`` once every point is done.
 
 For each DEM point, the element values (potential, temperature rise) are compared with the FEM's field
-reference (the finest mesh of the highest order, ``workbench.scene_points.field_reference``) evaluated at the
+reference (the finest mesh of the highest order, ``workbench.scene.points.field_reference``) evaluated at the
 element centres, or with the exact field where a scene knows it (``Scene.exact_fields``: the built-in rods):
 
 - ``<field>@field_L2``: ``sqrt(sum_i w_i e_i^2 / sum_i w_i) / scale``, ``w_i`` the element volumes of the model
@@ -30,9 +30,10 @@ import pandas as pd
 from common.files import atomic_write_text
 from dem.io import load_arrays, write_vtp
 
-from . import quantities
-from .case import COLUMNS
-from .scene_points import dem_stem, fem_stem, field_reference
+from .. import quantities
+from ..case import COLUMNS
+from ..kinds import dem_rows
+from .points import dem_stem, fem_stem, field_reference
 
 NORMS = ("field_L2", "field_max")
 
@@ -110,7 +111,7 @@ def assemble(scene, df: pd.DataFrame, out) -> pd.DataFrame:
     evaluate, check, scale, ref_mtime = source
     fields = [f for f in scene.fields if scale.get(f, 0) > 0]
     rows, estimate = [], {}
-    points = df[df.model.astype(str).str.startswith("dem")][["model", "n_target", "seed", "n_elements"]] \
+    points = df[dem_rows(df)][["model", "n_target", "seed", "n_elements"]] \
         .drop_duplicates(["model", "n_target", "seed"])
     for p in points.itertuples():
         stem = dem_stem(scene, p.model, p.n_target, p.seed)
@@ -180,7 +181,7 @@ def _series_references(scene, df: pd.DataFrame) -> pd.DataFrame:
             f = fem[fem.quantity == q].dropna(subset=[coord, "value"]).sort_values(coord)
             if len(f) < 2:
                 continue
-            sel = fam & (df.quantity == q) & df.model.astype(str).str.startswith("dem") & df.reference.isna()
+            sel = fam & (df.quantity == q) & dem_rows(df) & df.reference.isna()
             r = np.interp(df.loc[sel, coord].to_numpy(float), f[coord].to_numpy(float), f.value.to_numpy(float),
                           left=np.nan, right=np.nan)
             df.loc[sel, "reference"] = r

@@ -79,7 +79,8 @@ from pathlib import Path
 
 from common.files import atomic_write_text
 
-from .scene import Scene, SceneError
+from .scene import Scene
+from .values import SceneError
 
 
 class SceneFileError(SceneError):
@@ -139,6 +140,52 @@ def _parts(key: str) -> tuple:
     return tuple(out)
 
 
+def _skip_string(source: str, i: int, line: int) -> tuple[int, int]:
+    """The index after the TOML string that starts at ``source[i]`` (basic or literal, single or triple
+    quoted) and the line number there."""
+    n = len(source)
+    q = source[i]
+    triple = source.startswith(q * 3, i)
+    end = q * 3 if triple else q
+    j = i + len(end)
+    while j < n:
+        if source[j] == "\\" and q == '"':
+            j += 2
+            continue
+        if source[j] == "\n":
+            line += 1
+        if source.startswith(end, j):
+            return j + len(end), line
+        j += 1
+    return j, line
+
+
+def _read_key(source: str, i: int) -> tuple[tuple, int]:
+    """The dotted key that starts at ``source[i]`` (bare or quoted parts) and the index after it."""
+    n = len(source)
+    parts = []
+    while i < n:
+        if source[i] in "\"'":
+            j, _ = _skip_string(source, i, 0)
+            parts.append(source[i + 1:j - 1])
+            i = j
+        else:
+            j = i
+            while j < n and (source[j].isalnum() or source[j] in "_-"):
+                j += 1
+            parts.append(source[i:j])
+            i = j
+        while i < n and source[i] in " \t":
+            i += 1
+        if i < n and source[i] == ".":
+            i += 1
+            while i < n and source[i] in " \t":
+                i += 1
+            continue
+        return tuple(parts), i
+    return tuple(parts), i
+
+
 def key_lines(source: str) -> dict:
     """Every key path of a TOML text -> the line (1-based) where it is written: table headers, keys, the keys
     of inline tables and the items of arrays, across lines."""
@@ -148,45 +195,6 @@ def key_lines(source: str) -> dict:
     counts: dict = {}
     stack: list = []  # frames inside a value: ["table", path] or ["array", path, index]
     expect_value = None  # the path whose value starts next
-
-    def skip_string(i, line):
-        q = source[i]
-        triple = source.startswith(q * 3, i)
-        end = q * 3 if triple else q
-        j = i + len(end)
-        while j < n:
-            if source[j] == "\\" and q == '"':
-                j += 2
-                continue
-            if source[j] == "\n":
-                line += 1
-            if source.startswith(end, j):
-                return j + len(end), line
-            j += 1
-        return j, line
-
-    def read_key(i):
-        parts = []
-        while i < n:
-            if source[i] in "\"'":
-                j, _ = skip_string(i, 0)
-                parts.append(source[i + 1:j - 1])
-                i = j
-            else:
-                j = i
-                while j < n and (source[j].isalnum() or source[j] in "_-"):
-                    j += 1
-                parts.append(source[i:j])
-                i = j
-            while i < n and source[i] in " \t":
-                i += 1
-            if i < n and source[i] == ".":
-                i += 1
-                while i < n and source[i] in " \t":
-                    i += 1
-                continue
-            return tuple(parts), i
-        return tuple(parts), i
 
     while i < n:
         ch = source[i]
@@ -212,7 +220,7 @@ def key_lines(source: str) -> dict:
                 stack.append(["array", path, 0])
                 i += 1
             elif ch in "\"'":
-                i, line = skip_string(i, line)
+                i, line = _skip_string(source, i, line)
             else:
                 while i < n and source[i] not in ",}]\n#":
                     i += 1
@@ -227,7 +235,7 @@ def key_lines(source: str) -> dict:
                 lines.setdefault(top[1] + (top[2],), line)
                 expect_value = top[1] + (top[2],)
                 continue
-            key, i = read_key(i)
+            key, i = _read_key(source, i)
             path = top[1] + key
             lines.setdefault(path, line)
             while i < n and source[i] in " \t=":
@@ -248,7 +256,7 @@ def key_lines(source: str) -> dict:
             while i < n and source[i] != "\n":
                 i += 1
             continue
-        key, i = read_key(i)
+        key, i = _read_key(source, i)
         path = header + key
         lines.setdefault(path, line)
         while i < n and source[i] in " \t=":

@@ -9,8 +9,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import cad, quantities
-from .scene_points import dem_stem, field_reference
+from .. import quantities
+from ..kinds import dem_rows, fem_order, fem_rows
+from ..surface_error import geometry_section
+from .points import dem_stem, field_reference
 
 
 def _at(df, h: float):
@@ -20,6 +22,19 @@ def _at(df, h: float):
 
 def _fmt(v: float) -> str:
     return "" if not np.isfinite(v) else f"{v:.6g}"
+
+
+def error_by_size(df, quantity: str) -> list[str]:
+    """Seed means of the signed error of ``quantity`` per model and size (%), a Markdown table."""
+    d = df[(df.quantity == quantity) & dem_rows(df)]
+    if d.empty:
+        return []
+    t = d.groupby(["n_target", "model"]).rel_error.mean().unstack()
+    out = [f"Signed error of `{quantity}`, mean over seeds (%):", "",
+           "| N | " + " | ".join(t.columns) + " |", "|---" * (len(t.columns) + 1) + "|"]
+    for n, r in t.iterrows():
+        out.append(f"| {n} | " + " | ".join(f"{100 * v:+.3f}" if np.isfinite(v) else "" for v in r) + " |")
+    return out + [""]
 
 
 #: the sections, in order
@@ -32,7 +47,7 @@ def sections(scene, df: pd.DataFrame, outdir, parts=PARTS) -> str:
     make = {"declaration": lambda: [_declaration(scene)], "runaway": lambda: _runaway(df),
             "fem": lambda: _fem(scene, df),
             "errors": lambda: _errors(scene, df), "field": lambda: _field(scene, df),
-            "geometry": lambda: cad.geometry_section(df),
+            "geometry": lambda: geometry_section(df),
             "lines": lambda: _lines(scene, df, outdir), "history": lambda: _history(scene, df, outdir),
             "files": lambda: _files(scene, outdir)}
     out = [line for part in parts for line in make[part]()]
@@ -97,7 +112,7 @@ def _runaway(df) -> list[str]:
 
 
 def _fem(scene, df) -> list[str]:
-    fem = quantities.scalar(df[df.model.astype(str).str.startswith("fem")])
+    fem = quantities.scalar(df[fem_rows(df)])
     if fem.empty:
         return []
     qs = [q for q in scene.headline if "@field_" not in q and q in set(fem.quantity)]
@@ -118,7 +133,7 @@ def _fem(scene, df) -> list[str]:
 
 
 def _errors(scene, df) -> list[str]:
-    d = df[df.model.astype(str).str.startswith("dem") & df.quantity.isin(scene.headline)]
+    d = df[dem_rows(df) & df.quantity.isin(scene.headline)]
     d = d[~d.quantity.str.contains("@field_")]
     if d.empty:
         return []
@@ -133,7 +148,7 @@ def _errors(scene, df) -> list[str]:
 
 
 def _field(scene, df) -> list[str]:
-    d = df[df.quantity.str.contains("@field_", regex=False) & df.model.astype(str).str.startswith("dem")]
+    d = df[df.quantity.str.contains("@field_", regex=False) & dem_rows(df)]
     if d.empty:
         return []
     ref = None if scene.knows_exact_field else field_reference(scene)
@@ -159,14 +174,14 @@ def _field(scene, df) -> list[str]:
 
 
 def _lines(scene, df, outdir) -> list[str]:
-    from .plots import profile_plot
+    from ..plots import profile_plot
 
     out = []
     ref = field_reference(scene)
     for name in scene.measure.lines:
         for f in scene.fields:
             q = quantities.name(f, at=name, family="profile")
-            d = df[(df.quantity == q) & df.model.astype(str).str.startswith("dem")]
+            d = df[(df.quantity == q) & dem_rows(df)]
             if d.empty:
                 continue
             n = d.n_target.max()
@@ -186,14 +201,14 @@ def _lines(scene, df, outdir) -> list[str]:
 
 
 def _history(scene, df, outdir) -> list[str]:
-    from .plots import history_plot
+    from ..plots import history_plot
 
     q = quantities.history("temperature_rise_K", at="mean_weighted")
     d = df[df.quantity == q]
     if d.empty:
         return []
     curves = []
-    dem = d[d.model.astype(str).str.startswith("dem")]
+    dem = d[dem_rows(d)]
     n = dem.n_target.max() if len(dem) else 0
     for k, (m, g) in enumerate(dem[dem.n_target == n].groupby("model")):
         mean = g.groupby("t_s").value.mean()
@@ -220,11 +235,11 @@ def _reference_dataset(scene, folder: Path):
 
     ref = field_reference(scene)
     if ref is not None:
-        from .scene_points import fem_stem
+        from .points import fem_stem
 
         path = folder / f"{fem_stem(scene, *ref)}.vtu"
         if path.is_file():
-            return pv.read(path), f"FEM {ref[0][4:].upper()}, h = {1e3 * ref[1]:.3g} mm"
+            return pv.read(path), f"FEM P{fem_order(ref[0])}, h = {1e3 * ref[1]:.3g} mm"
     if scene.knows_exact_field:
         lo, hi = (np.asarray(v, float) for v in scene.container().bounds)
         h = float(np.max(hi - lo)) / 30.0
@@ -242,7 +257,7 @@ def _pictures(scene, outdir) -> list[str]:
 
     from dem.io import load_arrays
 
-    from . import render
+    from .. import render
 
     folder = outdir / "fields"
     points = [p for p in sorted(scene.field_points()) if (folder / f"{dem_stem(scene, *p)}.npz").is_file()]
@@ -296,7 +311,7 @@ def _files(scene, outdir) -> list[str]:
     folder = outdir / "fields"
     if not folder.is_dir():
         return out
-    from .scene_points import fem_stem
+    from .points import fem_stem
 
     ref = field_reference(scene)
     fem = f"{fem_stem(scene, *ref)}.vtu" if ref is not None else None

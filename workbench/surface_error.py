@@ -1,8 +1,7 @@
-"""What the CAD cases share: a solid's triangulated surface against the CAD, as rows and as a report table."""
+"""A solid's triangulated surface (what the DEM packs against) against the CAD solid it approximates: the
+relative errors of its volume and face areas as rows, and as a report table."""
 
 from __future__ import annotations
-
-import numpy as np
 
 from . import quantities
 from .case import row
@@ -30,17 +29,4 @@ def geometry_section(df) -> list[str]:
            "CAD solid is the triangulation's own error:", "", "| | relative error |", "|---|---|"]
     for what, v in g.groupby("what").value.mean().items():
         out.append(f"| {what.replace('area@', 'area of face ')} | {v:+.2e} |")
-    return out + [""]
-
-
-def error_by_size(df, quantity: str) -> list[str]:
-    """Seed means of the signed error of ``quantity`` per model and size (%), a Markdown table."""
-    d = df[(df.quantity == quantity) & df.model.str.startswith("dem")]
-    if d.empty:
-        return []
-    t = d.groupby(["n_target", "model"]).rel_error.mean().unstack()
-    out = [f"Signed error of `{quantity}`, mean over seeds (%):", "",
-           "| N | " + " | ".join(t.columns) + " |", "|---" * (len(t.columns) + 1) + "|"]
-    for n, r in t.iterrows():
-        out.append(f"| {n} | " + " | ".join(f"{100 * v:+.3f}" if np.isfinite(v) else "" for v in r) + " |")
     return out + [""]
