@@ -35,7 +35,7 @@ test: $(STAMP)
 	$(PY) -m pytest -n $(JOBS) -q
 
 lint: $(STAMP)
-	$(PY) -m ruff check solvers materials geometry dem fem_reference workbench cases tests benchmarks examples
+	$(PY) -m ruff check common solvers materials geometry dem fem_reference workbench cases tests benchmarks examples
 
 $(CASES): $(STAMP)
 	$(PY) -m cases run $@ --jobs $(JOBS)

@@ -247,3 +247,17 @@ def test_the_cycle_checker_passes_a_package_that_re_exports_its_modules(tmp_path
     assert import_cycles(import_graph(tmp_path, ["pkg"])) == []
     _fake_package(tmp_path, {"pkg/c.py": "from pkg import f\n"})  # back into the package: a real cycle
     assert import_cycles(import_graph(tmp_path, ["pkg"])) == [["pkg", "pkg.a", "pkg.c"]]
+
+
+def test_every_folder_of_modules_is_a_package_the_install_ships():
+    """A folder of modules without ``__init__.py`` imports in a checkout (a namespace package) but is left out of
+    a wheel by setuptools' package search: every folder of each layer must be a package it finds."""
+    import tomllib
+
+    from setuptools import find_packages
+
+    include = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]["find"]
+    found = set(find_packages(str(ROOT), include=include["include"]))
+    folders = {".".join(p.parent.relative_to(ROOT).parts) for pkg in PROJECT for p in (ROOT / pkg).rglob("*.py")}
+    assert set(PROJECT) <= found
+    assert folders <= found, f"folders of modules the install leaves out: {sorted(folders - found)}"

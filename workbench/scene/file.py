@@ -66,8 +66,12 @@ A scene file, every key in SI units (the unit in the key's name), defaults in br
 
     [fem]
     orders = [1, 2]                        # [1, 2]
-    h_m = [4e-4, 2.8e-4, 2e-4]             # [levels = 4 sizes from V / A down by sqrt 2, the finest P2 under
-                                           #  max_dofs = 150000]; or {p1 = [...], p2 = [...]}
+    h_m = [4e-4, 2.8e-4, 2e-4]             # [levels sizes from V / A down by sqrt 2, the finest P2 under
+                                           #  max_dofs]; or {p1 = [...], p2 = [...]}
+    levels = 4                             # [4] mesh sizes when h_m is not given (>= 1)
+    max_dofs = 150000                      # [150000] the finest P2 mesh's degrees of freedom at most (>= 1000)
+    grading = true                         # [true] refine towards re-entrant edges, to h / 4 there
+    grading_m = 1e-3                       # [2 V / A] the distance [m] over which the grading grows back to h
 
 An error names the file, the line and the key, says what is valid there, and stops before any work.
 """
