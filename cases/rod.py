@@ -58,7 +58,7 @@ class RodCase(Scene):
         ends = {"top": ("top", self.voltage_V), "bottom": ("bottom", 0.0)}
         p = point.p
         container, domain, graph, sol = p.container, p.domain, p.graph, p.solution
-        model = graph.model
+        model = p.model
         rbar = domain.rbar
         r_th = rho * (self.length_m - 2 * rbar) / area
         # the model's own electrodes: the end faces themselves where it knows their areas (reference: the

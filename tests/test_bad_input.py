@@ -174,7 +174,8 @@ API = [
      r"rho_e must be a finite positive resistivity in ohm m"),
     ("resistivity-text", lambda s: dem.solve_network(chain(), "1e-6", {"a": ([0], 1.0), "b": ([3], 0.0)}),
      r"rho_e must be a finite positive resistivity"),
-    ("model-unknown", lambda s: dem.build(s["d"], "dem-magic"), r"unknown model 'dem-magic'; valid: dem-paper"),
+    ("model-unknown", lambda s: dem.build(s["d"], "dem-magic"),
+     r"unknown model 'dem-magic'; valid: a built-in name \(dem-paper, dem-laguerre\)"),
     ("face-electrode-twice", lambda s: dem.solve_network(
         s["gl"], 1e-6, {"a": (dem.face_electrode(s["gl"], "zmax"), 1.0),
                         "b": (dem.face_electrode(s["gl"], "zmax"), 0.0)}),
@@ -340,7 +341,8 @@ RUNS = [
     ("sweep-size-cannot-fit", {"sizes": [1]}, r"elements are larger than the container.*do not fit"),
     ("sweep-seed-float", {"seeds": [1.5]}, r"seeds must be non-negative integers, got 1.5"),
     ("sweep-seed-negative", {"seeds": [-3]}, r"seeds must be non-negative integers, got -3"),
-    ("sweep-model-unknown", {"models": ["dem-magic"]}, r"unknown model 'dem-magic'; valid: dem-paper"),
+    ("sweep-model-unknown", {"models": ["dem-magic"]},
+     r"unknown model 'dem-magic'; valid: a built-in name \(dem-paper, dem-laguerre\)"),
     ("sweep-jobs-zero", {"jobs": 0}, r"jobs must be a positive integer, got 0"),
 ]
 

@@ -4,6 +4,7 @@ fields and results, resumes, runs each task single-threaded, ships a user's case
 not there is a clear error."""
 
 import logging
+import sys
 import time
 from pathlib import Path
 
@@ -80,11 +81,20 @@ def values(df):
     return df.drop(columns=["wall_s"]).sort_values(key).reset_index(drop=True)
 
 
+#: a model package of one's own (examples/mymodels), importable on the workers as a user's package would be
+MYMODELS = Path(__file__).resolve().parent.parent / "examples" / "mymodels"
+
+
 @pytest.fixture(scope="module")
 def cluster():
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                                  scheduler_port=0, silence_logs=logging.ERROR) as c:
-        yield c
+    # the workers are spawned processes, which take this process's sys.path: there they find the package
+    sys.path.insert(0, str(MYMODELS))
+    try:
+        with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                      scheduler_port=0, silence_logs=logging.ERROR) as c:
+            yield c
+    finally:
+        sys.path.remove(str(MYMODELS))
 
 
 @pytest.fixture
@@ -129,6 +139,18 @@ def test_builtin_case_through_cli_on_cluster(cluster, tmp_path):
     local, remote = (pd.read_csv(tmp_path / d / "results.csv") for d in ("local", "dask"))
     pd.testing.assert_frame_equal(values(local), values(remote), check_exact=True)
     assert (tmp_path / "dask" / "report.md").exists()
+
+
+def test_a_model_by_import_path_on_the_cluster_gives_the_model_it_wraps(cluster, tiny, tmp_path, monkeypatch):
+    """``mymodels.bonds:paper`` (dem-paper through a package of one's own) on two Dask workers: dem-paper's
+    numbers, to the last digit, beside dem-paper itself computed locally."""
+    monkeypatch.syspath_prepend(str(MYMODELS))
+    remote = runner.run_sweep(tiny, models=["mymodels.bonds:paper"], out=tmp_path / "dask", progress=False,
+                              scheduler=cluster.scheduler_address)
+    local = runner.run_sweep(tiny, models=["dem-paper"], out=tmp_path / "local", jobs=1, progress=False)
+    assert set(remote.model) == {"mymodels.bonds:paper"}
+    pd.testing.assert_frame_equal(values(local).drop(columns=["model"]), values(remote).drop(columns=["model"]),
+                                  check_exact=True)
 
 
 def test_task_is_single_threaded_and_needs_no_case_file(cluster):

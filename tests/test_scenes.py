@@ -186,7 +186,8 @@ BAD = [
     ("a field the physics cannot give", "[sweep]", "[measure]\nfields = [\"temperature_rise_K\"]\n[sweep]",
      r"measure.fields: temperature_rise_K needs Joule heating: add a \[joule\] table"),
     ("an unknown model", "models = [\"dem-laguerre\"]", "models = [\"dem-magic\"]",
-     r"sweep.models\[0\]: 'dem-magic' is not one of dem-paper, dem-laguerre"),
+     r"sweep.models\[0\]: unknown model 'dem-magic'; valid: a built-in name \(dem-paper, dem-laguerre\), an "
+     r"import path 'package.module:function'"),
     ("held faces without conduction", "t_end_s = 0.01", "t_end_s = 0.01\nconduction = false\nfixed_K = {b = 300.0}",
      r"joule.fixed_K.b: a held or cooled face exchanges heat by conduction"),
     ("a negative film coefficient", "t_end_s = 0.01", "t_end_s = 0.01\nconvection = {a = {h_W_m2K = -5.0}}",

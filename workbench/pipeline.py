@@ -42,6 +42,8 @@ class ElectricalPoint:
     initial_solution: dem.NetworkSolution | None = None
     #: the material of each element (``materials.PerElement``) of a packing of several bodies, else None
     material: object = None
+    #: the conductance model as the sweep names it (a built-in name, an import path, an entry point)
+    model: str = ""
 
     def elapsed_s(self) -> float:
         """Wall time since the point started [s]: everything a user waits for so far."""
@@ -78,7 +80,7 @@ def electrical(solid, model: str, n: int, seed: int, rho_e: float, spec: dict, *
                                  currents=driven, method=method)
     t2 = time.perf_counter()
     return ElectricalPoint(container, domain, graph, solution, spec, {"pack": t1 - t0, "network": t2 - t1}, t0,
-                           material=material)
+                           material=material, model=model)
 
 
 def finish(rows: list[dict], n_elements: int, wall_s: float, headline=()) -> list[dict]:

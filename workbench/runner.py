@@ -170,15 +170,15 @@ def _integers(values, name: str, low: int) -> tuple:
 
 
 def _check_models(models) -> None:
-    """A sweep's models are DEM models of :data:`dem.MODELS`; a clear error for a FEM reference or a typo."""
+    """A sweep's models are DEM models (a built-in name, ``package.module:function`` or an installed entry
+    point: :func:`dem.models.resolve`); a clear error for a FEM reference or a typo, before any work."""
     if not models:
         raise ValueError("models must hold at least one model (leave it out for the case's default sweep)")
-    from dem import MODELS
+    from dem.models import resolve
 
     for m in models:
         if is_fem(m):
-            raise ValueError(f"models: {m!r} is a FEM reference, and a sweep's models are its DEM models "
-                             f"({', '.join(MODELS)}); the FEM references run from the case's own list "
-                             "(its fem section or references), beside every sweep")
-        if m not in MODELS:
-            raise ValueError(f"unknown model {m!r}; valid: {', '.join(MODELS)}")
+            raise ValueError(f"models: {m!r} is a FEM reference, and a sweep's models are its DEM models; the FEM "
+                             "references run from the case's own list (its fem section or references), beside "
+                             "every sweep")
+        resolve(m)

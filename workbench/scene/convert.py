@@ -11,7 +11,7 @@ from .material import bodies_from, bodies_to, material_from, material_to
 from .solids import solid_from_dict, solid_to_dict
 from .spec import FemPlan, Joule, Measure, Sweep
 from .tables import electrode, fem, joule, measure
-from .values import SceneError, integers, name_of, table, text
+from .values import SceneError, integers, model_name, name_of, table, text
 
 
 def scene_to_dict(scene) -> dict:
@@ -95,10 +95,10 @@ def scene_from_dict(cls, d: dict, folder=None):
     el = table(d["electrodes"], "electrodes", tuple(d["electrodes"]) if isinstance(d["electrodes"], dict) else ())
     sweep = table(d.get("sweep", {}), "sweep", ("sizes", "seeds", "models"))
     sw = Sweep(**{k: (integers(v, f"sweep.{k}", 1 if k == "sizes" else 0) if k != "models" else
-                      tuple(text(x, f"sweep.models[{i}]", tuple(dem.MODELS)) for i, x in enumerate(v)))
+                      tuple(model_name(x, f"sweep.models[{i}]") for i, x in enumerate(v)))
                   for k, v in sweep.items()})
     if "models" in sweep and not sw.models:
-        raise SceneError("sweep.models", f"expected at least one of {', '.join(dem.MODELS)}")
+        raise SceneError("sweep.models", f"expected at least one model, e.g. {', '.join(dem.MODELS)}")
     return cls(name=name, solid=solid_from_dict(solid, name), material=material, regions=regions,
                electrodes={name_of(k, f"electrodes.{k}", "electrode"): electrode(v, f"electrodes.{k}")
                            for k, v in el.items()},

@@ -10,7 +10,7 @@ import dem
 
 from .solids import ShapesSolid, StepSolid
 from .spec import FEM_DOFS_FACTOR, FIELDS, Convection, Electrode, Line, Region
-from .values import SceneError, integers, name_of, text, vector
+from .values import SceneError, integers, model_name, name_of, vector
 
 
 def check_bodies(scene) -> None:
@@ -130,9 +130,9 @@ def check_declaration(scene) -> None:
     integers(sw.sizes, "sweep.sizes", 1)
     integers(sw.seeds, "sweep.seeds", 0)
     if not sw.models:
-        raise SceneError("sweep.models", f"expected at least one of {', '.join(dem.MODELS)}")
+        raise SceneError("sweep.models", f"expected at least one model, e.g. {', '.join(dem.MODELS)}")
     for k, mdl in enumerate(sw.models):
-        text(mdl, f"sweep.models[{k}]", tuple(dem.MODELS))
+        model_name(mdl, f"sweep.models[{k}]")
 
 
 def check_cad(scene) -> None:

@@ -13,6 +13,7 @@ import re
 import numpy as np
 
 from common import checks
+from dem.models import resolve
 
 #: measurement names a scene keeps for itself
 RESERVED = {"field_L2", "field_max", "mean_weighted"}
@@ -88,6 +89,17 @@ def text(v, key: str, choices=None) -> str:
         raise SceneError(key, f"expected a non-empty string, got {v!r:.60}")
     if choices is not None and v not in choices:
         raise SceneError(key, f"{v!r} is not one of {', '.join(map(str, choices))}")
+    return v
+
+
+def model_name(v, key: str) -> str:
+    """A conductance model's name (a built-in one, ``package.module:function`` or an installed entry point,
+    :func:`dem.models.resolve`), or a SceneError naming ``key``."""
+    v = text(v, key)
+    try:
+        resolve(v)
+    except ValueError as exc:
+        raise SceneError(key, str(exc)) from None
     return v
 
 
