@@ -48,6 +48,7 @@ from importlib.metadata import entry_points
 
 import numpy as np
 
+from .fit import check_fills
 from .graph import TransportGraph
 from .laguerre import laguerre_model
 from .surfaces import paper_model
@@ -143,5 +144,9 @@ def checked(graph, n: int, model: str) -> TransportGraph:
 def build(domain, model: str = "dem-paper", container=None) -> TransportGraph:
     """The transport graph of ``domain`` under ``model`` (a built-in name, ``package.module:function`` or an
     installed entry point; module docstring), checked against the model contract; ``container`` (the packed
-    solid) for models that clip by the solid's surface."""
-    return checked(resolve(model)(domain, container), domain.n, model)
+    solid) for models that clip by the solid's surface.  A domain that does not fill ``container`` (centres
+    outside it, another length unit: :func:`dem.fit.check_fills`) is refused before the model runs."""
+    fn = resolve(model)
+    if container is not None:
+        check_fills(domain, container, f"the domain given to model {model!r}")
+    return checked(fn(domain, container), domain.n, model)

@@ -174,6 +174,15 @@ API = [
      r"rho_e must be a finite positive resistivity in ohm m"),
     ("resistivity-text", lambda s: dem.solve_network(chain(), "1e-6", {"a": ([0], 1.0), "b": ([3], 0.0)}),
      r"rho_e must be a finite positive resistivity"),
+    ("domain-in-mm", lambda s: dem.build(dem.Domain(s["d"].x * 1e3, s["d"].r * 1e3), "dem-laguerre", BOX),
+     r"does not fill the solid: the packing spans .* m, the solid \[0, 0, 0\] to \[0.001, 0.001, 0.002\] m .*"
+     r"1e\+03 times its size: are the packing and the solid in the same length unit\?"),
+    ("domain-shifted", lambda s: dem.build(dem.Domain(s["d"].x + [0.3e-3, 0, 0], s["d"].r), "dem-paper", BOX),
+     r"model 'dem-paper' does not fill the solid: \d+ of 60 element centres lie outside it"),
+    ("domain-radii-large", lambda s: dem.build(dem.Domain(s["d"].x, s["d"].r * 10), "dem-paper", BOX),
+     r"its spheres hold \d+ times the solid's volume \(2e-09 m\^3\).*radii, not diameters"),
+    ("domain-radii-small", lambda s: dem.build(dem.Domain(s["d"].x, s["d"].r * 0.2), "dem-paper", BOX),
+     r"its spheres hold 0.00\d+ times the solid's volume .* are the radii in the solid's length unit"),
     ("model-unknown", lambda s: dem.build(s["d"], "dem-magic"),
      r"unknown model 'dem-magic'; valid: a built-in name \(dem-paper, dem-laguerre\)"),
     ("face-electrode-twice", lambda s: dem.solve_network(

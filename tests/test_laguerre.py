@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from dem import Box, Cylinder, Difference, Domain, TransportGraph, TriangleMesh, build, on_face, pack, solve_network
-from dem.laguerre import LaguerreGraph, conducting, tessellate
+from dem.laguerre import LaguerreGraph, conducting, laguerre_model, tessellate
 from dem.laguerre.cells import FIRST_RADIUS
 
 RHO = 0.73e-6  # [ohm m]
@@ -207,7 +207,9 @@ def test_nonconvex_mesh_closes_every_cell(laguerre_bar, cube_mesh):
     assert dented.volume == pytest.approx(BOX.volume - 4e-3 * 1e-3 * 0.3e-3 / 3, rel=1e-12)
     for face in dented.face_names:
         assert c.faces[face][1].sum() == pytest.approx(dented.face_area_m2(face), rel=1e-12), face
-    g = build(d, "dem-laguerre", dented)
+    g = laguerre_model(d, dented)  # the model itself: dem.build refuses a packing of another solid (dem.fit)
+    with pytest.raises(ValueError, match=r"element centres lie outside it"):
+        build(d, "dem-laguerre", dented)
     interior = dented.sdf(d.x) < -3 * d.rbar
     net, mean_w = imbalance(d, g, np.array([0.6, -0.48, 0.64]))
     assert interior.sum() > 50 and np.max(np.abs(net[interior])) < 1e-10 * mean_w
