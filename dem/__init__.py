@@ -19,10 +19,11 @@ from .graph import TransportGraph
 from .models import MODELS, build
 from .network import NetworkSolution, solve_network
 from .packing import mean_radius, pack
+from .packings import read_packing
 from .quality import quality
 from .surface import TriangleMesh
 
 __all__ = ["Box", "Cylinder", "DEFAULT_GAP", "Difference", "Domain", "FaceElectrode", "Layout", "MODELS",
            "NetworkSolution", "TransportGraph", "TriangleMesh", "bodies", "build", "detect_contacts", "electrodes",
-           "face_electrode", "face_patch", "join", "mean_radius", "on_face", "pack", "quality", "solve_network",
-           "thermal", "where"]
+           "face_electrode", "face_patch", "join", "mean_radius", "on_face", "pack", "quality", "read_packing",
+           "solve_network", "thermal", "where"]
