@@ -10,12 +10,12 @@ model and the field.
 import os
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from test_scenes import BAR  # a 4 x 1 x 1 mm bar between two faces, 400 elements, P1 on two meshes
 
 import dem
 from dem.models import ENTRY_POINT_GROUP, build, installed, resolve
@@ -141,23 +141,7 @@ def test_a_model_by_import_path_through_the_command_line_with_two_workers(tmp_pa
 
 def test_a_scene_file_names_a_model_by_import_path(tmp_path):
     scene = tmp_path / "bar.toml"
-    scene.write_text(textwrap.dedent("""\
-        name = "bar"
-        material = "COPPER"
-        [solid]
-        add = [{box = {corner_m = [0, 0, 0], size_m = [4e-3, 1e-3, 1e-3]}}]
-        faces = {a = {x_m = 0.0}, b = {x_m = 4e-3}}
-        [electrodes]
-        a = {face = "a", potential_V = 1.0}
-        b = {face = "b", potential_V = 0.0}
-        [sweep]
-        sizes = [400]
-        seeds = [1]
-        models = ["mymodels.bonds:cylinders"]
-        [fem]
-        orders = [1]
-        h_m = [5e-4, 3.5e-4]
-        """))
+    scene.write_text(BAR.replace('models = ["dem-laguerre"]', 'models = ["mymodels.bonds:cylinders"]'))
     p = _cli(["run", str(scene), "--quiet", "--out", str(tmp_path / "out")], tmp_path)
     assert p.returncode == 0, p.stderr
     df = pd.read_csv(tmp_path / "out" / "results.csv")
