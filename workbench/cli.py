@@ -86,7 +86,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--seeds", type=_ints, help="packing seeds, e.g. 1,2,3 (default: the case's)")
     run.add_argument("--models", type=_names, help="conductance models, e.g. dem-paper (default: the case's)")
     run.add_argument("--out", type=Path, metavar="FOLDER", help="output folder (default reports/<case>)")
-    run.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    run.add_argument("--jobs", type=int, default=1, help="worker processes for the points and then for the "
+                     "report's pictures (default 1)")
     run.add_argument("--force", action="store_true", help="recompute cached points")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("--scheduler", metavar="ADDRESS", help=_SCHEDULER_HELP)
@@ -97,7 +98,8 @@ def _parser() -> argparse.ArgumentParser:
                          description=(
         "Run every built-in case at its default sweep (resuming from each one's cache), write each "
         "reports/<case>/report.md and the index reports/README.md."))
-    rep.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    rep.add_argument("--jobs", type=int, default=1, help="worker processes for the points and then for the "
+                     "reports' pictures (default 1)")
     rep.add_argument("--scheduler", metavar="ADDRESS", help=_SCHEDULER_HELP)
     add_pack_parser(sub)
     add_score_parser(sub)
@@ -205,14 +207,14 @@ def _run_or_report(args) -> int:
         df = run_sweep(case if args.case.endswith(".toml") else args.case, args.sizes, args.seeds, args.models,
                        args.out, args.jobs, progress=not args.quiet, force=args.force, scheduler=args.scheduler)
         out = args.out or REPORTS / case.name
-        print(f"wrote {write_case_report(case, df, out)} and {out / 'results.csv'} ({len(df)} rows)")
+        print(f"wrote {write_case_report(case, df, out, jobs=args.jobs)} and {out / 'results.csv'} ({len(df)} rows)")
     elif args.command == "report":
         t0 = time.perf_counter()
         done = []
         for name in builtin_cases():
             case = load_case(name)
             df = run_sweep(name, jobs=args.jobs, scheduler=args.scheduler)
-            print(f"wrote {write_case_report(case, df, REPORTS / name, 'make report')}")
+            print(f"wrote {write_case_report(case, df, REPORTS / name, 'make report', jobs=args.jobs)}")
             done.append((case, df))
         index = write_index(done, REPORTS / "README.md", wall_s=time.perf_counter() - t0)
         print(f"wrote {index}")

@@ -30,10 +30,30 @@ def _plt():
 ERROR_FLOOR = 1e-9
 
 
+def _margins(fig, left: float = 0.85, right: float = 0.25, bottom: float = 0.55, top: float = 0.35,
+             gap: float = 0.9) -> None:
+    """Fixed margins [inch] around the axes grid and ``gap`` [inch] between its axes: the room the labels of
+    these pictures take, set without ``tight_layout`` (which draws the figure once more to measure them, a third
+    of a log-log plot's time)."""
+    w, h = fig.get_size_inches()
+    grid = fig.axes[0].get_gridspec()
+    rows, cols = grid.get_geometry()
+    inner_w, inner_h = w - left - right, h - bottom - top
+    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
+                        wspace=gap / ((inner_w - (cols - 1) * gap) / cols) if cols > 1 else 0.2,
+                        hspace=gap / ((inner_h - (rows - 1) * gap) / rows) if rows > 1 else 0.2)
+
+
 def _save(fig, path, dpi: int = 110) -> None:
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=dpi)
     _plt().close(fig)
+
+
+def _error_label(quantity: str) -> str:
+    """The y label of an error axis, on two lines where the quantity's name is long (a 4 inch axis holds ~45
+    characters of a vertical label)."""
+    return f"|relative error| (%)\nof {quantity}" if len(quantity) > 20 else f"|relative error| of {quantity} (%)"
 
 
 def _save_error_axes(fig, ax, path, xlabel: str, quantity: str, title: str) -> None:
@@ -41,18 +61,28 @@ def _save_error_axes(fig, ax, path, xlabel: str, quantity: str, title: str) -> N
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel(xlabel)
-    ax.set_ylabel(f"|relative error| of {quantity} (%)")
+    ax.set_ylabel(_error_label(quantity))
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(title, fontsize=9)
-    fig.tight_layout()
+    _margins(fig, left=1.0)
     _save(fig, path)
+
+
+def _convergence_rows(df: pd.DataFrame, quantity: str) -> pd.DataFrame:
+    return df[(df.quantity == quantity) & dem_rows(df) & np.isfinite(df.rel_error)]
+
+
+def has_convergence(df: pd.DataFrame, quantity: str, paper: dict | None = None) -> bool:
+    """Whether :func:`convergence_plot` draws anything: a DEM row of ``quantity`` with an error, or the paper's
+    points."""
+    return bool(paper) or not _convergence_rows(df, quantity).empty
 
 
 def convergence_plot(df: pd.DataFrame, quantity: str, path, paper: dict | None = None, title: str = "") -> bool:
     """|error| against N: each seed as a point, the seed mean as a line, the paper's points overlaid.  False
     (nothing drawn) when no DEM row of ``quantity`` has an error (no reference)."""
-    d = df[(df.quantity == quantity) & dem_rows(df) & np.isfinite(df.rel_error)]
+    d = _convergence_rows(df, quantity)
     if d.empty and not paper:
         return False
     plt = _plt()
@@ -96,7 +126,7 @@ def trade_plot(pts, quantity: str, path, title: str = "", paper: dict | None = N
     axes[0].set_xscale("log")
     axes[0].set_yscale("log")
     axes[0].set_xlabel("wall time of a point, all stages (s)")
-    axes[0].set_ylabel(f"|relative error| of {quantity} (%)")
+    axes[0].set_ylabel(_error_label(quantity))
     axes[0].grid(True, which="both", alpha=0.3)
     axes[0].set_title(title, fontsize=9)
     _save_error_axes(fig, axes[1], path, "DEM elements / FEM degrees of freedom", quantity,
@@ -126,7 +156,7 @@ def _finish(fig, ax, path, xlabel: str, ylabel: str, title: str) -> None:
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
     ax.set_title(title, fontsize=9)
-    fig.tight_layout()
+    _margins(fig)
     _save(fig, path)
 
 
@@ -155,7 +185,7 @@ def plot_quality(report: dict, path, title: str = "") -> None:
     b.set_xlabel("eccentricity e (eq. 2)")
     b.set_title(f"e < 0.4: {100 * report['eccentricity_below_0.4']:.0f} %")
     fig.suptitle(title or f"{report['n_elements']} elements, packing fraction {report['fraction']:.3f}")
-    fig.tight_layout()
+    _margins(fig, top=0.6)
     _save(fig, path)
 
 
@@ -186,6 +216,6 @@ def fig16(df, path, theta_y: float) -> str:
     bx.set_ylabel("stress / yield (%)")
     bx.set_xlabel("twist theta (rad); dashed: theta_y = tau_y l / (G r)")
     bx.legend(fontsize=7)
-    fig.tight_layout()
+    _margins(fig, gap=0.3)
     _save(fig, path)
     return Path(path).name

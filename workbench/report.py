@@ -16,6 +16,7 @@ from common.files import atomic_write_text
 
 from . import plots
 from .case import as_case
+from .drawing import draw, pictures_in
 from .kinds import dem_rows, is_dem, is_fem, packed_rows
 from .provenance import duration, points_provenance, read_points, run_provenance
 
@@ -76,7 +77,7 @@ def cost_plot(df: pd.DataFrame, quantity: str, path, title: str = "", paper: dic
     pts = _cost_points(df, quantity)
     if pts.empty:
         return ""
-    plots.trade_plot(pts, quantity, path, title, paper)
+    draw(plots.trade_plot, pts, quantity, path, title, paper)
     lines = ["| model | cheapest point <= 5 % | <= 2 % | <= 1 % |", "|---|---|---|---|"]
     for model, g in pts.groupby("model"):
         lines.append(f"| {model} | " + " | ".join(_cheapest(model, g, lv) for lv in (0.05, 0.02, 0.01)) + " |")
@@ -111,10 +112,19 @@ def _mean_abs(errors) -> float:
     return float(e.mean()) if e.size else float("nan")
 
 
-def write_case_report(case, df: pd.DataFrame, outdir, command: str | None = None) -> Path:
+def write_case_report(case, df: pd.DataFrame, outdir, command: str | None = None, jobs: int = 1) -> Path:
     """``<outdir>/report.md`` of ``case`` from its results ``df``, with its plots beside it; ``command``: the
-    command the report says produced it (default: this process's)."""
+    command the report says produced it (default: this process's); ``jobs``: processes drawing the pictures
+    (:mod:`workbench.drawing`; the same files whichever).  The Markdown is written once every picture is."""
     case, outdir = as_case(case), Path(outdir)
+    with pictures_in(jobs):
+        parts = _case_parts(case, df, outdir, command)
+    path = outdir / "report.md"
+    atomic_write_text(path, "\n".join(parts))
+    return path
+
+
+def _case_parts(case, df: pd.DataFrame, outdir: Path, command: str | None) -> list[str]:
     parts = [f"# {case.title or case.name}", "", run_provenance(command) + points_provenance(read_points(outdir)), "",
              (case.description or "").strip(), ""]
     for quantity, paper in (case.paper or {None: None}).items():
@@ -124,7 +134,8 @@ def write_case_report(case, df: pd.DataFrame, outdir, command: str | None = None
         if case.paper_note:
             parts += [case.paper_note, ""]
         png = _png_name(quantity, "convergence")
-        if plots.convergence_plot(df, quantity, outdir / png, paper, title=case.title):
+        if plots.has_convergence(df, quantity, paper):
+            draw(plots.convergence_plot, df, quantity, outdir / png, paper, title=case.title)
             parts += [f"![convergence]({png})", ""]
         table = cost_plot(df, quantity, outdir / png.replace("convergence_", "cost_"), title=case.title,
                           paper=paper)
@@ -147,9 +158,7 @@ def write_case_report(case, df: pd.DataFrame, outdir, command: str | None = None
     if fields:
         parts += ["## Fields for ParaView", ""] + [f"- `fields/{f.name}` (not committed; regenerate with the "
                                                     "command above)" for f in fields] + [""]
-    path = outdir / "report.md"
-    atomic_write_text(path, "\n".join(parts))
-    return path
+    return parts
 
 
 def _png_name(quantity: str, kind: str) -> str:

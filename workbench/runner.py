@@ -88,7 +88,7 @@ def run_scene(scene, sizes=None, seeds=None, models=None, out=None, jobs: int = 
     its ``report.md`` beside ``results.csv``, as ``demfem run`` does; return the results.  Arguments as
     :func:`run_sweep`'s; ``out`` defaults to ``REPORTS / <scene name>``."""
     df = run_sweep(scene, sizes, seeds, models, out, jobs, progress=progress, force=force)
-    write_case_report(scene, df, Path(out) if out else REPORTS / scene.name)
+    write_case_report(scene, df, Path(out) if out else REPORTS / scene.name, jobs=jobs)
     return df
 
 

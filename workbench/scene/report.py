@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 
 from .. import quantities
+from ..drawing import draw
 from ..kinds import dem_rows, fem_order, fem_rows
 from ..surface_error import geometry_section
 from .points import dem_stem, field_reference
@@ -229,8 +230,8 @@ def _lines(scene, df, outdir) -> list[str]:
                 fp = df[(df.quantity == q) & (df.model == ref[0]) & _at(df, ref[1])].sort_values("s_m")
                 fem = [(f"FEM {ref[0]}, h = {1e3 * ref[1]:.3g} mm", fp.s_m, fp.value, {})] if len(fp) else []
             png = f"profile_{name}_{f}.png"
-            profile_plot(outdir / png, dem, fem, f"distance along {name} (mm)", f, title=f"{scene.title}: {f} along "
-                         f"{name}")
+            draw(profile_plot, outdir / png, dem, fem, f"distance along {name} (mm)", f,
+                 title=f"{scene.title}: {f} along {name}")
             out += [f"![{f} along {name}]({png})", ""]
     return (["## Along the lines", ""] + out) if out else []
 
@@ -254,7 +255,7 @@ def _history(scene, df, outdir) -> list[str]:
         h = min(hh for mm, hh in scene.references if mm == model)
         f = d[(d.model == model) & _at(d, h)].sort_values("t_s")
         curves.append((f"FEM {model}, h = {1e3 * h:.3g} mm", f.t_s, f.value, {"color": "k"}))
-    history_plot(outdir / "history_mean_rise.png", curves, "time (ms)", "mean temperature rise (K)",
+    draw(history_plot, outdir / "history_mean_rise.png", curves, "time (ms)", "mean temperature rise (K)",
                  title=f"{scene.title}: heat-capacity-weighted mean rise")
     return ["## The mean temperature rise against time", "", "![mean rise](history_mean_rise.png)", ""]
 
@@ -323,8 +324,8 @@ def _pictures(scene, outdir) -> list[str]:
                 else:  # the reference sampled at the element centres
                     e = render.error_at(a["x"], a[f], ref, f)
             png = f"field_{f}_{m}.png"
-            render.compare(outdir / png, a["x"], a["r"], a[f], LABELS.get(f, f), reference=ref, error=e,
-                           title=f"{m}, N {n}, seed {s}", names=("DEM", refname or "reference"), lo=lo, hi=hi)
+            draw(render.compare, outdir / png, a["x"], a["r"], a[f], LABELS.get(f, f), reference=ref, error=e,
+                 title=f"{m}, N {n}, seed {s}", names=("DEM", refname or "reference"), lo=lo, hi=hi)
             out += [f"![{f}, {m}]({png})", ""]
     return out
 

@@ -1,0 +1,109 @@
+"""A report's pictures drawn in worker processes (workbench.drawing): the same files as drawn one after the
+other, a failure named by its file, no report that links a picture which was not drawn."""
+
+import numpy as np
+import pytest
+
+from workbench import drawing, plots
+
+
+def _curves(k):
+    t = np.linspace(0.0, 1e-3, 20)
+    return [(f"curve {k}", t, np.sin(1e3 * t) + k, {"color": "C0"})]
+
+
+def test_pictures_drawn_by_workers_are_the_files_drawn_here(tmp_path):
+    """Each PNG drawn in a worker is byte for byte the one drawn in this process, and every one exists when the
+    block ends (the workers are still drawing while the caller goes on inside it)."""
+    here, there = tmp_path / "here", tmp_path / "there"
+    here.mkdir()
+    there.mkdir()
+    for k in range(3):
+        drawing.draw(plots.history_plot, here / f"h{k}.png", _curves(k), "time (ms)", "y", title=f"{k}")
+    with drawing.pictures_in(2):
+        for k in range(3):
+            curves = _curves(k)
+            drawing.draw(plots.history_plot, there / f"h{k}.png", curves, "time (ms)", "y", title=f"{k}")
+            curves[0][2][:] = 0.0  # changed after the call: the picture is of the values at the call
+    for k in range(3):
+        assert (there / f"h{k}.png").read_bytes() == (here / f"h{k}.png").read_bytes(), k
+
+
+def test_a_picture_that_fails_in_a_worker_is_named_and_raised(tmp_path):
+    """A picture whose drawing raises ends the block with an error naming its file; the others are drawn."""
+    with pytest.raises(RuntimeError, match=r"drawing bad\.png failed"):
+        with drawing.pictures_in(2):
+            drawing.draw(plots.history_plot, tmp_path / "good.png", _curves(0), "t", "y")
+            t = np.linspace(0.0, 1.0, 5)
+            drawing.draw(plots.history_plot, tmp_path / "bad.png", [("x", t, t[:3], {})], "t", "y")  # 5 x, 3 y
+    assert (tmp_path / "good.png").is_file() and not (tmp_path / "bad.png").exists()
+
+
+def test_jobs_are_checked():
+    for bad in (0, -1, 1.5, "2", None):
+        with pytest.raises(ValueError, match="jobs must be a positive integer"):
+            with drawing.pictures_in(bad):
+                pass
+
+
+def test_a_report_drawn_by_two_workers_is_the_report_drawn_by_one(tmp_path):
+    """``write_case_report(jobs=2)`` writes the same Markdown and the same pictures, byte for byte, as
+    ``jobs=1``; and a report whose picture fails is not written (no Markdown linking a missing picture)."""
+    import shutil
+
+    import pandas as pd
+
+    from workbench import runner
+    from workbench.report import write_case_report
+    from workbench.scene import read
+
+    scene = read(_scene_file(tmp_path))
+    df = runner.run_sweep(scene, out=tmp_path / "one", progress=False)
+    shutil.copytree(tmp_path / "one", tmp_path / "two")
+    texts = {}
+    for jobs, folder in ((1, "one"), (2, "two")):
+        texts[jobs] = write_case_report(scene, df, tmp_path / folder, command="same", jobs=jobs).read_text()
+    strip = [ln for ln in texts[1].splitlines() if not ln.startswith("- date")]
+    assert strip == [ln for ln in texts[2].splitlines() if not ln.startswith("- date")]
+    pngs = sorted(p.name for p in (tmp_path / "one").glob("*.png"))
+    assert len(pngs) >= 4 and pngs == sorted(p.name for p in (tmp_path / "two").glob("*.png"))
+    for name in pngs:
+        assert (tmp_path / "one" / name).read_bytes() == (tmp_path / "two" / name).read_bytes(), name
+
+    (tmp_path / "two" / "report.md").unlink()
+    bad = df.copy()
+    bad["n_elements"] = bad["n_elements"].astype(object)
+    bad.loc[bad.index[0], "n_elements"] = "not a number"  # the cost table (in this process) fails
+    with pytest.raises(TypeError):
+        write_case_report(scene, pd.DataFrame(bad), tmp_path / "two", command="same", jobs=2)
+    assert not (tmp_path / "two" / "report.md").exists()
+
+
+def _scene_file(tmp_path):
+    path = tmp_path / "bar.toml"
+    path.write_text("""\
+name = "bar"
+[material]
+name = "copper"
+rho_e = 1.7e-8
+rho_c = 8960.0
+c = 385.0
+lam = 400.0
+[solid]
+add = [{box = {corner_m = [0, 0, 0], size_m = [4e-3, 1e-3, 1e-3]}}]
+[solid.faces]
+a = {x_m = 0.0}
+b = {x_m = 4e-3}
+[electrodes]
+a = {face = "a", potential_V = 0.01}
+b = {face = "b", potential_V = 0.0}
+[measure]
+points = {mid = [2e-3, 0.5e-3, 0.5e-3]}
+[sweep]
+sizes = [300, 600]
+seeds = [1]
+[fem]
+orders = [1]
+h_m = [6e-4, 4e-4, 3e-4]
+""")
+    return path

@@ -1,0 +1,77 @@
+"""A report's pictures drawn in worker processes while the report is written (``--jobs``).
+
+A report spends most of its time in matplotlib and VTK (about a second a log-log plot or a field picture on
+this 2-core machine), one picture after another on one core.  Within :func:`pictures_in` ``(jobs)``, each
+:func:`draw` call hands its picture to one of ``jobs`` processes and returns at once; leaving the block waits
+for every picture and raises the first failure, naming its file.  So a report's Markdown, written after the
+block, never links a picture that is not there; each PNG is written atomically by its drawing function.
+
+Outside such a block (or with ``jobs`` 1) :func:`draw` draws here and now: the same files either way.  The
+arguments are pickled when :func:`draw` is called, so the caller may change them afterwards.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import contextvars
+import multiprocessing as mp
+import os
+import pickle
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+
+from .local_workers import _kill_pool, _start_resource_tracker, _worker_init
+
+_ACTIVE: contextvars.ContextVar = contextvars.ContextVar("pictures", default=None)
+
+
+@contextlib.contextmanager
+def pictures_in(jobs: int):
+    """Within the block, :func:`draw` hands each picture to one of ``jobs`` worker processes (``jobs`` 1:
+    each is drawn at its call); on leaving, every picture is finished, or the first failure raised."""
+    if not (isinstance(jobs, int) and jobs >= 1):
+        raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
+    if jobs == 1 or _ACTIVE.get() is not None:  # one pool at a time: an inner block uses the outer one
+        yield
+        return
+    _start_resource_tracker()
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_worker_init,
+                               initargs=(os.getpid(),))
+    pending: list = []
+    token = _ACTIVE.set((pool, pending))
+    try:
+        yield
+        _ACTIVE.reset(token)
+        token = None
+        for name, fut in pending:
+            try:
+                fut.result()
+            except BrokenProcessPool as exc:
+                raise RuntimeError(f"a picture's worker process died while drawing {name} (killed by a signal, "
+                                   "or out of memory)") from exc
+            except Exception as exc:
+                raise RuntimeError(f"drawing {name} failed: {exc}") from exc
+    except BaseException:
+        _kill_pool(pool)
+        raise
+    finally:
+        if token is not None:
+            _ACTIVE.reset(token)
+    pool.shutdown(wait=True)
+
+
+def draw(fn, *args, **kwargs) -> None:
+    """``fn(*args, **kwargs)``, a function that writes one picture (module-level, so that a worker can import
+    it; its result is dropped): in a worker of the enclosing :func:`pictures_in`, else here and now."""
+    active = _ACTIVE.get()
+    if active is None:
+        fn(*args, **kwargs)
+        return
+    pool, pending = active
+    name = os.path.basename(str(kwargs.get("path", next((a for a in args if isinstance(a, os.PathLike)), fn.__name__))))
+    pending.append((name, pool.submit(_call, pickle.dumps((fn, args, kwargs), protocol=pickle.HIGHEST_PROTOCOL))))
+
+
+def _call(payload: bytes) -> None:
+    fn, args, kwargs = pickle.loads(payload)
+    fn(*args, **kwargs)
