@@ -3,10 +3,10 @@
     python -m benchmarks.cad --sizes 5000,20000   -> reports/bench/cad.md
 
 The paper's rod (r = 1 mm, l = 5 mm) as the exact ``dem.Cylinder`` and as a CAD part: built in OpenCASCADE,
-written to STEP, read back and triangulated (``geometry.from_step``, default surface size).  Per size, seed 1,
-one thread: the packing time (the triangulated solid with its wall lists; and, for the record, the same
-solid asking its exact distance every iteration instead), the dem-laguerre tessellation (exact cylinder
-clipping against clipping by the triangulated surface), the resistance each gives, and libigl's distance
+written to STEP, read back and triangulated (``geometry.from_step``, default surface size).  Per size, the
+seeds asked (1-3), one thread: the packing time (the triangulated solid with its wall lists; and, for the
+record, the same solid asking its exact distance every iteration instead), the dem-laguerre tessellation (exact
+cylinder clipping against clipping by the triangulated surface), the resistance each gives, and libigl's distance
 query rate.  The two packings are not the same packing (the faceted rod is a little smaller), so the ratio is
 of wall times for the same request.
 """
@@ -57,7 +57,9 @@ def _timed(fn):
     return out, time.perf_counter() - t0
 
 
-def measure(n: int, folder: Path) -> list[dict]:
+def measure(n: int, folder: Path, seeds=(1,)) -> list[dict]:
+    """Per solid: the packings of ``seeds`` (their total time and iterations: a quench's iteration count
+    varies from seed to seed by up to 1.7x, so one seed says little), the tessellation and R of the first."""
     import dem
     from materials import STEEL_304L
 
@@ -68,13 +70,17 @@ def measure(n: int, folder: Path) -> list[dict]:
     for label, c in (("Cylinder", cyl), ("STEP, triangulated", mesh)):
         # compiled (or loaded from numba's cache) before the clock starts: a packing and a tessellation of 300
         dem.build(dem.pack(c, n=300, seed=2).with_contacts(), "dem-laguerre", c)
-        d, t_pack = _timed(lambda c=c: dem.pack(c, n=n, seed=1))
+        t_pack, iterations, d = 0.0, 0, None
+        for seed in seeds:
+            ds, t = _timed(lambda c=c, seed=seed: dem.pack(c, n=n, seed=seed))
+            t_pack, iterations = t_pack + t, iterations + ds.meta["packing"]["iterations"]
+            d = ds if d is None else d
         d = d.with_contacts()
         g, t_tess = _timed(lambda d=d, c=c: dem.build(d, "dem-laguerre", c))
         sol = dem.solve_network(g, STEEL_304L.rho_e, dem.electrodes(g, d, c, ends))
         r_exact = STEEL_304L.rho_e * 5e-3 / c.volume * 5e-3
         rows.append({"n": n, "solid": label, "triangles": len(getattr(c, "t", ())), "pack_s": t_pack,
-                     "iterations": d.meta["packing"]["iterations"], "tessellation_s": t_tess,
+                     "iterations": iterations, "tessellation_s": t_tess,
                      "R_over_rho_l2_by_V": sol.resistance_ohm / r_exact - 1})
     _, t_plain = _timed(lambda: dem.pack(_Plain(mesh), n=n, seed=1))
     rows[-1]["pack_plain_s"] = t_plain
@@ -128,26 +134,33 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.cad", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", default="5000,20000", help="element counts (default 5000,20000)")
+    ap.add_argument("--seeds", default="1,2,3", help="packing seeds, timed together (default 1,2,3)")
     ap.add_argument("--out", type=Path, default=ROOT / "reports" / "bench")
     args = ap.parse_args(argv)
     from common.files import atomic_write_text
     from workbench.provenance import run_provenance
 
     args.out.mkdir(parents=True, exist_ok=True)
+    seeds = tuple(int(s) for s in args.seeds.split(","))
     rows = []
     for n in (int(s) for s in args.sizes.split(",")):
         print(f"cad n = {n}", file=sys.stderr, flush=True)
-        rows += measure(n, args.out / "cache")
+        rows += measure(n, args.out / "cache", seeds)
     fx = fixed_costs(args.out / "cache")  # numba's cache is warm after the sizes above
     lines = ["# CAD solids against primitives: the rod both ways", "",
-             run_provenance(f"python -m benchmarks.cad --sizes {args.sizes}"), "", __doc__.split("\n\n")[2], "",
-             "| N | solid | triangles | packing (s) | iterations | packing / Cylinder's | tessellation (s) | "
-             "tessellation / Cylinder's | R / (rho l^2 / V) - 1 |", "|---" * 9 + "|"]
+             run_provenance(f"python -m benchmarks.cad --sizes {args.sizes} --seeds {args.seeds}"), "",
+             __doc__.split("\n\n")[2], "",
+             f"Packing: the {len(seeds)} seeds {args.seeds} together (time and iterations summed); per iteration: "
+             "the packing's time over its iterations, beside the Cylinder's.  Tessellation and R: the first seed.",
+             "",
+             "| N | solid | triangles | packing (s) | iterations | packing / Cylinder's | per iteration / Cylinder's "
+             "| tessellation (s) | tessellation / Cylinder's | R / (rho l^2 / V) - 1 |", "|---" * 10 + "|"]
     for n in sorted({r["n"] for r in rows}):
         ref = next(r for r in rows if r["n"] == n and r["solid"] == "Cylinder")
         for r in (r for r in rows if r["n"] == n):
+            per_it = (r["pack_s"] / r["iterations"]) / (ref["pack_s"] / ref["iterations"])
             lines.append(f"| {n} | {r['solid']} | {r['triangles'] or '-'} | {r['pack_s']:.2f} | {r['iterations']} | "
-                         f"{r['pack_s'] / ref['pack_s']:.2f} | {r['tessellation_s']:.2f} | "
+                         f"{r['pack_s'] / ref['pack_s']:.2f} | {per_it:.2f} | {r['tessellation_s']:.2f} | "
                          f"{r['tessellation_s'] / ref['tessellation_s']:.2f} | {r['R_over_rho_l2_by_V']:+.1e} |")
     mesh_rows = [r for r in rows if "pack_plain_s" in r]
     lines += ["", "Without its wall lists (the exact distance asked every iteration, libigl's AABB tree) the "

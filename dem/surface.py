@@ -53,6 +53,10 @@ def _edges(t: np.ndarray):
     return inv.reshape(3, -1).T, counts
 
 
+#: the most cells a :class:`SphereGrid` tabulates its runs for (8 bytes a cell)
+DENSE_CELLS = 1 << 22
+
+
 class SphereGrid:
     """Bounding spheres (``centre`` (m, 3), ``reach`` (m,)) binned by centre on a grid of cells
     ``2 max(reach)`` wide, for :func:`triangles_near`."""
@@ -68,6 +72,13 @@ class SphereGrid:
         keys = cell[:, 0] + self.dims[0] * (cell[:, 1] + self.dims[1] * cell[:, 2])
         self.order = np.argsort(keys, kind="stable")
         self.keys = np.ascontiguousarray(keys[self.order])
+        self.centre_in_order = np.ascontiguousarray(self.centre[self.order])  # read in the order searched
+        self.reach_in_order = np.ascontiguousarray(self.reach[self.order])
+        # where each cell's run of keys starts (a table of every cell, where there are at most DENSE_CELLS):
+        # a row of cells is then two reads instead of two binary searches; empty: search the keys
+        cells = int(np.prod(self.dims))
+        self.first = (np.searchsorted(self.keys, np.arange(cells + 1)) if cells <= DENSE_CELLS
+                      else np.zeros(0, dtype=np.int64))
 
 
 def triangles_near(grid: SphereGrid, points, radius) -> tuple[np.ndarray, np.ndarray]:
@@ -80,17 +91,18 @@ def triangles_near(grid: SphereGrid, points, radius) -> tuple[np.ndarray, np.nda
     points = np.ascontiguousarray(points, dtype=float)
     radius = np.ascontiguousarray(np.broadcast_to(np.asarray(radius, dtype=float), (len(points),)))
     g = grid
-    args = (points, radius, g.centre, g.reach, g.reach_max, g.lo, g.h, g.dims, g.order, g.keys)
+    args = (points, radius, g.centre_in_order, g.reach_in_order, g.reach_max, g.lo, g.h, g.dims, g.order, g.keys,
+            g.first)
     ptr = np.zeros(len(points) + 1, dtype=np.int64)
     cand = _spheres_meeting(*args, ptr, np.empty(16 * len(points) + 16, dtype=np.int64))
     return ptr, cand
 
 
 @numba.njit(cache=True)
-def _spheres_meeting(points, radius, centre, reach, reach_max, lo, h, dims, order, keys, ptr,
+def _spheres_meeting(points, radius, centre, reach, reach_max, lo, h, dims, order, keys, first, ptr,
                      cand):  # pragma: no cover - compiled
     """The spheres meeting each ball, sorted, into ``cand[ptr[i]:ptr[i + 1]]`` (one pass: ``cand`` doubled
-    when full); return ``cand`` cut to its length."""
+    when full); return ``cand`` cut to its length.  ``centre`` and ``reach`` are in the grid's ``order``."""
     c0 = np.empty(3, dtype=np.int64)
     c1 = np.empty(3, dtype=np.int64)
     at = 0
@@ -103,12 +115,15 @@ def _spheres_meeting(points, radius, centre, reach, reach_max, lo, h, dims, orde
         for jz in range(c0[2], c1[2] + 1):
             for jy in range(c0[1], c1[1] + 1):
                 row = dims[0] * (jy + dims[1] * jz)  # cells c0[0]..c1[0] of this row: one run of keys
-                a = np.searchsorted(keys, row + c0[0])
-                b = np.searchsorted(keys, row + c1[0], side="right")
+                if len(first):
+                    a, b = first[row + c0[0]], first[row + c1[0] + 1]
+                else:
+                    a = np.searchsorted(keys, row + c0[0])
+                    b = np.searchsorted(keys, row + c1[0], side="right")
                 for s in range(a, b):
-                    t = order[s]
-                    d0, d1, d2 = centre[t, 0] - px, centre[t, 1] - py, centre[t, 2] - pz
-                    if np.sqrt((d0 * d0 + d1 * d1) + d2 * d2) <= radius[i] + reach[t]:
+                    d0, d1, d2 = centre[s, 0] - px, centre[s, 1] - py, centre[s, 2] - pz
+                    if np.sqrt((d0 * d0 + d1 * d1) + d2 * d2) <= radius[i] + reach[s]:
+                        t = order[s]
                         if at == len(cand):
                             grown = np.empty(2 * len(cand), dtype=cand.dtype)
                             grown[:at] = cand
@@ -320,6 +335,9 @@ class TriangleMesh:
         triangles are all there is (face branches to the triangles' planes, first order on curved faces).
     """
 
+    #: :meth:`sdf_within` can keep the triangles it found (``keep=``) for :meth:`near` (``nearby=``)
+    keeps_nearby = True
+
     def __init__(self, vertices, triangles, labels=None, label_names=None, *, cad_volume_m3=None,
                  cad_face_areas_m2=None, true_surface: TrueSurface | None = None):
         v = np.ascontiguousarray(vertices, dtype=float)
@@ -526,7 +544,7 @@ class TriangleMesh:
         return {name: float(dev[self.face_triangles(name)].max(initial=0.0)) for name in dict.fromkeys(self.face_names)}
 
     # -- wall lists ---------------------------------------------------------------------------------------
-    def near(self, x0, skin: float, sdf=None, radius=None) -> LocalSurface:
+    def near(self, x0, skin: float, sdf=None, radius=None, nearby=None) -> LocalSurface:
         """A :class:`LocalSurface` for points ``x0`` (k, 3) [m] that will each move at most ``skin / 2`` [m],
         exact up to ``skin`` (a Verlet rebuild is detected a step late) (``sdf``: their signed distances, if
         already known).
@@ -537,7 +555,11 @@ class TriangleMesh:
         is, so within ``max(radius + skin, 2 skin)`` of ``x0``: only the triangles that near are listed (instead
         of all within ``|d0| + 2 skin``), and the list answers exactly for every sphere that touches or
         crosses the wall (the same bits as without ``radius``) and with a signed distance ``<= -radius`` for
-        every other."""
+        every other.
+
+        ``nearby``: ``(Nearby, rows)``, the triangles :meth:`sdf_within` found near points of which ``x0`` are
+        the rows ``rows`` (the same positions): a point whose bound lies within theirs takes its list from
+        them instead of a new search (the same lists)."""
         x0 = _as_points(x0)
         if self._grid is None:
             self._grid = SphereGrid(self._centroid, self._reach)
@@ -546,16 +568,27 @@ class TriangleMesh:
         if radius is not None:
             radius = np.broadcast_to(np.asarray(radius, dtype=float), d0.shape)
             bound = np.where(d0 <= 0, np.minimum(bound, np.maximum(radius + skin, 2 * skin)), bound)
+        if nearby is not None and radius is not None:
+            known, rows = nearby
+            x0 = np.ascontiguousarray(x0)
+            lists = known.within(rows, bound * (1 + 1e-9))
+            fresh = np.nonzero(bound * (1 + 1e-9) > known.keep[rows])[0]  # beyond what was searched: search
+            if len(fresh):
+                s0, c0 = triangles_near(self._grid, x0[fresh], bound[fresh])
+                more = _within_nearest_first(x0[fresh], bound[fresh] * (1 + 1e-9), s0, c0, self.v, self.t)
+                lists = _replace_lists(*lists, fresh, *more)
+            return LocalSurface(self, lists[0], lists[1],
+                                contact=(x0, d0, radius, np.maximum(radius, skin), lists[2], lists[3]))
         start, cand = triangles_near(self._grid, x0, bound)
         # of those, the triangles within the bound themselves (a bounding sphere reaches past its triangle);
         # a margin of 1e-9 of the bound against round-off
         x0 = np.ascontiguousarray(x0)
-        lists = _within(x0, bound * (1 + 1e-9), start, cand, self.v, self.t)
         if radius is None:
-            return LocalSurface(self, *lists)
-        return LocalSurface(self, *lists, contact=(x0, d0, radius, np.maximum(radius, skin)))
+            return LocalSurface(self, *_within(x0, bound * (1 + 1e-9), start, cand, self.v, self.t))
+        start, cand, dist0, rank = _within_nearest_first(x0, bound * (1 + 1e-9), start, cand, self.v, self.t)
+        return LocalSurface(self, start, cand, contact=(x0, d0, radius, np.maximum(radius, skin), dist0, rank))
 
-    def sdf_within(self, x, bound, deeper: bool = False) -> np.ndarray:
+    def sdf_within(self, x, bound, deeper: bool = False, keep=None):
         """(k,) the exact signed distance of points ``x`` (k, 3) [m] known to lie within ``bound`` (k,) [m] of
         the surface: the closest triangle among those within ``bound`` (:func:`triangles_near`), the same
         answer as :meth:`sdf` without its tree (the packing's rebuilds, where ``bound`` follows from the last
@@ -563,21 +596,48 @@ class TriangleMesh:
 
         ``deeper=True``: the caller knows only that each point is within ``bound`` of the surface *or* inside
         deeper than that; a point with no triangle within ``bound`` then gets ``-bound`` (an upper bound of its
-        signed distance) instead of a refusal."""
+        signed distance) instead of a refusal.
+
+        ``keep`` (k,) [m]: also return the triangles within ``keep`` of each point with their distances
+        (:class:`Nearby`, searched once with the bound ``max(bound, keep)``), from which :meth:`near` takes
+        its wall lists for the same points: ``(sdf, nearby)``.  The same distances."""
         x = np.ascontiguousarray(_as_points(x))
         bound = np.broadcast_to(np.asarray(bound, dtype=float), (len(x),)) * (1 + 1e-9)
         s, g = np.empty(len(x)), np.empty((len(x), 3))
+        reach = bound if keep is None else np.maximum(bound, np.broadcast_to(keep, bound.shape) * (1 + 1e-9))
+        start, cand = np.zeros(len(x) + 1, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        dist = np.zeros(0)
         if len(x):
             if self._grid is None:
                 self._grid = SphereGrid(self._centroid, self._reach)
-            start, cand = triangles_near(self._grid, x, bound)
+            start, cand = triangles_near(self._grid, x, reach)
             if not deeper and np.any(start[1:] == start[:-1]):
                 raise ValueError("sdf_within: a point has no triangle within its bound: the bound is not an upper "
                                  "bound of its distance")
-            _local_sdf(x, start, cand, self.v, self.t, self._fn, self._en, self._edge_of, self._vn, 0, len(x), s, g)
+            dist = np.empty(len(cand))
+            _local_sdf_kept(x, start, cand, self.v, self.t, self._fn, self._en, self._edge_of, self._vn, s, g, dist)
             if deeper:  # no candidate, or one beyond the bound (not the closest): deeper than the bound
                 s = np.where(np.abs(s) <= bound, s, -bound / (1 + 1e-9))
-        return s
+            elif np.any(np.abs(s) > bound):  # the closest within reach lies beyond the bound
+                raise ValueError("sdf_within: a point has no triangle within its bound: the bound is not an upper "
+                                 "bound of its distance")
+        if keep is None:
+            return s
+        return s, Nearby(start, cand, dist, reach)
+
+
+class Nearby:
+    """The triangles within ``keep`` (k,) [m] of each of k points, with their distances:
+    ``cand[start[i]:start[i + 1]]`` (sorted by triangle), ``dist`` alongside (:meth:`TriangleMesh.sdf_within`)."""
+
+    def __init__(self, start, cand, dist, keep):
+        self.start, self.cand, self.dist, self.keep = start, cand, dist, keep
+
+    def within(self, rows, bound):
+        """:func:`_within_nearest_first`'s lists for the points ``rows`` and their ``bound`` (<= keep): the
+        triangles within the bound, nearest first, from the distances already known."""
+        return _nearest_first_of(np.ascontiguousarray(rows, dtype=np.int64), np.ascontiguousarray(bound, float),
+                                 self.start, self.cand, self.dist)
 
 
 class LocalSurface:
@@ -590,8 +650,10 @@ class LocalSurface:
 
     def __init__(self, mesh: TriangleMesh, start: np.ndarray, cand: np.ndarray, contact=None):
         self.mesh, self.start, self.cand = mesh, start, cand
-        # (x0, d0, radius, beyond): where the list was made, the signed distances there, the spheres' radii and
-        # the candidate distance beyond which a sphere inside at x0 neither touches nor crosses the wall
+        # (x0, d0, radius, beyond, dist0, rank): where the list was made, the signed distances there, the
+        # spheres' radii, the candidate distance beyond which a sphere inside at x0 neither touches nor crosses
+        # the wall, and each candidate's distance from x0 (each list nearest first) and place in the list as the
+        # grid gave it (the tie-break of equally close triangles: the same answer as that list's)
         self.contact = contact
 
     def __call__(self, x, team=None) -> tuple[np.ndarray, np.ndarray]:
@@ -677,6 +739,104 @@ def _within(x, bound, start, cand, v, t):  # pragma: no cover - compiled
     return out_start, out[:m].copy()
 
 
+@numba.njit(cache=True, nogil=True)
+def _within_nearest_first(x, bound, start, cand, v, t):  # pragma: no cover - compiled
+    """:func:`_within`, each list sorted nearest first (stable): ``(start, cand, dist, rank)`` with each kept
+    triangle's distance from its point and its place in the list :func:`_within` gives."""
+    out_start = np.zeros(x.shape[0] + 1, dtype=np.int64)
+    out = np.empty_like(cand)
+    dist = np.empty(len(cand))
+    rank = np.empty(len(cand), dtype=np.int64)
+    m = 0
+    for i in range(x.shape[0]):
+        first = m
+        for jj in range(start[i], start[i + 1]):
+            dd = _closest_on(x[i, 0], x[i, 1], x[i, 2], cand[jj], v, t)[0]
+            if dd <= bound[i]:
+                k = m  # insertion, after the equally near ones
+                while k > first and dist[k - 1] > dd:
+                    out[k], dist[k], rank[k] = out[k - 1], dist[k - 1], rank[k - 1]
+                    k -= 1
+                out[k], dist[k], rank[k] = cand[jj], dd, m - first
+                m += 1
+        out_start[i + 1] = m
+    return out_start, out[:m].copy(), dist[:m].copy(), rank[:m].copy()
+
+
+@numba.njit(cache=True, nogil=True)
+def _nearest_first_of(rows, bound, start, cand, dist):  # pragma: no cover - compiled
+    """The lists of :func:`_within_nearest_first` for points ``rows`` of the CSR lists ``(start, cand)`` whose
+    distances ``dist`` are known: the triangles within ``bound`` (in the lists' order), sorted nearest first
+    (stable), with their place among those kept (``rank``)."""
+    n = len(rows)
+    out_start = np.zeros(n + 1, dtype=np.int64)
+    total = 0
+    for i in range(n):
+        total += start[rows[i] + 1] - start[rows[i]]
+    out = np.empty(total, dtype=np.int64)
+    od = np.empty(total)
+    rank = np.empty(total, dtype=np.int64)
+    m = 0
+    for i in range(n):
+        first = m
+        for jj in range(start[rows[i]], start[rows[i] + 1]):
+            dd = dist[jj]
+            if dd <= bound[i]:
+                k = m
+                while k > first and od[k - 1] > dd:
+                    out[k], od[k], rank[k] = out[k - 1], od[k - 1], rank[k - 1]
+                    k -= 1
+                out[k], od[k], rank[k] = cand[jj], dd, m - first
+                m += 1
+        out_start[i + 1] = m
+    return out_start, out[:m].copy(), od[:m].copy(), rank[:m].copy()
+
+
+@numba.njit(cache=True)
+def _replace_lists(start, cand, dist, rank, rows, s2, c2, d2, r2):  # pragma: no cover - compiled
+    """CSR lists ``(start, cand, dist, rank)`` with the lists of points ``rows`` (sorted) replaced by
+    ``(s2, c2, d2, r2)``'s."""
+    n = len(start) - 1
+    size = len(cand) + len(c2)
+    for k in range(len(rows)):
+        size -= start[rows[k] + 1] - start[rows[k]]
+    out_start = np.zeros(n + 1, dtype=np.int64)
+    oc, od, orank = np.empty(size, dtype=np.int64), np.empty(size), np.empty(size, dtype=np.int64)
+    m, k = 0, 0
+    for i in range(n):
+        if k < len(rows) and rows[k] == i:
+            a, b = s2[k], s2[k + 1]
+            oc[m:m + b - a], od[m:m + b - a], orank[m:m + b - a] = c2[a:b], d2[a:b], r2[a:b]
+            k += 1
+        else:
+            a, b = start[i], start[i + 1]
+            oc[m:m + b - a], od[m:m + b - a], orank[m:m + b - a] = cand[a:b], dist[a:b], rank[a:b]
+        m += b - a
+        out_start[i + 1] = m
+    return out_start, oc, od, orank
+
+
+@numba.njit(cache=True, inline="always")
+def _closest_of_nearest_first(px, py, pz, a, b, cand, dist0, rank, moved, v, t):  # pragma: no cover - compiled
+    """:func:`_closest_of` over a list sorted by the distance ``dist0`` of each candidate from where the list
+    was made, ``p`` having moved ``moved`` since: a triangle is at least ``dist0 - moved`` from ``p``
+    (triangle inequality), so the search stops at the first candidate that cannot be nearer than the best
+    so far (a margin of 1e-12 of the distances against round-off); equally near ones are told apart by
+    ``rank``.  The same answer as :func:`_closest_of` over the list in its unsorted order."""
+    best = np.inf
+    tri_b, feat_b, rank_b = -1, 0, -1
+    qbx = qby = qbz = 0.0
+    for jj in range(a, b):
+        if dist0[jj] - moved > best + 1e-12 * (dist0[jj] + moved):
+            break
+        tri = cand[jj]
+        dd, feat, qx, qy, qz = _closest_on(px, py, pz, tri, v, t)
+        if dd < best or (dd == best and rank[jj] < rank_b):
+            best, tri_b, feat_b, rank_b = dd, tri, feat, rank[jj]
+            qbx, qby, qbz = qx, qy, qz
+    return best, tri_b, feat_b, qbx, qby, qbz
+
+
 @numba.njit(cache=True, inline="always")
 def _closest_of(px, py, pz, a, b, cand, v, t):  # pragma: no cover - compiled
     """The closest of the candidate triangles ``cand[a:b]`` to ``p`` (the first of equally close ones):
@@ -728,19 +888,40 @@ def _local_sdf(x, start, cand, v, t, fn, en, edge_of, vn, lo, hi, s_out, g_out):
 
 
 @numba.njit(cache=True, nogil=True)
-def _local_contact(x, start, cand, v, t, fn, en, edge_of, vn, x0, d0, radius, beyond, lo, hi, s_out,
+def _local_sdf_kept(x, start, cand, v, t, fn, en, edge_of, vn, s_out, g_out, dist):  # pragma: no cover
+    """:func:`_local_sdf` over every point, keeping each candidate's distance in ``dist`` (aligned with
+    ``cand``)."""
+    for i in range(x.shape[0]):
+        px, py, pz = x[i, 0], x[i, 1], x[i, 2]
+        best = np.inf
+        tri_b, feat_b = -1, 0
+        qbx = qby = qbz = 0.0
+        for jj in range(start[i], start[i + 1]):
+            tri = cand[jj]
+            dd, feat, qx, qy, qz = _closest_on(px, py, pz, tri, v, t)
+            dist[jj] = dd
+            if dd < best:
+                best, tri_b, feat_b = dd, tri, feat
+                qbx, qby, qbz = qx, qy, qz
+        _signed_at(i, px, py, pz, best, tri_b, feat_b, qbx, qby, qbz, t, fn, en, edge_of, vn, s_out, g_out)
+
+
+@numba.njit(cache=True, nogil=True)
+def _local_contact(x, start, cand, v, t, fn, en, edge_of, vn, x0, d0, radius, beyond, dist0, rank, lo, hi, s_out,
                    g_out):  # pragma: no cover - compiled
     """:func:`_local_sdf` for spheres of ``radius`` whose contacts with the wall alone matter: a sphere that
     provably does not touch (``d0 + |x - x0| <= -radius``: sdf is 1-Lipschitz) is not searched; one inside at
     ``x0`` whose closest candidate lies beyond ``beyond`` neither touches nor crosses the wall (see
-    :meth:`TriangleMesh.near`).  Both get a signed distance ``<= -radius`` and no gradient."""
+    :meth:`TriangleMesh.near`).  Both get a signed distance ``<= -radius`` and no gradient.  The lists are
+    nearest first (:func:`_within_nearest_first`), searched as far as a candidate can still be nearer."""
     for i in range(lo, hi):
         px, py, pz = x[i, 0], x[i, 1], x[i, 2]
         moved = np.sqrt((px - x0[i, 0]) ** 2 + (py - x0[i, 1]) ** 2 + (pz - x0[i, 2]) ** 2)
         if d0[i] + moved <= -radius[i]:
             s_out[i] = d0[i] + moved
             continue
-        best, tri_b, feat_b, qbx, qby, qbz = _closest_of(px, py, pz, start[i], start[i + 1], cand, v, t)
+        best, tri_b, feat_b, qbx, qby, qbz = _closest_of_nearest_first(px, py, pz, start[i], start[i + 1], cand,
+                                                                       dist0, rank, moved, v, t)
         if d0[i] <= 0 and best > beyond[i]:
             s_out[i] = -best
             continue

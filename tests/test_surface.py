@@ -127,6 +127,30 @@ def test_distance_within_a_known_bound_is_the_exact_distance(cube_mesh):
         mesh.sdf_within(x[deep], 1e-3 * cap[deep])
 
 
+def test_wall_lists_from_the_triangles_a_distance_query_kept_are_the_searched_ones():
+    """``sdf_within(..., keep=)`` gives the same distances and keeps the triangles it found; ``near(...,
+    nearby=)`` takes its wall lists from them, the same lists (triangles, order, distances) as its own search,
+    also for the points whose bound reaches past what was kept (outside the wall: searched afresh)."""
+    mesh = ring().container(0.2 * MM)
+    rng = np.random.default_rng(11)
+    lo, hi = mesh.bounds
+    x = lo + (hi - lo) * rng.uniform(-0.05, 1.05, (3000, 3))
+    skin = 0.05 * float(np.min(hi - lo))
+    radius = skin * rng.uniform(0.5, 3.0, len(x))
+    exact = brute(mesh, x)[0]
+    bound = np.abs(exact) * 1.2 + 1e-6 * MM
+    s, nearby = mesh.sdf_within(x, bound, deeper=True, keep=np.maximum(radius + skin, 2 * skin))
+    np.testing.assert_array_equal(s, mesh.sdf_within(x, bound, deeper=True))
+    rows = np.nonzero(s + radius > -0.5 * skin)[0]
+    assert 100 < len(rows) < len(x) and np.sum(s[rows] > radius[rows]) > 5  # some far outside: searched afresh
+    own = mesh.near(x[rows], skin, s[rows], radius=radius[rows])
+    kept = mesh.near(x[rows], skin, s[rows], radius=radius[rows], nearby=(nearby, rows))
+    np.testing.assert_array_equal(kept.start, own.start)
+    np.testing.assert_array_equal(kept.cand, own.cand)
+    for a, b in zip(kept.contact, own.contact, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_wall_list_packing_is_the_plain_packing(cube_mesh):
     """The packing's wall list gives the same packing as asking the surface's exact distance every iteration
     (the elements' positions to round-off), on a non-convex solid."""

@@ -120,33 +120,44 @@ class _Quench:
         self.x_ref[:] = x
         # sdf is 1-Lipschitz and no element moves more than skin/2 before the next rebuild, so only these can
         # reach the wall until then
+        nearby = None
         if self.d_known is None:
             d = self.d_known = sdf(x)
         else:  # an upper bound d_known + moved (sdf is 1-Lipschitz); exact where it might be near a wall
             self.d_known, self.moved = self.d_known[order], self.moved[order]
             upper = self.d_known + self.moved
             ask = np.nonzero(upper + r > -0.5 * skin)[0]
-            self.d_known[ask] = self._sdf_within(x[ask], upper[ask], np.abs(self.d_known[ask]) + self.moved[ask],
-                                                 r[ask] + skin)
+            self.d_known[ask], nearby = self._sdf_within(x[ask], upper[ask],
+                                                         np.abs(self.d_known[ask]) + self.moved[ask], r[ask] + skin)
             self.moved[ask] = 0.0
             d = self.d_known + self.moved
         self.near = np.nonzero(d + r > -0.5 * skin)[0]
         near = self.near
-        self.wall = self._wall_list(x[near], d[near], r[near]) if len(near) else None
+        if nearby is not None:  # every element near the wall was asked: its triangles are known
+            nearby = (nearby, np.searchsorted(ask, near))
+        self.wall = self._wall_list(x[near], d[near], r[near], nearby) if len(near) else None
 
     def _sdf_within(self, p, upper, bound, deep):
         """The signed distance at ``p``, known to be at most ``upper`` and at most ``bound`` from the wall in
         size: exact where it is above ``-deep`` (all that decides which elements are near the wall), else
         exact or an upper bound below ``-deep``.  The container's own query for such points if it has one (a
         triangulated surface's: no tree, and only the triangles within ``max(deep, upper)``), else its
-        ``sdf``."""
+        ``sdf``.  Returns ``(sdf, nearby)``: with a triangulated surface, the triangles found near each point
+        (within the bound of its wall list, :meth:`dem.surface.TriangleMesh.near`), else None."""
         if not hasattr(self.frame, "sdf_within"):
-            return self.frame.sdf(p)
+            return self.frame.sdf(p), None
         # a point with no triangle within max(deep, upper) >= upper lies inside, deeper than that
-        return self.frame.sdf_within(p, np.minimum(bound, np.maximum(deep, upper)), deeper=True)
+        bound = np.minimum(bound, np.maximum(deep, upper))
+        if not getattr(self.frame, "keeps_nearby", False):
+            return self.frame.sdf_within(p, bound, deeper=True), None
+        return self.frame.sdf_within(p, bound, deeper=True, keep=np.maximum(deep, 2 * self.skin))
 
-    def _wall_list(self, p, d, r):  # the container's own wall list for the spheres at p, if it has one
-        return self.frame.near(p, self.skin, d, radius=r) if hasattr(self.frame, "near") else None
+    def _wall_list(self, p, d, r, nearby=None):  # the container's own wall list for the spheres at p, if any
+        if not hasattr(self.frame, "near"):
+            return None
+        if nearby is None:
+            return self.frame.near(p, self.skin, d, radius=r)
+        return self.frame.near(p, self.skin, d, radius=r, nearby=nearby)
 
     def forces(self) -> float:
         """The forces at the present positions into ``f``; return the walls' energy."""
