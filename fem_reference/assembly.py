@@ -6,9 +6,9 @@ form once per pair of local basis functions (100 Python-level kernels for P2) an
 each time: ~0.1 s at 11 500 P2 DOFs, most of a Picard iterate.  :class:`Forms` keeps, for its basis, the basis
 functions' reference values and gradients, the cells' ``J^-1 J^-T`` at the quadrature points, the CSR pattern
 of the element matrices and the map from each element entry to its CSR slot.  An assembly is then one dense
-product for the upper triangles of all element matrices and two weighted ``bincount`` passes into the CSR
-slots; interpolation (values and gradients at the quadrature points) is one product.  The result equals
-scikit-fem's to round-off (the same quadrature, the same integrand; only the order of the sums differs).
+product for the upper triangles of all element matrices and one compiled pass into the CSR slots;
+interpolation (values and gradients at the quadrature points) is one product.  The result equals scikit-fem's
+to round-off (the same quadrature, the same integrand; only the order of the sums differs).
 
 :class:`Reducer` does the same for the restriction ``P^T K P`` of a matrix of that pattern to the unknowns (``P``
 a 0/1 map, at most one 1 per row: free DOFs, tied copies, current-driven electrodes lumped into one unknown),
@@ -20,6 +20,7 @@ are sums of their ``data`` (:meth:`Forms.combine`) and a :class:`Reducer` recogn
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import scipy.sparse as sp
 
@@ -170,9 +171,22 @@ _SYM = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
 
 def _symmetric_scatter(upper, up, lo, diag, nnz):
     """CSR data from the upper triangles ``upper`` ``(nel, P)`` of the element matrices: each entry added to its
-    slot ``up`` and, off the diagonal, to its mirror's ``lo`` (two weighted ``bincount`` passes)."""
-    off = ~np.asarray(diag, dtype=bool)
-    return np.bincount(up.ravel(), upper.ravel(), nnz) + np.bincount(lo[:, off].ravel(), upper[:, off].ravel(), nnz)
+    slot ``up`` and, off the diagonal, to its mirror's ``lo``.  Compiled, one pass into two sums (the upper
+    slots', the mirrors'), each added to in the order two weighted ``bincount`` passes add (the same bits
+    without their copies of the off-diagonal entries: the coupled notch's assembly 14.0 -> 11.3 s)."""
+    return _scatter_two(np.ascontiguousarray(upper, dtype=float), up, lo, np.asarray(diag, dtype=np.bool_), nnz)
+
+
+@numba.njit(cache=True, nogil=True)
+def _scatter_two(upper, up, lo, diag, nnz):  # pragma: no cover - compiled
+    first, mirror = np.zeros(nnz), np.zeros(nnz)
+    for e in range(upper.shape[0]):
+        for p in range(upper.shape[1]):
+            w = upper[e, p]
+            first[up[e, p]] += w
+            if not diag[p]:
+                mirror[lo[e, p]] += w
+    return first + mirror
 
 
 def _same(A: sp.coo_matrix, B) -> bool:

@@ -49,9 +49,15 @@ class Rescaled:
         return wall
 
 
-def project_inside(frame, x, r, rounds=100):
+#: [rbar] how far inside the rounded container (:func:`in_rbar_units`) a sphere must lie, by an upper bound of
+#: its distance, to be known inside the container as given (the rounding moves the walls by 2**-21 rbar at most)
+KNOWN_INSIDE = 1e-4
+
+
+def project_inside(frame, x, r, rounds=100, upper=None):
     """Move every element whose sphere pokes out back inside ``frame`` (a container in rbar units):
-    ``sdf(x_i) <= -r_i`` for all i.
+    ``sdf(x_i) <= -r_i`` for all i.  ``upper``: an upper bound of each element's signed distance in the
+    rounded container (the quench's); a sphere deeper than :data:`KNOWN_INSIDE` by it is not asked.
 
     Each round steps the protruding elements along the gradient by their protrusion and a margin.  In a wedge
     between two faces (the corners of a box, the edges of a CAD part) the steps alternate between the faces and
@@ -60,7 +66,12 @@ def project_inside(frame, x, r, rounds=100):
     until every element is in."""
     x = x.copy()
     margin = 1e-9
-    pen = frame.sdf(x) + r
+    if upper is None:
+        pen = frame.sdf(x) + r
+    else:
+        pen = np.full(len(r), -np.inf)
+        ask = np.nonzero(upper + r > -KNOWN_INSIDE)[0]
+        pen[ask] = frame.sdf(x[ask]) + r[ask]
     for k in range(rounds + 20):
         out = np.nonzero(pen > -margin)[0]
         if len(out) == 0:

@@ -87,7 +87,7 @@ class _Quench:
     """The state of a quench in rbar units: the elements (kept sorted by cell), their velocities and forces,
     the Verlet list and the elements that can reach a wall before its next rebuild."""
 
-    def __init__(self, frame, x, r, skin: float):
+    def __init__(self, frame, x, r, skin: float, d=None):
         self.frame, self.skin = frame, skin
         n = len(r)
         self.x, self.r = x, r
@@ -100,7 +100,9 @@ class _Quench:
         # each element's signed distance at its last exact query and how far it has moved since, so that
         # elements provably deep inside are not asked again (the same elements come out near the wall as with
         # exact distances)
+        # (``d``: the signed distances at x, if known)
         self.d_known, self.moved = None, np.zeros(n)
+        self.d_first = d
         self.near, self.wall = None, None
         self.team = Team(n)  # the kernels on numba's threads (the same bits on any number)
 
@@ -121,8 +123,9 @@ class _Quench:
         # sdf is 1-Lipschitz and no element moves more than skin/2 before the next rebuild, so only these can
         # reach the wall until then
         nearby = None
-        if self.d_known is None:
-            d = self.d_known = sdf(x)
+        if self.d_known is None:  # the first: every element's distance (the draw's, in the new order)
+            d = self.d_known = sdf(x) if self.d_first is None else self.d_first[order]
+            self.d_first = None
         else:  # an upper bound d_known + moved (sdf is 1-Lipschitz); exact where it might be near a wall
             self.d_known, self.moved = self.d_known[order], self.moved[order]
             upper = self.d_known + self.moved
@@ -200,10 +203,18 @@ class _Quench:
         return it, fmax, energy, stalled
 
     def in_insertion_order(self):
-        """``(x, r)`` in the order the elements were drawn in."""
+        """``(x, r, upper)`` in the order the elements were drawn in: ``upper``, an upper bound of each one's
+        signed distance (the last exact one and how far it went since: sdf is 1-Lipschitz), or None before any
+        rebuild."""
         x_out, r_out = np.empty_like(self.x), np.empty_like(self.r)
         x_out[self.ids], r_out[self.ids] = self.x, self.r
-        return x_out, r_out
+        upper = None
+        if self.d_known is not None:
+            moved = self.moved.copy()
+            add_moved(moved, self.x, self.x_ref)
+            upper = np.empty_like(self.r)
+            upper[self.ids] = self.d_known + moved
+        return x_out, r_out, upper
 
 
 def pack(container, n: int | None = None, rbar: float | None = None, dispersion: float = 0.25,
@@ -239,7 +250,8 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
     frame = in_rbar_units(container, rbar)
     lo, hi = (np.asarray(b, float) for b in frame.bounds)
     r = 1.0 + dispersion * (rng.random(n) - 0.5)
-    quench = _Quench(frame, initial_positions(frame.sdf, lo, hi, r, rng), r, opts.skin)
+    x, d = initial_positions(frame.sdf, lo, hi, r, rng, distances=True)
+    quench = _Quench(frame, x, r, opts.skin, d)
     bar = _progress(progress, opts.max_iter, n)
     try:
         it, fmax, energy, stalled = quench.minimise(opts, bar)
@@ -253,7 +265,8 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
                       f"residual force {fmax:.2e} rbar, energy {energy / max(n, 1):.2e} rbar^2 per element); "
                       "raise max_iter or accept the overlaps reported in the quality report", RuntimeWarning,
                       stacklevel=2)
-    x, r = project_inside(Rescaled(container, rbar), *quench.in_insertion_order())  # inside the solid as given
+    x, r, upper = quench.in_insertion_order()
+    x, r = project_inside(Rescaled(container, rbar), x, r, upper=upper)  # inside the solid as given
     # numbered in grid order, so that neighbours sit close in memory for every later sparse product,
     # assembly and factorisation (the order of insertion is random)
     order = cell_order(x, NUMBERING_CELL)[0]

@@ -44,18 +44,21 @@ def element_size(container, n, rbar) -> tuple[int, float]:
     return n, rbar
 
 
-def initial_positions(sdf, lo, hi, r, rng, max_draws=200):
-    """Centres uniform over the region where each whole sphere fits."""
+def initial_positions(sdf, lo, hi, r, rng, max_draws=200, distances: bool = False):
+    """Centres uniform over the region where each whole sphere fits (``distances``: and the signed distance
+    ``sdf`` gave each, ``(x, d)``)."""
     n = len(r)
     x = np.empty((n, 3))
+    d = np.empty(n)
     todo = np.arange(n)
     for _ in range(max_draws):
         cand = lo + (hi - lo) * rng.random((len(todo), 3))
-        ok = sdf(cand) <= -r[todo]
-        x[todo[ok]] = cand[ok]
+        s = sdf(cand)
+        ok = s <= -r[todo]
+        x[todo[ok]], d[todo[ok]] = cand[ok], s[ok]
         todo = todo[~ok]
         if len(todo) == 0:
-            return x
+            return (x, d) if distances else x
     # a small or tight container: a sphere inside lies inside the bounding box shrunk by its radius, so draw
     # there (only the elements the plain draws did not place; packings that did not need it are unchanged)
     room = (hi - lo)[None, :] - 2 * r[todo, None]
@@ -65,11 +68,12 @@ def initial_positions(sdf, lo, hi, r, rng, max_draws=200):
             f"to {r.max():.3g} rbar): they do not fit; choose a smaller rbar or a larger n")
     for _ in range(20 * max_draws):
         cand = lo + r[todo, None] + room * rng.random((len(todo), 3))
-        ok = sdf(cand) <= -r[todo]
-        x[todo[ok]] = cand[ok]
+        s = sdf(cand)
+        ok = s <= -r[todo]
+        x[todo[ok]], d[todo[ok]] = cand[ok], s[ok]
         room, todo = room[~ok], todo[~ok]
         if len(todo) == 0:
-            return x
+            return (x, d) if distances else x
     raise ValueError(
         f"{len(todo)} of {n} elements found no place inside the container after {21 * max_draws} draws: "
         f"the radii (up to {r.max():.3g} rbar) do not fit; choose a smaller rbar or a larger n")
