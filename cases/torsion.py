@@ -38,6 +38,7 @@ import numpy as np
 
 from dem import DEFAULT_GAP, Domain, build, on_face, pack, solve_network
 from dem.mechanics import calibrate_torsion, load_to_failure, torque
+from dem.packing.cache import reused_packing_s
 from geometry import rod
 from materials import CAST_IRON_40
 from workbench import pipeline, quantities
@@ -74,7 +75,9 @@ class TorsionCase(Case):
         t_start = time.perf_counter()
         mat = self.material
         container = rod(self.radius_m, self.length_m).container()
-        domain = pack(container, n=n, seed=seed).with_contacts(DEFAULT_GAP)
+        domain = pack(container, n=n, seed=seed)
+        t_start -= reused_packing_s(domain)  # a packing another point made counts as if made here
+        domain = domain.with_contacts(DEFAULT_GAP)
         bot, top = on_face(domain, container, "bottom"), on_face(domain, container, "top")
         polar = np.pi * self.radius_m**4 / 2
         target = mat.G * polar / self.length_m

@@ -6,8 +6,8 @@ form once per pair of local basis functions (100 Python-level kernels for P2) an
 each time: ~0.1 s at 11 500 P2 DOFs, most of a Picard iterate.  :class:`Forms` keeps, for its basis, the basis
 functions' reference values and gradients, the cells' ``J^-1 J^-T`` at the quadrature points, the CSR pattern
 of the element matrices and the map from each element entry to its CSR slot.  An assembly is then one dense
-product for the upper triangles of all element matrices and one compiled pass into the CSR slots;
-interpolation (values and gradients at the quadrature points) is one product.  The result equals scikit-fem's
+product for the upper triangles of all element matrices and two weighted ``bincount`` passes into the CSR
+slots; interpolation (values and gradients at the quadrature points) is one product.  The result equals scikit-fem's
 to round-off (the same quadrature, the same integrand; only the order of the sums differs).
 
 :class:`Reducer` does the same for the restriction ``P^T K P`` of a matrix of that pattern to the unknowns (``P``
@@ -20,7 +20,6 @@ are sums of their ``data`` (:meth:`Forms.combine`) and a :class:`Reducer` recogn
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 import scipy.sparse as sp
 
@@ -87,6 +86,7 @@ class Forms:
         self._up = np.ascontiguousarray(full[:, iu, ju], dtype=np.int32 if self.nnz < 2**31 else np.int64)
         self._lo = np.ascontiguousarray(full[:, ju, iu], dtype=self._up.dtype)
         self._diag = iu == ju
+        self._lo_off = np.ascontiguousarray(self._lo[:, ~self._diag]).ravel()  # the mirrors' slots, flat, once
         self._extra = []
         start = len(r)
         for G, E in zip(given, extras, strict=True):
@@ -132,7 +132,7 @@ class Forms:
         return (k[self._order] if k.ndim else k) * self._dx_sorted
 
     def _scatter(self, upper: np.ndarray) -> sp.csr_matrix:
-        return self.matrix(_symmetric_scatter(upper, self._up, self._lo, self._diag, self.nnz))
+        return self.matrix(_symmetric_scatter(upper, self._up, self._lo_off, ~self._diag, self.nnz))
 
     def laplace(self, k) -> sp.csr_matrix:
         """``int k grad phi_j . grad phi_i dx``."""
@@ -169,24 +169,11 @@ class Forms:
 _SYM = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
 
 
-def _symmetric_scatter(upper, up, lo, diag, nnz):
+def _symmetric_scatter(upper, up, lo_off, off, nnz):
     """CSR data from the upper triangles ``upper`` ``(nel, P)`` of the element matrices: each entry added to its
-    slot ``up`` and, off the diagonal, to its mirror's ``lo``.  Compiled, one pass into two sums (the upper
-    slots', the mirrors'), each added to in the order two weighted ``bincount`` passes add (the same bits
-    without their copies of the off-diagonal entries: the coupled notch's assembly 14.0 -> 11.3 s)."""
-    return _scatter_two(np.ascontiguousarray(upper, dtype=float), up, lo, np.asarray(diag, dtype=np.bool_), nnz)
-
-
-@numba.njit(cache=True, nogil=True)
-def _scatter_two(upper, up, lo, diag, nnz):  # pragma: no cover - compiled
-    first, mirror = np.zeros(nnz), np.zeros(nnz)
-    for e in range(upper.shape[0]):
-        for p in range(upper.shape[1]):
-            w = upper[e, p]
-            first[up[e, p]] += w
-            if not diag[p]:
-                mirror[lo[e, p]] += w
-    return first + mirror
+    slot ``up`` and, off the diagonal (``off``), to its mirror's slot ``lo_off`` (the mirrors of the off-diagonal
+    entries, flat, made once): two weighted ``bincount`` passes."""
+    return np.bincount(up.ravel(), upper.ravel(), nnz) + np.bincount(lo_off, upper[:, off].ravel(), nnz)
 
 
 def _same(A: sp.coo_matrix, B) -> bool:

@@ -67,8 +67,15 @@ def test_a_report_drawn_by_two_workers_is_the_report_drawn_by_one(tmp_path):
     assert strip == [ln for ln in texts[2].splitlines() if not ln.startswith("- date")]
     pngs = sorted(p.name for p in (tmp_path / "one").glob("*.png"))
     assert len(pngs) >= 4 and pngs == sorted(p.name for p in (tmp_path / "two").glob("*.png"))
-    for name in pngs:
-        assert (tmp_path / "one" / name).read_bytes() == (tmp_path / "two" / name).read_bytes(), name
+    for name in pngs:  # matplotlib's, byte for byte; VTK's (an OpenGL rasteriser's threads) pixel for pixel
+        one, two = (tmp_path / "one" / name).read_bytes(), (tmp_path / "two" / name).read_bytes()
+        if name.startswith("field_"):
+            from matplotlib.image import imread
+
+            a, b = imread(tmp_path / "one" / name), imread(tmp_path / "two" / name)
+            assert a.shape == b.shape and np.mean(np.any(a != b, axis=-1)) < 1e-3, name
+        else:
+            assert one == two, name
 
     (tmp_path / "two" / "report.md").unlink()
     bad = df.copy()

@@ -15,7 +15,7 @@ from .cli_pack import add_pack_parser, pack_command
 from .compare import compare
 from .loader import builtin_cases, load_case
 from .report import write_case_report, write_index
-from .runner import REPORTS, run_sweep
+from .runner import REPORTS, run_sweep, run_sweeps
 from .score.cli import add_score_parser, score_command
 from .stopping import Stopped, stop_on_signals
 
@@ -211,9 +211,13 @@ def _run_or_report(args) -> int:
     elif args.command == "report":
         t0 = time.perf_counter()
         done = []
-        for name in builtin_cases():
+        names = list(builtin_cases())
+        if args.scheduler is None:  # every case's points in one pool, the longest first
+            frames = run_sweeps(names, jobs=args.jobs)
+        else:
+            frames = [run_sweep(name, jobs=args.jobs, scheduler=args.scheduler) for name in names]
+        for name, df in zip(names, frames, strict=True):
             case = load_case(name)
-            df = run_sweep(name, jobs=args.jobs, scheduler=args.scheduler)
             print(f"wrote {write_case_report(case, df, REPORTS / name, 'make report', jobs=args.jobs)}")
             done.append((case, df))
         index = write_index(done, REPORTS / "README.md", wall_s=time.perf_counter() - t0)

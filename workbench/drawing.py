@@ -20,7 +20,7 @@ import pickle
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
-from .local_workers import _kill_pool, _start_resource_tracker, _worker_init
+from .processes import kill_pool, start_resource_tracker, worker_init
 
 _ACTIVE: contextvars.ContextVar = contextvars.ContextVar("pictures", default=None)
 
@@ -34,8 +34,8 @@ def pictures_in(jobs: int):
     if jobs == 1 or _ACTIVE.get() is not None:  # one pool at a time: an inner block uses the outer one
         yield
         return
-    _start_resource_tracker()
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_worker_init,
+    start_resource_tracker()
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=worker_init,
                                initargs=(os.getpid(),))
     pending: list = []
     token = _ACTIVE.set((pool, pending))
@@ -52,7 +52,7 @@ def pictures_in(jobs: int):
             except Exception as exc:
                 raise RuntimeError(f"drawing {name} failed: {exc}") from exc
     except BaseException:
-        _kill_pool(pool)
+        kill_pool(pool)
         raise
     finally:
         if token is not None:

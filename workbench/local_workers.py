@@ -10,19 +10,14 @@ run with an error saying so; a re-run resumes.
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import multiprocessing as mp
 import os
-import signal
-import sys
-import threading
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
-from multiprocessing import resource_tracker
 
 from .loader import case_bytes, user_case_source
 from .point import compute
-from .stopping import STOP_SIGNALS
+from .processes import kill_pool, start_resource_tracker, worker_init
 
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 
@@ -56,61 +51,21 @@ def run_in_pool(jobs: int, todo, artifacts_for, payload, store) -> None:
     """The points in ``jobs`` local worker processes; ``store(point, rows, compute_s)`` as each finishes.
 
     ``artifacts_for(point)``: the folder its field files go to, or None; ``payload``: what :func:`worker_payload`
-    made.  A failing point stops the queued ones from starting; those running finish and are stored; then
-    its error is raised, naming the point.  A stop (Ctrl-C, :class:`workbench.stopping.Stopped`) kills the
-    running points at once."""
-    _start_resource_tracker()
+    made (or ``payload(point)``, one per point: points of several cases).  A failing point stops the queued
+    ones from starting; those running finish and are stored; then its error is raised, naming the point.  A
+    stop (Ctrl-C, :class:`workbench.stopping.Stopped`) kills the running points at once."""
+    start_resource_tracker()
     with single_threaded_children():  # held while submitting: the workers start at the first submits
         _pool_points(jobs, mp.get_context("spawn"), todo, artifacts_for, payload, store)
 
 
-def _worker_init(parent: int) -> None:
-    """A local worker process: it dies with the runner (even one killed by SIGKILL) and leaves the stop
-    signals to the runner, which kills the running points itself."""
-    for sig in (signal.SIGINT, *STOP_SIGNALS):
-        signal.signal(sig, signal.SIG_IGN)
-    if sys.platform.startswith("linux"):
-        try:
-            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-        except (OSError, AttributeError):
-            pass
-    if os.getppid() != parent:  # the runner died before the line above
-        os._exit(1)
-
-
-def _start_resource_tracker() -> None:
-    """Start multiprocessing's resource tracker (a helper process in our process group) with the stop
-    signals ignored, as it ignores SIGINT and SIGTERM itself: a SIGHUP to the group must not kill it (it
-    would be relaunched with a warning and tracebacks).  An ignored signal stays ignored across exec."""
-    if threading.current_thread() is not threading.main_thread():
-        resource_tracker.ensure_running()
-        return
-    old = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, *STOP_SIGNALS)}
-    try:
-        resource_tracker.ensure_running()
-    finally:
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
-
-
-def _kill_pool(pool: ProcessPoolExecutor) -> None:
-    """Stop a pool now: queued points dropped, running ones killed, the processes reaped."""
-    procs = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in procs:
-        with contextlib.suppress(OSError, ValueError):
-            proc.kill()
-    for proc in procs:
-        with contextlib.suppress(OSError, ValueError, AssertionError):
-            proc.join(timeout=10)
-
-
 def _pool_points(jobs, context, todo, artifacts_for, payload, store) -> None:
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_worker_init,
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=worker_init,
                                initargs=(os.getpid(),))
     failed = None
     try:
-        futures = {pool.submit(compute, p, artifacts_for(p), payload): p for p in todo}
+        futures = {pool.submit(compute, p, artifacts_for(p), payload(p) if callable(payload) else payload): p
+                   for p in todo}
         for fut in as_completed(futures):
             p = futures[fut]
             if fut.cancelled():
@@ -128,7 +83,7 @@ def _pool_points(jobs, context, todo, artifacts_for, payload, store) -> None:
                 for other in futures:
                     other.cancel()  # the queued points do not start; the running ones finish
     except BaseException:
-        _kill_pool(pool)
+        kill_pool(pool)
         raise
     pool.shutdown(wait=True)
     if failed is not None:

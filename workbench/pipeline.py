@@ -20,6 +20,7 @@ import numpy as np
 import dem
 from common.thermal import ROOM_TEMPERATURE_K
 from dem.io import save_arrays
+from dem.packing.cache import reused_packing_s
 
 from . import quantities
 from .case import row
@@ -66,11 +67,14 @@ def electrical(solid, model: str, n: int, seed: int, rho_e: float, spec: dict, *
     (``rho_e`` is then not read).  ``domain``: a packing given in place of the packer's (a file's,
     :func:`dem.read_packing`; ``n`` and ``seed`` are then not read), bonded here unless it has bonds.
 
-    Stages: ``pack`` (container, packing, contacts) and ``network`` (graph, electrodes, solve)."""
+    Stages: ``pack`` (container, packing, contacts) and ``network`` (graph, electrodes, solve).  A packing that
+    another point of the sweep made (:mod:`dem.packing.cache`) counts with the time its quench took, as if made
+    here: a model is not charged less because another packed first."""
     t0 = time.perf_counter()
     container = solid.container() if container is None else container
     if domain is None:
         domain = dem.pack(container, n=n, seed=seed)
+        t0 -= reused_packing_s(domain)  # a packing another point made: its quench counted as if made here
     domain = domain if domain.bonds is not None else domain.with_contacts(gap)
     t1 = time.perf_counter()
     graph = dem.build(domain, model, container)

@@ -4,7 +4,9 @@ A sweep is the case's reference points (``references``) and its DEM points, each
 (:mod:`workbench.point`) and written at once, atomically, to ``<out>/cache`` with its provenance
 (:mod:`workbench.provenance`); a re-run reuses every cached point and computes only the missing ones, so a sweep
 killed at any moment resumes where it stopped.  ``<out>/results.csv`` is assembled from the cache at the end
-(:mod:`workbench.results`), under the folder's lock (:mod:`workbench.output`).
+(:mod:`workbench.results`), under the folder's lock (:mod:`workbench.output`).  The points share their packings
+through ``<out>/cache/packings`` (:mod:`dem.packing.cache`): two models at the same size and seed pack once, and
+each point's wall time still counts the quench (``force`` clears them too).
 
 Points run here (``jobs=1``), in local worker processes (``jobs``, :mod:`workbench.local_workers`) or on a
 Dask cluster (``scheduler``, :mod:`workbench.dask_workers`): the same numbers whichever.  SIGINT, SIGTERM and
@@ -13,9 +15,11 @@ SIGHUP stop a run (:mod:`workbench.stopping`): the points running are killed, th
 
 from __future__ import annotations
 
+import contextlib
 import json
 import numbers
 import os
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,7 +33,7 @@ from .loader import load_case
 from .local_workers import run_in_pool, worker_payload
 from .output import locked, remove_stale_temporaries, write_csv
 from .point import Point, compute
-from .provenance import point_record, points_table
+from .provenance import point_record, points_table, read_points
 from .report import write_case_report
 from .results import assemble
 from .stopping import stop_on_signals
@@ -60,26 +64,120 @@ def run_sweep(spec, sizes=None, seeds=None, models=None, out=None, jobs: int = 1
     ignored; ``scheduler_timeout`` [s] to reach it, default
     :data:`workbench.dask_workers.SCHEDULER_TIMEOUT_S`) and the client writes the cache and results as here.
     Same numbers."""
+    if not (isinstance(jobs, int) and jobs >= 1):
+        raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
+    sweep = _planned(spec, sizes, seeds, models, out)
+    with locked(sweep.out):
+        sweep.start(force)
+        workers = _Workers(jobs, scheduler, SCHEDULER_TIMEOUT_S if scheduler_timeout is None else scheduler_timeout)
+        computed = _compute_points(sweep.case, sweep.spec, sweep.points, sweep.todo, sweep.out, workers, progress)
+        return sweep.finish(computed)
+
+
+@dataclass
+class _Sweep:
+    """One case's sweep: its points, those to compute, its output folder."""
+
+    case: object
+    spec: str
+    points: list
+    out: Path
+    todo: list | None = None
+
+    def start(self, force: bool) -> None:
+        """Under the folder's lock: the stale temporaries gone, the points to compute found."""
+        remove_stale_temporaries(self.out)
+        if force:
+            shutil.rmtree(self.out / "cache" / "packings", ignore_errors=True)
+        self.todo = [p for p in self.points if force or not _cached(self.case, p, self.out / "cache")]
+
+    def finish(self, computed: set) -> pd.DataFrame:
+        df = assemble(self.case, self.points, self.out)
+        write_csv(self.out / "points.csv", points_table(self.points, self.out / "cache", computed))
+        write_csv(self.out / "results.csv", df)
+        return df
+
+
+def _planned(spec, sizes=None, seeds=None, models=None, out=None) -> _Sweep:
     case = load_case(spec)
     spec = str(spec) if isinstance(spec, (str, Path)) else ""
     sizes = _integers(case.sizes if sizes is None else sizes, "sizes", 1)
     seeds = _integers(case.seeds if seeds is None else seeds, "seeds", 0)
     models = tuple(case.models if models is None else models)
     _check_models(models, case.own_models)
-    if not (isinstance(jobs, int) and jobs >= 1):
-        raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
     out = _output_folder(Path(out) if out else REPORTS / case.name)
     points = [Point(spec, m, 0, 0, float(h)) for m, h in case.references]
     points += [Point(spec, m, n, s) for m in models for n in sizes for s in seeds]
-    with locked(out):
-        remove_stale_temporaries(out)
-        todo = [p for p in points if force or not _cached(case, p, out / "cache")]
-        workers = _Workers(jobs, scheduler, SCHEDULER_TIMEOUT_S if scheduler_timeout is None else scheduler_timeout)
-        computed = _compute_points(case, spec, points, todo, out, workers, progress)
-        df = assemble(case, points, out)
-        write_csv(out / "points.csv", points_table(points, out / "cache", computed))
-        write_csv(out / "results.csv", df)
-    return df
+    return _Sweep(case, spec, points, out)
+
+
+def run_sweeps(specs, jobs: int = 1, progress: bool = True, force: bool = False, root=None) -> list[pd.DataFrame]:
+    """Several cases' own sweeps (each into ``root / <name>``, default :data:`REPORTS`) run as one (``make
+    report``): every point to compute, of every case, in one pool of ``jobs`` local processes, the longest first
+    (by its compute time in the case's last ``points.csv``; one not timed there first of all), so that no worker
+    waits at the end of a case for another's last point and the workers start once; the packings kept in one
+    folder for all (``root / cache / packings``: cases of the same solid share them too).  The same files as
+    :func:`run_sweep` case by case (``jobs`` 1: that), whose results it returns in the order of ``specs``."""
+    if not (isinstance(jobs, int) and jobs >= 1):
+        raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
+    root = Path(root) if root is not None else REPORTS
+    sweeps = []
+    for spec in specs:
+        name = load_case(spec).name
+        sweeps.append(_planned(spec, out=root / name))
+    if len({s.out for s in sweeps}) < len(sweeps):
+        raise ValueError("run_sweeps: two of the cases have the same name (one output folder)")
+    if jobs == 1:
+        return [run_sweep(s.case if not s.spec else s.spec, out=s.out, progress=progress, force=force)
+                for s in sweeps]
+    packings = root / "cache" / "packings"
+    with contextlib.ExitStack() as held:
+        for s in sweeps:
+            held.enter_context(locked(s.out))
+            s.start(force)
+        if force:
+            shutil.rmtree(packings, ignore_errors=True)
+        # by the point object (two cases' points may be equal: the same model and mesh of two scenes)
+        owner = {id(p): s for s in sweeps for p in s.todo}
+        expected = _expected_s(sweeps)
+        longest = max(expected.values(), default=0.0)
+        todo = sorted((p for s in sweeps for p in s.todo),
+                      key=lambda p: expected.get((owner[id(p)].case.name, p.key), 2 * longest + 1), reverse=True)
+        computed: dict = {id(s): set() for s in sweeps}
+        bar = None
+        if progress and todo:
+            from tqdm import tqdm
+
+            cached = sum(len(s.points) - len(s.todo) for s in sweeps)
+            bar = tqdm(total=len(todo), desc=f"{len(sweeps)} cases: {cached} points cached", unit="point")
+
+        def store(p, rows, compute_s):
+            s = owner[id(p)]
+            _store(s.case, s.out, p, rows, compute_s)
+            computed[id(s)].add(p.key)
+            if bar:
+                bar.update()
+
+        payloads = {id(s): worker_payload(s.spec, s.case) for s in sweeps}
+        with stop_on_signals(), _kept_packings(packings, True):
+            if todo:
+                run_in_pool(jobs, todo, lambda p: _artifacts_for(owner[id(p)].case, p, owner[id(p)].out / "fields"),
+                            lambda p: payloads[id(owner[id(p)])], store)
+        if bar:
+            bar.close()
+        return [s.finish(computed[id(s)]) for s in sweeps]
+
+
+def _expected_s(sweeps) -> dict:
+    """``{(case name, point key): seconds}``: each point's compute time in its case's last ``points.csv``."""
+    known = {}
+    for s in sweeps:
+        table = read_points(s.out)
+        if table is not None:
+            for key, t in zip(table.point, table.compute_s, strict=True):
+                if pd.notna(t):
+                    known[(s.case.name, str(key))] = float(t)
+    return known
 
 
 def run_scene(scene, sizes=None, seeds=None, models=None, out=None, jobs: int = 1, progress: bool = True,
@@ -102,13 +200,8 @@ def _compute_points(case, spec: str, points, todo, out: Path, workers: _Workers,
         bar = tqdm(total=len(todo), desc=f"{case.name}: {len(points) - len(todo)} cached", unit="point")
     computed = set()
 
-    def store(p, rows, compute_s):  # the record first: a cached point (its .csv) has its provenance
-        record = point_record(p, compute_s)
-        inputs = "" if p.h else case.point_inputs(p.model, p.n, p.seed)
-        if inputs:
-            record["inputs"] = inputs
-        atomic_write_text(out / "cache" / f"{p.key}.json", json.dumps(record, indent=1))
-        write_csv(out / "cache" / f"{p.key}.csv", rows)
+    def store(p, rows, compute_s):
+        _store(case, out, p, rows, compute_s)
         computed.add(p.key)
         if bar:
             bar.update()
@@ -116,7 +209,7 @@ def _compute_points(case, spec: str, points, todo, out: Path, workers: _Workers,
     def artifacts_for(p):
         return _artifacts_for(case, p, out / "fields")
 
-    with stop_on_signals():
+    with stop_on_signals(), _kept_packings(out / "cache" / "packings", workers.scheduler is None):
         if workers.scheduler is not None and todo:
             def done(p, rows, files, compute_s):
                 for rel, data in files.items():  # the fields first: a cached point has its fields
@@ -135,6 +228,37 @@ def _compute_points(case, spec: str, points, todo, out: Path, workers: _Workers,
     if bar:
         bar.close()
     return computed
+
+
+@contextlib.contextmanager
+def _kept_packings(folder: Path, here: bool):
+    """Within: this process and the local workers it starts keep their packings in ``folder`` and reuse them
+    (:mod:`dem.packing.cache`: the sweep's models share a size's and seed's packing); ``here`` False (a Dask
+    cluster's workers, on other machines): nothing set."""
+    from dem.packing.cache import ENV
+
+    old = os.environ.get(ENV)
+    if here:
+        os.environ[ENV] = str(folder)
+    try:
+        yield
+    finally:
+        if here:
+            if old is None:
+                os.environ.pop(ENV, None)
+            else:
+                os.environ[ENV] = old
+
+
+def _store(case, out: Path, p: Point, rows, compute_s: float) -> None:
+    """A computed point into ``<out>/cache``: the record first, so that a cached point (its .csv) has its
+    provenance."""
+    record = point_record(p, compute_s)
+    inputs = "" if p.h else case.point_inputs(p.model, p.n, p.seed)
+    if inputs:
+        record["inputs"] = inputs
+    atomic_write_text(out / "cache" / f"{p.key}.json", json.dumps(record, indent=1))
+    write_csv(out / "cache" / f"{p.key}.csv", rows)
 
 
 def _artifacts_for(case, p: Point, fields: Path) -> str | None:

@@ -11,6 +11,7 @@ import numpy as np
 
 from common.checks import number
 
+from . import cache as kept
 from .fire import fire_step, fire_sums, forces
 from .frame import Rescaled, in_rbar_units, project_inside
 from .pairs import PairList
@@ -239,12 +240,30 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
     of insertion: a contact's two elements then lie close in memory, which makes the network's assembly,
     factorisation and solve faster on large domains (``reports/bench/bench.md``).
     """
-    from ..domain import Domain
-
     seed = number(seed, "seed", "-", lo=0, integer=True)
     opts = QuenchOptions(ftol, etol, max_iter, skin)
     dispersion = number(dispersion, "dispersion", "-", lo=0.0, hi=1.0, open_hi=True)
     n, rbar = element_size(container, n, rbar)
+    where = kept.folder()  # a sweep's kept packings (dem.packing.cache): the same packing is not made twice
+    name = None if where is None else kept.key(container, n, rbar, {"dispersion": dispersion, "seed": seed,
+                                                                   **asdict(opts)})
+    domain = None if name is None else kept.load(where, name)
+    if domain is None:
+        domain = _pack(container, n, rbar, dispersion, seed, opts, progress)
+        if name is not None:
+            kept.store(where, name, domain)
+    stats = domain.meta["packing"]
+    if not stats["converged"]:
+        warnings.warn(f"packing of {n} elements stopped at max_iter = {opts.max_iter} before settling (largest "
+                      f"residual force {stats['max_force']:.2e} rbar, energy {stats['energy_per_element']:.2e} "
+                      "rbar^2 per element); raise max_iter or accept the overlaps reported in the quality report",
+                      RuntimeWarning, stacklevel=2)
+    return domain
+
+
+def _pack(container, n: int, rbar: float, dispersion: float, seed: int, opts: QuenchOptions, progress: bool):
+    from ..domain import Domain
+
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
     frame = in_rbar_units(container, rbar)
@@ -260,11 +279,6 @@ def pack(container, n: int | None = None, rbar: float | None = None, dispersion:
         if bar is not None:
             bar.close()
     converged = bool(fmax < opts.ftol or stalled)
-    if not converged:
-        warnings.warn(f"packing of {n} elements stopped at max_iter = {max_iter} before settling (largest "
-                      f"residual force {fmax:.2e} rbar, energy {energy / max(n, 1):.2e} rbar^2 per element); "
-                      "raise max_iter or accept the overlaps reported in the quality report", RuntimeWarning,
-                      stacklevel=2)
     x, r, upper = quench.in_insertion_order()
     x, r = project_inside(Rescaled(container, rbar), x, r, upper=upper)  # inside the solid as given
     # numbered in grid order, so that neighbours sit close in memory for every later sparse product,

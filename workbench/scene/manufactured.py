@@ -59,6 +59,7 @@ from common.expressions import ExpressionError, check_constants, parse
 from common.thermal import ROOM_TEMPERATURE_K
 from dem import thermal as th
 from dem.io import save_arrays
+from dem.packing.cache import reused_packing_s
 
 from .. import pipeline, quantities
 from ..case import row
@@ -306,7 +307,9 @@ def solve_dem(scene, model: str, n: int, seed: int, info: dict) -> ManufacturedP
     m, mat = scene.manufactured, scene.material
     t0 = time.perf_counter()
     container = dem_container(scene, info)
-    domain = dem.pack(container, n=n, seed=seed).with_contacts(scene.gap)
+    domain = dem.pack(container, n=n, seed=seed)
+    t0 -= reused_packing_s(domain)  # a packing another point made counts as if made here (dem.packing.cache)
+    domain = domain.with_contacts(scene.gap)
     t1 = time.perf_counter()
     graph = dem.build(domain, model, container)
     held, coverage = boundary(scene, graph, domain, container, info)

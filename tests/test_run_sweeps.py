@@ -1,0 +1,73 @@
+"""Several cases' sweeps as one (``make report``): one pool, the longest points first, the packings shared;
+the same results as each case's own sweep."""
+
+import numpy as np
+import pytest
+
+from dem.io import load_arrays
+from workbench import runner
+from workbench.scene import read
+
+BAR = """\
+name = "{name}"
+[material]
+name = "copper"
+rho_e = 1.7e-8
+[solid]
+add = [{{box = {{corner_m = [0, 0, 0], size_m = [{length}, 1e-3, 1e-3]}}}}]
+[solid.faces]
+a = {{x_m = 0.0}}
+b = {{x_m = {length}}}
+[electrodes]
+a = {{face = "a", potential_V = 0.01}}
+b = {{face = "b", potential_V = 0.0}}
+[sweep]
+sizes = [200, 400]
+seeds = [1, 2]
+[fem]
+orders = [1]
+h_m = [6e-4, 4.5e-4, 3.5e-4]
+"""
+
+
+def _scenes(tmp_path):
+    out = []
+    for name, length in (("bar-a", "4e-3"), ("bar-b", "3e-3"), ("bar-c", "4e-3")):
+        path = tmp_path / f"{name}.toml"
+        path.write_text(BAR.format(name=name, length=length))
+        out.append(read(path))
+    return out
+
+
+def _values(df):
+    d = df[~df.quantity.str.startswith("stage_s")]
+    keys = [k for k in ("model", "n_target", "seed", "quantity", "h_m", "s_m", "t_s") if k in d]
+    return d.sort_values(keys, kind="stable").value.to_numpy()
+
+
+def test_sweeps_run_as_one_give_each_case_its_own_results(tmp_path):
+    """Three scenes (two of the same solid) through one pool of two workers: each case's results are those of
+    its own sweep, its points cached in its own folder; a packing of the solid two cases share is made once."""
+    scenes = _scenes(tmp_path)
+    together = runner.run_sweeps(scenes, jobs=2, progress=False, root=tmp_path / "together")
+    for scene, df in zip(scenes, together, strict=True):
+        alone = runner.run_sweep(scene, out=tmp_path / "alone" / scene.name, progress=False)
+        # (to the 12 digits of results.csv: a field norm is computed again from the fields at assembly)
+        np.testing.assert_allclose(_values(df), _values(alone), rtol=1e-11, atol=0)
+        assert (tmp_path / "together" / scene.name / "points.csv").is_file()
+        assert (tmp_path / "together" / scene.name / "results.csv").is_file()
+    folder = tmp_path / "together" / "cache" / "packings"
+    kept = [load_arrays(p)[0]["packing"]["n_elements"] for p in folder.glob("*.npz")]
+    # two solids (bar-a and bar-c are one), 2 sizes x 2 seeds each (and the workers' warm-ups, smaller)
+    assert sorted(n for n in kept if n >= 200) == [200] * 4 + [400] * 4
+    again = runner.run_sweeps(scenes, jobs=2, progress=False, root=tmp_path / "together")  # all cached now
+    for a, b in zip(together, again, strict=True):
+        np.testing.assert_allclose(_values(a), _values(b), rtol=1e-11, atol=0)
+
+
+def test_sweeps_are_checked(tmp_path):
+    scenes = _scenes(tmp_path)
+    with pytest.raises(ValueError, match="jobs must be a positive integer"):
+        runner.run_sweeps(scenes, jobs=0, root=tmp_path)
+    with pytest.raises(ValueError, match="same name"):
+        runner.run_sweeps([scenes[0], scenes[0]], jobs=2, progress=False, root=tmp_path)
