@@ -213,7 +213,7 @@ class NotchCase(Case):
                 row("energy_imbalance", float(heat.energy_imbalance))]
         rows += [row(FEM_WINDOW_GRADIENT, slope(xq[:, 0], vq, NOTCH_X, hw, wq)[0], window_m=float(hw))
                  for hw in FEM_WINDOWS]
-        if model == self.references[-1][0] and h == min(hh for _, hh in self.references):
+        if (model, h) == self.finest_reference():  # the reference model's own finest mesh
             for q, vals in (("potential_V", vq), ("temperature_rise_K", tq)):
                 rows += pipeline.binned_rows(q, "x_m", *binned(xq[:, 0], vals, PROFILE_EDGES, wq))
             ok = np.isfinite(vline)

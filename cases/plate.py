@@ -76,7 +76,7 @@ class PlateCase(Scene):
         return rows
 
     def fem_diagnostics(self, fp, model, h, rows):
-        if model == self.references[-1][0] and h == min(hh for _, hh in self.references):
+        if (model, h) == self.finest_reference():  # the reference model's own finest mesh
             x0 = plate().probes["P1"].copy()
             ys, vs = fp.cond.line(x0 * [1, 0, 1], x0 * [1, 0, 1] + [0, PROFILE_EDGES[-1], 0], 161)
             rows += [row(quantities.profile("potential_V"), float(vv), y_m=float(yy), n_elements=fp.cond.ndofs,

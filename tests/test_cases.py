@@ -484,3 +484,20 @@ def test_model_kinds_are_read_by_name_not_by_prefix():
     assert dem_rows(df).tolist() == [is_dem(m) for m in models]
     assert fem_rows(df).tolist() == [is_fem(m) for m in models]
     assert packed_rows(df).tolist() == [True, True, True, False, False, False, False]
+
+
+def test_the_finest_reference_is_the_reference_models_own_finest_mesh():
+    """The reference values and the profiles a report draws come from the last reference model's finest mesh,
+    not from the finest mesh of any model (a P1 sweep that goes finer than the P2 one left the notch and the
+    plate reports without their FEM profiles)."""
+    from workbench.case import Case
+
+    class Two(Case):
+        name = "two"
+        references = (("fem-p1", 7e-5), ("fem-p1", 1e-4), ("fem-p2", 1e-4), ("fem-p2", 1.4e-4))
+
+    assert Two().finest_reference() == ("fem-p2", 1e-4)
+    assert Case().finest_reference() is None
+    for case in (NOTCH, PLATE):
+        model, h = case.finest_reference()
+        assert model == "fem-p2" and h == min(hh for m, hh in case.references if m == "fem-p2")

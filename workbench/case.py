@@ -116,6 +116,14 @@ class Case:
         is computed again."""
         return ""
 
+    def finest_reference(self) -> tuple | None:
+        """``(model, h [m])``: the finest mesh of the last reference model (the one the reference values come
+        from; its profiles are the ones a report draws), or None without references."""
+        if not self.references:
+            return None
+        model = self.references[-1][0]
+        return model, min(h for m, h in self.references if m == model)
+
     def run_reference(self, model: str, h: float, artifacts=None) -> list[dict]:
         """One reference point: ``model`` (``fem-p1``, ``fem-p2``) at mesh size ``h`` [m]; rows with
         ``n_elements`` the degrees of freedom.  Only for a case with :attr:`references`."""
