@@ -739,6 +739,17 @@ def _within(x, bound, start, cand, v, t):  # pragma: no cover - compiled
     return out_start, out[:m].copy()
 
 
+@numba.njit(cache=True, inline="always")
+def _insert_nearest(out, dist, rank, first, m, tri, dd):  # pragma: no cover - compiled
+    """Triangle ``tri`` at distance ``dd`` into the list ``out[first:m + 1]`` kept nearest first, after the
+    equally near ones; its rank the list's length before it."""
+    k = m
+    while k > first and dist[k - 1] > dd:
+        out[k], dist[k], rank[k] = out[k - 1], dist[k - 1], rank[k - 1]
+        k -= 1
+    out[k], dist[k], rank[k] = tri, dd, m - first
+
+
 @numba.njit(cache=True, nogil=True)
 def _within_nearest_first(x, bound, start, cand, v, t):  # pragma: no cover - compiled
     """:func:`_within`, each list sorted nearest first (stable): ``(start, cand, dist, rank)`` with each kept
@@ -753,11 +764,7 @@ def _within_nearest_first(x, bound, start, cand, v, t):  # pragma: no cover - co
         for jj in range(start[i], start[i + 1]):
             dd = _closest_on(x[i, 0], x[i, 1], x[i, 2], cand[jj], v, t)[0]
             if dd <= bound[i]:
-                k = m  # insertion, after the equally near ones
-                while k > first and dist[k - 1] > dd:
-                    out[k], dist[k], rank[k] = out[k - 1], dist[k - 1], rank[k - 1]
-                    k -= 1
-                out[k], dist[k], rank[k] = cand[jj], dd, m - first
+                _insert_nearest(out, dist, rank, first, m, cand[jj], dd)
                 m += 1
         out_start[i + 1] = m
     return out_start, out[:m].copy(), dist[:m].copy(), rank[:m].copy()
@@ -782,11 +789,7 @@ def _nearest_first_of(rows, bound, start, cand, dist):  # pragma: no cover - com
         for jj in range(start[rows[i]], start[rows[i] + 1]):
             dd = dist[jj]
             if dd <= bound[i]:
-                k = m
-                while k > first and od[k - 1] > dd:
-                    out[k], od[k], rank[k] = out[k - 1], od[k - 1], rank[k - 1]
-                    k -= 1
-                out[k], od[k], rank[k] = cand[jj], dd, m - first
+                _insert_nearest(out, od, rank, first, m, cand[jj], dd)
                 m += 1
         out_start[i + 1] = m
     return out_start, out[:m].copy(), od[:m].copy(), rank[:m].copy()

@@ -127,3 +127,35 @@ def per_seed(df: pd.DataFrame, quantity: str, n: int, col: str = "rel_error") ->
 def seeds_of():
     """``seeds_of(df, quantity, n, col="rel_error")``: one value per seed."""
     return per_seed
+
+
+#: a copper bar's scene file (4 mm x 1 mm x 1 mm unless ``length``, a potential drop end to end); ``extra``:
+#: more sections (``[measure]``, ``[sweep]``, ``[fem]``)
+BAR_SCENE = """\
+name = "{name}"
+[material]
+name = "copper"
+rho_e = 1.7e-8
+rho_c = 8960.0
+c = 385.0
+lam = 400.0
+[solid]
+add = [{{box = {{corner_m = [0, 0, 0], size_m = [{length}, 1e-3, 1e-3]}}}}]
+[solid.faces]
+a = {{x_m = 0.0}}
+b = {{x_m = {length}}}
+[electrodes]
+a = {{face = "a", potential_V = 0.01}}
+b = {{face = "b", potential_V = 0.0}}
+"""
+
+
+@pytest.fixture
+def bar_scene(tmp_path):
+    """``bar_scene(name, extra, length="4e-3")``: the path of a :data:`BAR_SCENE` file in ``tmp_path``."""
+    def write(name: str = "bar", extra: str = "", length: str = "4e-3"):
+        path = tmp_path / f"{name}.toml"
+        path.write_text(BAR_SCENE.format(name=name, length=length) + extra)
+        return path
+
+    return write

@@ -46,7 +46,7 @@ def test_jobs_are_checked():
                 pass
 
 
-def test_a_report_drawn_by_two_workers_is_the_report_drawn_by_one(tmp_path):
+def test_a_report_drawn_by_two_workers_is_the_report_drawn_by_one(tmp_path, bar_scene):
     """``write_case_report(jobs=2)`` writes the same Markdown and the same pictures, byte for byte, as
     ``jobs=1``; and a report whose picture fails is not written (no Markdown linking a missing picture)."""
     import shutil
@@ -57,7 +57,16 @@ def test_a_report_drawn_by_two_workers_is_the_report_drawn_by_one(tmp_path):
     from workbench.report import write_case_report
     from workbench.scene import read
 
-    scene = read(_scene_file(tmp_path))
+    scene = read(bar_scene("bar", """\
+[measure]
+points = {mid = [2e-3, 0.5e-3, 0.5e-3]}
+[sweep]
+sizes = [300, 600]
+seeds = [1]
+[fem]
+orders = [1]
+h_m = [6e-4, 4e-4, 3e-4]
+"""))
     df = runner.run_sweep(scene, out=tmp_path / "one", progress=False)
     shutil.copytree(tmp_path / "one", tmp_path / "two")
     texts = {}
@@ -84,33 +93,3 @@ def test_a_report_drawn_by_two_workers_is_the_report_drawn_by_one(tmp_path):
     with pytest.raises(TypeError):
         write_case_report(scene, pd.DataFrame(bad), tmp_path / "two", command="same", jobs=2)
     assert not (tmp_path / "two" / "report.md").exists()
-
-
-def _scene_file(tmp_path):
-    path = tmp_path / "bar.toml"
-    path.write_text("""\
-name = "bar"
-[material]
-name = "copper"
-rho_e = 1.7e-8
-rho_c = 8960.0
-c = 385.0
-lam = 400.0
-[solid]
-add = [{box = {corner_m = [0, 0, 0], size_m = [4e-3, 1e-3, 1e-3]}}]
-[solid.faces]
-a = {x_m = 0.0}
-b = {x_m = 4e-3}
-[electrodes]
-a = {face = "a", potential_V = 0.01}
-b = {face = "b", potential_V = 0.0}
-[measure]
-points = {mid = [2e-3, 0.5e-3, 0.5e-3]}
-[sweep]
-sizes = [300, 600]
-seeds = [1]
-[fem]
-orders = [1]
-h_m = [6e-4, 4e-4, 3e-4]
-""")
-    return path

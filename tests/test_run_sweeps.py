@@ -8,19 +8,7 @@ from dem.io import load_arrays
 from workbench import runner
 from workbench.scene import read
 
-BAR = """\
-name = "{name}"
-[material]
-name = "copper"
-rho_e = 1.7e-8
-[solid]
-add = [{{box = {{corner_m = [0, 0, 0], size_m = [{length}, 1e-3, 1e-3]}}}}]
-[solid.faces]
-a = {{x_m = 0.0}}
-b = {{x_m = {length}}}
-[electrodes]
-a = {{face = "a", potential_V = 0.01}}
-b = {{face = "b", potential_V = 0.0}}
+SWEEP = """\
 [sweep]
 sizes = [200, 400]
 seeds = [1, 2]
@@ -30,13 +18,9 @@ h_m = [6e-4, 4.5e-4, 3.5e-4]
 """
 
 
-def _scenes(tmp_path):
-    out = []
-    for name, length in (("bar-a", "4e-3"), ("bar-b", "3e-3"), ("bar-c", "4e-3")):
-        path = tmp_path / f"{name}.toml"
-        path.write_text(BAR.format(name=name, length=length))
-        out.append(read(path))
-    return out
+def _scenes(bar_scene):
+    return [read(bar_scene(name, SWEEP, length)) for name, length in (("bar-a", "4e-3"), ("bar-b", "3e-3"),
+                                                                       ("bar-c", "4e-3"))]
 
 
 def _values(df):
@@ -45,10 +29,10 @@ def _values(df):
     return d.sort_values(keys, kind="stable").value.to_numpy()
 
 
-def test_sweeps_run_as_one_give_each_case_its_own_results(tmp_path):
+def test_sweeps_run_as_one_give_each_case_its_own_results(tmp_path, bar_scene):
     """Three scenes (two of the same solid) through one pool of two workers: each case's results are those of
     its own sweep, its points cached in its own folder; a packing of the solid two cases share is made once."""
-    scenes = _scenes(tmp_path)
+    scenes = _scenes(bar_scene)
     together = runner.run_sweeps(scenes, jobs=2, progress=False, root=tmp_path / "together")
     for scene, df in zip(scenes, together, strict=True):
         alone = runner.run_sweep(scene, out=tmp_path / "alone" / scene.name, progress=False)
@@ -65,8 +49,8 @@ def test_sweeps_run_as_one_give_each_case_its_own_results(tmp_path):
         np.testing.assert_allclose(_values(a), _values(b), rtol=1e-11, atol=0)
 
 
-def test_sweeps_are_checked(tmp_path):
-    scenes = _scenes(tmp_path)
+def test_sweeps_are_checked(tmp_path, bar_scene):
+    scenes = _scenes(bar_scene)
     with pytest.raises(ValueError, match="jobs must be a positive integer"):
         runner.run_sweeps(scenes, jobs=0, root=tmp_path)
     with pytest.raises(ValueError, match="same name"):
