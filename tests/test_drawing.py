@@ -39,6 +39,26 @@ def test_a_picture_that_fails_in_a_worker_is_named_and_raised(tmp_path):
     assert (tmp_path / "good.png").is_file() and not (tmp_path / "bad.png").exists()
 
 
+def test_a_block_inside_another_uses_its_processes_and_waits_for_its_own_pictures(tmp_path):
+    """The reports of ``make report`` share one set of picture processes: an inner block draws in the outer
+    block's pool (no new processes), and its pictures are there, or its failure raised, when it ends."""
+    with drawing.pictures_in(2):
+        pool = drawing._ACTIVE.get()[0]
+        for k in range(2):
+            with drawing.pictures_in(2):
+                assert drawing._ACTIVE.get()[0] is pool
+                drawing.draw(plots.history_plot, tmp_path / f"h{k}.png", _curves(k), "t", "y")
+            assert (tmp_path / f"h{k}.png").is_file()
+        with pytest.raises(RuntimeError, match=r"drawing bad\.png failed"):
+            with drawing.pictures_in(2):
+                t = np.linspace(0.0, 1.0, 5)
+                drawing.draw(plots.history_plot, tmp_path / "bad.png", [("x", t, t[:3], {})], "t", "y")
+        with drawing.pictures_in(1):  # jobs 1 inside a pool: the pool's processes all the same
+            drawing.draw(plots.history_plot, tmp_path / "one.png", _curves(3), "t", "y")
+        assert (tmp_path / "one.png").is_file()
+    assert drawing._ACTIVE.get() is None
+
+
 def test_jobs_are_checked():
     for bad in (0, -1, 1.5, "2", None):
         with pytest.raises(ValueError, match="jobs must be a positive integer"):

@@ -13,6 +13,7 @@ from pathlib import Path
 from .cli_export import add_export_parser, export_command
 from .cli_pack import add_pack_parser, pack_command
 from .compare import compare
+from .drawing import pictures_in
 from .loader import builtin_cases, load_case
 from .report import write_case_report, write_index
 from .runner import REPORTS, run_sweep, run_sweeps
@@ -216,10 +217,11 @@ def _run_or_report(args) -> int:
             frames = run_sweeps(names, jobs=args.jobs)
         else:
             frames = [run_sweep(name, jobs=args.jobs, scheduler=args.scheduler) for name in names]
-        for name, df in zip(names, frames, strict=True):
-            case = load_case(name)
-            print(f"wrote {write_case_report(case, df, REPORTS / name, 'make report', jobs=args.jobs)}")
-            done.append((case, df))
+        with pictures_in(args.jobs):  # one set of picture processes for every report
+            for name, df in zip(names, frames, strict=True):
+                case = load_case(name)
+                print(f"wrote {write_case_report(case, df, REPORTS / name, 'make report', jobs=args.jobs)}")
+                done.append((case, df))
         index = write_index(done, REPORTS / "README.md", wall_s=time.perf_counter() - t0)
         print(f"wrote {index}")
     return 0

@@ -28,36 +28,48 @@ _ACTIVE: contextvars.ContextVar = contextvars.ContextVar("pictures", default=Non
 @contextlib.contextmanager
 def pictures_in(jobs: int):
     """Within the block, :func:`draw` hands each picture to one of ``jobs`` worker processes (``jobs`` 1:
-    each is drawn at its call); on leaving, every picture is finished, or the first failure raised."""
+    each is drawn at its call); on leaving, every picture is finished, or the first failure raised.  A block
+    inside another uses the outer one's processes (started once for many reports) and waits for its own
+    pictures."""
     if not (isinstance(jobs, int) and jobs >= 1):
         raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
-    if jobs == 1 or _ACTIVE.get() is not None:  # one pool at a time: an inner block uses the outer one
+    outer = _ACTIVE.get()
+    if jobs == 1 and outer is None:
         yield
+        return
+    if outer is not None:  # an inner block: the outer one's processes, this block's pictures waited for here
+        token = _ACTIVE.set((outer[0], []))
+        try:
+            yield
+            _wait(_ACTIVE.get()[1])
+        finally:
+            _ACTIVE.reset(token)
         return
     start_resource_tracker()
     pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=worker_init,
                                initargs=(os.getpid(),))
-    pending: list = []
-    token = _ACTIVE.set((pool, pending))
+    token = _ACTIVE.set((pool, []))
     try:
         yield
-        _ACTIVE.reset(token)
-        token = None
-        for name, fut in pending:
-            try:
-                fut.result()
-            except BrokenProcessPool as exc:
-                raise RuntimeError(f"a picture's worker process died while drawing {name} (killed by a signal, "
-                                   "or out of memory)") from exc
-            except Exception as exc:
-                raise RuntimeError(f"drawing {name} failed: {exc}") from exc
+        _wait(_ACTIVE.get()[1])
     except BaseException:
         kill_pool(pool)
         raise
     finally:
-        if token is not None:
-            _ACTIVE.reset(token)
+        _ACTIVE.reset(token)
     pool.shutdown(wait=True)
+
+
+def _wait(pending) -> None:
+    """Every picture of ``pending`` drawn, or the first failure raised, naming its file."""
+    for name, fut in pending:
+        try:
+            fut.result()
+        except BrokenProcessPool as exc:
+            raise RuntimeError(f"a picture's worker process died while drawing {name} (killed by a signal, or "
+                               "out of memory)") from exc
+        except Exception as exc:
+            raise RuntimeError(f"drawing {name} failed: {exc}") from exc
 
 
 def draw(fn, *args, **kwargs) -> None:
