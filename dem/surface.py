@@ -112,6 +112,9 @@ def _spheres_meeting(points, radius, centre, reach, reach_max, lo, h, dims, orde
         for k in range(3):
             c0[k] = max(int(np.floor((points[i, k] - big - lo[k]) / h)), 0)
             c1[k] = min(int(np.floor((points[i, k] + big - lo[k]) / h)), dims[k] - 1)
+        if c0[0] > c1[0] or c0[1] > c1[1] or c0[2] > c1[2]:  # the ball misses the grid: no cell to read
+            ptr[i + 1] = at
+            continue
         for jz in range(c0[2], c1[2] + 1):
             for jy in range(c0[1], c1[1] + 1):
                 row = dims[0] * (jy + dims[1] * jz)  # cells c0[0]..c1[0] of this row: one run of keys
