@@ -44,7 +44,10 @@ def test_sweeps_run_as_one_give_each_case_its_own_results(tmp_path, bar_scene):
     kept = [load_arrays(p)[0]["packing"]["n_elements"] for p in folder.glob("*.npz")]
     # two solids (bar-a and bar-c are one), 2 sizes x 2 seeds each (and the workers' warm-ups, smaller)
     assert sorted(n for n in kept if n >= 200) == [200] * 4 + [400] * 4
+    stale = folder / ".left.by.a.killed.write.part"  # what an interrupted write leaves: gone at the next run
+    stale.write_bytes(b"")
     again = runner.run_sweeps(scenes, jobs=2, progress=False, root=tmp_path / "together")  # all cached now
+    assert not stale.exists()
     for a, b in zip(together, again, strict=True):
         np.testing.assert_allclose(_values(a), _values(b), rtol=1e-11, atol=0)
 

@@ -135,6 +135,7 @@ def run_sweeps(specs, jobs: int = 1, progress: bool = True, force: bool = False,
         for s in sweeps:
             held.enter_context(locked(s.out))
             s.start(force)
+        remove_stale_temporaries(root)  # (its cache/packings: every case that writes there is locked now)
         if force:
             shutil.rmtree(packings, ignore_errors=True)
         # by the point object (two cases' points may be equal: the same model and mesh of two scenes)
