@@ -98,14 +98,16 @@ class _Sweep:
         return df
 
 
-def _planned(spec, sizes=None, seeds=None, models=None, out=None) -> _Sweep:
+def _planned(spec, sizes=None, seeds=None, models=None, out=None, root=None) -> _Sweep:
+    """The sweep of ``spec`` (arguments as :func:`run_sweep`'s), into ``out`` or ``root / <case name>`` (default
+    :data:`REPORTS`)."""
     case = load_case(spec)
     spec = str(spec) if isinstance(spec, (str, Path)) else ""
     sizes = _integers(case.sizes if sizes is None else sizes, "sizes", 1)
     seeds = _integers(case.seeds if seeds is None else seeds, "seeds", 0)
     models = tuple(case.models if models is None else models)
     _check_models(models, case.own_models)
-    out = _output_folder(Path(out) if out else REPORTS / case.name)
+    out = _output_folder(Path(out) if out else Path(root or REPORTS) / case.name)
     points = [Point(spec, m, 0, 0, float(h)) for m, h in case.references]
     points += [Point(spec, m, n, s) for m in models for n in sizes for s in seeds]
     return _Sweep(case, spec, points, out)
@@ -121,10 +123,7 @@ def run_sweeps(specs, jobs: int = 1, progress: bool = True, force: bool = False,
     if not (isinstance(jobs, int) and jobs >= 1):
         raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
     root = Path(root) if root is not None else REPORTS
-    sweeps = []
-    for spec in specs:
-        name = load_case(spec).name
-        sweeps.append(_planned(spec, out=root / name))
+    sweeps = [_planned(spec, root=root) for spec in specs]
     if len({s.out for s in sweeps}) < len(sweeps):
         raise ValueError("run_sweeps: two of the cases have the same name (one output folder)")
     if jobs == 1:
