@@ -36,7 +36,8 @@ def test_sweeps_run_as_one_give_each_case_its_own_results(tmp_path, bar_scene):
     together = runner.run_sweeps(scenes, jobs=2, progress=False, root=tmp_path / "together")
     for scene, df in zip(scenes, together, strict=True):
         alone = runner.run_sweep(scene, out=tmp_path / "alone" / scene.name, progress=False)
-        # (to the 12 digits of results.csv: a field norm is computed again from the fields at assembly)
+        # (to the 12 digits of the cache: a field norm is full precision at the assembly that computes it and
+        # read back from its 12-digit cache csv at later ones, workbench.scene.field_compare)
         np.testing.assert_allclose(_values(df), _values(alone), rtol=1e-11, atol=0)
         assert (tmp_path / "together" / scene.name / "points.csv").is_file()
         assert (tmp_path / "together" / scene.name / "results.csv").is_file()
