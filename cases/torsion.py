@@ -25,19 +25,28 @@ Electrical coupling: after each increment in which beams broke, the resistance b
   domain); crack faces then count as free surfaces, where eq. 3 gives fewer neighbours a *larger* surface
   each.  A tessellation's geometry ignores bonds, so dem-laguerre has nothing to rebuild (NaN).
 
+The mechanics (calibrations and loading) does not depend on the conductance model: within a sweep the first
+point of a packing keeps it (:class:`Mechanics`, :mod:`common.kept`) and the other model's point replays the
+electrical solves on its breaks, its ``run_s`` counting the mechanics' wall time as if computed there.
+
 References: theory ``G J / l`` and ``theta_y``; the paper: R up by more than 100 % at ~0.07 rad, infinite once
 the specimen is broken.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import time
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
+from common import kept
 from dem import DEFAULT_GAP, Domain, build, on_face, pack, solve_network
-from dem.mechanics import calibrate_torsion, load_to_failure, torque
+from dem.beams import BeamParameters
+from dem.mechanics import Calibration, FractureHistory, Increment, calibrate_torsion, load_to_failure, torque
 from dem.packing.cache import reused_packing_s
 from geometry import rod
 from materials import CAST_IRON_40
@@ -45,6 +54,35 @@ from workbench import pipeline, quantities
 from workbench.case import Case, row
 
 RATIOS = (0.3, 0.5, 0.8)  #: radius ratios of the calibration curve
+
+
+@dataclass
+class Mechanics:
+    """The mechanics of one packing's test: the calibrations and the loading to failure.  It does not depend on
+    the conductance model, so a sweep computes it once for both (kept, :mod:`common.kept`)."""
+
+    curve: dict  # radius ratio -> Calibration (the case's radius ratio with its failure threshold)
+    history: FractureHistory
+    timings: list  # wall time of every equilibrium solve of the loading [s]
+    wall_s: float  # wall time of the whole mechanics [s]
+    reused_s: float = 0.0  # wall_s when read back from the kept results (what a point's wall time adds), else 0
+
+    def arrays_and_meta(self) -> tuple[dict, dict]:
+        h = self.history
+        meta = {"curve": [[ratio, asdict(c)] for ratio, c in self.curve.items()],
+                "increments": [asdict(i) for i in h.increments], "cut_at": h.cut_at, "first_break": h.first_break,
+                "timings": [float(t) for t in self.timings], "wall_s": self.wall_s}
+        return {"broken_at": np.asarray(h.broken_at, float), "order": np.asarray(h.order, np.int64)}, meta
+
+    @classmethod
+    def from_kept(cls, arrays: dict, meta: dict) -> Mechanics:
+        curve = {}
+        for ratio, c in meta["curve"]:
+            c = dict(c)
+            curve[float(ratio)] = Calibration(BeamParameters(**c.pop("params")), **c)
+        history = FractureHistory([Increment(**i) for i in meta["increments"]], arrays["broken_at"],
+                                  [int(k) for k in arrays["order"]], meta["cut_at"], meta["first_break"])
+        return cls(curve, history, list(meta["timings"]), float(meta["wall_s"]), reused_s=float(meta["wall_s"]))
 
 
 class TorsionCase(Case):
@@ -71,16 +109,21 @@ class TorsionCase(Case):
     def theta_y(self) -> float:
         return self.material.tau_y * self.length_m / (self.material.G * self.radius_m)
 
-    def run_point(self, model, n, seed, artifacts=None):
-        t_start = time.perf_counter()
+    def mechanics(self, domain, bot, top) -> Mechanics:
+        """The calibrations (at :data:`RATIOS`) and the loading to failure of ``domain`` (bonded), clamped at
+        ``bot`` and twisted at ``top``; read back where a point of the sweep kept them."""
+        where = kept.folder("torsion")
+        name = None if where is None else self._mechanics_key(domain, bot, top)
+        got = None if name is None else kept.read(where, name)
+        if got is not None:
+            try:
+                return Mechanics.from_kept(*got)
+            except (KeyError, TypeError, ValueError):
+                pass  # unreadable: computed again
+        t0 = time.perf_counter()
         mat = self.material
-        container = rod(self.radius_m, self.length_m).container()
-        domain = pack(container, n=n, seed=seed)
-        t_start -= reused_packing_s(domain)  # a packing another point made counts as if made here
-        domain = domain.with_contacts(DEFAULT_GAP)
-        bot, top = on_face(domain, container, "bottom"), on_face(domain, container, "top")
         polar = np.pi * self.radius_m**4 / 2
-        target = mat.G * polar / self.length_m
+        target = mat.G * polar / self.length_m  # G J / l
         curve = {}
         for ratio in RATIOS:
             if ratio != self.radius_ratio:
@@ -90,6 +133,39 @@ class TorsionCase(Case):
         cal, eq = calibrate_torsion(domain, bot, top, target, radius_ratio=self.radius_ratio, nu_mu=self.nu_mu,
                                     theta_y=self.theta_y, measure=self.measure, rtol=self.rtol)
         curve[self.radius_ratio] = cal
+        thetas = self.theta_step * np.arange(1, int(round(self.theta_max / self.theta_step)) + 1)
+        batch = None if self.batch_radius_rbar is None else self.batch_radius_rbar * domain.rbar
+        hist = load_to_failure(eq, cal.threshold_Pa, thetas, lambda e: torque(e, top), measure=self.measure,
+                               batch_radius=batch)
+        mech = Mechanics(dict(sorted(curve.items())), hist, list(eq.timings), time.perf_counter() - t0)
+        if name is not None:
+            kept.write(where, name, *mech.arrays_and_meta())
+        return mech
+
+    def _mechanics_key(self, domain, bot, top) -> str:
+        """Everything the mechanics depends on, hashed: the bonded packing, the grips, the case's parameters
+        and the code."""
+        h = hashlib.sha256(kept.code_hash("dem", "common", "solvers", "materials", "cases/torsion.py").encode())
+        for a in (domain.x, domain.r, domain.bonds, bot, top):
+            h.update(np.ascontiguousarray(a).tobytes())
+        params = {k: getattr(self, k) for k in ("radius_m", "length_m", "radius_ratio", "nu_mu", "theta_step",
+                                                 "theta_max", "measure", "batch_radius_rbar", "rtol")}
+        params.update(G=self.material.G, tau_y=self.material.tau_y, ratios=RATIOS, type=type(self).__qualname__)
+        h.update(json.dumps(params, sort_keys=True).encode())
+        return h.hexdigest()[:32]
+
+    def run_point(self, model, n, seed, artifacts=None):
+        t_start = time.perf_counter()
+        mat = self.material
+        container = rod(self.radius_m, self.length_m).container()
+        domain = pack(container, n=n, seed=seed)
+        t_start -= reused_packing_s(domain)  # a packing another point made counts as if made here
+        domain = domain.with_contacts(DEFAULT_GAP)
+        bot, top = on_face(domain, container, "bottom"), on_face(domain, container, "top")
+        mech = self.mechanics(domain, bot, top)
+        t_start -= mech.reused_s  # and so does the mechanics (the same for every model)
+        curve, hist = mech.curve, mech.history
+        cal = curve[self.radius_ratio]
 
         # electrical reference state
         electrodes = {"top": (top, self.voltage_V), "bottom": (bot, 0.0)}
@@ -99,19 +175,19 @@ class TorsionCase(Case):
         history, fields = [], {"potential_before": sol0.potential_V}
         last = {"kept": sol0}  # the previous solution: its preconditioner and potentials are reused
 
-        def on_increment(inc, eq):
+        def on_increment(inc, alive):
             tau = 2.0 * inc.response / (np.pi * self.radius_m**3)
             rec = {"theta": inc.load, "tau_ratio": tau / mat.tau_y, "stress_ratio": inc.max_stress_ratio,
                    "broken": inc.n_broken, "mech_s": inc.solve_s, "solves": inc.n_solves,
                    "R_kept": np.nan, "R_rebuilt": np.nan, "elec_s": np.nan}
             if inc.new_breaks or (history and not np.isfinite(history[-1]["R_kept"])):
                 t0 = time.perf_counter()
-                sk = solve_network(graph0.after_breakage(eq.alive), mat.rho_e, electrodes, reuse=last["kept"])
+                sk = solve_network(graph0.after_breakage(alive), mat.rho_e, electrodes, reuse=last["kept"])
                 last["kept"] = sk
                 rec["elec_s"] = time.perf_counter() - t0
                 rec["R_kept"] = sk.resistance_ohm / r0
                 if model == "dem-paper":  # a tessellation model's geometry ignores bonds: nothing to rebuild
-                    cracked = Domain(domain.x, domain.r, domain.bonds[eq.alive])
+                    cracked = Domain(domain.x, domain.r, domain.bonds[alive])
                     sr = solve_network(build(cracked, model, container), mat.rho_e, electrodes)
                     rec["R_rebuilt"] = sr.resistance_ohm / r0
                 if np.isfinite(sk.resistance_ohm):
@@ -123,10 +199,11 @@ class TorsionCase(Case):
                 rec["R_rebuilt"] = 1.0 if model == "dem-paper" else np.nan
             history.append(rec)
 
-        thetas = self.theta_step * np.arange(1, int(round(self.theta_max / self.theta_step)) + 1)
-        batch = None if self.batch_radius_rbar is None else self.batch_radius_rbar * domain.rbar
-        hist = load_to_failure(eq, cal.threshold_Pa, thetas, lambda e: torque(e, top), measure=self.measure,
-                               batch_radius=batch, on_increment=on_increment)
+        alive, done = np.ones(len(domain.bonds), dtype=bool), 0
+        for inc in hist.increments:  # the electrical state after each increment of the loading
+            alive[hist.order[done:inc.n_broken]] = False
+            done = inc.n_broken
+            on_increment(inc, alive)
         wall = time.perf_counter() - t_start
 
         def at(theta, key):
@@ -137,7 +214,7 @@ class TorsionCase(Case):
 
         broke = [h for h in history if h["solves"] > 1 or not np.isnan(h["elec_s"])]
         rows = [row("E_mu_Pa", cal.params.E_mu),
-                row("torsional_stiffness_Nm_per_rad", cal.stiffness, target),
+                row("torsional_stiffness_Nm_per_rad", cal.stiffness, cal.target),
                 row("failure_stress_Pa", cal.threshold_Pa),
                 row("theta_first_break_rad", hist.first_break, self.theta_y),
                 row("R_over_R0@theta=0.07", at(0.07, "R_kept"), 2.0),
@@ -149,8 +226,8 @@ class TorsionCase(Case):
                 row("resistance0_ohm", r0, mat.rho_e * (self.length_m - 2 * domain.rbar) / (np.pi * self.radius_m**2)),
                 row("bonds", len(domain.bonds)),
                 row("rbar_m", domain.rbar),
-                row("solves", len(eq.timings)),
-                row("mechanics_solve_s_per_solve", float(np.mean(eq.timings))),
+                row("solves", len(mech.timings)),
+                row("mechanics_solve_s_per_solve", float(np.mean(mech.timings))),
                 row("mechanics_solve_s_per_increment", float(np.mean([h["mech_s"] for h in broke] or [0.0]))),
                 row("electrical_solve_s_per_increment", float(np.nanmean([h["elec_s"] for h in history]))),
                 row("run_s", wall)]
@@ -164,13 +241,13 @@ class TorsionCase(Case):
                            ("broken_bonds@theta", "broken")):
                 rows.append(row(q, h[key], theta_rad=h["theta"]))
         if artifacts is not None:
-            self._write_fields(Path(artifacts), domain, eq, hist, fields, n, seed, model)
+            self._write_fields(Path(artifacts), domain, alive, hist, fields, n, seed, model)
         return pipeline.finish(rows, domain.n, wall, headline=("run_s",))
 
-    def _write_fields(self, folder, domain, eq, hist, fields, n, seed, model):
+    def _write_fields(self, folder, domain, alive, hist, fields, n, seed, model):
         stem = f"torsion_{model}_n{n}_s{seed}"
         after = fields.get("potential_after", fields["potential_before"])
-        broken = ~eq.alive
+        broken = ~alive
         domain.export_vtp(folder / f"{stem}.vtp",
                           point_data={"potential_before_V": fields["potential_before"], "potential_after_V": after},
                           bonds_path=folder / f"{stem}_bonds.vtp",

@@ -118,7 +118,7 @@ def test_sweep_on_cluster_equals_local(cluster, tiny, tmp_path):
     pd.testing.assert_frame_equal(values(pd.read_csv(tmp_path / "local" / "results.csv")), values(on_disk),
                                   check_exact=True)
     cache = tmp_path / "dask" / "cache"
-    points = [f.name for f in (tmp_path / "local" / "cache").iterdir() if f.name != "packings"]  # packings: kept here
+    points = [f.name for f in (tmp_path / "local" / "cache").iterdir() if f.name != "kept"]  # the packings kept here
     assert sorted(f.name for f in cache.iterdir()) == sorted(points)
     # the field point's file was written on a worker and sent back, byte for byte
     field = Path("fields") / "tiny_n200_s1.vtp"

@@ -4,6 +4,7 @@ its quench's time still counted; told apart by everything it depends on; nothing
 import numpy as np
 import pytest
 
+import common.kept
 import dem
 from dem.packing import cache
 
@@ -12,9 +13,8 @@ ROD = dem.Cylinder((0, 0, 0), (0, 0, 1), 1e-3, 5e-3)
 
 @pytest.fixture
 def kept(tmp_path, monkeypatch):
-    folder = tmp_path / "packings"
-    monkeypatch.setenv(cache.ENV, str(folder))
-    return folder
+    monkeypatch.setenv(common.kept.ENV, str(tmp_path / "kept"))
+    return tmp_path / "kept" / "packings"
 
 
 def test_a_kept_packing_is_the_packing_and_counts_its_quench(kept):
@@ -44,7 +44,7 @@ def test_packings_are_told_apart_by_what_they_depend_on(kept):
 
 
 def test_nothing_is_kept_outside_a_sweep(tmp_path, monkeypatch):
-    monkeypatch.delenv(cache.ENV, raising=False)
+    monkeypatch.delenv(common.kept.ENV, raising=False)
     a, b = dem.pack(ROD, n=200, seed=1), dem.pack(ROD, n=200, seed=1)
     assert cache.reused_packing_s(a) == cache.reused_packing_s(b) == 0.0
     assert not list(tmp_path.rglob("*.npz"))
@@ -75,8 +75,8 @@ def test_a_sweep_packs_each_size_and_seed_once_for_all_its_models(tmp_path):
                             out=tmp_path / "both", progress=False)
     alone = runner.run_sweep("rod", sizes=[300], seeds=[1, 2], models=["dem-laguerre"], out=tmp_path / "alone",
                              progress=False)
-    kept = {p.name for p in (tmp_path / "both" / "cache" / "packings").glob("*.npz")}
-    own = {p.name for p in (tmp_path / "alone" / "cache" / "packings").glob("*.npz")}
+    kept = {p.name for p in (tmp_path / "both" / "cache" / "kept" / "packings").glob("*.npz")}
+    own = {p.name for p in (tmp_path / "alone" / "cache" / "kept" / "packings").glob("*.npz")}
     # the two points' packings, the same for both models (and the warm-up's, once per process: workbench.point)
     assert len(own) == 2 and own <= kept and len(kept) <= 3
 

@@ -41,7 +41,7 @@ def test_sweeps_run_as_one_give_each_case_its_own_results(tmp_path, bar_scene):
         np.testing.assert_allclose(_values(df), _values(alone), rtol=1e-11, atol=0)
         assert (tmp_path / "together" / scene.name / "points.csv").is_file()
         assert (tmp_path / "together" / scene.name / "results.csv").is_file()
-    folder = tmp_path / "together" / "cache" / "packings"
+    folder = tmp_path / "together" / "cache" / "kept" / "packings"
     kept = [load_arrays(p)[0]["packing"]["n_elements"] for p in folder.glob("*.npz")]
     # two solids (bar-a and bar-c are one), 2 sizes x 2 seeds each (and the workers' warm-ups, smaller)
     assert sorted(n for n in kept if n >= 200) == [200] * 4 + [400] * 4

@@ -1,5 +1,6 @@
 """Case runner: output contract, resume, parallel determinism, locking, atomic writes, user cases, CLI."""
 
+import json
 import os
 import subprocess
 import sys
@@ -374,3 +375,63 @@ def test_a_warmed_up_point_gives_the_numbers_of_a_cold_one(monkeypatch):
     assert point.warm_up(load_case("rod"), p)
     warm = point.run_point(p)
     pd.testing.assert_frame_equal(numbers(cold), numbers(warm))
+
+
+SHARING_CASE = '''
+import json, time
+from workbench.case import Case, row
+
+LOG = {log!r}
+
+
+def log(*what):
+    with open(LOG, "a") as fh:
+        fh.write(json.dumps(what) + "\\n")
+
+
+class Sharing(Case):
+    name = "sharing"
+    models = ("dem-paper", "dem-laguerre")
+    sizes = (10,)
+    seeds = (1, 2)
+
+    def run_point(self, model, n, seed, artifacts=None):
+        log("start", model, seed)
+        if (model, seed) == ("dem-paper", 1):  # the longest: runs until laguerre 1 has started (60 s at most)
+            t0 = time.monotonic()
+            while '["start", "dem-laguerre", 1]' not in open(LOG).read() and time.monotonic() - t0 < 60:
+                time.sleep(0.01)
+        else:
+            time.sleep(0.2)
+        log("end", model, seed)
+        return [row("size", n)]
+
+
+CASE = Sharing()
+'''
+
+
+def test_points_sharing_a_packing_do_not_start_together_while_others_can(tmp_path):
+    """Two workers, the points in the order (paper 1, paper 2, laguerre 1, laguerre 2), paper 1 the longest:
+    when paper 2 ends, laguerre 2 starts, not laguerre 1 (it shares paper 1's packing); when laguerre 2 ends,
+    laguerre 1 is all there is left: it starts (a worker does not wait)."""
+    from workbench.local_workers import next_point
+    from workbench.point import Point
+
+    log = tmp_path / "log.jsonl"
+    case = tmp_path / "sharing_case.py"
+    case.write_text(SHARING_CASE.format(log=str(log)))
+    runner.run_sweep(str(case), out=tmp_path / "out", jobs=2, progress=False)
+    events = [tuple(json.loads(line)) for line in log.read_text().splitlines()]
+    starts = [(m, s) for what, m, s in events if what == "start"]
+    assert set(starts[:2]) == {("dem-paper", 1), ("dem-paper", 2)}
+    assert starts[2:] == [("dem-laguerre", 2), ("dem-laguerre", 1)]
+    assert events.index(("end", "dem-paper", 2)) < events.index(("start", "dem-laguerre", 2))
+    assert events.index(("start", "dem-laguerre", 1)) < events.index(("end", "dem-paper", 1))
+    p = [Point("c", m, n, s) for m, n, s in (("a", 10, 1), ("b", 10, 1), ("b", 20, 1), ("b", 10, 2))]
+    fem = Point("c", "fem-p1", 0, 0, 1e-3)
+    assert next_point([p[1], p[2]], [p[0]]) == 1  # p[1] shares p[0]'s packing: passed over
+    assert next_point([p[1], fem], [p[0]]) == 1  # a FEM point shares nothing
+    assert next_point([p[1]], [p[0]]) == 0  # nothing else to start: it starts
+    assert next_point([p[2], p[3]], [p[0], fem]) == 0
+    assert next_point([p[1], Point("other case", "b", 10, 1)], [p[0]]) == 1

@@ -42,11 +42,12 @@ def locked(out: Path):
 
 def remove_stale_temporaries(out: Path) -> int:
     """Delete what an interrupted write left behind (``.<name>.<random>.part...``: the temporary files of
-    ``common.files.atomic_path`` and the FEM and picture writers) in ``out``, its ``cache/`` (and the kept
-    packings, ``cache/packings/``) and its ``fields/``.  Called under the folder's lock, so no run of ours is
-    writing them now; returns how many went."""
+    ``common.files.atomic_path`` and the FEM and picture writers) in ``out``, its ``cache/`` (and what the
+    points keep, ``cache/kept/*/``: :mod:`common.kept`) and its ``fields/``.  Called under the folder's lock,
+    so no run of ours is writing them now; returns how many went."""
     gone = 0
-    for folder in (out, out / "cache", out / "cache" / "packings", out / "fields"):
+    kept = sorted(p for p in (out / "cache" / "kept").glob("*") if p.is_dir())
+    for folder in (out, out / "cache", *kept, out / "fields"):
         for f in folder.glob(".*.part*") if folder.is_dir() else ():
             if f.is_file():
                 f.unlink(missing_ok=True)

@@ -4,9 +4,11 @@ A sweep is the case's reference points (``references``) and its DEM points, each
 (:mod:`workbench.point`) and written at once, atomically, to ``<out>/cache`` with its provenance
 (:mod:`workbench.provenance`); a re-run reuses every cached point and computes only the missing ones, so a sweep
 killed at any moment resumes where it stopped.  ``<out>/results.csv`` is assembled from the cache at the end
-(:mod:`workbench.results`), under the folder's lock (:mod:`workbench.output`).  The points share their packings
-through ``<out>/cache/packings`` (:mod:`dem.packing.cache`): two models at the same size and seed pack once, and
-each point's wall time still counts the quench (``force`` clears them too).
+(:mod:`workbench.results`), under the folder's lock (:mod:`workbench.output`).  The points share what they
+would compute alike through ``<out>/cache/kept`` (:mod:`common.kept`): two models at the same size and seed
+pack once (:mod:`dem.packing.cache`; and the torsion case's mechanics is computed once for both), and each
+point's wall time still counts what it read (``force`` clears them too).  Two points of a case at the same size
+and seed are not started together while other points can be: the second then reads what the first kept.
 
 Points run here (``jobs=1``), in local worker processes (``jobs``, :mod:`workbench.local_workers`) or on a
 Dask cluster (``scheduler``, :mod:`workbench.dask_workers`): the same numbers whichever.  SIGINT, SIGTERM and
@@ -26,6 +28,7 @@ from pathlib import Path
 import pandas as pd
 
 from common.files import atomic_path, atomic_write_text
+from common.kept import ENV
 
 from .dask_workers import SCHEDULER_TIMEOUT_S, run_on_scheduler
 from .kinds import is_fem
@@ -88,7 +91,7 @@ class _Sweep:
         """Under the folder's lock: the stale temporaries gone, the points to compute found."""
         remove_stale_temporaries(self.out)
         if force:
-            shutil.rmtree(self.out / "cache" / "packings", ignore_errors=True)
+            shutil.rmtree(self.out / "cache" / KEPT, ignore_errors=True)
         self.todo = [p for p in self.points if force or not _cached(self.case, p, self.out / "cache")]
 
     def finish(self, computed: set) -> pd.DataFrame:
@@ -117,8 +120,8 @@ def run_sweeps(specs, jobs: int = 1, progress: bool = True, force: bool = False,
     """Several cases' own sweeps (each into ``root / <name>``, default :data:`REPORTS`) run as one (``make
     report``): every point to compute, of every case, in one pool of ``jobs`` local processes, the longest first
     (by its compute time in the case's last ``points.csv``; one not timed there first of all), so that no worker
-    waits at the end of a case for another's last point and the workers start once; the packings kept in one
-    folder for all (``root / cache / packings``: cases of the same solid share them too).  The same files as
+    waits at the end of a case for another's last point and the workers start once; what the points keep in one
+    folder for all (``root / cache / kept``: cases of the same solid share their packings too).  The same files as
     :func:`run_sweep` case by case (``jobs`` 1: that), whose results it returns in the order of ``specs``."""
     if not (isinstance(jobs, int) and jobs >= 1):
         raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
@@ -129,14 +132,14 @@ def run_sweeps(specs, jobs: int = 1, progress: bool = True, force: bool = False,
     if jobs == 1:
         return [run_sweep(s.case if not s.spec else s.spec, out=s.out, progress=progress, force=force)
                 for s in sweeps]
-    packings = root / "cache" / "packings"
+    kept = root / "cache" / KEPT
     with contextlib.ExitStack() as held:
         for s in sweeps:
             held.enter_context(locked(s.out))
             s.start(force)
-        remove_stale_temporaries(root)  # (its cache/packings: every case that writes there is locked now)
+        remove_stale_temporaries(root)  # (its cache/kept: every case that writes there is locked now)
         if force:
-            shutil.rmtree(packings, ignore_errors=True)
+            shutil.rmtree(kept, ignore_errors=True)
         # by the point object (two cases' points may be equal: the same model and mesh of two scenes)
         owner = {id(p): s for s in sweeps for p in s.todo}
         expected = _expected_s(sweeps)
@@ -159,13 +162,17 @@ def run_sweeps(specs, jobs: int = 1, progress: bool = True, force: bool = False,
                 bar.update()
 
         payloads = {id(s): worker_payload(s.spec, s.case) for s in sweeps}
-        with stop_on_signals(), _kept_packings(packings, True):
+        with stop_on_signals(), _kept(kept, True):
             if todo:
                 run_in_pool(jobs, todo, lambda p: _artifacts_for(owner[id(p)].case, p, owner[id(p)].out / "fields"),
                             lambda p: payloads[id(owner[id(p)])], store)
         if bar:
             bar.close()
         return [s.finish(computed[id(s)]) for s in sweeps]
+
+
+#: the folder, in ``<out>/cache``, of what a sweep's points share (:mod:`common.kept`)
+KEPT = "kept"
 
 
 def _expected_s(sweeps) -> dict:
@@ -209,7 +216,7 @@ def _compute_points(case, spec: str, points, todo, out: Path, workers: _Workers,
     def artifacts_for(p):
         return _artifacts_for(case, p, out / "fields")
 
-    with stop_on_signals(), _kept_packings(out / "cache" / "packings", workers.scheduler is None):
+    with stop_on_signals(), _kept(out / "cache" / KEPT, workers.scheduler is None):
         if workers.scheduler is not None and todo:
             def done(p, rows, files, compute_s):
                 for rel, data in files.items():  # the fields first: a cached point has its fields
@@ -231,11 +238,10 @@ def _compute_points(case, spec: str, points, todo, out: Path, workers: _Workers,
 
 
 @contextlib.contextmanager
-def _kept_packings(folder: Path, here: bool):
-    """Within: this process and the local workers it starts keep their packings in ``folder`` and reuse them
-    (:mod:`dem.packing.cache`: the sweep's models share a size's and seed's packing); ``here`` False (a Dask
+def _kept(folder: Path, here: bool):
+    """Within: this process and the local workers it starts keep what their points share in ``folder`` and
+    reuse it (:mod:`common.kept`: the sweep's models share a size's and seed's packing); ``here`` False (a Dask
     cluster's workers, on other machines): nothing set."""
-    from dem.packing.cache import ENV
 
     old = os.environ.get(ENV)
     if here:
