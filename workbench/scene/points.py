@@ -458,15 +458,20 @@ def solve_fem(scene, order: int, h: float) -> FemPoint:
     bodies = scene.bodies
     if bodies is not None:  # the first solve at the initial temperature, as rho_start for one material
         bodies = Bodies({k: m.at(_T0(scene)) for k, m in bodies.materials.items()}, bodies.contacts)
-    cond = solve_conduction(mesh, bodies if bodies is not None else rho_start(scene), pot, order=order,
-                            currents=cur or None)
+
+    def conduction():
+        return solve_conduction(mesh, bodies if bodies is not None else rho_start(scene), pot, order=order,
+                                currents=cur or None)
+
     heat = None
     j = scene.joule
+    coupled = j is not None and scene.material.temperature_dependent
+    cond = None if coupled else conduction()  # a coupled solve makes its own (at the final temperature)
     if j is not None:
         fixed = {k: (k, T) for k, T in j.fixed_K.items()} or None
         convection = {k: (k, c.h_W_m2K, c.T_inf_K) for k, c in j.convection.items()} or None
         t_end, dt = (None, None) if j.steady else (j.t_end_s, j.t_end_s / j.fem_steps)
-        if scene.material.temperature_dependent:
+        if coupled:
             from fem_reference import solve_coupled
 
             try:
@@ -477,7 +482,7 @@ def solve_fem(scene, order: int, h: float) -> FemPoint:
                                      T0_K=j.T0_K)
                 cond = heat.cond
             except ThermalRunaway as exc:  # a steady state that does not exist: reported, as the DEM reports it
-                return FemPoint(cond, None, time.perf_counter() - t0, Path(path),
+                return FemPoint(conduction(), None, time.perf_counter() - t0, Path(path),
                                 {"t_s": math.inf, "T_K": exc.T_K, "reason": exc.reason})
         else:
             heat = solve_heat(cond, scene.material, t_end_s=t_end, dt_s=dt, eta=j.eta, scheme=j.fem_scheme,
