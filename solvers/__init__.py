@@ -51,6 +51,7 @@ Why
 
 from __future__ import annotations
 
+import contextlib
 import time
 import warnings
 from dataclasses import dataclass
@@ -75,17 +76,26 @@ DIRECT_FALLBACK_N = 400_000
 
 
 _CONTROLLER = None
+_BLAS: list = []  #: the BLAS libraries the controller found
 
 
+@contextlib.contextmanager
 def _one_blas_thread():
-    """Context manager: one BLAS thread for the duration (see the module's *Speed* notes)."""
-    global _CONTROLLER
+    """Context manager: one BLAS thread for the duration (see the module's *Speed* notes).  Where every BLAS
+    has one thread already (a worker process, or inside another such block) nothing is changed: setting and
+    restoring the threads costs ~45 us, more than a small network's whole solve."""
+    global _CONTROLLER, _BLAS
     if _CONTROLLER is None:
         import scipy.linalg  # noqa: F401  (load scipy's BLAS too, so that the controller sees it)
         from threadpoolctl import ThreadpoolController
 
         _CONTROLLER = ThreadpoolController()
-    return _CONTROLLER.limit(limits=1, user_api="blas")
+        _BLAS = [lib for lib in _CONTROLLER.lib_controllers if lib.user_api == "blas"]
+    if all(lib.get_num_threads() == 1 for lib in _BLAS):
+        yield
+        return
+    with _CONTROLLER.limit(limits=1, user_api="blas"):
+        yield
 
 
 class SolverError(RuntimeError):
