@@ -338,3 +338,28 @@ def test_solver_tolerances_are_refused_by_name():
     with pytest.raises(ValueError, match=r"maxiter .* must be an integer >= 1 \[-\], got 2.5"):
         LinearSolver(K, "cg", maxiter=2.5)
     assert LinearSolver(K, "cg", rtol=np.float32(1e-6), maxiter=np.int64(10)).maxiter == 10
+
+
+def test_a_solve_runs_on_one_blas_thread_and_gives_the_threads_back():
+    """Inside the solvers' block every BLAS has one thread (nested blocks too); after it, the threads the
+    caller had; where the BLAS had one thread already, it is left alone."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    import solvers
+
+    def blas():
+        return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = blas()
+        with solvers._one_blas_thread():
+            assert set(blas()) == {1}
+            with solvers._one_blas_thread():
+                assert set(blas()) == {1}
+            assert set(blas()) == {1}
+        assert blas() == before
+    with threadpool_limits(limits=1, user_api="blas"), solvers._one_blas_thread():
+        assert set(blas()) == {1}
+    K = sp.diags(np.full(5, 2.0)) - sp.eye(5, k=1) - sp.eye(5, k=-1)
+    x = LinearSolver(K, method="direct").solve(np.ones(5)).x
+    np.testing.assert_allclose(K @ x, np.ones(5), rtol=1e-12)
