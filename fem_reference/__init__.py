@@ -45,6 +45,7 @@ from .heat import HeatResult, solve_heat
 from .mesh import (
                    FemMesh,
                    face_mean,
+                   field_values,
                    line_points,
                    load_mesh,
                    point_values,
@@ -55,6 +56,6 @@ from .mesh import (
 from .refinement import Refinement, fit_order, refinement_study
 
 __all__ = ["LINE_MESSAGE", "BodyLayout", "BodyMesh", "ConductionResult", "CoupledResult", "FemMesh",
-           "HeatResult", "Refinement", "assign_regions", "face_mean", "fit_order", "line_points",
+           "HeatResult", "Refinement", "assign_regions", "face_mean", "field_values", "fit_order", "line_points",
            "load_field", "load_mesh", "point_values", "quadrature", "refinement_study", "region_mean",
            "solve_conduction", "solve_coupled", "solve_heat", "split_bodies", "write_vtu"]

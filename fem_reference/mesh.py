@@ -204,6 +204,19 @@ def point_values(basis, u: np.ndarray, points, outside: str = "raise") -> np.nda
     return v
 
 
+def field_values(basis, fields: dict, points, outside: str = "raise") -> dict:
+    """:func:`point_values` of several fields of one basis (``{name: DOF values}``) at the same ``points``: the
+    points located in the mesh once for all of them."""
+    if outside not in ("raise", "nan"):
+        raise ValueError(f"outside must be 'raise' or 'nan', got {outside!r}")
+    P, bad = _probe(basis, points, strict=outside == "raise")
+    out = {}
+    for name, u in fields.items():
+        out[name] = P @ u
+        out[name][bad] = np.nan
+    return out
+
+
 def _affine_candidates(mesh, x: np.ndarray, k: int, every: bool = False, far: list | None = None):
     """Best of the ``k`` cells with the nearest centroids: (cell, barycentric lam (npts, 3), worst coord);
     with ``every``, all ``k`` of them: (cells (npts, k), lam (npts, k, 3), worst (npts, k)).  ``far``: a list that

@@ -147,7 +147,7 @@ def test_coupled_fast_paths_keep_the_physics(tmp_path):
 def test_probes_across_a_hole(tmp_path):
     """A line across the plate's hole, curved P2: NaN inside the hole (beyond the curved wall's chordal error) and
     elsewhere the value of a linear field, which P2 holds exactly: the bounded search finds every cell."""
-    from fem_reference import point_values
+    from fem_reference import field_values, point_values
     from geometry import plate
 
     fem = load_mesh(plate().mesh(2 * MM, order=2, path=tmp_path / "plate.msh"))
@@ -164,3 +164,9 @@ def test_probes_across_a_hole(tmp_path):
     assert np.abs(v[ok] - exact).max() <= 1e-9
     with pytest.raises(ValueError, match="outside the mesh"):
         point_values(basis, u, pts)
+    # several fields at once (the points located once): each one's point_values, NaN in the hole alike
+    both = field_values(basis, {"u": u, "w": 3.0 * u - x[2]}, pts, outside="nan")
+    np.testing.assert_array_equal(both["u"], v)
+    np.testing.assert_array_equal(both["w"], point_values(basis, 3.0 * u - x[2], pts, outside="nan"))
+    with pytest.raises(ValueError, match="outside the mesh"):
+        field_values(basis, {"u": u}, pts)

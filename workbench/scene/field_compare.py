@@ -22,6 +22,7 @@ bin centres), ``history:`` rows from the FEM's history (at the same times), wher
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 
 import numpy as np
@@ -65,7 +66,7 @@ def _reference_field(scene, folder: Path):
     """What the DEM fields are compared with: ``(evaluate, check, scale, stamp)``, ``evaluate(x) -> {field: values
     at x}``, ``check`` the same for the second finest mesh (or None), ``scale`` per field, ``stamp`` the time the
     reference was written (a cached comparison older than it is redone); None when there is none yet."""
-    from fem_reference import point_values
+    from fem_reference import field_values
 
     if scene.knows_exact_field:
         applied = [e.potential_V for e in scene.electrodes.values() if not e.driven]
@@ -82,8 +83,13 @@ def _reference_field(scene, folder: Path):
     same = sorted(h for m, h in scene.references if m == ref[0])
     check = _fem_field(scene, folder, ref[0], same[1]) if len(same) > 1 else None
 
+    seen = {}  # the models of a size and seed share their packing: its centres are located in a mesh once
+
     def evaluate(x, basis=basis, dofs=dofs):
-        return {f: point_values(basis, v, x, outside="nan") for f, v in dofs.items()}
+        key = (id(basis), hashlib.sha1(np.ascontiguousarray(x, dtype=float).tobytes()).hexdigest())
+        if key not in seen:
+            seen[key] = field_values(basis, dofs, x, outside="nan")
+        return seen[key]
 
     scale = {"potential_V": float(np.nanmax(dofs["potential_V"]) - np.nanmin(dofs["potential_V"]))}
     if "temperature_rise_K" in dofs:
