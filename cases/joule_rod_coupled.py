@@ -55,7 +55,10 @@ class JouleRodCoupledCase(Scene):
                   "within 0.1 % of the closed forms at 5000 elements, for both drives.")
     field_point = ("dem-laguerre", 5000, 1)
     radius_m, length_m, voltage_V = 1e-3, 5e-3, 1.0
-    time_order = True  # measure the coupled scheme's time order on each point
+    time_order = True  # measure the coupled scheme's time order
+    #: the seeds whose points measure it: a property of the scheme on the network, the seeds' errors agree to
+    #: 1-20 % of the error itself (the same order), and it is most of a point's time
+    time_order_seeds = (1,)
 
     @property
     def alpha_per_K(self) -> float:
@@ -117,7 +120,7 @@ class JouleRodCoupledCase(Scene):
                  for t, v in zip(cur.times_s, cur.mean_weighted_K, strict=True)]
         # the time order: the voltage drive at 5, 10, 20 and 40 steps against 160 (the same network), both
         # implicit schemes, the properties at T* converged (coupling_rtol 1e-12)
-        if self.time_order:
+        if self.time_order and domain.meta.get("seed") in self.time_order_seeds:
             for scheme in ("crank-nicolson", "backward-euler"):
                 runs = {k: th.simulate_coupled(graph, self.material, Drive(volts_spec(self, graph, domain, box)),
                                                stepping=Stepping(t_end_s=t_end, dt_s=t_end / k, scheme=scheme),
@@ -172,9 +175,9 @@ class JouleRodCoupledCase(Scene):
                            steps=p["at"][keep].str.removeprefix("steps=").astype(float).to_numpy())
         out = ["## Time order of the coupled scheme", "",
                f"The voltage drive at {', '.join(map(str, TIME_STEPS))} steps against {TIME_FINE} steps on the same "
-               "network (properties and source at T*, converged): signed relative error of the weighted mean rise, "
-               "seed means, and the observed order from successive differences, "
-               "log2((e_k - e_2k) / (e_2k - e_4k)), which the yardstick's own error does not bias.", "",
+               "network (properties and source at T*, converged): signed relative error of the weighted mean rise "
+               f"(seeds {', '.join(map(str, self.time_order_seeds))}), and the observed order from successive "
+               "differences, log2((e_k - e_2k) / (e_2k - e_4k)), which the yardstick's own error does not bias.", "",
                "| model | N | scheme | " + " | ".join(f"{k} steps" for k in TIME_STEPS) + " | observed order |",
                "|---|---|---|" + "---|" * (len(TIME_STEPS) + 1)]
         for (model, n, scheme), g in t.groupby(["model", "n_target", "scheme"]):
