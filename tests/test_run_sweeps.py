@@ -59,3 +59,24 @@ def test_sweeps_are_checked(tmp_path, bar_scene):
         runner.run_sweeps(scenes, jobs=0, root=tmp_path)
     with pytest.raises(ValueError, match="same name"):
         runner.run_sweeps([scenes[0], scenes[0]], jobs=2, progress=False, root=tmp_path)
+
+
+def test_a_rerun_with_every_field_comparison_cached_loads_no_reference_mesh(tmp_path, bar_scene, monkeypatch):
+    """The field norms of a cached point are read back; the FEM reference's mesh is loaded only when a point
+    needs comparing (it is most of a cached report's assembly)."""
+    import fem_reference
+
+    scene = read(bar_scene("bar-a", SWEEP, "4e-3"))
+    first = runner.run_sweep(scene, out=tmp_path / "bar", progress=False)
+    assert (first.quantity == "potential_V@field_L2").sum() == 8  # 2 models x 2 sizes x 2 seeds
+
+    def refused(*args, **kwargs):
+        raise AssertionError("the reference mesh was loaded")
+
+    monkeypatch.setattr(fem_reference, "load_field", refused)
+    again = runner.run_sweep(scene, out=tmp_path / "bar", progress=False)
+    np.testing.assert_allclose(_values(again), _values(first), rtol=1e-11, atol=0)  # (the cache's 12 digits)
+    for stale in (tmp_path / "bar" / "cache").glob("field_*_n200_s1.csv"):
+        stale.unlink()  # those points compared again: the mesh is needed
+    with pytest.raises(AssertionError, match="reference mesh was loaded"):
+        runner.run_sweep(scene, out=tmp_path / "bar", progress=False)

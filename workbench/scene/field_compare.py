@@ -22,6 +22,7 @@ bin centres), ``history:`` rows from the FEM's history (at the same times), wher
 
 from __future__ import annotations
 
+import functools
 import hashlib
 from pathlib import Path
 
@@ -40,7 +41,8 @@ NORMS = ("field_L2", "field_max")
 
 
 def _fem_field(scene, folder: Path, model: str, h: float):
-    """``(basis, {field: dofs})`` of a FEM point that wrote its field, or None."""
+    """``(basis, {field: dofs})`` of a FEM point that wrote its field, or None; ``basis()`` loads its mesh and
+    basis when first called (a report whose comparisons are all cached loads no mesh)."""
     from fem_reference import load_field
 
     stem = fem_stem(scene, model, h)
@@ -48,7 +50,12 @@ def _fem_field(scene, folder: Path, model: str, h: float):
     if not (mesh.is_file() and arrays.is_file()):
         return None
     meta, dofs = load_arrays(arrays)
-    _, basis = load_field(mesh, int(meta["order"]), scene.bodies if scene.regions is None else None)
+    order, bodies = int(meta["order"]), scene.bodies if scene.regions is None else None
+
+    @functools.cache
+    def basis():
+        return load_field(mesh, order, bodies)[1]
+
     return basis, dofs
 
 
@@ -88,7 +95,7 @@ def _reference_field(scene, folder: Path):
     def evaluate(x, basis=basis, dofs=dofs):
         key = (id(basis), hashlib.sha1(np.ascontiguousarray(x, dtype=float).tobytes()).hexdigest())
         if key not in seen:
-            seen[key] = field_values(basis, dofs, x, outside="nan")
+            seen[key] = field_values(basis(), dofs, x, outside="nan")
         return seen[key]
 
     scale = {"potential_V": float(np.nanmax(dofs["potential_V"]) - np.nanmin(dofs["potential_V"]))}
