@@ -22,6 +22,7 @@ import json
 import numbers
 import os
 import shutil
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -121,8 +122,10 @@ def run_sweeps(specs, jobs: int = 1, progress: bool = True, force: bool = False,
     report``): every point to compute, of every case, in one pool of ``jobs`` local processes, the longest first
     (by its compute time in the case's last ``points.csv``; one not timed there first of all), so that no worker
     waits at the end of a case for another's last point and the workers start once; what the points keep in one
-    folder for all (``root / cache / kept``: cases of the same solid share their packings too).  The same files as
-    :func:`run_sweep` case by case (``jobs`` 1: that), whose results it returns in the order of ``specs``."""
+    folder for all (``root / cache / kept``: cases of the same solid share their packings too).  A case whose
+    points are all done is assembled (its results, its field comparisons) in a thread here while the workers
+    compute the others' points.  The same files as :func:`run_sweep` case by case (``jobs`` 1: that), whose
+    results it returns in the order of ``specs``."""
     if not (isinstance(jobs, int) and jobs >= 1):
         raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
     root = Path(root) if root is not None else REPORTS
@@ -147,6 +150,9 @@ def run_sweeps(specs, jobs: int = 1, progress: bool = True, force: bool = False,
         todo = sorted((p for s in sweeps for p in s.todo),
                       key=lambda p: expected.get((owner[id(p)].case.name, p.key), 2 * longest + 1), reverse=True)
         computed: dict = {id(s): set() for s in sweeps}
+        left = {id(s): len(s.todo) for s in sweeps}
+        finishing = held.enter_context(ThreadPoolExecutor(max_workers=1, thread_name_prefix="finish"))
+        finished = {id(s): finishing.submit(s.finish, computed[id(s)]) for s in sweeps if not s.todo}
         bar = None
         if progress and todo:
             from tqdm import tqdm
@@ -158,6 +164,9 @@ def run_sweeps(specs, jobs: int = 1, progress: bool = True, force: bool = False,
             s = owner[id(p)]
             _store(s.case, s.out, p, rows, compute_s)
             computed[id(s)].add(p.key)
+            left[id(s)] -= 1
+            if not left[id(s)]:  # the case's last point: assembled while the workers go on
+                finished[id(s)] = finishing.submit(s.finish, computed[id(s)])
             if bar:
                 bar.update()
 
@@ -168,7 +177,7 @@ def run_sweeps(specs, jobs: int = 1, progress: bool = True, force: bool = False,
                             lambda p: payloads[id(owner[id(p)])], store)
         if bar:
             bar.close()
-        return [s.finish(computed[id(s)]) for s in sweeps]
+        return [finished[id(s)].result() for s in sweeps]
 
 
 #: the folder, in ``<out>/cache``, of what a sweep's points share (:mod:`common.kept`)
