@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import sys
+import threading
 import warnings
 
 import gmsh
@@ -26,6 +28,7 @@ def session(name: str):
     own = not gmsh.isInitialized()
     if own:
         gmsh.initialize(readConfigFiles=False, interruptible=False)
+        _ignore_sigpipe()
     gmsh.option.setNumber("General.Terminal", 0)
     gmsh.option.setNumber("General.NumThreads", 1)  # reproducible meshes
     gmsh.model.add(name)
@@ -35,6 +38,15 @@ def session(name: str):
         gmsh.model.remove()
         if own:
             gmsh.finalize()
+
+
+def _ignore_sigpipe() -> None:
+    """gmsh's ``initialize`` sets SIGPIPE back to its default action (the process dies) where Python ignores it:
+    a write to a pipe whose reader died (the task queue of a pool whose workers were killed after a failure)
+    then killed the whole process without a word instead of raising.  Ignored again (from the main thread: a
+    signal's action is the process's)."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGPIPE, signal.SIG_IGN)
 
 
 def add_primitive(p) -> int:

@@ -1,5 +1,8 @@
 """geometry: one solid definition gives a consistent DEM container and gmsh mesh."""
 
+import sys
+from pathlib import Path
+
 import meshio
 import numpy as np
 import pytest
@@ -245,3 +248,27 @@ def test_face_selector_numbers_are_refused_by_name():
         Shape("sphere", {"centre_m": [0, 0, 0], "radius_m": "1"})
     with pytest.raises(ValueError, match=r"torus.angle_rad must be a finite number > 0 \[rad\], got 0"):
         Shape("torus", {"centre_m": [0, 0, 0], "major_radius_m": 2.0, "minor_radius_m": 1.0, "angle_rad": 0})
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/self/status")
+def test_a_gmsh_session_leaves_sigpipe_ignored():
+    """gmsh's initialize resets SIGPIPE to its default (die); after our session it is ignored again, so that a
+    write to a dead worker's pipe raises instead of killing the process without a word."""
+    import signal
+    import subprocess
+
+    code = (
+        "import gmsh\n"
+        "from geometry import rod\n"
+        "def ignored():\n"
+        "    mask = next(l for l in open('/proc/self/status') if l.startswith('SigIgn')).split()[1]\n"
+        "    return bool(int(mask, 16) >> 12 & 1)\n"
+        "assert ignored()\n"
+        "rod(1e-3, 5e-3).mesh(1e-3)\n"
+        "print(ignored())\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                         cwd=str(Path(__file__).resolve().parents[1]))
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().splitlines()[-1] == "True"
+    assert signal.SIGPIPE == 13  # the bit read above
