@@ -113,3 +113,44 @@ h_m = [6e-4, 4e-4, 3e-4]
     with pytest.raises(TypeError):
         write_case_report(scene, pd.DataFrame(bad), tmp_path / "two", command="same", jobs=2)
     assert not (tmp_path / "two" / "report.md").exists()
+
+
+def test_a_warm_block_draws_the_same_files_and_starts_its_processes_at_once(tmp_path):
+    """``warm``: the processes are started (and import the drawing libraries, and draw a throw-away field
+    picture where one can be drawn) before any picture is asked for; the pictures are the files drawn here, and
+    the warm-up leaves nothing behind in the caller's folders."""
+    here, there = tmp_path / "here", tmp_path / "there"
+    here.mkdir()
+    there.mkdir()
+    drawing.draw(plots.history_plot, here / "h.png", _curves(1), "time (ms)", "y", title="w")
+    with drawing.pictures_in(2, warm=True):
+        pool = drawing._ACTIVE.get()[0]
+        assert len(pool._processes) == 2  # started by the warm-up, not by a picture
+        drawing.draw(plots.history_plot, there / "h.png", _curves(1), "time (ms)", "y", title="w")
+    assert (there / "h.png").read_bytes() == (here / "h.png").read_bytes()
+    assert sorted(p.name for p in there.iterdir()) == ["h.png"]
+
+
+def test_log_axes_are_labelled_plainly_and_a_short_axis_keeps_its_labels(tmp_path):
+    """The error plots' log axes: no mathtext in any label, every decade labelled on a long axis, and an axis
+    spanning less than a decade still carries at least two labels (its minor ticks)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2)
+    a.plot([2.1, 4.5], [2.1, 4.5])
+    b.plot([1e-4, 10.0], [1e-4, 10.0])
+    for ax in (a, b):
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+    plots._save(fig, tmp_path / "log.png")
+
+    def labels(axis):
+        return [t.get_text() for t in axis.get_ticklabels(which="both") if t.get_text()]
+
+    assert not any("$" in s for ax in (a, b) for axis in (ax.xaxis, ax.yaxis) for s in labels(axis))
+    assert len(labels(a.yaxis)) >= 2 and len(labels(a.xaxis)) >= 2
+    assert {"0.001", "0.1", "10"} <= set(labels(b.yaxis))
+    assert all(float(s) > 0 for s in labels(b.yaxis))

@@ -97,3 +97,40 @@ def test_paraview_collection_lists_the_files(tmp_path):
     assert root.get("type") == "Collection"
     files = [e.get("file") for e in root.iter("DataSet")]
     assert files == ["a.vtp", "a_error.vtp", "ref.vtu"] and all((tmp_path / f).is_file() for f in files)
+
+
+def test_probe_answers_once_and_tells_whoever_waits_for_it():
+    """The probe runs once per process (started early by ``probe_soon``); ``when_probed`` hands its answer to a
+    callback, at once when it has already answered."""
+    render.probe_soon()
+    got = []
+    render.when_probed(got.append)
+    assert render.available() == WHY and got == [WHY]
+
+
+@needs_gl
+def test_the_elements_are_drawn_at_their_radii(tmp_path):
+    """The elements (sphere impostors, one quad each) cover the pixels sphere glyphs of the same radii cover:
+    two spheres of radii 1 and 0.5 across the middle row of a parallel projection."""
+    import pyvista as pv
+
+    x, r = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 0.0]]), np.array([1.0, 0.5])
+    widths = {}
+    for kind in ("glyph", "element"):
+        p = pv.Plotter(off_screen=True, window_size=(400, 200))
+        p.set_background("white")
+        if kind == "glyph":
+            cloud = pv.PolyData(x)
+            cloud["radius"] = r
+            p.add_mesh(cloud.glyph(geom=pv.Sphere(radius=1.0, theta_resolution=48, phi_resolution=48),
+                                   scale="radius", orient=False), color="red")
+        else:
+            render._add_elements(p, x, r, np.zeros(2), "v", show_scalar_bar=False)
+        p.enable_parallel_projection()
+        p.camera_position = [(1.5, 0.0, 10.0), (1.5, 0.0, 0.0), (0.0, 1.0, 0.0)]
+        p.camera.parallel_scale = 2.0
+        row = (p.screenshot(return_img=True)[100] < 250).any(-1).astype(int)
+        p.close()
+        edges = np.diff(np.r_[0, row, 0])
+        widths[kind] = (np.nonzero(edges == -1)[0] - np.nonzero(edges == 1)[0]).tolist()
+    assert widths["element"] == widths["glyph"] and widths["glyph"] == [100, 50]

@@ -10,6 +10,7 @@ import time
 import warnings
 from pathlib import Path
 
+from . import render
 from .cli_export import add_export_parser, export_command
 from .cli_pack import add_pack_parser, pack_command
 from .compare import compare
@@ -181,43 +182,54 @@ def _described(case) -> str:
             f"{', '.join(case.models)}\nthe case would run")
 
 
+def _run(args) -> int:
+    """``demfem run``: the case loaded and checked, its sweep, its report."""
+    try:
+        case = load_case(args.case)
+    except (ValueError, FileNotFoundError):
+        raise
+    except Exception as exc:  # the user's file failed to import: say so, without its traceback
+        raise ValueError(f"case file {args.case!r} could not be loaded: {type(exc).__name__}: {exc}") \
+            from exc
+    try:
+        case.check()  # a scene: what needs the CAD kernel, checked before any work
+    except ValueError as exc:
+        if args.case.endswith(".toml") and getattr(exc, "key", None) is not None:
+            from .scene.file import SceneFileError, locate
+
+            raise SceneFileError(args.case, locate(Path(args.case).read_text(), exc.key), exc.key,
+                                 exc.message) from None
+        raise
+    if args.check:
+        print(_described(case))
+        return 0
+    df = run_sweep(case if args.case.endswith(".toml") else args.case, args.sizes, args.seeds, args.models,
+                   args.out, args.jobs, progress=not args.quiet, force=args.force, scheduler=args.scheduler)
+    out = args.out or REPORTS / case.name
+    print(f"wrote {write_case_report(case, df, out, jobs=args.jobs)} and {out / 'results.csv'} ({len(df)} rows)")
+    return 0
+
+
 def _run_or_report(args) -> int:
     """``demfem run``, ``demfem report`` and ``demfem score``."""
     if args.command == "score":
         return score_command(args, _prog())
     if args.command == "run":
-        try:
-            case = load_case(args.case)
-        except (ValueError, FileNotFoundError):
-            raise
-        except Exception as exc:  # the user's file failed to import: say so, without its traceback
-            raise ValueError(f"case file {args.case!r} could not be loaded: {type(exc).__name__}: {exc}") \
-                from exc
-        try:
-            case.check()  # a scene: what needs the CAD kernel, checked before any work
-        except ValueError as exc:
-            if args.case.endswith(".toml") and getattr(exc, "key", None) is not None:
-                from .scene.file import SceneFileError, locate
-
-                raise SceneFileError(args.case, locate(Path(args.case).read_text(), exc.key), exc.key,
-                                     exc.message) from None
-            raise
         if args.check:
-            print(_described(case))
-            return 0
-        df = run_sweep(case if args.case.endswith(".toml") else args.case, args.sizes, args.seeds, args.models,
-                       args.out, args.jobs, progress=not args.quiet, force=args.force, scheduler=args.scheduler)
-        out = args.out or REPORTS / case.name
-        print(f"wrote {write_case_report(case, df, out, jobs=args.jobs)} and {out / 'results.csv'} ({len(df)} rows)")
-    elif args.command == "report":
+            return _run(args)
+        render.probe_soon()  # (whether the report's pictures can be drawn: found while the sweep runs)
+        with pictures_in(args.jobs, warm=True):  # started now: their imports take the core the loading leaves
+            return _run(args)
+    if args.command == "report":
         t0 = time.perf_counter()
         done = []
         names = list(builtin_cases())
-        if args.scheduler is None:  # every case's points in one pool, the longest first
-            frames = run_sweeps(names, jobs=args.jobs)
-        else:
-            frames = [run_sweep(name, jobs=args.jobs, scheduler=args.scheduler) for name in names]
-        with pictures_in(args.jobs):  # one set of picture processes for every report
+        render.probe_soon()
+        with pictures_in(args.jobs, warm=True):  # one set of picture processes for every report
+            if args.scheduler is None:  # every case's points in one pool, the longest first
+                frames = run_sweeps(names, jobs=args.jobs)
+            else:
+                frames = [run_sweep(name, jobs=args.jobs, scheduler=args.scheduler) for name in names]
             for name, df in zip(names, frames, strict=True):
                 case = load_case(name)
                 print(f"wrote {write_case_report(case, df, REPORTS / name, 'make report', jobs=args.jobs)}")

@@ -8,6 +8,10 @@ block, never links a picture that is not there; each PNG is written atomically b
 
 Outside such a block (or with ``jobs`` 1) :func:`draw` draws here and now: the same files either way.  The
 arguments are pickled when :func:`draw` is called, so the caller may change them afterwards.
+
+The picture processes run at low priority (``nice`` 10): started at once with ``warm`` (``demfem run``: before
+its sweep), they import matplotlib and VTK, and draw a throw-away field picture where one can be drawn (its
+shaders compiled), on whatever core the run leaves idle, and wait for the report.
 """
 
 from __future__ import annotations
@@ -17,20 +21,23 @@ import contextvars
 import multiprocessing as mp
 import os
 import pickle
+import threading
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
+from . import render
 from .processes import kill_pool, start_resource_tracker, worker_init
 
 _ACTIVE: contextvars.ContextVar = contextvars.ContextVar("pictures", default=None)
 
 
 @contextlib.contextmanager
-def pictures_in(jobs: int):
+def pictures_in(jobs: int, warm: bool = False):
     """Within the block, :func:`draw` hands each picture to one of ``jobs`` worker processes (``jobs`` 1:
     each is drawn at its call); on leaving, every picture is finished, or the first failure raised.  A block
     inside another uses the outer one's processes (started once for many reports) and waits for its own
-    pictures."""
+    pictures.  ``warm``: start the processes now and import the drawing libraries in them (a block around a
+    sweep and its report: that work is done while the sweep leaves a core idle, not when the report waits)."""
     if not (isinstance(jobs, int) and jobs >= 1):
         raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
     outer = _ACTIVE.get()
@@ -38,7 +45,7 @@ def pictures_in(jobs: int):
         yield
         return
     if outer is not None:  # an inner block: the outer one's processes, this block's pictures waited for here
-        token = _ACTIVE.set((outer[0], []))
+        token = _ACTIVE.set((outer[0], [], outer[2]))
         try:
             yield
             _wait(_ACTIVE.get()[1])
@@ -46,9 +53,15 @@ def pictures_in(jobs: int):
             _ACTIVE.reset(token)
         return
     start_resource_tracker()
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=worker_init,
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_picture_worker,
                                initargs=(os.getpid(),))
-    token = _ACTIVE.set((pool, []))
+    drawing = threading.Event()  # set at the block's first picture: no warm-up queued after that
+    if warm:
+        for _ in range(jobs):  # (submitted together: each finds no idle process, so each starts one)
+            pool.submit(_import_drawing)
+        render.when_probed(lambda why: why is None and not drawing.is_set()
+                           and _submit_quietly(pool, jobs, render.warm_up))
+    token = _ACTIVE.set((pool, [], drawing))
     try:
         yield
         _wait(_ACTIVE.get()[1])
@@ -58,6 +71,36 @@ def pictures_in(jobs: int):
     finally:
         _ACTIVE.reset(token)
     pool.shutdown(wait=True)
+
+
+def _picture_worker(parent: int) -> None:
+    worker_init(parent)
+    with contextlib.suppress(OSError):
+        os.nice(10)
+
+
+def _submit_quietly(pool, jobs: int, fn) -> None:
+    """``fn`` once per process of ``pool``, unless the pool has been shut down meanwhile."""
+    with contextlib.suppress(RuntimeError):
+        for _ in range(jobs):
+            pool.submit(_quiet, fn)
+
+
+def _quiet(fn) -> None:
+    """``fn()``, a warm-up: a failure is left to the pictures that meet it."""
+    with contextlib.suppress(Exception):
+        fn()
+
+
+def _import_drawing() -> None:
+    """What every picture needs first: matplotlib and pyvista imported (a failure is left to the picture)."""
+    with contextlib.suppress(Exception):
+        from . import plots, render
+
+        plots._plt()
+        import pyvista  # noqa: F401
+
+        render._environment()
 
 
 def _wait(pending) -> None:
@@ -79,7 +122,8 @@ def draw(fn, *args, **kwargs) -> None:
     if active is None:
         fn(*args, **kwargs)
         return
-    pool, pending = active
+    pool, pending, drawing = active
+    drawing.set()
     name = os.path.basename(str(kwargs.get("path", next((a for a in args if isinstance(a, os.PathLike)), fn.__name__))))
     pending.append((name, pool.submit(_call, pickle.dumps((fn, args, kwargs), protocol=pickle.HIGHEST_PROTOCOL))))
 

@@ -16,10 +16,11 @@ skipped and how to get them (``apt install libegl1`` or ``libosmesa6``, or a dis
 
 from __future__ import annotations
 
-import functools
 import os
 import subprocess
 import sys
+import threading
+from concurrent.futures import Future
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +29,8 @@ import numpy as np
 PANEL_W, PANEL_H_RANGE, BAR_H = 640, (300, 640), 120
 
 _PROBE = """
+import os
+os.nice(10)  # (started early, beside the run's own work: it takes only an idle core)
 import pyvista as pv
 p = pv.Plotter(off_screen=True, window_size=(64, 48))
 p.add_mesh(pv.Sphere(), color="red")
@@ -44,10 +47,61 @@ def _environment() -> None:
         os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
 
 
-@functools.cache
-def available() -> str | None:
-    """None if an off-screen OpenGL context can be made here, else the reason it cannot."""
+_probe: Future | None = None
+_probe_lock = threading.Lock()
+
+
+def probe_soon() -> None:
+    """Start the probe of :func:`available` now, in the background (a thread waiting on a child process at low
+    priority): a run that will draw pictures calls it first thing, so that the answer is ready when its report
+    asks instead of costing the report ~1.3 s.  Once per process; :func:`available` waits for it."""
+    global _probe
+    with _probe_lock:
+        if _probe is not None:
+            return
+        _probe = Future()
     _environment()
+    threading.Thread(target=_run_probe, args=(_probe,), name="render-probe", daemon=True).start()
+
+
+def _run_probe(future: Future) -> None:
+    try:
+        future.set_result(_probe_now())
+    except BaseException as exc:  # (never expected: _probe_now says why in words)
+        future.set_result(f"the render probe failed ({type(exc).__name__}: {exc})")
+
+
+def available() -> str | None:
+    """None if an off-screen OpenGL context can be made here, else the reason it cannot (probed once per
+    process, :func:`probe_soon`)."""
+    probe_soon()
+    return _probe.result()
+
+
+def when_probed(fn) -> None:
+    """``fn(reason)`` once the probe has answered (:func:`available`'s answer; at once if it has), in the probe's
+    thread or this one."""
+    probe_soon()
+    _probe.add_done_callback(lambda done: fn(done.result()))
+
+
+def warm_up() -> None:
+    """A first picture, tiny, drawn and thrown away: what a process pays once before its first field picture
+    (llvmpipe compiling the shaders of these pictures, ~0.7 s), paid ahead (:mod:`workbench.drawing`).  Only
+    where :func:`available` said yes."""
+    import tempfile
+
+    import pyvista as pv
+
+    x = np.random.default_rng(0).random((20, 3))
+    grid = pv.ImageData(dimensions=(3, 3, 3), spacing=(0.5, 0.5, 0.5)).cast_to_unstructured_grid()
+    grid["u"] = np.arange(grid.n_points, dtype=float)
+    grid.set_active_scalars("u")
+    with tempfile.TemporaryDirectory() as tmp:
+        compare(Path(tmp) / "warm.png", x, np.full(20, 0.1), x[:, 0], "u", reference=grid, error=x[:, 1] - 0.5)
+
+
+def _probe_now() -> str | None:
     try:
         out = subprocess.run([sys.executable, "-c", _PROBE], capture_output=True, text=True, timeout=120,
                              env=dict(os.environ))
@@ -90,6 +144,8 @@ def _camera(plotter, frame, lo, hi, zoom=1.25):
 
 
 def _spheres(x, r, values, name):
+    """Sphere glyphs of radii ``r`` [m] at ``x`` carrying ``values`` as ``name`` (the torsion pictures' faint
+    body)."""
     import pyvista as pv
 
     cloud = pv.PolyData(np.asarray(x, float))
@@ -98,6 +154,22 @@ def _spheres(x, r, values, name):
     res = 8 if len(x) <= 4000 else 5
     return cloud.glyph(geom=pv.Sphere(radius=1.0, theta_resolution=res, phi_resolution=res), scale="radius",
                        orient=False)
+
+
+def _add_elements(plotter, x, r, values, name, **kwargs):
+    """The elements into the plotter's current panel as spheres of their radii ``r`` [m], coloured by
+    ``values``: sphere impostors (VTK's point Gaussian mapper, one quad a sphere, its radius from the
+    ``radius`` array: measured the same size in pixels as a glyph), a third of the software-rendering time of
+    sphere glyphs (~100 triangles a sphere: 0.31 against 0.87 s a panel of 2500 elements)."""
+    import pyvista as pv
+
+    cloud = pv.PolyData(np.asarray(x, float))
+    cloud["radius"] = np.asarray(r, float)
+    cloud[name] = np.asarray(values, float)
+    actor = plotter.add_mesh(cloud, scalars=name, style="points_gaussian", emissive=False,
+                             render_points_as_spheres=True, **kwargs)
+    actor.mapper.scale_array = "radius"
+    return actor
 
 
 def _bar(title, height_px):
@@ -171,8 +243,8 @@ def compare(path, x, r, values, label, reference=None, error=None, title="", cut
         span = [span[0] - 0.5 * abs(span[0]) - 1e-30, span[1] + 0.5 * abs(span[1]) + 1e-30]
     col = 0
     p.subplot(0, col)
-    p.add_mesh(_spheres(x[keep], np.asarray(r)[keep], values[keep], label), scalars=label, cmap="viridis",
-               clim=span, scalar_bar_args=_bar("", h), smooth_shading=True)
+    _add_elements(p, x[keep], np.asarray(r)[keep], values[keep], label, cmap="viridis", clim=span,
+                  scalar_bar_args=_bar("", h))
     p.add_text(f"{names[0]}{': ' + title if title else ''}\n{label}", position="upper_edge", font_size=9,
                color="black")
     if ref is not None:
@@ -187,9 +259,8 @@ def compare(path, x, r, values, label, reference=None, error=None, title="", cut
         ok = keep & np.isfinite(e)
         big = float(np.max(np.abs(e[ok]))) if ok.any() else 1.0
         big = big if big > 0 else 1.0
-        p.add_mesh(_spheres(x[ok], np.asarray(r)[ok], e[ok], "error"), scalars="error", cmap="RdBu_r",
-                   clim=[-big, big], scalar_bar_args=_bar("   ", h),
-                   smooth_shading=True)
+        _add_elements(p, x[ok], np.asarray(r)[ok], e[ok], "error", cmap="RdBu_r", clim=[-big, big],
+                      scalar_bar_args=_bar("   ", h))
         p.add_text(f"{names[0]} - {names[1]} at the elements\n{label}, largest {big:.3g}", position="upper_edge",
                    font_size=9, color="black")
     p.link_views()
