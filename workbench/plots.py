@@ -45,9 +45,43 @@ def _margins(fig, left: float = 0.85, right: float = 0.25, bottom: float = 0.55,
 
 
 def _save(fig, path, dpi: int = 110) -> None:
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            if axis.get_scale() == "log":
+                _plain_log(axis)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=dpi)
     _plt().close(fig)
+
+
+def _plain_log(axis) -> None:
+    """A log axis with plain labels (0.01, 2, 5000) and minor ticks at 2 and 5 where it spans a decade or more
+    (2 to 9 below that).  matplotlib's defaults (8 minor ticks a decade, labels typeset as mathtext at ~10 ms
+    each) took half of a log-log picture's time and overlapped the minor labels of a short axis."""
+    from matplotlib import ticker
+
+    class Minor(ticker.LogLocator):
+        def tick_values(self, vmin, vmax):
+            narrow = vmin > 0 and vmax > 0 and abs(np.log10(vmax / vmin)) < 1
+            self.set_params(subs=np.arange(2.0, 10.0) if narrow else (2.0, 5.0))
+            return super().tick_values(vmin, vmax)
+
+    class Labels(ticker.Formatter):
+        def __init__(self, minor: bool):
+            self.minor = minor
+
+        def __call__(self, x, pos=None):
+            if not x > 0:
+                return ""
+            if self.minor:  # minor labels only where the axis spans less than two decades
+                lo, hi = sorted(self.axis.get_view_interval())
+                if not (lo > 0 and np.log10(hi / lo) < 2):
+                    return ""
+            return f"{x:g}"
+
+    axis.set_minor_locator(Minor())
+    axis.set_major_formatter(Labels(minor=False))
+    axis.set_minor_formatter(Labels(minor=True))
 
 
 def _error_label(quantity: str) -> str:
