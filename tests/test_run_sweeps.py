@@ -1,6 +1,8 @@
 """Several cases' sweeps as one (``make report``): one pool, the longest points first, the packings shared;
 the same results as each case's own sweep."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -80,3 +82,53 @@ def test_a_rerun_with_every_field_comparison_cached_loads_no_reference_mesh(tmp_
         stale.unlink()  # those points compared again: the mesh is needed
     with pytest.raises(AssertionError, match="reference mesh was loaded"):
         runner.run_sweep(scene, out=tmp_path / "bar", progress=False)
+
+
+def test_a_point_compared_as_it_is_stored_gives_the_rows_compared_at_the_end(tmp_path, bar_scene):
+    """A scene's field comparison made point by point (``assemble_point``: what the runner starts as each point is
+    stored, while its workers compute the others) is the one the sweep's end makes: the same results.csv, the
+    comparisons read from the files it cached."""
+    scene = _scenes(bar_scene)[0]
+    out = tmp_path / "s"
+    runner.run_sweep(scene, out=out, progress=False)  # one job: every comparison made at the end
+    at_end = (out / "results.csv").read_text()
+    made = sorted((out / "cache").glob("field_*.csv"))
+    assert made
+    for f in made:
+        f.unlink()
+    for p in runner._planned(scene, out=out).points:
+        scene.assemble_point(out, p.key)  # a FEM point has no comparison: nothing happens
+    assert sorted((out / "cache").glob("field_*.csv")) == made
+    runner.run_sweep(scene, out=out, progress=False)  # every point cached, every comparison too
+    assert (out / "results.csv").read_text() == at_end
+
+
+def test_points_stored_before_the_references_are_compared_once_they_are():
+    """The runner starts a DEM point's assembly only once every reference point to compute is stored: one
+    stored before waits for the last reference, one after starts at once; a FEM point starts none."""
+    from concurrent.futures import Future
+
+    from workbench.point import Point
+
+    started = []
+
+    class Now:
+        def submit(self, fn, *args):
+            fn(*args)
+            return Future()
+
+    class Case:
+        def assemble_point(self, out, key):
+            started.append(key)
+
+    fem = [Point("", "fem-p2", 0, 0, h) for h in (2e-4, 1e-4)]
+    dem_points = [Point("", "dem-paper", n, 1) for n in (100, 200, 300)]
+    early = runner._Early(Now(), Case(), Path("."), fem + dem_points)
+    early.stored(dem_points[0])
+    early.stored(fem[0])
+    early.stored(dem_points[1])
+    assert started == []
+    early.stored(fem[1])
+    assert started == [dem_points[0].key, dem_points[1].key]
+    early.stored(dem_points[2])
+    assert started == [p.key for p in dem_points]

@@ -181,6 +181,13 @@ class Case:
         Default: ``df`` as it is."""
         return df
 
+    def assemble_point(self, out, key: str) -> None:
+        """What :meth:`assemble` will do with one DEM point, done as soon as the point is stored (its rows in
+        ``<out>/cache/<key>.csv``) and every reference point of the sweep is: the runner calls it in a thread
+        while its workers compute the other points, and :meth:`assemble` then finds the work cached in ``out``
+        (a scene: the point's field comparison).  Only an early start: whatever it leaves undone or fails at,
+        :meth:`assemble` does (and raises).  Default: nothing."""
+
     def report_sections(self, df, outdir) -> str:
         """The case's own Markdown for its report (plots, diagnostics), written into ``outdir``; default none."""
         return ""

@@ -74,8 +74,48 @@ def run_sweep(spec, sizes=None, seeds=None, models=None, out=None, jobs: int = 1
     with locked(sweep.out):
         sweep.start(force)
         workers = _Workers(jobs, scheduler, SCHEDULER_TIMEOUT_S if scheduler_timeout is None else scheduler_timeout)
-        computed = _compute_points(sweep.case, sweep.spec, sweep.points, sweep.todo, sweep.out, workers, progress)
+        early = ThreadPoolExecutor(max_workers=1, thread_name_prefix="assemble")
+        try:  # (points computed here, jobs 1: nothing to do beside them)
+            ahead = _Early(early, sweep.case, sweep.out, sweep.todo) if jobs > 1 or scheduler else None
+            computed = _compute_points(sweep.case, sweep.spec, sweep.points, sweep.todo, sweep.out, workers,
+                                       progress, ahead)
+        except BaseException:
+            early.shutdown(wait=True, cancel_futures=True)
+            raise
+        early.shutdown(wait=True)
         return sweep.finish(computed)
+
+
+class _Early:
+    """Each DEM point's share of its case's assembly (:meth:`workbench.case.Case.assemble_point`: a scene's
+    field comparison) started in a thread of the runner as the point is stored, once every reference point of
+    the sweep is (the points stored before wait for that), so that little is left for the end of the sweep
+    while the workers are idle."""
+
+    def __init__(self, executor, case, out: Path, todo):
+        self.executor, self.case, self.out = executor, case, out
+        self.references_left = sum(1 for p in todo if p.h)
+        self.waiting: list = []
+
+    def stored(self, p: Point) -> None:
+        if p.h:
+            self.references_left -= 1
+            if not self.references_left:
+                for q in self.waiting:
+                    self._start(q)
+                self.waiting = []
+        elif self.references_left:
+            self.waiting.append(p)
+        else:
+            self._start(p)
+
+    def _start(self, p: Point) -> None:
+        self.executor.submit(_assemble_point, self.case, self.out, p.key)
+
+
+def _assemble_point(case, out: Path, key: str) -> None:
+    with contextlib.suppress(Exception):  # only an early start: the case's assemble does what this could not
+        case.assemble_point(out, key)
 
 
 @dataclass
@@ -160,10 +200,13 @@ def run_sweeps(specs, jobs: int = 1, progress: bool = True, force: bool = False,
             cached = sum(len(s.points) - len(s.todo) for s in sweeps)
             bar = tqdm(total=len(todo), desc=f"{len(sweeps)} cases: {cached} points cached", unit="point")
 
+        ahead = {id(s): _Early(finishing, s.case, s.out, s.todo) for s in sweeps}  # (before each finish: FIFO)
+
         def store(p, rows, compute_s):
             s = owner[id(p)]
             _store(s.case, s.out, p, rows, compute_s)
             computed[id(s)].add(p.key)
+            ahead[id(s)].stored(p)
             left[id(s)] -= 1
             if not left[id(s)]:  # the case's last point: assembled while the workers go on
                 finished[id(s)] = finishing.submit(s.finish, computed[id(s)])
@@ -206,9 +249,10 @@ def run_scene(scene, sizes=None, seeds=None, models=None, out=None, jobs: int = 
     return df
 
 
-def _compute_points(case, spec: str, points, todo, out: Path, workers: _Workers, progress: bool) -> set:
-    """Compute ``todo`` (of the sweep's ``points``) into ``<out>/cache``, each with its record; returns the keys
-    of the points computed."""
+def _compute_points(case, spec: str, points, todo, out: Path, workers: _Workers, progress: bool,
+                    ahead: _Early | None = None) -> set:
+    """Compute ``todo`` (of the sweep's ``points``) into ``<out>/cache``, each with its record (and handed to
+    ``ahead`` as it is stored); returns the keys of the points computed."""
     bar = None
     if progress and todo:
         from tqdm import tqdm
@@ -219,6 +263,8 @@ def _compute_points(case, spec: str, points, todo, out: Path, workers: _Workers,
     def store(p, rows, compute_s):
         _store(case, out, p, rows, compute_s)
         computed.add(p.key)
+        if ahead is not None:
+            ahead.stored(p)
         if bar:
             bar.update()
 

@@ -115,60 +115,115 @@ def _own_error(frame: pd.DataFrame, estimate: dict) -> pd.DataFrame:
     return frame[~own]
 
 
+def _source(scene, folder: Path):
+    """:func:`_reference_field` of ``folder``, made once while its reference stays the same file: the comparisons
+    of one sweep made as its points are stored (:func:`compare_point`) and at its end (:func:`assemble`) share
+    its mesh and its located centres."""
+    source = _reference_field(scene, folder)
+    if source is None:
+        _SOURCES.pop(str(folder), None)
+        return None
+    kept = _SOURCES.get(str(folder))
+    if kept is not None and kept[0] == (scene.name, source[3]):
+        return kept[1]
+    _SOURCES[str(folder)] = ((scene.name, source[3]), source)
+    return source
+
+
+_SOURCES: dict = {}
+
+
+def _cached_frame(out: Path, stem: str, arrays: Path, ref_mtime: float) -> Path | None:
+    """The cached comparison of point ``stem``, if it is newer than the point's arrays and the reference."""
+    cached = out / "cache" / f"field_{stem}.csv"
+    if cached.is_file() and (not arrays.is_file() or cached.stat().st_mtime >= max(arrays.stat().st_mtime,
+                                                                                   ref_mtime)):
+        return cached
+    return None
+
+
+def _compare(scene, out: Path, p, wall: float, source) -> pd.DataFrame | None:
+    """The comparison rows of DEM point ``p`` (model, n_target, seed, n_elements), cached in
+    ``cache/field_<stem>.csv`` (and, at a field point, its ``fields/<stem>_error.vtp``); None when the point
+    kept no arrays to compare."""
+    folder = out / "fields"
+    evaluate, check, scale, _ = source
+    fields = [f for f in scene.fields if scale.get(f, 0) > 0]
+    stem = dem_stem(scene, p.model, p.n_target, p.seed)
+    arrays = folder / f"{stem}.npz"
+    if not arrays.is_file():
+        return None  # a point cached before its arrays were kept: rerun it with --force for its field norms
+    _, a = load_arrays(arrays)
+    if not {"x", "r", "volume_m3"} <= set(a):
+        return None  # written by another version of the point: rerun it with --force for its field norms
+    recs, err_fields, outside = [], {}, 0
+    values = evaluate(a["x"])
+    checks = check(a["x"]) if check is not None else {}
+    for f in fields:
+        if f not in a:
+            continue
+        v = values[f]
+        l2, mx, _ = norms(a[f], v, a["volume_m3"], scale[f])  # (floating elements, NaN, are left out too)
+        outside = max(outside, int(np.sum(~np.isfinite(v))))
+        recs += [{"quantity": quantities.name(f, at="field_L2"), "value": l2, "rel_error": l2},
+                 {"quantity": quantities.name(f, at="field_max"), "value": mx, "rel_error": mx}]
+        err_fields[f] = v
+        if f in checks:  # the reference's own error at these centres, kept with the point (and its cache)
+            recs.append({"quantity": quantities.reference_error(quantities.name(f, at="field_L2")),
+                         "value": norms(checks[f], v, a["volume_m3"], scale[f])[0]})
+    recs.append({"quantity": "field_points_outside", "value": float(outside)})
+    frame = pd.DataFrame(recs).assign(case=scene.name, model=p.model, n_target=p.n_target, seed=p.seed,
+                                      n_elements=p.n_elements, reference=np.nan)
+    frame["wall_s"] = np.where(frame.quantity.str.contains("@field_"), wall, np.nan)
+    frame = frame.reindex(columns=COLUMNS)
+    atomic_write_text(out / "cache" / f"field_{stem}.csv", frame.to_csv(index=False, float_format="%.12g"))
+    if (p.model, p.n_target, p.seed) in scene.field_points():
+        data = {"radius": a["r"]}
+        for f, v in err_fields.items():
+            data.update({f: a[f], f"{f}_fem": v, f"{f}_error": a[f] - v})
+        write_vtp(folder / f"{stem}_error.vtp", a["x"], point_data=data)
+    return frame
+
+
+def _dem_points(df: pd.DataFrame) -> pd.DataFrame:
+    return df[dem_rows(df)][["model", "n_target", "seed", "n_elements"]].drop_duplicates(["model", "n_target", "seed"])
+
+
+def _wall(df: pd.DataFrame, p) -> float:
+    return df[(df.model == p.model) & (df.n_target == p.n_target) & (df.seed == p.seed)].wall_s.max()
+
+
+def compare_point(scene, out, key: str) -> None:
+    """What :func:`assemble` computes for the DEM point cached as ``<out>/cache/<key>.csv``, computed now and
+    cached (the runner calls it as the point is stored, once the sweep's reference points are: a thread here
+    while the workers compute the others); nothing if there is no reference yet or it is cached already.  The
+    same rows as :func:`assemble` makes at the end."""
+    out = Path(out)
+    source = _source(scene, out / "fields")
+    if source is None:
+        return
+    df = pd.read_csv(out / "cache" / f"{key}.csv")
+    for p in _dem_points(df).itertuples():
+        stem = dem_stem(scene, p.model, p.n_target, p.seed)
+        if _cached_frame(out, stem, out / "fields" / f"{stem}.npz", source[3]) is None:
+            _compare(scene, out, p, _wall(df, p), source)
+
+
 def assemble(scene, df: pd.DataFrame, out) -> pd.DataFrame:
     out = Path(out)
     folder = out / "fields"
     df = _series_references(scene, df)
-    source = _reference_field(scene, folder)
+    source = _source(scene, folder)
+    _SOURCES.pop(str(folder), None)  # (the sweep's last use: its mesh and located centres let go after this)
     if source is None:
         return df
-    evaluate, check, scale, ref_mtime = source
-    fields = [f for f in scene.fields if scale.get(f, 0) > 0]
     rows, estimate = [], {}
-    points = df[dem_rows(df)][["model", "n_target", "seed", "n_elements"]] \
-        .drop_duplicates(["model", "n_target", "seed"])
-    for p in points.itertuples():
+    for p in _dem_points(df).itertuples():
         stem = dem_stem(scene, p.model, p.n_target, p.seed)
-        arrays = folder / f"{stem}.npz"
-        cached = out / "cache" / f"field_{stem}.csv"
-        if cached.is_file() and (not arrays.is_file() or cached.stat().st_mtime >= max(arrays.stat().st_mtime,
-                                                                                          ref_mtime)):
-            rows.append(_own_error(pd.read_csv(cached), estimate))
-            continue
-        if not arrays.is_file():
-            continue  # a point cached before its arrays were kept: rerun it with --force for its field norms
-        _, a = load_arrays(arrays)
-        if not {"x", "r", "volume_m3"} <= set(a):
-            continue  # written by another version of the point: rerun it with --force for its field norms
-        wall = df[(df.model == p.model) & (df.n_target == p.n_target) & (df.seed == p.seed)].wall_s.max()
-        recs, err_fields, outside = [], {}, 0
-        values = evaluate(a["x"])
-        checks = check(a["x"]) if check is not None else {}
-        for f in fields:
-            if f not in a:
-                continue
-            v = values[f]
-            l2, mx, _ = norms(a[f], v, a["volume_m3"], scale[f])  # (floating elements, NaN, are left out too)
-            outside = max(outside, int(np.sum(~np.isfinite(v))))
-            recs += [{"quantity": quantities.name(f, at="field_L2"), "value": l2, "rel_error": l2},
-                     {"quantity": quantities.name(f, at="field_max"), "value": mx, "rel_error": mx}]
-            err_fields[f] = v
-            if f in checks:  # the reference's own error at these centres, kept with the point (and its cache)
-                recs.append({"quantity": quantities.reference_error(quantities.name(f, at="field_L2")),
-                             "value": norms(checks[f], v, a["volume_m3"], scale[f])[0]})
-        recs.append({"quantity": "field_points_outside", "value": float(outside)})
-        frame = pd.DataFrame(recs).assign(case=scene.name, model=p.model, n_target=p.n_target, seed=p.seed,
-                                          n_elements=p.n_elements, reference=np.nan)
-        frame["wall_s"] = np.where(frame.quantity.str.contains("@field_"), wall, np.nan)
-        frame = frame.reindex(columns=COLUMNS)
-        buf = frame.to_csv(index=False, float_format="%.12g")
-        atomic_write_text(cached, buf)
-        rows.append(_own_error(frame, estimate))
-        if (p.model, p.n_target, p.seed) in scene.field_points():
-            data = {"radius": a["r"]}
-            for f, v in err_fields.items():
-                data.update({f: a[f], f"{f}_fem": v, f"{f}_error": a[f] - v})
-            write_vtp(folder / f"{stem}_error.vtp", a["x"], point_data=data)
+        cached = _cached_frame(out, stem, folder / f"{stem}.npz", source[3])
+        frame = pd.read_csv(cached) if cached is not None else _compare(scene, out, p, _wall(df, p), source)
+        if frame is not None:
+            rows.append(_own_error(frame, estimate))
     extra = [pd.DataFrame([{"case": scene.name, "model": "reference", "n_target": 0, "n_elements": 0, "seed": 0,
                             "quantity": quantities.reference_error(quantities.name(f, at="field_L2")), "value": e}
                            for f, e in estimate.items()])] if estimate else []

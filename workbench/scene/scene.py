@@ -367,6 +367,12 @@ class Scene(Case):
 
         return assemble(self, df, out)
 
+    def assemble_point(self, out, key: str) -> None:
+        """The point's field comparison, made as it is stored (:func:`workbench.scene.field_compare.compare_point`)."""
+        from .field_compare import compare_point
+
+        compare_point(self, out, key)
+
     def report_sections(self, df, outdir) -> str:
         from .report import sections
 
