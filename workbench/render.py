@@ -156,6 +156,11 @@ def _spheres(x, r, values, name):
                        orient=False)
 
 
+#: the impostors' ambient share of their lighting: their rims, lit at grazing angles, otherwise go dark and
+#: darken the colours of small elements
+AMBIENT = 0.35
+
+
 def _add_elements(plotter, x, r, values, name, **kwargs):
     """The elements into the plotter's current panel as spheres of their radii ``r`` [m], coloured by
     ``values``: sphere impostors (VTK's point Gaussian mapper, one quad a sphere, its radius from the
@@ -169,7 +174,22 @@ def _add_elements(plotter, x, r, values, name, **kwargs):
     actor = plotter.add_mesh(cloud, scalars=name, style="points_gaussian", emissive=False,
                              render_points_as_spheres=True, **kwargs)
     actor.mapper.scale_array = "radius"
+    actor.mapper.SetSplatShaderCode(_SPHERE_SHADING)
     return actor
+
+
+#: the impostors' shading: a disc of the element's radius, lit as a sphere seen from its light: brightness
+#: ``AMBIENT + (1 - AMBIENT) n.v`` with ``n.v = sqrt(1 - rho^2)`` at ``rho`` radii from the centre
+_SPHERE_SHADING = (
+    "//VTK::Color::Impl\n"
+    "float dist = dot(offsetVCVSOutput.xy, offsetVCVSOutput.xy);\n"
+    "if (dist > 1.0) {\n"
+    "  discard;\n"
+    "} else {\n"
+    f"  float shade = {AMBIENT} + {1 - AMBIENT} * sqrt(1.0 - dist);\n"
+    "  ambientColor *= shade;\n"
+    "  diffuseColor *= shade;\n"
+    "}\n")
 
 
 def _bar(title, height_px):
