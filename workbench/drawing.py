@@ -36,8 +36,9 @@ def pictures_in(jobs: int, warm: bool = False):
     """Within the block, :func:`draw` hands each picture to one of ``jobs`` worker processes (``jobs`` 1:
     each is drawn at its call); on leaving, every picture is finished, or the first failure raised.  A block
     inside another uses the outer one's processes (started once for many reports) and waits for its own
-    pictures.  ``warm``: start the processes now and import the drawing libraries in them (a block around a
-    sweep and its report: that work is done while the sweep leaves a core idle, not when the report waits)."""
+    pictures.  ``warm``: start the processes now, import the drawing libraries in them and, where the render
+    probe says a field picture can be drawn, draw a throw-away one (a block around a sweep and its report: that
+    work is done while the sweep leaves a core idle, not when the report waits)."""
     if not (isinstance(jobs, int) and jobs >= 1):
         raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
     outer = _ACTIVE.get()
@@ -57,8 +58,7 @@ def pictures_in(jobs: int, warm: bool = False):
                                initargs=(os.getpid(),))
     drawing = threading.Event()  # set at the block's first picture: no warm-up queued after that
     if warm:
-        for _ in range(jobs):  # (submitted together: each finds no idle process, so each starts one)
-            pool.submit(_import_drawing)
+        _submit_quietly(pool, jobs, _import_drawing)  # (together: each finds no idle process, so starts one)
         render.when_probed(lambda why: why is None and not drawing.is_set()
                            and _submit_quietly(pool, jobs, render.warm_up))
     token = _ACTIVE.set((pool, [], drawing))
@@ -93,14 +93,12 @@ def _quiet(fn) -> None:
 
 
 def _import_drawing() -> None:
-    """What every picture needs first: matplotlib and pyvista imported (a failure is left to the picture)."""
-    with contextlib.suppress(Exception):
-        from . import plots, render
+    """What every picture needs first: matplotlib and pyvista imported."""
+    from . import plots
 
-        plots._plt()
-        import pyvista  # noqa: F401
-
-        render._environment()
+    plots._plt()
+    render._environment()
+    import pyvista  # noqa: F401
 
 
 def _wait(pending) -> None:
