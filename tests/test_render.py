@@ -134,3 +134,24 @@ def test_the_elements_are_drawn_at_their_radii(tmp_path):
         edges = np.diff(np.r_[0, row, 0])
         widths[kind] = (np.nonzero(edges == -1)[0] - np.nonzero(edges == 1)[0]).tolist()
     assert widths["element"] == widths["glyph"] and widths["glyph"] == [100, 50]
+
+
+def test_the_probe_dies_with_the_process_that_started_it(tmp_path):
+    """A run stopped while its probe (a child process, ~1 s) is still busy leaves no probe behind: the child
+    follows its parent's death at once instead of finishing on its own."""
+    import subprocess
+    import sys
+    import time
+
+    import psutil
+
+    if not sys.platform.startswith("linux"):
+        pytest.skip("PR_SET_PDEATHSIG is Linux's")
+    code = ("import os, time, psutil\nfrom workbench import render\nrender.probe_soon()\ntime.sleep(0.3)\n"
+            "print(' '.join(str(c.pid) for c in psutil.Process().children()), flush=True)\nos._exit(0)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    pids = [int(p) for p in out.stdout.split()]
+    assert pids, "the probe had not started"
+    time.sleep(0.3)
+    alive = [p for p in pids if psutil.pid_exists(p) and psutil.Process(p).status() != psutil.STATUS_ZOMBIE]
+    assert not alive

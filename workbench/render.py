@@ -29,7 +29,12 @@ import numpy as np
 PANEL_W, PANEL_H_RANGE, BAR_H = 640, (300, 640), 120
 
 _PROBE = """
-import os
+import ctypes, os, signal, sys
+if sys.platform.startswith("linux"):  # it dies with the run that asked (a stopped run leaves no probe behind)
+    try:
+        ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
 os.nice(10)  # (started early, beside the run's own work: it takes only an idle core)
 import pyvista as pv
 p = pv.Plotter(off_screen=True, window_size=(64, 48))
