@@ -60,7 +60,7 @@ bench: $(STAMP)
 	$(PY) -m benchmarks.openpnm_compare
 	$(PY) -m benchmarks.run --sizes $(BENCH_SIZES)
 	$(PY) -m benchmarks.torsion --sizes $(TORSION_SIZES)
-	$(PY) -m benchmarks.cad --sizes 5000,20000
+	$(PY) -m benchmarks.cad --sizes 1000,5000,20000
 	$(PY) -m benchmarks.hugepages
 
 bench-openpnm: $(STAMP)

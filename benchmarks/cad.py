@@ -57,30 +57,43 @@ def _timed(fn):
     return out, time.perf_counter() - t0
 
 
-def measure(n: int, folder: Path, seeds=(1,)) -> list[dict]:
+def measure(n: int, folder: Path, seeds=(1,), repeats: int = 2) -> list[dict]:
     """Per solid: the packings of ``seeds`` (their total time and iterations: a quench's iteration count
-    varies from seed to seed by up to 1.7x, so one seed says little), the tessellation and R of the first."""
+    varies from seed to seed by up to 1.7x, so one seed says little), the tessellation and R of the first.
+    The two solids' packings of a seed are timed in turn, ``repeats`` times, and each keeps its fastest: on a
+    shared machine the speed drifts by tens of per cent within minutes, and a ratio of two runs minutes apart
+    measured the drift."""
     import dem
     from materials import STEEL_304L
 
     cyl = dem.Cylinder((0, 0, 0), (0, 0, 1), 1e-3, 5e-3)
     mesh = _rod_step(folder).container()
+    solids = (("Cylinder", cyl), ("STEP, triangulated", mesh))
+    for _, c in solids:  # compiled (or loaded from numba's cache) before the clock starts: a packing and a
+        dem.build(dem.pack(c, n=300, seed=2).with_contacts(), "dem-laguerre", c)  # tessellation of 300
+    t_pack = {label: 0.0 for label, _ in solids}
+    iterations = {label: 0 for label, _ in solids}
+    first = {}  # the first seed's packing of each solid: its tessellation and R
+    for seed in seeds:
+        best, its = {}, {}
+        for _ in range(repeats):
+            for label, c in solids:
+                ds, t = _timed(lambda c=c, seed=seed: dem.pack(c, n=n, seed=seed))
+                best[label] = min(best.get(label, np.inf), t)
+                first.setdefault(label, ds)
+                its[label] = ds.meta["packing"]["iterations"]  # the same packing each time
+        for label, _ in solids:
+            t_pack[label] += best[label]
+            iterations[label] += its[label]
     rows = []
     ends = {"top": ("top", 1.0), "bottom": ("bottom", 0.0)}
-    for label, c in (("Cylinder", cyl), ("STEP, triangulated", mesh)):
-        # compiled (or loaded from numba's cache) before the clock starts: a packing and a tessellation of 300
-        dem.build(dem.pack(c, n=300, seed=2).with_contacts(), "dem-laguerre", c)
-        t_pack, iterations, d = 0.0, 0, None
-        for seed in seeds:
-            ds, t = _timed(lambda c=c, seed=seed: dem.pack(c, n=n, seed=seed))
-            t_pack, iterations = t_pack + t, iterations + ds.meta["packing"]["iterations"]
-            d = ds if d is None else d
-        d = d.with_contacts()
+    for label, c in solids:
+        d = first[label].with_contacts()
         g, t_tess = _timed(lambda d=d, c=c: dem.build(d, "dem-laguerre", c))
         sol = dem.solve_network(g, STEEL_304L.rho_e, dem.electrodes(g, d, c, ends))
         r_exact = STEEL_304L.rho_e * 5e-3 / c.volume * 5e-3
-        rows.append({"n": n, "solid": label, "triangles": len(getattr(c, "t", ())), "pack_s": t_pack,
-                     "iterations": iterations, "tessellation_s": t_tess,
+        rows.append({"n": n, "solid": label, "triangles": len(getattr(c, "t", ())), "pack_s": t_pack[label],
+                     "iterations": iterations[label], "tessellation_s": t_tess,
                      "R_over_rho_l2_by_V": sol.resistance_ohm / r_exact - 1})
     _, t_plain = _timed(lambda: dem.pack(_Plain(mesh), n=n, seed=1))
     rows[-1]["pack_plain_s"] = t_plain
@@ -135,6 +148,8 @@ def main(argv=None) -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", default="5000,20000", help="element counts (default 5000,20000)")
     ap.add_argument("--seeds", default="1,2,3", help="packing seeds, timed together (default 1,2,3)")
+    ap.add_argument("--repeats", type=int, default=2,
+                    help="timings of each packing, the two solids in turn; the fastest kept (default 2)")
     ap.add_argument("--out", type=Path, default=ROOT / "reports" / "bench")
     args = ap.parse_args(argv)
     from common.files import atomic_write_text
@@ -145,12 +160,14 @@ def main(argv=None) -> int:
     rows = []
     for n in (int(s) for s in args.sizes.split(",")):
         print(f"cad n = {n}", file=sys.stderr, flush=True)
-        rows += measure(n, args.out / "cache", seeds)
+        rows += measure(n, args.out / "cache", seeds, args.repeats)
     fx = fixed_costs(args.out / "cache")  # numba's cache is warm after the sizes above
     lines = ["# CAD solids against primitives: the rod both ways", "",
-             run_provenance(f"python -m benchmarks.cad --sizes {args.sizes} --seeds {args.seeds}"), "",
+             run_provenance(f"python -m benchmarks.cad --sizes {args.sizes} --seeds {args.seeds} "
+                            f"--repeats {args.repeats}"), "",
              __doc__.split("\n\n")[2], "",
-             f"Packing: the {len(seeds)} seeds {args.seeds} together (time and iterations summed); per iteration: "
+             f"Packing: the {len(seeds)} seeds {args.seeds} together (time and iterations summed; each seed's two "
+             f"packings timed in turn {args.repeats} times, the fastest of each kept); per iteration: "
              "the packing's time over its iterations, beside the Cylinder's.  Tessellation and R: the first seed.",
              "",
              "| N | solid | triangles | packing (s) | iterations | packing / Cylinder's | per iteration / Cylinder's "

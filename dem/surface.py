@@ -134,7 +134,13 @@ def _spheres_meeting(points, radius, centre, reach, reach_max, lo, h, dims, orde
                         cand[at] = t
                         at += 1
         ptr[i + 1] = at
-        cand[ptr[i]:at].sort()
+        for u in range(ptr[i] + 1, at):  # sorted by insertion (a handful each: numpy's sort of the slice took a
+            key = cand[u]                # quarter of the search)
+            w = u - 1
+            while w >= ptr[i] and cand[w] > key:
+                cand[w + 1] = cand[w]
+                w -= 1
+            cand[w + 1] = key
     return cand[:at].copy()
 
 
@@ -342,7 +348,9 @@ class TriangleMesh:
     keeps_nearby = True
 
     def __init__(self, vertices, triangles, labels=None, label_names=None, *, cad_volume_m3=None,
-                 cad_face_areas_m2=None, true_surface: TrueSurface | None = None):
+                 cad_face_areas_m2=None, true_surface: TrueSurface | None = None, _edge_of=None):
+        # ``_edge_of``: the edges of a surface already checked closed, oriented and free of self-intersection,
+        # of which this one is a scaled copy (:meth:`scaled`): its checks are not run again
         v = np.ascontiguousarray(vertices, dtype=float)
         t = np.ascontiguousarray(triangles, dtype=np.int64)
         if v.ndim != 2 or v.shape[1] != 3 or t.ndim != 2 or t.shape[1] != 3 or len(t) < 4:
@@ -361,7 +369,10 @@ class TriangleMesh:
         area2 = np.linalg.norm(cross, axis=1)
         if np.any(area2 <= 1e-14 * np.max(area2)):
             raise ValueError(f"{int(np.sum(area2 <= 1e-14 * np.max(area2)))} triangles have zero area")
-        self._check_closed()
+        if _edge_of is None:
+            self._check_closed()
+        else:
+            self._edge_of = _edge_of
         self._volume = float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
         if not self._volume > 0:
             raise ValueError(f"the surface encloses volume {self._volume:.3g} m^3: it is inside out or degenerate "
@@ -369,10 +380,17 @@ class TriangleMesh:
         self._fn = cross / area2[:, None]
         self._area = 0.5 * area2
         self._pseudo_normals(a, b, c)
+        # the kernels' tables, one contiguous row a triangle (a gather through ``t`` into ``v`` cost the
+        # closest-point search 2-3x its time): its corner a, edges b - a, c - a and face normal; the
+        # pseudo-normal of each feature (0 face, 1-3 vertex a/b/c, 4-6 edge ab/bc/ca)
+        self._corner = np.ascontiguousarray(np.concatenate([a, b - a, c - a, self._fn], axis=1))
+        self._pn = np.ascontiguousarray(np.concatenate([self._fn[:, None], self._vn[t], self._en[self._edge_of]],
+                                                       axis=1))
         self._centroid = (a + b + c) / 3.0
         self._reach = np.max(np.linalg.norm(np.stack([a, b, c]) - self._centroid, axis=2), axis=0)
         self._grid = self._aabb = None
-        self._check_winding()
+        if _edge_of is None:
+            self._check_winding()
         self.cad_volume_m3 = cad_volume_m3
         self.cad_face_areas_m2 = dict(cad_face_areas_m2 or {})
         if true_surface is not None and len(true_surface.surface) != len(t):
@@ -424,11 +442,15 @@ class TriangleMesh:
     # -- the container protocol ------------------------------------------------------------------------------
     def scaled(self, factor: float, grid: float = 0.0) -> TriangleMesh:
         """The surface with its vertices times ``factor``, rounded to multiples of ``grid`` (unrounded if the
-        rounding would flatten a triangle: a sliver finer than ``grid``)."""
+        rounding would flatten a triangle: a sliver finer than ``grid``).  The same triangles: the checks of
+        closure, orientation and self-intersection are not run again (a rounding to ``grid``, the packing's
+        2**-20 rbar, moves a vertex by far less than the winding check's probes lie from the surface, 1e-3 of
+        a triangle's size; 0.1 s of a 1000-element packing of the STEP rod)."""
         cad = dict(cad_volume_m3=None if self.cad_volume_m3 is None else self.cad_volume_m3 * factor**3,
                    cad_face_areas_m2={k: a * factor**2 for k, a in self.cad_face_areas_m2.items()},
                    true_surface=None if self.true_surface is None else self.true_surface.scaled(factor))
         args = (self.t, self.labels, self.label_names)
+        cad["_edge_of"] = self._edge_of
         if grid:
             try:
                 return TriangleMesh(snap(self.v * factor, grid), *args, **cad)
@@ -463,8 +485,8 @@ class TriangleMesh:
         s, g = np.empty(len(x)), np.empty((len(x), 3))
         if len(x):
             tri = self._closest(x)
-            _local_sdf(x, np.arange(len(x) + 1, dtype=np.int64), tri, self.v, self.t, self._fn, self._en,
-                       self._edge_of, self._vn, 0, len(x), s, g)
+            _local_sdf(x, np.arange(len(x) + 1, dtype=np.int64), tri, np.take(self._corner, tri, axis=0),
+                       self._pn, 0, len(x), s, g)
         return s, g
 
     def sdf(self, x) -> np.ndarray:
@@ -578,7 +600,7 @@ class TriangleMesh:
             fresh = np.nonzero(bound * (1 + 1e-9) > known.keep[rows])[0]  # beyond what was searched: search
             if len(fresh):
                 s0, c0 = triangles_near(self._grid, x0[fresh], bound[fresh])
-                more = _within_nearest_first(x0[fresh], bound[fresh] * (1 + 1e-9), s0, c0, self.v, self.t)
+                more = _within_nearest_first(x0[fresh], bound[fresh] * (1 + 1e-9), s0, c0, self._corner)
                 lists = _replace_lists(*lists, fresh, *more)
             return LocalSurface(self, lists[0], lists[1],
                                 contact=(x0, d0, radius, np.maximum(radius, skin), lists[2], lists[3]))
@@ -587,8 +609,8 @@ class TriangleMesh:
         # a margin of 1e-9 of the bound against round-off
         x0 = np.ascontiguousarray(x0)
         if radius is None:
-            return LocalSurface(self, *_within(x0, bound * (1 + 1e-9), start, cand, self.v, self.t))
-        start, cand, dist0, rank = _within_nearest_first(x0, bound * (1 + 1e-9), start, cand, self.v, self.t)
+            return LocalSurface(self, *_within(x0, bound * (1 + 1e-9), start, cand, self._corner))
+        start, cand, dist0, rank = _within_nearest_first(x0, bound * (1 + 1e-9), start, cand, self._corner)
         return LocalSurface(self, start, cand, contact=(x0, d0, radius, np.maximum(radius, skin), dist0, rank))
 
     def sdf_within(self, x, bound, deeper: bool = False, keep=None):
@@ -618,7 +640,7 @@ class TriangleMesh:
                 raise ValueError("sdf_within: a point has no triangle within its bound: the bound is not an upper "
                                  "bound of its distance")
             dist = np.empty(len(cand))
-            _local_sdf_kept(x, start, cand, self.v, self.t, self._fn, self._en, self._edge_of, self._vn, s, g, dist)
+            _local_sdf_kept(x, start, cand, self._corner, self._pn, s, g, dist)
             if deeper:  # no candidate, or one beyond the bound (not the closest): deeper than the bound
                 s = np.where(np.abs(s) <= bound, s, -bound / (1 + 1e-9))
             elif np.any(np.abs(s) > bound):  # the closest within reach lies beyond the bound
@@ -658,6 +680,18 @@ class LocalSurface:
         # the wall, and each candidate's distance from x0 (each list nearest first) and place in the list as the
         # grid gave it (the tie-break of equally close triangles: the same answer as that list's)
         self.contact = contact
+        # what a query reads, in two tables read in sequence: a row a candidate (its triangle's corner row,
+        # TriangleMesh._corner, and with contact its dist0 and rank) and with contact a row a point (x0, d0,
+        # radius, beyond).  Read through the triangle numbers into ``t`` and ``v``, the packing's query of the
+        # STEP rod's wall took 1.38 ms at 20 000 elements, 0.8-0.9 ms so (the pair forces between two queries
+        # leave little of it in cache: 1.1 against 0.55 ms a query with and without a 32 MB read between)
+        rows = np.take(mesh._corner, cand, axis=0)  # (numpy's row fancy indexing: 3x slower)
+        self.points = None
+        if contact is not None:
+            x0, d0, radius, beyond, dist0, rank = contact
+            rows = np.concatenate([rows, dist0[:, None], rank[:, None].astype(float)], axis=1)
+            self.points = np.ascontiguousarray(np.column_stack([x0, d0, radius, beyond]))
+        self.rows = np.ascontiguousarray(rows)
 
     def __call__(self, x, team=None) -> tuple[np.ndarray, np.ndarray]:
         """``(sdf, gradient)`` at ``x`` (the points' new positions, in the order they were listed).
@@ -666,10 +700,10 @@ class LocalSurface:
         m = self.mesh
         x = np.ascontiguousarray(x, dtype=float)
         s, g = np.empty(len(x)), np.empty((len(x), 3))
-        args = (x, self.start, self.cand, m.v, m.t, m._fn, m._en, m._edge_of, m._vn)
+        args = (x, self.start, self.cand, self.rows, m._pn)
         kernel = _local_sdf
         if self.contact is not None:
-            kernel, args = _local_contact, (*args, *self.contact)
+            kernel, args = _local_contact, (*args, self.points)
         if team is None:
             kernel(*args, 0, len(x), s, g)
         else:
@@ -678,13 +712,13 @@ class LocalSurface:
 
 
 @numba.njit(cache=True, inline="always")
-def _closest_on(px, py, pz, tri, v, t):  # pragma: no cover - compiled
+def _closest_on(px, py, pz, tri, corner):  # pragma: no cover - compiled
     """The closest point of triangle ``tri`` to ``p`` (Ericson, Real-Time Collision Detection, 5.1.5):
-    ``(distance, feature (0 face, 1-3 vertex a/b/c, 4-6 edge ab/bc/ca), qx, qy, qz)``."""
-    ia, ib, ic = t[tri, 0], t[tri, 1], t[tri, 2]
-    ax, ay, az = v[ia, 0], v[ia, 1], v[ia, 2]
-    abx, aby, abz = v[ib, 0] - ax, v[ib, 1] - ay, v[ib, 2] - az
-    acx, acy, acz = v[ic, 0] - ax, v[ic, 1] - ay, v[ic, 2] - az
+    ``(distance, feature (0 face, 1-3 vertex a/b/c, 4-6 edge ab/bc/ca), qx, qy, qz)``; ``corner[tri]``: its
+    corner a, edges b - a, c - a (and face normal; :attr:`TriangleMesh._corner`)."""
+    ax, ay, az = corner[tri, 0], corner[tri, 1], corner[tri, 2]
+    abx, aby, abz = corner[tri, 3], corner[tri, 4], corner[tri, 5]
+    acx, acy, acz = corner[tri, 6], corner[tri, 7], corner[tri, 8]
     u, w, feat = closest_weights(px - ax, py - ay, pz - az, abx, aby, abz, acx, acy, acz)
     qx, qy, qz = ax + abx * u + acx * w, ay + aby * u + acy * w, az + abz * u + acz * w
     dd = np.sqrt((px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2)
@@ -727,7 +761,7 @@ def closest_weights(apx, apy, apz, abx, aby, abz, acx, acy, acz):  # pragma: no 
 
 
 @numba.njit(cache=True, nogil=True)
-def _within(x, bound, start, cand, v, t):  # pragma: no cover - compiled
+def _within(x, bound, start, cand, corner):  # pragma: no cover - compiled
     """The candidate lists ``(start, cand)`` (point ``i``'s ``cand[start[i]:start[i + 1]]``) cut to the
     triangles that lie within ``bound[i]`` of point ``i``, in their order."""
     out_start = np.zeros(x.shape[0] + 1, dtype=np.int64)
@@ -735,7 +769,7 @@ def _within(x, bound, start, cand, v, t):  # pragma: no cover - compiled
     m = 0
     for i in range(x.shape[0]):
         for jj in range(start[i], start[i + 1]):
-            if _closest_on(x[i, 0], x[i, 1], x[i, 2], cand[jj], v, t)[0] <= bound[i]:
+            if _closest_on(x[i, 0], x[i, 1], x[i, 2], cand[jj], corner)[0] <= bound[i]:
                 out[m] = cand[jj]
                 m += 1
         out_start[i + 1] = m
@@ -754,7 +788,7 @@ def _insert_nearest(out, dist, rank, first, m, tri, dd):  # pragma: no cover - c
 
 
 @numba.njit(cache=True, nogil=True)
-def _within_nearest_first(x, bound, start, cand, v, t):  # pragma: no cover - compiled
+def _within_nearest_first(x, bound, start, cand, corner):  # pragma: no cover - compiled
     """:func:`_within`, each list sorted nearest first (stable): ``(start, cand, dist, rank)`` with each kept
     triangle's distance from its point and its place in the list :func:`_within` gives."""
     out_start = np.zeros(x.shape[0] + 1, dtype=np.int64)
@@ -765,7 +799,7 @@ def _within_nearest_first(x, bound, start, cand, v, t):  # pragma: no cover - co
     for i in range(x.shape[0]):
         first = m
         for jj in range(start[i], start[i + 1]):
-            dd = _closest_on(x[i, 0], x[i, 1], x[i, 2], cand[jj], v, t)[0]
+            dd = _closest_on(x[i, 0], x[i, 1], x[i, 2], cand[jj], corner)[0]
             if dd <= bound[i]:
                 _insert_nearest(out, dist, rank, first, m, cand[jj], dd)
                 m += 1
@@ -823,55 +857,51 @@ def _replace_lists(start, cand, dist, rank, rows, s2, c2, d2, r2):  # pragma: no
 
 
 @numba.njit(cache=True, inline="always")
-def _closest_of_nearest_first(px, py, pz, a, b, cand, dist0, rank, moved, v, t):  # pragma: no cover - compiled
-    """:func:`_closest_of` over a list sorted by the distance ``dist0`` of each candidate from where the list
-    was made, ``p`` having moved ``moved`` since: a triangle is at least ``dist0 - moved`` from ``p``
-    (triangle inequality), so the search stops at the first candidate that cannot be nearer than the best
+def _closest_of_nearest_first(px, py, pz, a, b, moved, cc):  # pragma: no cover - compiled
+    """:func:`_closest_of` over a list sorted by the distance ``dist0 = cc[jj, 12]`` of each candidate from
+    where the list was made, ``p`` having moved ``moved`` since: a triangle is at least ``dist0 - moved`` from
+    ``p`` (triangle inequality), so the search stops at the first candidate that cannot be nearer than the best
     so far (a margin of 1e-12 of the distances against round-off); equally near ones are told apart by
-    ``rank``.  The same answer as :func:`_closest_of` over the list in its unsorted order."""
+    ``rank = cc[jj, 13]``.  The same answer as :func:`_closest_of` over the list in its unsorted order."""
     best = np.inf
-    tri_b, feat_b, rank_b = -1, 0, -1
+    jj_b, feat_b, rank_b = -1, 0, -1.0
     qbx = qby = qbz = 0.0
     for jj in range(a, b):
-        if dist0[jj] - moved > best + 1e-12 * (dist0[jj] + moved):
+        dist0 = cc[jj, 12]
+        if dist0 - moved > best + 1e-12 * (dist0 + moved):
             break
-        tri = cand[jj]
-        dd, feat, qx, qy, qz = _closest_on(px, py, pz, tri, v, t)
-        if dd < best or (dd == best and rank[jj] < rank_b):
-            best, tri_b, feat_b, rank_b = dd, tri, feat, rank[jj]
+        dd, feat, qx, qy, qz = _closest_on(px, py, pz, jj, cc)
+        if dd < best or (dd == best and cc[jj, 13] < rank_b):
+            best, jj_b, feat_b, rank_b = dd, jj, feat, cc[jj, 13]
             qbx, qby, qbz = qx, qy, qz
-    return best, tri_b, feat_b, qbx, qby, qbz
+    return best, jj_b, feat_b, qbx, qby, qbz
 
 
 @numba.njit(cache=True, inline="always")
-def _closest_of(px, py, pz, a, b, cand, v, t):  # pragma: no cover - compiled
+def _closest_of(px, py, pz, a, b, cand, cc):  # pragma: no cover - compiled
     """The closest of the candidate triangles ``cand[a:b]`` to ``p`` (the first of equally close ones):
-    ``(distance, triangle, feature, qx, qy, qz)``."""
+    ``(distance, the candidate's place jj, feature, qx, qy, qz)``; ``cc[jj]``: candidate ``jj``'s corner row
+    (``TriangleMesh._corner[cand]``, read in sequence)."""
     best = np.inf
-    tri_b, feat_b = -1, 0
+    jj_b, feat_b = -1, 0
     qbx = qby = qbz = 0.0
     for jj in range(a, b):
-        tri = cand[jj]
-        dd, feat, qx, qy, qz = _closest_on(px, py, pz, tri, v, t)
+        dd, feat, qx, qy, qz = _closest_on(px, py, pz, jj, cc)
         if dd < best:
-            best, tri_b, feat_b = dd, tri, feat
+            best, jj_b, feat_b = dd, jj, feat
             qbx, qby, qbz = qx, qy, qz
-    return best, tri_b, feat_b, qbx, qby, qbz
+    return best, jj_b, feat_b, qbx, qby, qbz
 
 
 @numba.njit(cache=True, inline="always")
-def _signed_at(i, px, py, pz, best, tri_b, feat_b, qbx, qby, qbz, t, fn, en, edge_of, vn, s_out,
-               g_out):  # pragma: no cover - compiled
-    """The sign from the pseudo-normal of the feature hit (0 face, 1-3 vertex a/b/c, 4-6 edge ab/bc/ca) and
-    the unit gradient (away from the closest point; the pseudo-normal on the surface) into row ``i``."""
+def _signed_at(i, px, py, pz, best, row, tri_b, feat_b, qbx, qby, qbz, pn, s_out, g_out):  # pragma: no cover
+    """The sign from the pseudo-normal of the feature hit (0 face: its normal ``row[9:12]``, the triangle's
+    corner row; 1-3 vertex a/b/c, 4-6 edge ab/bc/ca: ``pn[tri_b, feat_b]``, :attr:`TriangleMesh._pn`) and the
+    unit gradient (away from the closest point; the pseudo-normal on the surface) into row ``i``."""
     if feat_b == 0:
-        nx, ny, nz = fn[tri_b, 0], fn[tri_b, 1], fn[tri_b, 2]
-    elif feat_b <= 3:
-        k = t[tri_b, feat_b - 1]
-        nx, ny, nz = vn[k, 0], vn[k, 1], vn[k, 2]
+        nx, ny, nz = row[9], row[10], row[11]
     else:
-        k = edge_of[tri_b, feat_b - 4]
-        nx, ny, nz = en[k, 0], en[k, 1], en[k, 2]
+        nx, ny, nz = pn[tri_b, feat_b, 0], pn[tri_b, feat_b, 1], pn[tri_b, feat_b, 2]
     side = (px - qbx) * nx + (py - qby) * ny + (pz - qbz) * nz
     sign = -1.0 if side < 0 else 1.0
     s_out[i] = sign * best
@@ -884,17 +914,18 @@ def _signed_at(i, px, py, pz, best, tri_b, feat_b, qbx, qby, qbz, t, fn, en, edg
 
 
 @numba.njit(cache=True, nogil=True)
-def _local_sdf(x, start, cand, v, t, fn, en, edge_of, vn, lo, hi, s_out, g_out):  # pragma: no cover - compiled
+def _local_sdf(x, start, cand, cc, pn, lo, hi, s_out, g_out):  # pragma: no cover - compiled
     """For each point ``lo <= i < hi``: the closest point over its candidate triangles (Ericson, Real-Time
-    Collision Detection, 5.1.5), the sign from the pseudo-normal of the feature hit and the unit gradient."""
+    Collision Detection, 5.1.5), the sign from the pseudo-normal of the feature hit and the unit gradient
+    (``cc``: the candidates' corner rows, ``TriangleMesh._corner[cand]``)."""
     for i in range(lo, hi):
         px, py, pz = x[i, 0], x[i, 1], x[i, 2]
-        best, tri_b, feat_b, qbx, qby, qbz = _closest_of(px, py, pz, start[i], start[i + 1], cand, v, t)
-        _signed_at(i, px, py, pz, best, tri_b, feat_b, qbx, qby, qbz, t, fn, en, edge_of, vn, s_out, g_out)
+        best, jj, feat_b, qbx, qby, qbz = _closest_of(px, py, pz, start[i], start[i + 1], cand, cc)
+        _signed_at(i, px, py, pz, best, cc[jj], cand[jj], feat_b, qbx, qby, qbz, pn, s_out, g_out)
 
 
 @numba.njit(cache=True, nogil=True)
-def _local_sdf_kept(x, start, cand, v, t, fn, en, edge_of, vn, s_out, g_out, dist):  # pragma: no cover
+def _local_sdf_kept(x, start, cand, corner, pn, s_out, g_out, dist):  # pragma: no cover
     """:func:`_local_sdf` over every point, keeping each candidate's distance in ``dist`` (aligned with
     ``cand``)."""
     for i in range(x.shape[0]):
@@ -904,31 +935,32 @@ def _local_sdf_kept(x, start, cand, v, t, fn, en, edge_of, vn, s_out, g_out, dis
         qbx = qby = qbz = 0.0
         for jj in range(start[i], start[i + 1]):
             tri = cand[jj]
-            dd, feat, qx, qy, qz = _closest_on(px, py, pz, tri, v, t)
+            dd, feat, qx, qy, qz = _closest_on(px, py, pz, tri, corner)
             dist[jj] = dd
             if dd < best:
                 best, tri_b, feat_b = dd, tri, feat
                 qbx, qby, qbz = qx, qy, qz
-        _signed_at(i, px, py, pz, best, tri_b, feat_b, qbx, qby, qbz, t, fn, en, edge_of, vn, s_out, g_out)
+        _signed_at(i, px, py, pz, best, corner[tri_b], tri_b, feat_b, qbx, qby, qbz, pn, s_out, g_out)
 
 
 @numba.njit(cache=True, nogil=True)
-def _local_contact(x, start, cand, v, t, fn, en, edge_of, vn, x0, d0, radius, beyond, dist0, rank, lo, hi, s_out,
-                   g_out):  # pragma: no cover - compiled
+def _local_contact(x, start, cand, cc, pn, pts, lo, hi, s_out, g_out):  # pragma: no cover - compiled
     """:func:`_local_sdf` for spheres of ``radius`` whose contacts with the wall alone matter: a sphere that
     provably does not touch (``d0 + |x - x0| <= -radius``: sdf is 1-Lipschitz) is not searched; one inside at
     ``x0`` whose closest candidate lies beyond ``beyond`` neither touches nor crosses the wall (see
     :meth:`TriangleMesh.near`).  Both get a signed distance ``<= -radius`` and no gradient.  The lists are
-    nearest first (:func:`_within_nearest_first`), searched as far as a candidate can still be nearer."""
+    nearest first (:func:`_within_nearest_first`), searched as far as a candidate can still be nearer.
+    ``pts[i]``: point i's ``(x0 (3), d0, radius, beyond)``; ``cc[jj]``: candidate jj's corner row, ``dist0``,
+    ``rank`` (:class:`LocalSurface`)."""
     for i in range(lo, hi):
         px, py, pz = x[i, 0], x[i, 1], x[i, 2]
-        moved = np.sqrt((px - x0[i, 0]) ** 2 + (py - x0[i, 1]) ** 2 + (pz - x0[i, 2]) ** 2)
-        if d0[i] + moved <= -radius[i]:
-            s_out[i] = d0[i] + moved
+        moved = np.sqrt((px - pts[i, 0]) ** 2 + (py - pts[i, 1]) ** 2 + (pz - pts[i, 2]) ** 2)
+        d0 = pts[i, 3]
+        if d0 + moved <= -pts[i, 4]:
+            s_out[i] = d0 + moved
             continue
-        best, tri_b, feat_b, qbx, qby, qbz = _closest_of_nearest_first(px, py, pz, start[i], start[i + 1], cand,
-                                                                       dist0, rank, moved, v, t)
-        if d0[i] <= 0 and best > beyond[i]:
+        best, jj, feat_b, qbx, qby, qbz = _closest_of_nearest_first(px, py, pz, start[i], start[i + 1], moved, cc)
+        if d0 <= 0 and best > pts[i, 5]:
             s_out[i] = -best
             continue
-        _signed_at(i, px, py, pz, best, tri_b, feat_b, qbx, qby, qbz, t, fn, en, edge_of, vn, s_out, g_out)
+        _signed_at(i, px, py, pz, best, cc[jj], cand[jj], feat_b, qbx, qby, qbz, pn, s_out, g_out)
