@@ -100,7 +100,8 @@ class Coupling:
         measures is the engine's: the DEM accepts a step when no property law moved by more than
         ``coupling_rtol`` between the temperature the step was solved at and the one it reached (default
         1e-4); the FEM when the last Picard correction of the rise is below ``coupling_rtol`` times the
-        change the step makes (default 1e-8).
+        change the step makes (default 1e-8), or, from a time step's third iterate on, the error the
+        corrections' contraction leaves is below a tenth of that (:func:`fem_reference.coupled.contracted_within`).
     max_picard : fixed-point iterations before :class:`CouplingError`; None: the engine's default (DEM 30,
         FEM 50).
     max_K : the temperature [K] taken as a runaway (above the initial one).

@@ -29,10 +29,15 @@ nonlinear step is solved by Picard (fixed-point) iterations ``k``: properties, f
 the linear extrapolation ``T^n + (T^n - T^{n-1})`` (first step: ``T^n``), and the first electrical solve of a step
 starts from the potentials extrapolated alike.  Stopping rule, in the rise:
 
-    max|u^{k+1} - u^k| <= coupling_rtol * max(max|u^{k+1} - u^n|, 1e-12 K) + 10 rtol max|u^{k+1}|,
+    max|u^{k+1} - u^k| <= coupling_rtol * max(max|u^{k+1} - u^n|, 1e-12 K) + 10 rtol max|u^{k+1}| = tol,
 
 the Picard correction small against the change the step makes, down to the noise of the linear solves
-(``rtol`` their tolerance).  A constant-property material needs no iteration (one pass, exactly
+(``rtol`` their tolerance); or, from the third iterate of a time step on, the remaining error of the iterate
+estimated from the contraction (Hairer & Wanner, Solving ODEs II, IV.8): with ``d_k = max|u^{k+1} - u^k|``
+and ``rho = max(d_k / d_{k-1}, d_{k-1} / d_{k-2}) < 1/2``, ``rho / (1 - rho) d_k <= PICARD_SAFETY tol``.  The
+iterate accepted is then within a tenth of ``tol`` of the fixed point, as by the first rule, one Picard
+iteration sooner where the iterations contract fast (the notch: corrections 1, 1e-3, 4e-6 K, a factor 4e-3 an
+iteration, 3 iterations a step instead of 4).  A constant-property material needs no iteration (one pass, exactly
 :func:`solve_conduction` + :func:`solve_heat`).  Not converged within ``max_picard``:
 :class:`common.thermal.CouplingError`.
 Steady (``stepping=STEADY``): Picard on ``(A(T) + R) u = q(T) + b`` from ``u = 0`` (the held values on the held
@@ -384,6 +389,7 @@ class _CoupledSolve:
         the matrices those of the accepted iterate; raises _Runaway or CouplingError."""
         theta, dep, bc = self.theta, self.dep, self.bc
         k = 0
+        corrections = []  # max|u^{k+1} - u^k| of this step's iterates
         while True:
             k += 1
             p_k = self.props(u + theta * (u_k - u))
@@ -401,7 +407,8 @@ class _CoupledSolve:
                                     f"(maximum temperature of the iterate before {p_k['T_max']:.6g} K): reduce dt_s "
                                     f"(now {dt:.6g} s)", t_new, p_k["T_max"])
             delta, tol = float(np.abs(u_new - u_k).max()), self.tolerance(u_new, u)
-            if not self.coupled or delta <= tol:
+            corrections.append(delta)
+            if not self.coupled or delta <= tol or contracted_within(corrections, tol):
                 return u_new, k, q, M, S, L, x_el
             if k >= self.coupling.max_picard:
                 raise CouplingError(f"solve_coupled: the Picard iterations did not converge in "
@@ -530,6 +537,21 @@ class _CoupledSolve:
              "max_iterations": max(self.esolve.max_iterations, self.hsolve.max_iterations),
              "max_residual": max(self.esolve.max_residual, self.hsolve.max_residual)},
             {**timings, **self.clock.as_dict()})
+
+
+#: the share of the Picard tolerance the estimated remaining error of an iterate must fall within
+#: (:func:`contracted_within`; Hairer & Wanner's kappa, 0.03-0.1)
+PICARD_SAFETY = 0.1
+
+
+def contracted_within(corrections: list[float], tol: float) -> bool:
+    """Whether Picard iterations whose corrections (max norm [K]) were ``corrections`` have an iterate within
+    ``PICARD_SAFETY * tol`` of the fixed point: from three corrections on, with the contraction factor ``rho``
+    the larger of the last two ratios (< 1/2, else no estimate), ``rho / (1 - rho) * corrections[-1]``."""
+    if len(corrections) < 3 or not (corrections[-2] > 0 and corrections[-3] > 0):
+        return False
+    rho = max(corrections[-1] / corrections[-2], corrections[-2] / corrections[-3])
+    return rho < 0.5 and rho / (1.0 - rho) * corrections[-1] <= PICARD_SAFETY * tol
 
 
 def _reducer(forms: Forms, P) -> Reducer | None:

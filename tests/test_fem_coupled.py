@@ -352,3 +352,33 @@ def test_solve_heat_refuses_what_it_does_not_model(p1):
         solve_heat(cond, STEEL_304L, convection={"side": ("side", 0.0, 300.0)})
     with pytest.raises(ValueError, match=r"surface 'side' is both held"):
         solve_heat(cond, STEEL_304L, fixed={"s": ("side", T0)}, convection={"c": ("side", 5.0, 300.0)})
+
+
+def test_contraction_rule_needs_three_contracting_corrections():
+    """``contracted_within``: no estimate before three corrections or where they do not contract by 2; the
+    estimate ``rho / (1 - rho) d_k`` against a tenth of the tolerance, rho the larger of the last two ratios."""
+    from fem_reference.coupled import PICARD_SAFETY, contracted_within
+
+    tol = 1e-7
+    assert not contracted_within([1.0, 1e-3], tol)  # two corrections: no estimate
+    fast = [1.0, 1e-3, 1e-6]  # rho 1e-3: the iterate within 1e-9 K
+    assert contracted_within(fast, tol)
+    edge = 4e-3 / (1 - 4e-3) * 4e-6 / PICARD_SAFETY  # the tolerance at which [1, 1e-3, 4e-6] just passes
+    assert contracted_within([1.0, 1e-3, 4e-6], edge * (1 + 1e-12))
+    assert not contracted_within([1.0, 1e-3, 4e-6], edge * (1 - 1e-9))
+    assert not contracted_within([1.0, 0.6, 1e-9], tol)  # the earlier ratio 0.6: no contraction known
+    assert not contracted_within([1.0, 1e-3, 6e-4], tol)  # the last ratio 0.6
+    assert not contracted_within([0.0, 0.0, 0.0], tol)
+
+
+def test_accepted_iterates_lie_within_the_tolerance_of_the_fixed_point(p1):
+    """The contraction rule stops sooner than the correction rule, and what it accepts is the fixed point to
+    well within the tolerance: the default run against one with a tolerance 1e-4 times tighter (iterated to
+    the linear solves' noise), on the strong rho_e(T) at 4 steps."""
+    fem, _, _ = p1
+    kw = dict(stepping=Stepping(t_end_s=2.0, dt_s=0.5), rtol=1e-13)
+    r = solve_coupled(fem, STRONG, Drive(VOLTS), **kw)
+    tight = solve_coupled(fem, STRONG, Drive(VOLTS), coupling=Coupling(coupling_rtol=1e-12), **kw)
+    assert np.sum(r.picard_iterations) < np.sum(tight.picard_iterations)
+    step_change = np.abs(np.diff(tight.mean_rise_K)).min()
+    assert np.abs(r.rise_K - tight.rise_K).max() <= 1e-8 * step_change + 1e-9 * np.abs(tight.rise_K).max()
