@@ -683,8 +683,9 @@ class LocalSurface:
         # what a query reads, in two tables read in sequence: a row a candidate (its triangle's corner row,
         # TriangleMesh._corner, and with contact its dist0 and rank) and with contact a row a point (x0, d0,
         # radius, beyond).  Read through the triangle numbers into ``t`` and ``v``, the packing's query of the
-        # STEP rod's wall took 1.38 ms at 20 000 elements, 0.8-0.9 ms so (the pair forces between two queries
-        # leave little of it in cache: 1.1 against 0.55 ms a query with and without a 32 MB read between)
+        # STEP rod's wall took 1.38 ms at 20 000 elements, 0.8-0.9 ms so, and 0.44 ms once the packing's own
+        # fancy indexing around it went (dem.packing.fire): what evicts these tables between two queries costs
+        # them (1.1 against 0.55 ms a query with and without a 32 MB read between)
         rows = np.take(mesh._corner, cand, axis=0)  # (numpy's row fancy indexing: 3x slower)
         self.points = None
         if contact is not None:
