@@ -152,6 +152,8 @@ def main(argv=None) -> int:
                     help="timings of each packing, the two solids in turn; the fastest kept (default 2)")
     ap.add_argument("--out", type=Path, default=ROOT / "reports" / "bench")
     args = ap.parse_args(argv)
+    if args.repeats < 1:
+        ap.error(f"--repeats must be an integer >= 1 (timings of each packing), got {args.repeats}")
     from common.files import atomic_write_text
     from workbench.provenance import run_provenance
 
