@@ -35,9 +35,10 @@ the Picard correction small against the change the step makes, down to the noise
 (``rtol`` their tolerance); or, from the third iterate of a time step on, the remaining error of the iterate
 estimated from the contraction (Hairer & Wanner, Solving ODEs II, IV.8): with ``d_k = max|u^{k+1} - u^k|``
 and ``rho = max(d_k / d_{k-1}, d_{k-1} / d_{k-2}) < 1/2``, ``rho / (1 - rho) d_k <= PICARD_SAFETY tol``.  The
-iterate accepted is then within a tenth of ``tol`` of the fixed point, as by the first rule, one Picard
-iteration sooner where the iterations contract fast (the notch: corrections 1, 1e-3, 4e-6 K, a factor 4e-3 an
-iteration, 3 iterations a step instead of 4).  A constant-property material needs no iteration (one pass, exactly
+iterate accepted is then estimated within a tenth of ``tol`` of the fixed point (the first rule leaves it
+about ``rho tol`` from it), one Picard iteration sooner where the iterations contract fast (the notch:
+corrections 1, 1e-3, 4e-6 K, a factor 4e-3 an iteration, 3 iterations a step instead of 4).  A
+constant-property material needs no iteration (one pass, exactly
 :func:`solve_conduction` + :func:`solve_heat`).  Not converged within ``max_picard``:
 :class:`common.thermal.CouplingError`.
 Steady (``stepping=STEADY``): Picard on ``(A(T) + R) u = q(T) + b`` from ``u = 0`` (the held values on the held
