@@ -26,8 +26,8 @@ def main(argv=None) -> int:
     from workbench.provenance import run_provenance
 
     lines = ["# Torsion case: cost of a run", "", run_provenance(f"python -m benchmarks.torsion --sizes {args.sizes}"),
-             "", "Seed 1; quasi-static loading to the cut or 0.08 rad; mechanics: jacobi-CG from the previous "
-             "state; electrical re-solve only after increments with breaks.", "",
+             "", "Seed 1; quasi-static loading to the cut or 0.08 rad; mechanics: block-Jacobi CG (6 x 6 blocks) "
+             "from the previous state; electrical re-solve only after increments with breaks.", "",
              "| N | " + " | ".join(KEYS) + " |", "|---" * (len(KEYS) + 1) + "|"]
     for n in (int(s) for s in args.sizes.split(",")):
         print(f"torsion n = {n}", file=sys.stderr, flush=True)

@@ -22,9 +22,13 @@ rigid-body modes: it is *floating*, carries no load, and is taken out of the sys
 Solving
 -------
 The reduced, symmetrically scaled system (rotations carried as ``rbar theta``, so that all DOFs have units of
-length and the matrix is well scaled) is solved by the shared :class:`solvers.LinearSolver`.  The default
-``jacobi-cg`` has no setup to redo when a beam breaks and is warm-started from the previous equilibrium; a
-break updates the stored matrix in place (the beam's 144 entries), so a re-equilibration costs one CG solve.
+length and the matrix is well scaled) is solved by the shared :class:`solvers.LinearSolver`.  It is stored in
+blocks, one 6 x 6 block an element pair (``scipy.sparse.bsr_array``).  The default ``jacobi-cg`` runs as block
+Jacobi: each free element's 6 x 6 diagonal block inverted (its translations and rotations together), the
+products in block storage; it has no setup to redo when a beam breaks and is warm-started from the previous
+equilibrium.  A break updates the stored matrix in place (the beam's four blocks), so a re-equilibration costs
+one CG solve.  Against the diagonal preconditioner on CSR: the same breaks in the same order on the torsion
+case's packings, the loading to failure's solves 1.4x faster (docs/performance.md).
 """
 
 from __future__ import annotations
@@ -123,7 +127,8 @@ class Equilibrium:
     domain : bonded :class:`~dem.domain.Domain`.
     params : :class:`~dem.beams.BeamParameters`.
     supports : prescribed elements and their motion per unit load.
-    method : a :data:`solvers.METHODS` name; ``jacobi-cg`` (default) is set up for free after a break.
+    method : a :data:`solvers.METHODS` name; ``jacobi-cg`` (default; block Jacobi, 6 x 6 blocks) is set up for
+        free after a break.
     rtol : relative residual of the iterative solves.
 
     ``solve()`` returns the unit-load state ``u (n, 6)`` [m per unit, rad per unit], cached until
@@ -164,38 +169,40 @@ class Equilibrium:
         return ~held[label]
 
     def _build(self):
-        """Assemble ``K_ff`` and the unit right-hand side for the current beams (floating clusters left out)."""
+        """Assemble ``K_ff`` (block storage, one 6 x 6 block an element pair) and the unit right-hand side for the
+        current beams (floating clusters left out)."""
         n = self.domain.n
         self.floating = self._components() & ~self.prescribed
         free_el = ~self.prescribed & ~self.floating
         self.free = np.nonzero(np.repeat(free_el, DOF))[0]
-        index = np.full(DOF * n, -1)
-        index[self.free] = np.arange(len(self.free))
-        active = self.alive & ~self.floating[self.beams.bonds[:, 0]]  # a floating bond has both ends floating
-        ke, dofs = self._ke[active], self._dofs[active]
-        loc = index[dofs]  # (ma, 12) free index or -1
-        rows, cols = np.repeat(loc, 12, axis=1).ravel(), np.tile(loc, (1, 12)).ravel()
-        ok = (rows >= 0) & (cols >= 0)
-        nf = len(self.free)
-        K = sp.csr_matrix((ke.ravel()[ok], (rows[ok], cols[ok])), shape=(nf, nf))
-        K.sum_duplicates()
-        K.sort_indices()
-        self._K, self._index = K, index
-        self._keys = np.repeat(np.arange(nf, dtype=np.int64), np.diff(K.indptr)) * nf + K.indices
+        nb = int(np.count_nonzero(free_el))
+        block = np.full(n, -1)  # an element's block row among the free ones (its DOFs are all free or none)
+        block[free_el] = np.arange(nb)
+        self._block, self._nb = block, nb
+        active = np.nonzero(self.alive & ~self.floating[self.beams.bonds[:, 0]])[0]  # floating: both ends floating
+        keys, blocks = self._blocks(active)
+        order = np.argsort(keys, kind="stable")
+        keys, blocks = keys[order], blocks[order]
+        self._keys, first = np.unique(keys, return_index=True)
+        data = np.add.reduceat(blocks, first, axis=0) if len(keys) else np.zeros((0, DOF, DOF))
+        indptr = np.searchsorted(self._keys // max(nb, 1), np.arange(nb + 1))
+        self._K = sp.bsr_array((data, self._keys % max(nb, 1), indptr), shape=(DOF * nb, DOF * nb))
         # force on every DOF from the prescribed motions: f = sum_b ke_b ud_b; rhs = -f on the free DOFs
+        ke, dofs = self._ke[active], self._dofs[active]
         f = np.zeros(DOF * n)
         np.add.at(f, dofs.ravel(), np.einsum("mij,mj->mi", ke, self._ud[dofs]).ravel())
         self._f_presc = f
         self._u = None
 
-    def _positions(self, k):
-        """Positions in ``_K.data`` of the free-free entries of beams ``k``; mask of valid ones."""
-        loc = self._index[self._dofs[k]]  # (q, 12)
-        rows, cols = np.repeat(loc, 12, axis=1), np.tile(loc, (1, 12))
-        ok = (rows >= 0) & (cols >= 0)
-        nf = self._K.shape[0]
-        pos = np.searchsorted(self._keys, rows[ok].astype(np.int64) * nf + cols[ok])
-        return pos, ok
+    def _blocks(self, k):
+        """The free-free 6 x 6 blocks of beams ``k`` (scaled stiffness): their keys ``row * nb + col`` among the
+        free elements' block rows, and the blocks; a block with a prescribed end is left out."""
+        ends = self._block[self.beams.bonds[k]]  # (q, 2): the two ends' block rows, -1 where not free
+        ke = self._ke[k].reshape(len(k), 2, DOF, 2, DOF).transpose(0, 1, 3, 2, 4)  # (q, end a, end b, 6, 6)
+        r, c = ends[:, :, None], ends[:, None, :]
+        r, c = np.broadcast_to(r, ke.shape[:3]), np.broadcast_to(c, ke.shape[:3])
+        ok = (r >= 0) & (c >= 0)
+        return r[ok].astype(np.int64) * self._nb + c[ok], ke[ok]
 
     def remove(self, k) -> None:
         """Break the beams ``k`` (indices or a boolean mask over the bonds)."""
@@ -208,8 +215,8 @@ class Equilibrium:
         if np.any(self._components()[~self.prescribed & ~self.floating]):
             self._build()  # a cluster came loose: new free set
             return
-        pos, ok = self._positions(k)
-        np.subtract.at(self._K.data, pos, self._ke[k].reshape(len(k), 144)[ok])
+        keys, blocks = self._blocks(k)
+        np.subtract.at(self._K.data, np.searchsorted(self._keys, keys), blocks)
         dofs = self._dofs[k]
         np.add.at(self._f_presc, dofs.ravel(), -np.einsum("mij,mj->mi", self._ke[k], self._ud[dofs]).ravel())
         self._u = None
@@ -222,8 +229,9 @@ class Equilibrium:
         t0 = time.perf_counter()
         rhs = -self._f_presc[self.free]
         x0 = self._xfull[self.free]
-        solver = LinearSolver(self._K, method=self.method, rtol=self.rtol,
-                              maxiter=max(5000, len(self.free) // 4))
+        block = self.method == "jacobi-cg"  # block Jacobi: an element's six DOFs together
+        solver = LinearSolver(self._K if block else self._K.tocsr(), method=self.method, rtol=self.rtol,
+                              maxiter=max(5000, len(self.free) // 4), blocksize=DOF if block else 1)
         self.last = solver.solve(rhs, x0=x0 if np.any(x0) else None)
         full = self._ud.copy()
         full[self.free] = self.last.x

@@ -20,7 +20,10 @@ Methods
                hierarchy's first coarsening is that one instead (Galerkin, ``P^T K P``), the coarse matrix solved
                by a factorisation up to :data:`DIRECT_MAX_UNKNOWNS` unknowns, by smoothed aggregation beyond:
                on P2 matrices, whose aggregates coarsen badly, 3x fewer V-cycles (p-multigrid).
-``jacobi-cg``  conjugate gradient with the diagonal (Jacobi) preconditioner.
+``jacobi-cg``  conjugate gradient with the diagonal (Jacobi) preconditioner; with ``blocksize`` b > 1 the
+               inverses of the diagonal b x b blocks (block Jacobi: the unknowns of one node together, e.g.
+               a beam network's three translations and three rotations) and the products in block storage
+               (BSR).
 ``cg``         plain conjugate gradient.
 ``direct``     sparse LU (SuperLU in symmetric mode: a symmetric ordering, no pivoting, as suits an SPD
                matrix), exact to round-off.
@@ -130,10 +133,13 @@ class LinearSolver:
     on_fail : ``"raise"`` (default) or ``"warn"`` when the tolerance is not reached.
     coarse : for ``amg-cg``, a prolongation ``(n, m)``, ``m < n``, full column rank: the first coarse level of the
         hierarchy (see *Methods*); None (default): smoothed aggregation's own.
+    blocksize : for ``jacobi-cg``, the size b of the diagonal blocks its preconditioner inverts (default 1: the
+        diagonal); ``n`` must be a multiple of b.  ``K`` may then be given in block storage
+        (``scipy.sparse.bsr_array`` with blocks b x b), which is used as it is: no conversion per solver.
     """
 
     def __init__(self, K, method: str = "amg-cg", rtol: float = 1e-10, maxiter: int | None = None,
-                 on_fail: str = "raise", _preconditioner=None, coarse=None):
+                 on_fail: str = "raise", _preconditioner=None, coarse=None, blocksize: int = 1):
         if method not in METHODS:
             raise ValueError(f"unknown solver method {method!r}; valid: {', '.join(METHODS)}")
         rtol = number(rtol, "rtol (relative residual tolerance)", "-", lo=0.0, hi=1.0, open_lo=True, open_hi=True)
@@ -141,7 +147,17 @@ class LinearSolver:
             maxiter = number(maxiter, "maxiter (iterations of the iterative methods)", "-", lo=1, integer=True)
         if on_fail not in ("raise", "warn"):
             raise ValueError(f"on_fail must be 'raise' or 'warn', got {on_fail!r}")
-        K = sp.csr_matrix(K, dtype=float)
+        blocksize = number(blocksize, "blocksize (of the block Jacobi preconditioner)", "-", lo=1, integer=True)
+        if blocksize > 1 and method != "jacobi-cg":
+            raise ValueError(f"blocksize > 1 is for method 'jacobi-cg' only, got method {method!r}")
+        if blocksize > 1:
+            if not sp.issparse(K) or K.shape[0] % blocksize or K.shape[0] != K.shape[1]:
+                raise ValueError(f"blocksize {blocksize}: K must be a square sparse matrix whose size is a multiple "
+                                 f"of it, got shape {getattr(K, 'shape', None)}")
+            K = K if K.format == "bsr" and K.blocksize == (blocksize, blocksize) and K.dtype == float else \
+                sp.bsr_matrix(sp.csr_matrix(K, dtype=float), blocksize=(blocksize, blocksize))
+        else:
+            K = sp.csr_matrix(K, dtype=float)
         if K.shape[0] != K.shape[1]:
             raise ValueError(f"K must be square, got shape {K.shape}")
         if K.nnz and not np.all(np.isfinite(K.data)):
@@ -150,6 +166,7 @@ class LinearSolver:
         if method == "auto":
             method = "direct" if n <= DIRECT_MAX_UNKNOWNS else ("ac-cg" if is_sddm(K) else "amg-cg")
         self.K, self.method, self.rtol, self.on_fail = K, method, float(rtol), on_fail
+        self.blocksize = blocksize
         self.maxiter = maxiter or (max(1000, n) if method == "cg" else 2000)
         t0 = time.perf_counter()
         self._M = None
@@ -170,6 +187,8 @@ class LinearSolver:
                                  "each diagonal entry >= its row's off-diagonal sum: a network's Laplacian with its "
                                  "boundary conditions); use amg-cg for this matrix")
             self._M = approx_chol.factorize(K, approx_chol.Config(seed=AC_SEED))
+        elif method == "jacobi-cg" and blocksize > 1:
+            self._M = _block_jacobi(K)
         elif method == "jacobi-cg":
             d = K.diagonal()
             if np.any(d <= 0):
@@ -215,7 +234,7 @@ class LinearSolver:
 
             M = spla.LinearOperator((len(keep), len(keep)), matvec=restricted, dtype=float)
         return LinearSolver(K, self.method, self.rtol if rtol is None else rtol, self.maxiter, self.on_fail,
-                            _preconditioner=M)
+                            _preconditioner=M, blocksize=self.blocksize if keep is None else 1)
 
     def preconditioned(self, K, rtol: float | None = None, maxiter: int | None = None) -> LinearSolver:
         """CG on a nearby matrix ``K`` (same unknowns) preconditioned by this solver's setup: its factorisation
@@ -304,6 +323,25 @@ class LinearSolver:
                 raise SolverError(msg)
             warnings.warn(msg, RuntimeWarning, stacklevel=3)
         return result
+
+
+def _block_jacobi(K):
+    """The block-diagonal inverse of the block-sparse ``K`` (BSR, square blocks), in block storage."""
+    b = K.blocksize[0]
+    nb = K.shape[0] // b
+    K.sort_indices()
+    rows = np.repeat(np.arange(nb), np.diff(K.indptr))
+    on = rows == K.indices
+    if np.count_nonzero(on) != nb:
+        raise ValueError("K has a zero diagonal block: it is not positive definite")
+    D = K.data[on]  # one diagonal block a block row, in row order
+    try:
+        L = np.linalg.cholesky(D)
+    except np.linalg.LinAlgError:
+        raise ValueError(f"K has a diagonal {b} x {b} block that is not positive definite: K is not") from None
+    Linv = np.linalg.inv(L)
+    inv = np.einsum("kji,kjl->kil", Linv, Linv)  # D^-1 = L^-T L^-1, symmetric by construction
+    return sp.bsr_matrix((inv, np.arange(nb), np.arange(nb + 1)), shape=K.shape)
 
 
 def _sa(K):

@@ -149,6 +149,35 @@ def test_in_place_breaks_match_a_fresh_system(rod):
     assert torque(eq, top) == pytest.approx(torque(fresh, top), rel=1e-7)
 
 
+def test_breaks_update_the_stiffness_in_place_as_a_fresh_assembly(rod, monkeypatch):
+    """Breaks that leave every element held change the stored block matrix in place (no assembly): it is the
+    matrix assembled afresh without those beams, to round-off, and so is the equilibrium."""
+    d, bot, top = rod
+    p = BeamParameters(1e11, 0.5)
+    eq = Equilibrium(d, p, twist(d, bot, top))
+    eq.solve()
+    degree = np.bincount(d.bonds.ravel(), minlength=d.n)
+    k = []
+    for b in np.random.default_rng(2).permutation(len(d.bonds)):
+        i, j = d.bonds[b]
+        if degree[i] > 5 and degree[j] > 5 and len(k) < 120:  # both ends keep at least five beams
+            k.append(b)
+            degree[[i, j]] -= 1
+    builds = []
+    assemble_afresh = Equilibrium._build
+    monkeypatch.setattr(Equilibrium, "_build", lambda self: (builds.append(1), assemble_afresh(self))[1])
+    for part in np.array_split(np.array(k), 12):
+        eq.remove(part)
+        eq.solve()
+    assert not builds and len(k) == 120  # every break in place
+    monkeypatch.undo()
+    cracked = Domain(d.x, d.r, np.delete(d.bonds, k, axis=0))  # assembled without those beams
+    fresh = Equilibrium(cracked, p, twist(cracked, bot, top), method="direct")
+    assert eq._K.shape == fresh._K.shape
+    assert abs(eq._K.tocsr() - fresh._K.tocsr()).max() <= 1e-12 * abs(fresh._K.tocsr()).max()
+    assert np.abs(eq.solve() - fresh.solve()).max() < 1e-7 * np.abs(fresh.solve()).max()
+
+
 def test_element_cut_loose_floats_and_carries_nothing(rod):
     d, bot, top = rod
     eq = Equilibrium(d, BeamParameters(1e11, 0.5), twist(d, bot, top))

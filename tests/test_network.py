@@ -363,3 +363,49 @@ def test_a_solve_runs_on_one_blas_thread_and_gives_the_threads_back():
     K = sp.diags(np.full(5, 2.0)) - sp.eye(5, k=1) - sp.eye(5, k=-1)
     x = LinearSolver(K, method="direct").solve(np.ones(5)).x
     np.testing.assert_allclose(K @ x, np.ones(5), rtol=1e-12)
+
+
+def _block_spd(nb=40, b=6, seed=3):
+    """A block-sparse SPD matrix whose diagonal blocks couple their unknowns strongly (as a beam network's
+    translations and rotations): a chain of nb nodes, b unknowns each."""
+    rng = np.random.default_rng(seed)
+    blocks = []
+    for _ in range(nb - 1):
+        g = rng.normal(size=(2 * b, b))
+        blocks.append(g @ g.T)  # an element between two nodes: (2b, 2b), rank b, positive semi-definite
+    K = sp.lil_matrix((nb * b, nb * b))
+    for i, ke in enumerate(blocks):
+        sl = slice(i * b, (i + 2) * b)
+        K[sl, sl] = K[sl, sl].toarray() + ke
+    K = K + sp.identity(nb * b) * 1e-2  # anchored
+    return sp.csr_matrix(K)
+
+
+def test_block_jacobi_cg_solves_as_the_factorisation_does_and_refuses_what_it_cannot_invert():
+    """``jacobi-cg`` with ``blocksize``: the diagonal blocks inverted, the products in block storage; the answer is
+    the direct one to the tolerance, from CSR or from BSR given as it is."""
+    K = _block_spd()
+    b = np.random.default_rng(0).normal(size=K.shape[0])
+    exact = LinearSolver(K, "direct").solve(b).x
+    for given in (K, K.tobsr(blocksize=(6, 6))):
+        s = LinearSolver(given, "jacobi-cg", rtol=1e-10, maxiter=5000, blocksize=6)
+        assert s.K.format == "bsr" and s.K.blocksize == (6, 6)
+        r = s.solve(b)
+        assert r.converged and r.residual <= 1e-9
+        np.testing.assert_allclose(r.x, exact, rtol=0, atol=1e-6 * np.abs(exact).max())
+    bsr = K.tobsr(blocksize=(6, 6))
+    assert LinearSolver(bsr, "jacobi-cg", blocksize=6).K is bsr  # no copy per solver
+    # the preconditioner is the inverse of the block diagonal: applied to K's diagonal blocks, the identity
+    M = LinearSolver(K, "jacobi-cg", blocksize=6)._M
+    D = sp.block_diag([K[i:i + 6, i:i + 6].toarray() for i in range(0, K.shape[0], 6)])
+    np.testing.assert_allclose((M @ D).toarray(), np.eye(K.shape[0]), atol=1e-10)
+    with pytest.raises(ValueError, match="blocksize > 1 is for method 'jacobi-cg' only"):
+        LinearSolver(K, "amg-cg", blocksize=6)
+    with pytest.raises(ValueError, match="size is a multiple of it"):
+        LinearSolver(K, "jacobi-cg", blocksize=7)
+    with pytest.raises(ValueError, match=r"blocksize \(of the block Jacobi preconditioner\) must be an integer >= 1"):
+        LinearSolver(K, "jacobi-cg", blocksize=0)
+    bad = K.tolil()
+    bad[0, 0] = -1.0
+    with pytest.raises(ValueError, match="diagonal 6 x 6 block that is not positive definite"):
+        LinearSolver(bad.tocsr(), "jacobi-cg", blocksize=6)
