@@ -28,7 +28,7 @@ Jacobi: each free element's 6 x 6 diagonal block inverted (its translations and 
 products in block storage; it has no setup to redo when a beam breaks and is warm-started from the previous
 equilibrium.  A break updates the stored matrix in place (the beam's four blocks), so a re-equilibration costs
 one CG solve.  Against the diagonal preconditioner on CSR: the same breaks in the same order on the torsion
-case's packings, the loading to failure's solves 1.4x faster (docs/performance.md).
+case's packings, the loading to failure's solves 1.25-1.4x faster (docs/performance.md).
 """
 
 from __future__ import annotations
